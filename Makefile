@@ -1,0 +1,45 @@
+# make demo: set everything up and run the main job (scenario 1).
+# make test: set everything up and run the whole test suite.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+BALANCE := $(VENV)/bin/balance
+DEB_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+PARAMS ?= params/scenario1.toml
+
+.PHONY: setup venv toolchain demo test lint flash clean
+
+setup: venv toolchain
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+# Debian's cross compiler, newlib and QEMU, installed only when missing.
+toolchain:
+	@missing=""; \
+	for pkg in $(DEB_PACKAGES); do dpkg -s $$pkg >/dev/null 2>&1 || missing="$$missing $$pkg"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing:$$missing"; \
+	  SUDO=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+demo: setup
+	$(BALANCE) audit
+	$(BALANCE) design --params $(PARAMS) --model paper
+	$(BALANCE) design --params $(PARAMS) --model derived
+
+test: setup
+	$(VENV)/bin/ruff check derive codegen sim tests
+	$(VENV)/bin/pytest
+
+lint: venv
+	$(VENV)/bin/ruff check derive codegen sim tests
+
+clean:
+	rm -rf build out .pytest_cache

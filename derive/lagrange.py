@@ -1,0 +1,94 @@
+"""Step 1: the Euler-Lagrange model of Fig. 2, from kinetic and potential energy.
+
+Frame: D (the stance foot) at the origin, x horizontal, z up. The leg BD makes the
+angle theta with the vertical; z2 runs along the leg, y2 is perpendicular to it
+through B. The body point mass m sits at C = B + y_m*y2, the cart M at
+A = B + h*z2 - y*y2 (the other side of B, on a rail at height h above B).
+u_c pushes the cart along +y; viscous friction -b*y_dot acts on the cart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from derive.symbols import (
+    I_c,
+    L,
+    M,
+    b,
+    g,
+    h,
+    m,
+    t,
+    theta,
+    theta_d,
+    theta_dd,
+    theta_f,
+    to_plain,
+    u_c,
+    y,
+    y_d,
+    y_dd,
+    y_f,
+    y_m,
+)
+
+
+@dataclass(frozen=True)
+class MechanicalModel:
+    """mass @ [theta_ddot, y_ddot] = forcing, both in plain symbols."""
+
+    name: str
+    mass: sp.Matrix
+    forcing: sp.Matrix
+    kinetic: sp.Expr | None = None
+    potential: sp.Expr | None = None
+
+    def accelerations(self) -> sp.Matrix:
+        return sp.simplify(self.mass.LUsolve(self.forcing))
+
+    def equations(self) -> sp.Matrix:
+        """Residual form: mass @ qdd - forcing = 0."""
+        return self.mass * sp.Matrix([theta_dd, y_dd]) - self.forcing
+
+
+def positions() -> tuple[sp.Matrix, sp.Matrix]:
+    e_z2 = sp.Matrix([sp.sin(theta_f), sp.cos(theta_f)])
+    e_y2 = sp.Matrix([sp.cos(theta_f), -sp.sin(theta_f)])
+    r_B = L * e_z2
+    r_C = r_B + y_m * e_y2
+    r_A = r_B + h * e_z2 - y_f * e_y2
+    return r_C, r_A
+
+
+def energies() -> tuple[sp.Expr, sp.Expr]:
+    r_C, r_A = positions()
+    v_C, v_A = r_C.diff(t), r_A.diff(t)
+    kinetic = (m * v_C.dot(v_C) + M * v_A.dot(v_A) + I_c * theta_f.diff(t) ** 2) / 2
+    potential = m * g * r_C[1] + M * g * r_A[1]
+    return sp.simplify(kinetic), sp.simplify(potential)
+
+
+def derived_model() -> MechanicalModel:
+    """Euler-Lagrange: d/dt(dT/dq_dot) - dT/dq + dV/dq = Q_q."""
+    kinetic, potential = energies()
+    lagrangian = kinetic - potential
+    generalised_forces = {theta_f: sp.Integer(0), y_f: u_c - b * y_f.diff(t)}
+    rows = []
+    for q, force in generalised_forces.items():
+        lhs = lagrangian.diff(q.diff(t)).diff(t) - lagrangian.diff(q)
+        rows.append(to_plain(sp.expand(lhs - force)))
+    qdd = [theta_dd, y_dd]
+    mass = sp.Matrix(2, 2, lambda i, j: sp.simplify(rows[i].coeff(qdd[j])))
+    forcing = sp.Matrix([sp.simplify(-(rows[i] - mass[i, 0] * theta_dd - mass[i, 1] * y_dd))
+                         for i in range(2)])
+    return MechanicalModel("derived", mass, forcing, to_plain(kinetic), to_plain(potential))
+
+
+def state_space(model: MechanicalModel) -> tuple[sp.Matrix, sp.Matrix]:
+    """x = [theta, theta_dot, y, y_dot]; returns (x, f(x, u_c))."""
+    acc = model.accelerations()
+    x = sp.Matrix([theta, theta_d, y, y_d])
+    return x, sp.Matrix([theta_d, acc[0], y_d, acc[1]])

@@ -1,0 +1,163 @@
+"""Parameter files: TOML with the tables [robot], [limits], [design], [mrac].
+
+Every key is validated here; a bad file raises ParamError naming `table.key`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+REQUIRED = object()
+
+SCHEMA: dict[str, dict[str, object]] = {
+    "robot": {"L": REQUIRED, "m": REQUIRED, "M": REQUIRED, "y_m": REQUIRED, "b": REQUIRED,
+              "g": 9.81, "I_c": 0.0, "h": 0.0},
+    "limits": {"y_min": REQUIRED, "y_max": REQUIRED, "F_max": REQUIRED},
+    "design": {"poles": REQUIRED, "observer_pole": REQUIRED, "Ts": REQUIRED},
+    "mrac": {"Gamma_x": REQUIRED, "Gamma_r": REQUIRED, "Q": REQUIRED},
+}
+
+POSITIVE = {"robot.L", "robot.m", "robot.M", "robot.y_m", "robot.g", "design.Ts",
+            "limits.F_max", "mrac.Gamma_r"}
+NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h"}
+MATRICES = {"mrac.Gamma_x", "mrac.Q"}
+
+
+class ParamError(ValueError):
+    """A parameter file that cannot be used; str() is the one line shown to the user."""
+
+    def __init__(self, path: str | Path, key: str, message: str) -> None:
+        self.path, self.key = str(path), key
+        super().__init__(f"{path}: {key}: {message}")
+
+
+@dataclass(frozen=True)
+class Params:
+    path: str
+    stem: str
+    sha256: str
+    L: float
+    m: float
+    M: float
+    y_m: float
+    b: float
+    g: float
+    I_c: float
+    h: float
+    y_min: float
+    y_max: float
+    F_max: float
+    poles: tuple[float, float]
+    observer_pole: float
+    Ts: float
+    Gamma_x: tuple[tuple[float, float], tuple[float, float]]
+    Gamma_r: float
+    Q: tuple[tuple[float, float], tuple[float, float]]
+
+    def robot(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in SCHEMA["robot"]}
+
+    def replace(self, **changes: object) -> Params:
+        fields = {**self.__dict__, **changes}
+        return Params(**fields)
+
+
+def load(path: str | Path) -> Params:
+    path = Path(path)
+    try:
+        raw_bytes = path.read_bytes()
+    except OSError as exc:
+        raise ParamError(path, "file", f"cannot read ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(raw_bytes.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParamError(path, "file", f"not valid TOML ({exc})") from None
+    values = _flatten(path, raw)
+    _check_values(path, values)
+    return Params(
+        path=str(path), stem=path.stem, sha256=hashlib.sha256(raw_bytes).hexdigest(),
+        **{k.split(".")[1]: v for k, v in values.items()},
+    )
+
+
+def _flatten(path: Path, raw: dict) -> dict[str, object]:
+    for table in raw:
+        if table not in SCHEMA:
+            raise ParamError(path, table, "unknown table")
+    values: dict[str, object] = {}
+    for table, keys in SCHEMA.items():
+        given = raw.get(table, {})
+        if not isinstance(given, dict):
+            raise ParamError(path, table, "must be a table")
+        for key in given:
+            if key not in keys:
+                raise ParamError(path, f"{table}.{key}", "unknown key")
+        for key, default in keys.items():
+            if key in given:
+                values[f"{table}.{key}"] = given[key]
+            elif default is REQUIRED:
+                raise ParamError(path, f"{table}.{key}", "missing")
+            else:
+                values[f"{table}.{key}"] = default
+    return values
+
+
+def _number(path: Path, key: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParamError(path, key, f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ParamError(path, key, f"must be finite, got {value!r}")
+    return float(value)
+
+
+def _matrix(path: Path, key: str, value: object) -> tuple[tuple[float, float], tuple[float, float]]:
+    if not (isinstance(value, list) and len(value) == 2
+            and all(isinstance(row, list) and len(row) == 2 for row in value)):
+        raise ParamError(path, key, "must be a 2x2 matrix [[a, b], [c, d]]")
+    mat = np.array([[_number(path, key, x) for x in row] for row in value])
+    if not np.allclose(mat, mat.T, rtol=1e-12, atol=0.0):
+        raise ParamError(path, key, "must be symmetric")
+    if np.linalg.eigvalsh(mat).min() <= 0.0:
+        raise ParamError(path, key, "must be positive definite")
+    return (tuple(mat[0]), tuple(mat[1]))
+
+
+def _check_values(path: Path, values: dict[str, object]) -> None:
+    for key, value in list(values.items()):
+        if key in MATRICES:
+            values[key] = _matrix(path, key, value)
+        elif key == "design.poles":
+            values[key] = _poles(path, key, value)
+        else:
+            values[key] = _number(path, key, value)
+    for key in POSITIVE:
+        if values[key] <= 0.0:
+            raise ParamError(path, key, f"must be positive, got {values[key]}")
+    for key in NON_NEGATIVE:
+        if values[key] < 0.0:
+            raise ParamError(path, key, f"must not be negative, got {values[key]}")
+    if values["design.observer_pole"] >= 0.0:
+        raise ParamError(path, "design.observer_pole",
+                         f"must be in the open left half plane, got {values['design.observer_pole']}")
+    if values["limits.y_min"] >= values["limits.y_max"]:
+        raise ParamError(path, "limits.y_max", "must be greater than limits.y_min")
+    if values["design.observer_pole"] > min(values["design.poles"]):
+        warnings.warn(f"{path}: design.observer_pole: {values['design.observer_pole']} is slower "
+                      f"than the controller poles {list(values['design.poles'])}", stacklevel=2)
+
+
+def _poles(path: Path, key: str, value: object) -> tuple[float, float]:
+    if not (isinstance(value, list) and len(value) == 2):
+        raise ParamError(path, key, "must be a list of two real poles [mu1, mu2]")
+    poles = tuple(_number(path, key, p) for p in value)
+    for p in poles:
+        if p >= 0.0:
+            raise ParamError(path, key, f"pole {p} is in the closed right half plane")
+    return poles  # type: ignore[return-value]

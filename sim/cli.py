@@ -1,0 +1,122 @@
+"""The `balance` command: one entry point for derive, codegen and sim."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+PARAMS_DIR = REPO / "params"
+GENERATED_DIR = REPO / "generated"
+MODELS = ("paper", "derived")
+DESIGNS = ("paper",)
+
+
+class UsageError(Exception):
+    """A problem with the user's input: one line on stderr, exit code 2."""
+
+
+def shipped_params() -> list[Path]:
+    return sorted(PARAMS_DIR.glob("*.toml"))
+
+
+def _print_json(obj: object) -> None:
+    print(json.dumps(obj, indent=2, sort_keys=False))
+
+
+def cmd_derive(args: argparse.Namespace) -> int:
+    from derive.report import render
+
+    print(render(args.model, args.latex))
+    return 0
+
+
+def cmd_audit(args: argparse.Namespace) -> int:
+    from derive.audit import audit_json
+
+    report = audit_json()
+    if args.json:
+        _print_json(report)
+        return 0
+    for entry in report["equations"]:
+        mark = "agrees" if entry["agrees"] else f"{len(entry['differences'])} difference(s)"
+        print(f"Eq. {entry['equation']:>2} ({entry['title']}): {mark}")
+        for d in entry["differences"]:
+            print(f"    {d['term']}: published {d['published']}  |  derived {d['derived']}")
+    return 0
+
+
+def cmd_design(args: argparse.Namespace) -> int:
+    from derive.design import design_json
+    from derive.params import load
+
+    result = design_json(load(args.params), args.model)
+    if args.json:
+        _print_json(result)
+    else:
+        for key in ("delta", "a", "b", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P"):
+            print(f"{key:>6} = {result[key]}")
+    return 0
+
+
+def _add(sub: argparse._SubParsersAction, name: str, func: Callable[[argparse.Namespace], int],
+         help_text: str) -> argparse.ArgumentParser:
+    parser = sub.add_parser(name, help=help_text, description=help_text)
+    parser.set_defaults(func=func)
+    return parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="balance",
+        description="UXA-90 one-leg-stance balance controller: derive, generate, simulate.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = _add(sub, "derive", cmd_derive, "print a model's equations (Euler-Lagrange or the paper's)")
+    p.add_argument("--model", choices=MODELS, default="derived")
+    p.add_argument("--latex", action="store_true", help="LaTeX instead of ASCII art")
+
+    p = _add(sub, "audit", cmd_audit, "compare the published equations with the derived model")
+    p.add_argument("--json", action="store_true")
+
+    p = _add(sub, "design", cmd_design, "controller design numbers for one parameter file")
+    p.add_argument("--params", required=True, type=Path)
+    p.add_argument("--model", choices=MODELS, default="paper")
+    p.add_argument("--json", action="store_true")
+
+    for register in _extensions():
+        register(sub, _add)
+    return parser
+
+
+def _extensions() -> list[Callable]:
+    from codegen.cli import register as register_codegen
+    from sim.commands import register as register_sim
+
+    return [register_codegen, register_sim]
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from derive.params import ParamError
+
+    warnings.showwarning = _show_warning
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ParamError, UsageError) as exc:
+        print(f"balance {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pytest
+
+from derive.params import ParamError, load
+
+from ..conftest import PARAMS, REPO
+
+GOOD = (REPO / "params" / "scenario1.toml").read_text()
+
+
+def _variant(tmp_path: Path, old: str, new: str) -> Path:
+    assert old in GOOD, old
+    path = tmp_path / "bad.toml"
+    path.write_text(GOOD.replace(old, new, 1))
+    return path
+
+
+BAD = [
+    ("M = 2.0 ", "", "robot.M", "missing"),
+    ("M = 2.0 ", "M = 2.0\nmass = 3.0 ", "robot.mass", "unknown key"),
+    ("[limits]", "[limit]\nx = 1\n[limits]", "limit", "unknown table"),
+    ("L = 0.42", "L = -0.42", "robot.L", "positive"),
+    ("m = 4.1", "m = 0.0", "robot.m", "positive"),
+    ("M = 2.0 ", "M = -1.0 ", "robot.M", "positive"),
+    ("Ts = 0.01", "Ts = 0.0", "design.Ts", "positive"),
+    ("poles = [-4.5, -4.5]", "poles = [-4.5, 0.0]", "design.poles", "right half plane"),
+    ("poles = [-4.5, -4.5]", "poles = [-4.5, 3.0]", "design.poles", "right half plane"),
+    ("observer_pole = -10.0", "observer_pole = 1.0", "design.observer_pole", "left half plane"),
+    ("Q = [[1.0, 0.0], [0.0, 1.0]]", "Q = [[1.0, 0.5], [0.0, 1.0]]", "mrac.Q", "symmetric"),
+    ("Q = [[1.0, 0.0], [0.0, 1.0]]", "Q = [[1.0, 0.0], [0.0, -1.0]]", "mrac.Q", "positive definite"),
+    ("Gamma_x = [[10000.0, 0.0], [0.0, 2000.0]]", "Gamma_x = [[1.0, 2.0], [2.0, 1.0]]",
+     "mrac.Gamma_x", "positive definite"),
+    ("Gamma_r = 10.0", "Gamma_r = -1.0", "mrac.Gamma_r", "positive"),
+    ("Gamma_r = 10.0", "Gamma_r = \"ten\"", "mrac.Gamma_r", "number"),
+    ("y_max = 0.15", "y_max = -0.5", "limits.y_max", "greater"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), BAD, ids=[b[2] + ":" + b[3] for b in BAD])
+def test_bad_input_names_the_key(tmp_path, old, new, key, words):
+    path = _variant(tmp_path, old, new)
+    with pytest.raises(ParamError) as info:
+        load(path)
+    assert info.value.key == key
+    assert str(path) in str(info.value) and words in str(info.value)
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), BAD[:4] + BAD[7:8], ids=lambda x: str(x)[:12])
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, old, new, key, words):
+    path = _variant(tmp_path, old, new)
+    run = subprocess.run([sys.executable, "-m", "sim.cli", "design", "--params", str(path), "--json"],
+                         capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 2
+    assert run.stdout == ""
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and str(path) in lines[0]
+    assert "Traceback" not in run.stderr
+
+
+def test_singular_algebraic_loop_is_an_error():
+    """Choose the observer pole that makes 1 - lam*(k1 + k2*K_e) vanish."""
+    from derive.design import design
+
+    p = load(PARAMS[0])
+    d0 = design(p, "paper")
+    k1, k2 = d0.K
+    s_o = -(1.0 / d0["lam"] - k1) / k2
+    with pytest.raises(ParamError) as info:
+        design(p.replace(observer_pole=s_o), "paper")
+    assert info.value.key == "design.poles" and "singular" in str(info.value)
+
+
+def test_slow_observer_is_a_warning(tmp_path):
+    path = _variant(tmp_path, "observer_pole = -10.0", "observer_pole = -2.0")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        load(path)
+    assert any("design.observer_pole" in str(w.message) for w in caught)
+
+
+def test_unreadable_file(tmp_path):
+    with pytest.raises(ParamError) as info:
+        load(tmp_path / "nope.toml")
+    assert info.value.key == "file"
+
+
+@pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
+def test_shipped_files_load(path):
+    assert load(path).stem == path.stem

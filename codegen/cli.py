@@ -1,9 +1,47 @@
-"""Subcommands of `balance` that generate files: generate, check, firmware."""
+"""Subcommands of `balance` that write files: generate, check (and firmware)."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+
+def _param_files(args: argparse.Namespace) -> list[Path]:
+    from sim.cli import shipped_params
+
+    return list(args.params) if args.params else shipped_params()
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from codegen.generate import generate
+
+    for folder in generate(_param_files(args), args.out):
+        print(folder)
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from codegen.generate import drift
+    from sim.cli import GENERATED_DIR
+
+    diff = drift(_param_files(args), GENERATED_DIR)
+    if diff:
+        sys.stdout.write(diff)
+        print("balance check: generated/ differs from the derivation; run `balance generate`",
+              file=sys.stderr)
+        return 1
+    print("generated/ matches the derivation")
+    return 0
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
-    pass
+    from sim.cli import GENERATED_DIR
+
+    p = add(sub, "generate", cmd_generate, "emit the controller as C and Python into generated/")
+    p.add_argument("--params", type=Path, nargs="+", action="extend",
+                   help="parameter files (default: every file in params/)")
+    p.add_argument("--out", type=Path, default=GENERATED_DIR)
+
+    p = add(sub, "check", cmd_check, "regenerate and diff against the committed generated/")
+    p.add_argument("--params", type=Path, nargs="+", action="extend")

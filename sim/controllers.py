@@ -1,0 +1,97 @@
+"""The generated controllers, loaded for the simulator: Python module or C through ctypes.
+
+Both expose reset() and step(theta, y, y_dot) -> (u_c, y_ref, v, status).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import importlib.util
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from types import ModuleType
+
+HOST_CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
+               "-Wconversion", "-O2", "-fPIC", "-shared", "-ffp-contract=off"]
+
+
+def load_python_module(generated: Path) -> ModuleType:
+    path = generated / "python" / "balance_controller.py"
+    name = f"balance_controller_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise FileNotFoundError(path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def python_controller(generated: Path, n: int | None = None):  # noqa: ANN201
+    return load_python_module(generated).BalanceController(n)
+
+
+def build_shared(generated: Path, double: bool = False, out_dir: Path | None = None) -> Path:
+    """Compile the generated C for the host, strictly, into a shared library."""
+    c_dir = generated / "c"
+    source = (c_dir / "balance.c").read_bytes() + (c_dir / "balance.h").read_bytes()
+    tag = hashlib.sha256(source + bytes([double])).hexdigest()[:16]
+    out_dir = out_dir or Path(tempfile.gettempdir()) / "uxa90-balance-host"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lib = out_dir / f"libbalance-{tag}{'-double' if double else ''}.so"
+    if not lib.exists():
+        gcc = shutil.which("gcc") or "cc"
+        flags = [*HOST_CFLAGS, *(["-DBALANCE_DOUBLE"] if double else [])]
+        tmp = lib.with_suffix(".tmp")
+        subprocess.run([gcc, *flags, "-I", str(c_dir), str(c_dir / "balance.c"), "-o", str(tmp),
+                        "-lm"], check=True, capture_output=True, text=True)
+        tmp.replace(lib)
+    return lib
+
+
+def _state_struct(real: type, generated: Path) -> type:
+    """balance_state_t: its fields, in order, are the generated module's STATE."""
+    names = load_python_module(generated).STATE
+    return type("State", (ctypes.Structure,), {"_fields_": [(n, real) for n in names]})
+
+
+class CController:
+    """The generated balance_step, called through ctypes."""
+
+    def __init__(self, generated: Path, double: bool = False) -> None:
+        real = ctypes.c_double if double else ctypes.c_float
+        self.lib = ctypes.CDLL(str(build_shared(generated, double)))
+        self.Input = type("Input", (ctypes.Structure,),
+                          {"_fields_": [("theta", real), ("y", real), ("y_dot", real)]})
+        self.Output = type("Output", (ctypes.Structure,), {"_fields_": [
+            ("u_c", real), ("y_ref", real), ("v", real), ("status", ctypes.c_uint32)]})
+        self.State = _state_struct(real, generated)
+        self.state = self.State()
+        self._in, self._out = self.Input(), self.Output()
+        self.lib.balance_init.argtypes = [ctypes.POINTER(self.State)]
+        self.lib.balance_step.argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Input),
+                                          ctypes.POINTER(self.Output)]
+        self.reset()
+
+    def reset(self) -> None:
+        self.lib.balance_init(ctypes.byref(self.state))
+
+    def state_values(self) -> dict[str, float]:
+        return {name: getattr(self.state, name) for name, _ in self.State._fields_}
+
+    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int]:
+        self._in.theta, self._in.y, self._in.y_dot = theta, y, y_dot
+        self.lib.balance_step(ctypes.byref(self.state), ctypes.byref(self._in),
+                              ctypes.byref(self._out))
+        o = self._out
+        return o.u_c, o.y_ref, o.v, o.status
+
+
+def controller(kind: str, generated: Path, double: bool = False):  # noqa: ANN201
+    if kind == "python":
+        return python_controller(generated)
+    if kind == "c":
+        return CController(generated, double)
+    raise ValueError(f"unknown controller {kind!r}")

@@ -1,0 +1,138 @@
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import generate as gen
+from derive.design import design
+from derive.params import load
+from sim.controllers import CController, python_controller
+from sim.sil import run
+
+from ..conftest import PARAMS, REPO
+from .reference import ReferenceController
+
+GOLDEN = Path(__file__).parent / "golden"
+FIXTURE = Path(__file__).parent / "fixture.toml"
+# float32 carries ~7 significant digits; the controller's largest gain maps 1 mrad of tilt
+# to ~0.04 m of y_ref and the adaptive states integrate over 1000s of steps, so the outputs
+# are compared to 1e-3 of their own scale (u_c ~ 1-20 N, y_ref ~ 0.1 m, v ~ 1).
+FLOAT_RTOL = 1e-3
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("gen")
+    gen.generate(PARAMS, out)
+    return out
+
+
+def _random_inputs(y_eq: float, seed: int, steps: int = 5000) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    theta = np.cumsum(rng.normal(0, 2e-4, steps)).clip(-0.1, 0.1)
+    y = (y_eq + np.cumsum(rng.normal(0, 5e-4, steps))).clip(0.0, 0.15)
+    y_dot = rng.normal(0, 0.05, steps)
+    return np.column_stack([theta, y, y_dot])
+
+
+def test_committed_generated_has_no_drift():
+    run_ = subprocess.run([sys.executable, "-m", "sim.cli", "check"], capture_output=True, text=True,
+                          cwd=REPO)
+    assert run_.returncode == 0, run_.stdout[-2000:] + run_.stderr
+
+
+@pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_back_to_back_python_c_numpy(generated, path, seed):
+    d = design(load(path), "paper")
+    inputs = _random_inputs(d["y_eq"], seed)
+    folder = generated / path.stem
+    ref = run(ReferenceController(d), inputs)
+    py = run(python_controller(folder), inputs)
+    c64 = run(CController(folder, double=True), inputs)
+    c32 = run(CController(folder, double=False), inputs)
+    np.testing.assert_allclose(py, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c64, py, rtol=1e-12, atol=1e-12)
+    scale = np.abs(py[:, :3]).max(axis=0)
+    assert np.all(np.abs(c32[:, :3] - py[:, :3]).max(axis=0) <= FLOAT_RTOL * scale)
+    assert np.mean(c32[:, 3] != py[:, 3]) < 0.01  # saturation flags may flip right at a bound
+
+
+def test_generation_is_byte_identical(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    gen.generate(PARAMS[:1], a)
+    gen.generate(PARAMS[:1], b)
+    assert gen.tree_text(a) == gen.tree_text(b)
+
+
+def test_every_file_has_banner_and_op_count(generated):
+    for path in PARAMS:
+        p = load(path)
+        for rel in gen.FILES:
+            head = (generated / path.stem / rel).read_text().splitlines()[:2]
+            assert "DO NOT EDIT" in head[0] and p.sha256[:16] in head[0]
+            assert "operations" in head[1]
+        c = (generated / path.stem / "c" / "balance.c").read_text()
+        for eq in ("Eq. 11, 16", "Eq. 7, 10", "Eq. 13-15", "Eq. 20", "Eq. 37", "Eq. 18"):
+            assert f"/* {eq}:" in c
+
+
+def test_float_build_has_no_double_literal_or_call(generated):
+    c = (generated / "scenario1" / "c" / "balance.c").read_text()
+    body = c.split("#endif", 1)[1]
+    for call in ("fmin(", "fmax(", "fabs(", "sqrt("):
+        assert call not in body.replace("BALANCE_F", "")
+    import re
+
+    assert not re.search(r"(?<![\w(])\d+\.\d+(?![\w)])", body.split("void balance_init")[1])
+
+
+def test_failed_generation_leaves_output_untouched(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    gen.generate(PARAMS, out)
+    before = gen.tree_text(out)
+    calls = {"n": 0}
+    real = gen.compile_check
+
+    def fail_on_third(c_dir):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise gen.CompileError("injected compiler failure")
+        real(c_dir)
+
+    monkeypatch.setattr(gen, "compile_check", fail_on_third)
+    changed = tmp_path / "changed.toml"
+    changed.write_text(PARAMS[0].read_text().replace("b = 4.0", "b = 5.0"))
+    with pytest.raises(gen.CompileError):
+        gen.generate([changed, *PARAMS], out)
+    assert gen.tree_text(out) == before
+
+
+def test_bad_params_leave_output_untouched(tmp_path):
+    out = tmp_path / "out"
+    gen.generate(PARAMS[:1], out)
+    before = gen.tree_text(out)
+    bad = tmp_path / "scenario1.toml"
+    bad.write_text(PARAMS[0].read_text().replace("M = 2.0 ", "M = -2.0 "))
+    run_ = subprocess.run([sys.executable, "-m", "sim.cli", "generate", "--params", str(bad),
+                           "--out", str(out)], capture_output=True, text=True, cwd=REPO)
+    assert run_.returncode == 2 and "robot.M" in run_.stderr and "Traceback" not in run_.stderr
+    assert gen.tree_text(out) == before
+
+
+def test_golden_fixture(tmp_path, update_golden):
+    gen.generate([FIXTURE], tmp_path)
+    fresh = gen.tree_text(tmp_path / FIXTURE.stem)
+    if update_golden:
+        shutil.rmtree(GOLDEN, ignore_errors=True)
+        gen.write_tree(GOLDEN, fresh)
+    assert gen.tree_text(GOLDEN) == fresh, "golden files differ: rerun with --update-golden"
+
+
+def test_design_json_is_written(generated):
+    data = json.loads((generated / "scenario1" / "design.json").read_text())
+    assert data["operations_per_step"] > 0 and len(data["K_d"]) == 2

@@ -96,6 +96,43 @@ def _lines(model: str) -> list[tuple[str, object]]:
     return lines
 
 
+PLANT_INPUTS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h",
+                "theta", "theta_dot", "y", "y_dot", "u_c")
+
+
+def _plant_source(model: str) -> str:
+    """Mass matrix, forcing and (derived model) energies as numpy code, for the simulator."""
+    import sympy as sp
+    from sympy.printing.numpy import NumPyPrinter
+
+    from derive.lagrange import derived_model
+    from derive.published import eq9_model
+
+    mech = eq9_model() if model == "paper" else derived_model()
+    printer = NumPyPrinter({"fully_qualified_modules": True})
+    entries = {"M11": mech.mass[0, 0], "M12": mech.mass[0, 1], "M21": mech.mass[1, 0],
+               "M22": mech.mass[1, 1], "f1": mech.forcing[0], "f2": mech.forcing[1],
+               "T": mech.kinetic if mech.kinetic is not None else sp.Integer(0),
+               "V": mech.potential if mech.potential is not None else sp.Integer(0)}
+    zero = "0.0 * theta"
+    lines = [f"def plant_{model}({', '.join(PLANT_INPUTS)}):"]
+    for name, expr in entries.items():
+        code = printer.doprint(sp.sympify(expr))
+        lines.append(f"    {name} = {code} + {zero}")
+    lines.append("    return " + ", ".join(entries))
+    return "import numpy\n\n\n" + "\n".join(lines) + "\n"
+
+
+def plant(model: str) -> Callable[..., tuple]:
+    """(M11, M12, M21, M22, f1, f2, T, V) of a plant: 'paper' is Eq. 9, 'derived' Euler-Lagrange."""
+    if model not in MODELS:
+        raise ValueError(f"unknown plant {model!r}; expected one of {MODELS}")
+    namespace: dict[str, object] = {}
+    source = _cached(f"plant-{model}", lambda: _plant_source(model))
+    exec(compile(source, f"<plant {model}>", "exec"), namespace)
+    return namespace[f"plant_{model}"]  # type: ignore[return-value]
+
+
 def _python_source(model: str) -> str:
     import sympy as sp
 
@@ -114,11 +151,11 @@ def cache_dir() -> Path:
     return root / "uxa90-balance"
 
 
-def _cached_source(model: str) -> str:
-    path = cache_dir() / f"program-{model}-{derivation_hash()[:16]}.py"
+def _cached(name: str, build: Callable[[], str]) -> str:
+    path = cache_dir() / f"{name}-{derivation_hash()[:16]}.py"
     if path.exists():
         return path.read_text()
-    source = "import math\n\n\n" + _python_source(model)
+    source = build()
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as tmp:
         tmp.write(source)
@@ -130,5 +167,6 @@ def evaluator(model: str) -> Callable[..., dict[str, float]]:
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; expected one of {MODELS}")
     namespace: dict[str, object] = {}
-    exec(compile(_cached_source(model), f"<design program {model}>", "exec"), namespace)
+    source = _cached(f"program-{model}", lambda: "import math\n\n\n" + _python_source(model))
+    exec(compile(source, f"<design program {model}>", "exec"), namespace)
     return namespace[f"evaluate_{model}"]  # type: ignore[return-value]

@@ -56,3 +56,11 @@ def published_model() -> MechanicalModel:
     return MechanicalModel("paper", mass, forcing)
 
 
+
+
+def eq9_model() -> MechanicalModel:
+    """Eq. 9 (Eq. 6 with Eq. 8) in mass-matrix form: the paper's plant for the simulator."""
+    coupling = sp.expand(eq6_theta_dd).coeff(y_dd)
+    mass = sp.Matrix([[1, -coupling], [0, 1]])
+    forcing = sp.Matrix([sp.expand(eq6_theta_dd - coupling * y_dd), eq8_y_dd])
+    return MechanicalModel("paper-eq9", mass, forcing)

@@ -26,13 +26,11 @@ def generated_folder(params: Path, out: Path | None = None) -> Path:
 
 
 def cmd_sil(args: argparse.Namespace) -> int:
-    from derive.params import load
     from sim.sil import compare
 
     folder = generated_folder(args.params)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
     result = compare(folder, y_eq, double=args.double)
-    load(args.params)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -41,8 +39,100 @@ def cmd_sil(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setup(args: argparse.Namespace):  # noqa: ANN202
+    from derive.params import load
+    from sim.simulate import Setup
+
+    return Setup(params=load(args.params), generated=generated_folder(args.params),
+                 plant=args.plant, loop=args.loop, duration=args.duration,
+                 theta0_deg=args.theta0, controller=args.controller,
+                 noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
+                 disturbance=args.disturbance)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from sim.simulate import series, simulate, summary
+
+    setup = _setup(args)
+    result = simulate(setup)
+    out = {"params": str(args.params), "design": args.design, "plant": args.plant,
+           "loop": args.loop, "controller": args.controller, "duration": args.duration,
+           "theta0_deg": args.theta0, **summary(result, 0, args.theta0)}
+    if args.series:
+        out["series"] = series(result)
+    if args.plot:
+        from sim.figures import plot_run
+
+        out["plot"] = str(plot_run(result, setup, args.plot))
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for k, v in out.items():
+            if k != "series":
+                print(f"{k}: {v}")
+    return 0
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    from derive.params import load
+    from sim.cli import shipped_params
+    from sim.figures import plot_run
+    from sim.simulate import LOOPS, PLANTS, Setup, simulate
+
+    for path in shipped_params():
+        for plant in PLANTS:
+            for loop in LOOPS:
+                setup = Setup(params=load(path), generated=generated_folder(path), plant=plant,
+                              loop=loop, duration=args.duration)
+                print(plot_run(simulate(setup), setup, args.out))
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from sim.sweep import sweep
+
+    result = sweep(_setup(args), args.runs, args.seed)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for k, v in result.items():
+            print(f"{k}: {v}")
+    return 0
+
+
+def _add_sim_options(p: argparse.ArgumentParser) -> None:
+    from sim.simulate import LOOPS, PLANTS
+
+    p.add_argument("--params", type=Path, required=True)
+    p.add_argument("--design", choices=["paper"], default="paper")
+    p.add_argument("--plant", choices=PLANTS, default="derived")
+    p.add_argument("--loop", choices=LOOPS, default="coupled")
+    p.add_argument("--duration", type=float, default=10.0, help="s")
+    p.add_argument("--theta0", type=float, default=2.0, help="initial tilt, degrees (default 2)")
+    p.add_argument("--controller", choices=["python", "c"], default="python")
+    p.add_argument("--noise-theta", type=float, default=0.0, help="tilt noise, degrees (1 sigma)")
+    p.add_argument("--noise-y", type=float, default=0.0, help="cart position noise, m (1 sigma)")
+    p.add_argument("--disturbance", type=float, default=0.0, help="constant force on the cart, N")
+
+
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "sil", cmd_sil, "run the generated C (host) and Python on one 10 s input sequence")
     p.add_argument("--params", type=Path, required=True)
     p.add_argument("--double", action="store_true", help="compare the double build of the C")
+    p.add_argument("--json", action="store_true")
+
+    p = add(sub, "simulate", cmd_simulate, "simulate a generated controller on a plant")
+    _add_sim_options(p)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--series", action="store_true", help="add the time series to the JSON")
+    p.add_argument("--plot", type=Path, help="write a PNG of the run into this folder")
+
+    p = add(sub, "figures", cmd_figures, "PNGs of every scenario, both loops, both plants")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--duration", type=float, default=10.0)
+
+    p = add(sub, "sweep", cmd_sweep, "Monte-Carlo runs around a parameter file (vectorised)")
+    _add_sim_options(p)
+    p.add_argument("--runs", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")

@@ -1,0 +1,69 @@
+"""Plants for the simulator, vectorised over runs: x has shape (n, 4) = theta, theta_dot, y, y_dot.
+
+`paper` is the published Eq. 9; `derived` the full nonlinear Euler-Lagrange model
+(I_c, h and every coupling term). Both come from derive/ (derive/program.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from derive.program import plant
+
+ROBOT_KEYS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
+
+
+@dataclass
+class Plant:
+    name: str
+    robot: dict[str, np.ndarray | float]
+
+    def __post_init__(self) -> None:
+        self._terms = plant(self.name)
+        self._robot_args = tuple(self.robot[k] for k in ROBOT_KEYS)
+
+    def terms(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+        return self._terms(*self._robot_args, x[:, 0], x[:, 1], x[:, 2], x[:, 3], u)
+
+    def coupled(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The real closed loop: M(q) q_dd = f(q, q_dot, u) for both coordinates."""
+        M11, M12, M21, M22, f1, f2, _, _ = self.terms(x, u)
+        det = M11 * M22 - M12 * M21
+        theta_dd = (M22 * f1 - M12 * f2) / det
+        y_dd = (M11 * f2 - M21 * f1) / det
+        return np.column_stack([x[:, 1], theta_dd, x[:, 3], y_dd])
+
+    def cascade(self, x: np.ndarray, u: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
+        """The paper's cascade: the pendulum sees the cart exactly at y_ref (held, so y_dd = 0
+        between samples; the jump at a sample is applied by `cascade_kick`); the real cart is
+        driven by u_c and feels the pendulum, but never acts back on it."""
+        ideal = np.column_stack([x[:, 0], x[:, 1], y_ref, np.zeros_like(y_ref)])
+        M11, M12, M21, M22, f1, f2, _, _ = self.terms(ideal, u)
+        theta_dd = f1 / M11
+        _, _, _, _, _, f2_real, _, _ = self.terms(x, u)
+        y_dd = (f2_real - M21 * theta_dd) / M22
+        return np.column_stack([x[:, 1], theta_dd, x[:, 3], y_dd])
+
+    def feedthrough(self, x: np.ndarray) -> np.ndarray:
+        """beta = -M12/M11 at theta = 0: Eq. 10's L/g*v_dd term, so lam*v = beta*(y - y_eq).
+
+        Eq. 12 keeps X1 = theta - lam*v continuous while v is held, so in the paper's
+        cascade the tilt carries the feed-through beta*(y_ref - y_eq) of the reference.
+        """
+        at_rest = np.column_stack([np.zeros(len(x)), np.zeros(len(x)), x[:, 2], np.zeros(len(x))])
+        M11, M12, *_ = self.terms(at_rest, np.zeros(len(x)))
+        return -M12 / M11
+
+    def energy(self, x: np.ndarray) -> np.ndarray:
+        *_, T, V = self.terms(x, np.zeros(x.shape[0]))
+        return T + V
+
+
+def rk4(f, x: np.ndarray, dt: float) -> np.ndarray:  # noqa: ANN001
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

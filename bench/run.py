@@ -1,0 +1,76 @@
+"""Benchmarks (numbers printed, never asserted): design, generate, check, and the simulator.
+
+    .venv/bin/python bench/run.py [--runs 1000] [--ivp-runs 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+BALANCE = [sys.executable, "-m", "sim.cli"]
+
+
+def wall(cmd: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run(cmd, cwd=REPO, check=True, capture_output=True)
+    return time.perf_counter() - start
+
+
+def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
+    """The same coupled runs, each integrated on its own with solve_ivp between samples."""
+    from scipy.integrate import solve_ivp
+
+    from sim.controllers import python_controller
+    from sim.plant import Plant
+
+    p = setup.params
+    start = time.perf_counter()
+    for i in range(runs):
+        robot = {k: np.array([getattr(p, k)]) for k in ("L", "m", "M", "y_m", "b", "g", "I_c", "h")}
+        plant = Plant("derived", robot)
+        ctrl = python_controller(setup.generated)
+        x = np.array([np.deg2rad(2.0 + 0.001 * i), 0.0, p.m * p.y_m / p.M, 0.0])
+        for _ in range(int(round(setup.duration / p.Ts))):
+            u, *_ = ctrl.step(x[0], x[2], x[3])
+            sol = solve_ivp(lambda _t, s: plant.coupled(s[None, :], np.array([u]))[0],  # noqa: B023
+                            (0.0, p.Ts), x, rtol=1e-8, atol=1e-10)
+            x = sol.y[:, -1]
+            if abs(x[0]) > np.deg2rad(30.0):
+                break
+    return (time.perf_counter() - start) / runs
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--ivp-runs", type=int, default=10)
+    args = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    from derive.params import load
+    from sim.simulate import Setup, simulate
+
+    params = REPO / "params" / "scenario1.toml"
+    print(f"balance design (warm cache): {wall([*BALANCE, 'design', '--params', str(params), '--json']):.2f} s")
+    print(f"balance generate (4 files): {wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
+    print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
+    setup = Setup(params=load(params), generated=REPO / "generated" / "scenario1",
+                  plant="derived", loop="coupled", duration=10.0, runs=args.runs,
+                  theta0=np.deg2rad(2.0 + 0.001 * np.arange(args.runs)))
+    start = time.perf_counter()
+    simulate(setup)
+    vec = time.perf_counter() - start
+    print(f"vectorised: {args.runs} coupled 10 s runs in {vec:.2f} s")
+    per_run = one_by_one_solve_ivp(setup, args.ivp_runs)
+    print(f"solve_ivp one by one: {per_run:.3f} s per run (mean of {args.ivp_runs}; runs stop when "
+          f"they fall), {per_run * args.runs:.1f} s for {args.runs}; ratio {per_run * args.runs / vec:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

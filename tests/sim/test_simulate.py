@@ -1,0 +1,83 @@
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from derive.params import load
+from sim.simulate import Setup, simulate, summary
+
+from ..conftest import PARAMS, REPO
+
+GOLDEN = Path(__file__).parent / "golden" / "scenario1_cascade_paper.csv"
+COLUMNS = ("t", "theta", "X1", "y", "y_ref", "u_c")
+
+
+def _scenario1(**kw) -> Setup:
+    return Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "scenario1", **kw)
+
+
+def test_golden_cascade_run(update_golden):
+    """A functional change indicator: the scenario-1 cascade on the paper plant, every 0.1 s."""
+    r = simulate(_scenario1(plant="paper", loop="cascade", duration=3.0))
+    rows = np.column_stack([getattr(r, c)[:, 0] if c != "t" else r.t for c in COLUMNS])[::10]
+    if update_golden:
+        GOLDEN.parent.mkdir(parents=True, exist_ok=True)
+        with GOLDEN.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(COLUMNS)
+            w.writerows([[f"{v:.12e}" for v in row] for row in rows])
+    with GOLDEN.open() as fh:
+        data = list(csv.reader(fh))
+    assert tuple(data[0]) == COLUMNS
+    golden = np.array(data[1:], dtype=float)
+    np.testing.assert_allclose(rows, golden, rtol=1e-8, atol=1e-12)
+
+
+def test_python_and_c_controllers_give_the_same_run():
+    a = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, controller="python"))
+    b = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, controller="c"))
+    assert np.abs(a.theta - b.theta).max() < 1e-4
+    assert summary(a)["fell"] == summary(b)["fell"]
+
+
+def test_vectorised_runs_match_single_runs():
+    theta0 = np.deg2rad([1.0, 2.0, -1.5])
+    many = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, runs=3, theta0=theta0))
+    for i, th in enumerate(theta0):
+        one = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, theta0=[th]))
+        np.testing.assert_allclose(many.theta[:, i], one.theta[:, 0], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("plant", ["paper", "derived"])
+def test_published_controller_does_not_hold_the_robot_coupled(plant):
+    """Reported as found: the paper's controller on the real (coupled) loop."""
+    s = summary(simulate(_scenario1(plant=plant, loop="coupled", duration=5.0)))
+    assert s["fell"] is True and s["t_fall"] < 5.0
+
+
+def test_cascade_regulates_x1_when_the_cart_is_unconstrained(tmp_path):
+    """The paper's own claim holds in its own cascade once saturation is out of the way."""
+    wide = tmp_path / "wide.toml"
+    text = PARAMS[0].read_text().replace("y_min = 0.0 ", "y_min = -5.0 ")
+    wide.write_text(text.replace("y_max = 0.15", "y_max = 5.0").replace("F_max = 20.0", "F_max = 2000.0"))
+    out = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(wide),
+                          "--plant", "paper", "--loop", "cascade", "--json"],
+                         capture_output=True, text=True, cwd=REPO, check=True)
+    s = json.loads(out.stdout)
+    assert s["fell"] is False and abs(s["X1_final"]) < 1e-6 and s["settling_time"] is not None
+    assert s["y_range"][0] < 0.0  # Eq. 18's negative DC gain sends the real cart the other way
+
+
+def test_simulate_json_keys():
+    out = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+                          "--plant", "paper", "--loop", "cascade", "--duration", "0.5", "--json",
+                          "--series"], capture_output=True, text=True, cwd=REPO, check=True)
+    s = json.loads(out.stdout)
+    for key in ("fell", "t_fall", "settling_time", "max_abs_theta", "theta_final", "X1_final",
+                "y_range", "max_abs_u", "series"):
+        assert key in s
+    assert len(s["series"]["t"]) == 50

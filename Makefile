@@ -29,10 +29,31 @@ toolchain:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 
+STEM = $(basename $(notdir $(PARAMS)))
+
 demo: setup
 	$(BALANCE) audit
 	$(BALANCE) design --params $(PARAMS) --model paper
 	$(BALANCE) design --params $(PARAMS) --model derived
+	$(BALANCE) generate
+	$(BALANCE) check
+	$(BALANCE) sil --params $(PARAMS) --json
+	@for plant in paper derived; do for loop in cascade coupled; do \
+	  echo "== simulate $(STEM): $$plant plant, $$loop loop"; \
+	  $(BALANCE) simulate --params $(PARAMS) --plant $$plant --loop $$loop --plot figures; \
+	done; done
+	$(BALANCE) firmware --params $(PARAMS)
+	$(BALANCE) pil --params $(PARAMS) --json
+
+# Flash the flight image to an STM32F405 board on an ST-Link (openocd, or st-flash).
+flash: setup
+	$(BALANCE) firmware --params $(PARAMS)
+	@if command -v openocd >/dev/null; then \
+	  openocd -f interface/stlink.cfg -f target/stm32f4x.cfg \
+	    -c "program build/$(STEM)/balance.elf verify reset exit"; \
+	elif command -v st-flash >/dev/null; then \
+	  st-flash --reset write build/$(STEM)/balance.bin 0x08000000; \
+	else echo "install openocd or stlink-tools (apt-get install openocd)"; exit 2; fi
 
 test: setup
 	$(VENV)/bin/ruff check derive codegen sim tests

@@ -35,6 +35,19 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_firmware(args: argparse.Namespace) -> int:
+    from codegen.firmware import build
+    from sim.cli import GENERATED_DIR, REPO
+    from sim.commands import generated_folder
+
+    for path in _param_files(args):
+        folder = generated_folder(path) if args.params else GENERATED_DIR / path.stem
+        image = build(folder, (args.out or REPO / "build") / folder.name)
+        print(f"{image.elf}: text {image.text} data {image.data} bss {image.bss} "
+              f"(+ {image.bin.name}, {image.hex.name})")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     from sim.cli import GENERATED_DIR
 
@@ -45,3 +58,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
 
     p = add(sub, "check", cmd_check, "regenerate and diff against the committed generated/")
     p.add_argument("--params", type=Path, nargs="+", action="extend")
+
+    p = add(sub, "firmware", cmd_firmware, "cross-compile the flight image for the actuator board")
+    p.add_argument("--params", type=Path, nargs="+", action="extend")
+    p.add_argument("--out", type=Path, help="build folder (default build/)")

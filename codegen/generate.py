@@ -29,7 +29,10 @@ THETA_VALID = 1.5707963267948966
 RAIL_MARGIN = 0.02
 Y_DOT_VALID = 10.0
 FILES = {"c/balance.h": "balance.h.jinja", "c/balance.c": "balance.c.jinja",
-         "python/balance_controller.py": "balance_controller.py.jinja"}
+         "python/balance_controller.py": "balance_controller.py.jinja",
+         **{f"firmware/{name}": f"firmware/{name}.jinja" for name in
+            ("startup.c", "linker.ld", "hal.h", "hal_board.c", "main.c", "pil_main.c")}}
+CORE_CLOCK_HZ = 168_000_000  # STM32F405 at its rated HCLK
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,7 @@ def context(d: Design, derivation: str) -> dict[str, object]:
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
         "theta_valid": _literal(THETA_VALID), "y_valid_min": _literal(p.y_min - RAIL_MARGIN),
         "y_valid_max": _literal(p.y_max + RAIL_MARGIN), "y_dot_valid": _literal(Y_DOT_VALID),
+        "core_clock_hz": CORE_CLOCK_HZ, "control_hz": round(1.0 / p.Ts),
     }
 
 

@@ -100,6 +100,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_pil(args: argparse.Namespace) -> int:
+    from sim.cli import REPO
+    from sim.pil import pil
+
+    folder = generated_folder(args.params)
+    y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
+    result = pil(folder, y_eq, REPO / "build" / folder.name / "pil")
+    result.pop("objdump")
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for k, v in result.items():
+            print(f"{k}: {v}")
+    return 0
+
+
 def _add_sim_options(p: argparse.ArgumentParser) -> None:
     from sim.simulate import LOOPS, PLANTS
 
@@ -130,6 +146,10 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "figures", cmd_figures, "PNGs of every scenario, both loops, both plants")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--duration", type=float, default=10.0)
+
+    p = add(sub, "pil", cmd_pil, "run the controller on the Cortex-M4F under QEMU vs the host build")
+    p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
+    p.add_argument("--json", action="store_true")
 
     p = add(sub, "sweep", cmd_sweep, "Monte-Carlo runs around a parameter file (vectorised)")
     _add_sim_options(p)

@@ -12,11 +12,12 @@ typedef double balance_real_t;
 typedef float balance_real_t;
 #endif
 
-#define BALANCE_TS_S 0.01           /* s, the period balance_step must be called at */
-#define BALANCE_Y_EQ_M 0.08199999999999999       /* m, Eq. 7 */
-#define BALANCE_Y_MIN_M 0.0     /* m, y_ref lower bound */
-#define BALANCE_Y_MAX_M 0.15     /* m, y_ref upper bound */
-#define BALANCE_F_MAX_N 20.0     /* N, |u_c| bound */
+#define BALANCE_TS_S 0.01f           /* s, the period balance_step must be called at */
+#define BALANCE_CONTROL_HZ 100u     /* 1/Ts */
+#define BALANCE_Y_EQ_M 0.08199999999999999f       /* m, Eq. 7 */
+#define BALANCE_Y_MIN_M 0.0f     /* m, y_ref lower bound */
+#define BALANCE_Y_MAX_M 0.15f     /* m, y_ref upper bound */
+#define BALANCE_F_MAX_N 20.0f     /* N, |u_c| bound */
 
 /* status bits */
 #define BALANCE_STATUS_INPUT_NONFINITE 0x01u /* NaN or Inf in an input: u_c = 0, state held */

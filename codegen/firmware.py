@@ -1,0 +1,90 @@
+"""Cross-compile generated/<stem>/firmware with Debian's arm-none-eabi toolchain.
+
+Two images: the flight image (SysTick control loop, HAL) and the processor-in-the-loop
+image (semihosting file I/O). Outputs ELF, .bin and .hex into the build folder.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+TARGETS = {
+    "cortex-m4f": ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"],
+}
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
+          "-ffunction-sections", "-fdata-sections", "-ffp-contract=off"]
+
+
+class ToolchainMissing(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class Image:
+    elf: Path
+    bin: Path
+    hex: Path
+    text: int
+    data: int
+    bss: int
+
+
+def tool(name: str) -> str:
+    path = shutil.which(f"arm-none-eabi-{name}")
+    if path is None:
+        raise ToolchainMissing(f"arm-none-eabi-{name} not found: install gcc-arm-none-eabi and "
+                               "libnewlib-arm-none-eabi (make setup does)")
+    return path
+
+
+def _run(cmd: list[str]) -> str:
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[:2])} ...: {run.stderr.strip()[:2000]}")
+    return run.stdout
+
+
+def size(elf: Path) -> tuple[int, int, int]:
+    out = _run([tool("size"), str(elf)]).splitlines()[1].split()
+    return int(out[0]), int(out[1]), int(out[2])
+
+
+def build(generated: Path, out: Path, pil: bool = False, target: str = "cortex-m4f") -> Image:
+    fw, c = generated / "firmware", generated / "c"
+    out.mkdir(parents=True, exist_ok=True)
+    name = "pil" if pil else "balance"
+    sources = [fw / "startup.c", c / "balance.c"]
+    if pil:
+        sources.append(fw / "pil_main.c")
+        link = ["-DBALANCE_SEMIHOSTING", "--specs=rdimon.specs", "-Wl,--start-group", "-lc",
+                "-lrdimon", "-lm", "-Wl,--end-group"]
+    else:
+        sources += [fw / "main.c", fw / "hal_board.c"]
+        link = ["--specs=nano.specs", "-lm"]
+    elf = out / f"{name}.elf"
+    _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-nostartfiles", "-I", str(c), "-I", str(fw),
+          "-T", str(fw / "linker.ld"), "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map",
+          *map(str, sources), *link, "-o", str(elf)])
+    _run([tool("objcopy"), "-O", "binary", str(elf), str(out / f"{name}.bin")])
+    _run([tool("objcopy"), "-O", "ihex", str(elf), str(out / f"{name}.hex")])
+    text, data, bss = size(elf)
+    return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss)
+
+
+def symbols(elf: Path) -> dict[str, tuple[int, int]]:
+    """name -> (address, size) of every function symbol."""
+    table = {}
+    for line in _run([tool("nm"), "-S", "--defined-only", str(elf)]).splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tT":
+            table[parts[3]] = (int(parts[0], 16), int(parts[1], 16))
+    return table
+
+
+def double_precision_routines(elf: Path) -> list[str]:
+    names = _run([tool("nm"), str(elf)])
+    return sorted(set(re.findall(r"__aeabi_d\w+", names)))

@@ -1,0 +1,60 @@
+"""Processor in the loop under QEMU: real cross compiler, real emulator (no skipping)."""
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.firmware import build, double_precision_routines
+from sim.pil import PilFailure, _run_qemu, pil
+
+from ..conftest import REPO
+
+GENERATED = REPO / "generated" / "scenario1"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    return pil(GENERATED, 0.10045, tmp_path_factory.mktemp("pil"))
+
+
+def test_target_is_bit_exact_with_host_build(report):
+    assert report["bit_exact_vs_host"] and report["max_abs_diff_vs_host"] == 0.0
+
+
+def test_target_matches_python_within_float_tolerance(report):
+    assert report["max_abs_diff_vs_python"] < 1e-3 * 20.0  # of the +-F_max force scale
+
+
+def test_no_double_precision_soft_float(report):
+    assert report["double_precision_routines"] == []
+
+
+def test_measured_goals(report):
+    assert 0 < report["instructions_per_step"] <= 400
+    assert report["controller_flash_bytes"] <= 2048
+    assert report["state_bytes"] <= 128
+
+
+def test_every_scenario_flight_image_builds(tmp_path):
+    for stem in ("scenario1", "scenario2", "scenario3", "scenario4"):
+        image = build(REPO / "generated" / stem, tmp_path / stem)
+        assert image.bin.stat().st_size > 0 and image.hex.read_text().startswith(":")
+        assert double_precision_routines(image.elf) == []
+
+
+def test_a_failing_image_ends_with_a_status_not_a_hang(tmp_path):
+    image = build(GENERATED, tmp_path, pil=True)
+    with tempfile.TemporaryDirectory() as empty, pytest.raises(PilFailure, match="exit status"):
+        _run_qemu(image.elf, Path(empty), [])  # no pil_in.bin: main returns 2
+
+
+def test_instruction_count_is_repeatable(report, tmp_path):
+    from sim.pil import instructions_per_step
+    from sim.sil import input_sequence
+
+    image = build(GENERATED, tmp_path, pil=True)
+    again = instructions_per_step(image.elf, input_sequence(0.10045)[:100], tmp_path)
+    assert again == report["instructions_per_step"]
+    assert np.isfinite(again)

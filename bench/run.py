@@ -57,7 +57,8 @@ def main() -> None:
     from sim.simulate import Setup, simulate
 
     params = REPO / "params" / "scenario1.toml"
-    print(f"balance design (warm cache): {wall([*BALANCE, 'design', '--params', str(params), '--json']):.2f} s")
+    design_cmd = [*BALANCE, 'design', '--params', str(params), '--json']
+    print(f"balance design (warm cache): {wall(design_cmd):.2f} s")
     print(f"balance generate (4 files): {wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
     setup = Setup(params=load(params), generated=REPO / "generated" / "scenario1",

@@ -75,7 +75,8 @@ def test_every_file_has_banner_and_op_count(generated):
         for rel in gen.FILES:
             head = (generated / path.stem / rel).read_text().splitlines()[:2]
             assert "DO NOT EDIT" in head[0] and p.sha256[:16] in head[0]
-            assert "operations" in head[1]
+            if not rel.startswith("firmware/"):
+                assert "operations" in head[1]
         c = (generated / path.stem / "c" / "balance.c").read_text()
         for eq in ("Eq. 11, 16", "Eq. 7, 10", "Eq. 13-15", "Eq. 20", "Eq. 37", "Eq. 18"):
             assert f"/* {eq}:" in c

@@ -119,7 +119,8 @@ def write_tree(root: Path, files: dict[str, str]) -> None:
 
 def generate(param_files: list[Path], out: Path, model: str = "paper") -> list[Path]:
     """Render everything first; replace the output folders only when every stage succeeded."""
-    rendered = {load(path).stem: render(load(path), model) for path in param_files}
+    loaded = [load(path) for path in param_files]
+    rendered = {p.stem: render(p, model) for p in loaded}
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
     try:

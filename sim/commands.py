@@ -107,7 +107,6 @@ def cmd_pil(args: argparse.Namespace) -> int:
     folder = generated_folder(args.params)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
     result = pil(folder, y_eq, REPO / "build" / folder.name / "pil")
-    result.pop("objdump")
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.firmware import build, double_precision_routines, symbols, tool
+from codegen.firmware import build, double_precision_routines, symbols
 from sim.controllers import CController, python_controller
 from sim.sil import input_sequence, run
 
@@ -87,5 +87,4 @@ def pil(generated: Path, y_eq: float, build_dir: Path | None = None,
         "state_bytes": 4 * len(python_controller(generated).state()),
         "double_precision_routines": double_precision_routines(image.elf)
         + double_precision_routines(flight.elf),
-        "objdump": tool("objdump"),
     }

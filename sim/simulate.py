@@ -84,10 +84,10 @@ class _ScalarAsVector:
     def __init__(self, ctrl: CController) -> None:
         self.ctrl = ctrl
 
-    def snapshot(self) -> bytes:
+    def state(self) -> bytes:
         return bytes(self.ctrl.state)
 
-    def restore(self, saved: bytes) -> None:
+    def set_state(self, saved: bytes) -> None:
         ctypes.memmove(ctypes.addressof(self.ctrl.state), saved, len(saved))
 
     def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
@@ -106,33 +106,22 @@ def _gains(ctrl) -> np.ndarray:  # noqa: ANN001
                             for k in ("k_x1", "k_x2", "k_r")])
 
 
-def _snapshot(ctrl) -> object:  # noqa: ANN001
-    if isinstance(ctrl, _ScalarAsVector):
-        return ctrl.snapshot()
-    return ctrl.state()
-
-
-def _restore(ctrl, saved) -> None:  # noqa: ANN001
-    if isinstance(ctrl, _ScalarAsVector):
-        ctrl.restore(saved)
-        return
-    ctrl.set_state(saved)
-
-
 def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas):  # noqa: ANN001, ANN202
-    """Eq. 12's Y = X1 + lam*v holds at the same instant the controller acts, as in the
+    """Both controller kinds offer state()/set_state(), so the probes can be undone.
+
+    Eq. 12's Y = X1 + lam*v holds at the same instant the controller acts, as in the
     paper's continuous simulation: solve theta = X1 + beta*(y_ref(theta) - y_eq) for theta.
     y_ref is affine in theta until it saturates, so two probes and one secant step are
     exact; the probes run on a saved copy of the controller state."""
-    saved = _snapshot(ctrl)
+    saved = ctrl.state()
     probe = []
     for theta in (X1, X1 + 1e-3):
-        _restore(ctrl, saved)
+        ctrl.set_state(saved)
         probe.append(np.asarray(ctrl.step(theta, y_meas, y_dot_meas)[1], dtype=float))
     slope = (probe[1] - probe[0]) / 1e-3
     y_ref = y_eq + (probe[0] - y_eq) / (1.0 - beta * slope)
     theta = X1 + beta * (y_ref - y_eq)
-    _restore(ctrl, saved)
+    ctrl.set_state(saved)
     return theta, ctrl.step(theta, y_meas, y_dot_meas)
 
 

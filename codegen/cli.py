@@ -13,10 +13,16 @@ def _param_files(args: argparse.Namespace) -> list[Path]:
     return list(args.params) if args.params else shipped_params()
 
 
+def _designs(args: argparse.Namespace) -> tuple[str, ...]:
+    from derive.program import DESIGNS
+
+    return (args.design,) if args.design else DESIGNS
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     from codegen.generate import generate
 
-    for folder in generate(_param_files(args), args.out):
+    for folder in generate(_param_files(args), args.out, _designs(args)):
         print(folder)
     return 0
 
@@ -25,7 +31,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from codegen.generate import drift
     from sim.cli import GENERATED_DIR
 
-    diff = drift(_param_files(args), GENERATED_DIR)
+    diff = drift(_param_files(args), GENERATED_DIR, _designs(args))
     if diff:
         sys.stdout.write(diff)
         print("balance check: generated/ differs from the derivation; run `balance generate`",
@@ -37,28 +43,36 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_firmware(args: argparse.Namespace) -> int:
     from codegen.firmware import build
+    from codegen.generate import folder as output_folder
+    from derive.params import load
     from sim.cli import GENERATED_DIR, REPO
     from sim.commands import generated_folder
 
+    design = args.design or "paper"
     for path in _param_files(args):
-        folder = generated_folder(path) if args.params else GENERATED_DIR / path.stem
-        image = build(folder, (args.out or REPO / "build") / folder.name)
+        rel = output_folder(load(path).stem, design)
+        folder = generated_folder(path, design) if args.params else GENERATED_DIR / rel
+        image = build(folder, (args.out or REPO / "build") / design / rel.name)
         print(f"{image.elf}: text {image.text} data {image.data} bss {image.bss} "
               f"(+ {image.bin.name}, {image.hex.name})")
     return 0
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
+    from derive.program import DESIGNS
     from sim.cli import GENERATED_DIR
 
     p = add(sub, "generate", cmd_generate, "emit the controller as C and Python into generated/")
     p.add_argument("--params", type=Path, nargs="+", action="extend",
                    help="parameter files (default: every file in params/)")
     p.add_argument("--out", type=Path, default=GENERATED_DIR)
+    p.add_argument("--design", choices=DESIGNS, help="one design (default: all three)")
 
     p = add(sub, "check", cmd_check, "regenerate and diff against the committed generated/")
     p.add_argument("--params", type=Path, nargs="+", action="extend")
+    p.add_argument("--design", choices=DESIGNS, help="one design (default: all three)")
 
     p = add(sub, "firmware", cmd_firmware, "cross-compile the flight image for the actuator board")
     p.add_argument("--params", type=Path, nargs="+", action="extend")
+    p.add_argument("--design", choices=DESIGNS, help="paper (default), corrected, ankle-assist")
     p.add_argument("--out", type=Path, help="build folder (default build/)")

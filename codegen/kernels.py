@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 
 import casadi as ca
@@ -37,7 +38,7 @@ def to_casadi(expr: sp.Basic, env: dict[str, ca.SX]) -> ca.SX:
         if exponent == -1:
             return 1 / rec(base)
         if exponent == 2:
-            return ca.sq(rec(base))
+            return rec(base) ** 2
         return rec(base) ** rec(exponent)
     if isinstance(expr, sp.Min):
         return _binary_chain(ca.fmin, [rec(a) for a in expr.args])
@@ -50,6 +51,8 @@ def to_casadi(expr: sp.Basic, env: dict[str, ca.SX]) -> ca.SX:
         if always != sp.true:
             raise UnsupportedExpression(f"Piecewise needs a final True branch: {expr}")
         return ca.if_else(rec(cond), rec(value), rec(otherwise))
+    if isinstance(expr, sp.And):
+        return _binary_chain(ca.logic_and, [rec(a) for a in expr.args])
     relations = {sp.StrictGreaterThan: lambda a, b: a > b, sp.StrictLessThan: lambda a, b: a < b,
                  sp.GreaterThan: lambda a, b: a >= b, sp.LessThan: lambda a, b: a <= b,
                  sp.Unequality: lambda a, b: a != b}
@@ -69,6 +72,6 @@ def block_function(block: Block, outputs: list[str] | None = None) -> ca.Functio
     for name, expr in block.assignments:
         env[name] = to_casadi(expr, env)
     keep = list(block.outputs) if outputs is None else outputs
-    name = "eq_" + block.equation.replace(", ", "_").replace("-", "_")
+    name = "eq_" + "_".join(re.findall(r"[A-Za-z0-9]+", block.equation))
     return ca.Function(name, [env[n] for n in block.inputs], [env[n] for n in keep],
                        list(block.inputs), keep, {"cse": True})

@@ -4,10 +4,14 @@ How each continuous-time piece becomes discrete:
 - Eq. 12-16 (state feedback and minimum-order observer): a direct discrete design on
   the exact zero-order hold of Eq. 12, so the closed-loop poles sit at exp(mu*T_s) and
   the observer pole at exp(s_o*T_s) (derive/observer.py). A zero-order hold of the
-  continuous compensator would move them noticeably at 100 Hz.
+  continuous compensator would move them noticeably at 100 Hz. The ankle loop of the
+  ankle-assist design is the same construction on theta_dd = c*theta + tau/J0.
 - Eq. 18 (reference model): exact zero-order hold, r held over the sample.
 - Eq. 37 (adaptive laws): forward Euler, the integral of the law over one sample
   with e, X and r held; it keeps the update a function of the current sample only.
+  The toolchain's own designs bound it with the Lavretsky-Wise projection (element-wise,
+  exact for a diagonal Gamma_x), an optional dead zone on the tracking error and no
+  adaptation while u_c saturates; the paper design keeps the plain law as published.
 The algebraic loop of Eq. 11/16 is solved in closed form (derive/observer.py).
 """
 
@@ -19,9 +23,15 @@ import sympy as sp
 
 from derive.design import Design
 
-STATE = ("eta", "x_m1", "x_m2", "k_x1", "k_x2", "k_r")
+MRAC_STATE = ("x_m1", "x_m2", "k_x1", "k_x2", "k_r")
 INPUTS = ("theta", "y", "y_dot")
-OUTPUTS = ("u_c", "y_ref", "v", "y_ref_saturated", "u_c_saturated")
+OUTPUTS = ("u_c", "y_ref", "v", "tau", "y_ref_saturated", "u_c_saturated", "tau_saturated")
+GAINS = ("k_x1", "k_x2", "k_r")
+
+
+def state_names(d: Design) -> tuple[str, ...]:
+    """The fields of balance_state_t, in order: eta (observer), xi (ankle-assist), the MRAC."""
+    return ("eta", "xi", *MRAC_STATE) if d.ankle else ("eta", *MRAC_STATE)
 
 
 @dataclass(frozen=True)
@@ -44,41 +54,50 @@ class Block:
 
 
 def _clamp(x: sp.Expr, lo: float, hi: float) -> sp.Expr:
-    return sp.Min(sp.Max(x, sp.Float(lo)), sp.Float(hi))
+    return sp.Min(sp.Max(x, _f(lo)), _f(hi))
 
 
 def _f(x: float) -> sp.Float:
     return sp.Float(x, 17)
 
 
+def _flag(condition: sp.Basic) -> sp.Expr:
+    return sp.Piecewise((1, condition), (0, True))
+
+
+S = {name: sp.Symbol(name, real=True) for name in
+     ("eta", "xi", *MRAC_STATE, *INPUTS, "v", "y_ref", "v_applied", "X1", "u_c", "u_raw", "ePB",
+      "y_ref_raw", "tau", "tau_raw", "rate", "u_c_saturated",
+      *(f"d_{k}" for k in GAINS))}
+
+
 def initial_state(d: Design) -> dict[str, float]:
     """At rest on the equilibrium; the adaptive gains start at the matching values of Eq. 23."""
-    return {"eta": 0.0, "x_m1": d["y_eq"], "x_m2": 0.0,
-            "k_x1": d["Kx1"], "k_x2": d["Kx2"], "k_r": d["Kr"]}
+    state = {"eta": 0.0, "xi": 0.0, "x_m1": d["y_eq"], "x_m2": 0.0,
+             "k_x1": d["Kx1"], "k_x2": d["Kx2"], "k_r": d["Kr"]}
+    return {name: state[name] for name in state_names(d)}
 
 
-def blocks(d: Design, freeze_when_saturated: bool = False) -> list[Block]:
+def blocks(d: Design) -> list[Block]:
+    first = _ankle_blocks(d) if d.ankle else _backstepping_blocks(d)
+    return [*first, *_mrac_blocks(d)]
+
+
+def _backstepping_blocks(d: Design) -> list[Block]:
     p = d.params
-    S = {name: sp.Symbol(name, real=True) for name in
-         (*STATE, *INPUTS, "v", "y_ref", "v_applied", "X1", "u_c", "u_raw", "ePB", "y_ref_raw")}
     k1, k2, K_e = d["k1_d"], d["k2_d"], d["K_e_d"]
     feedback = k1 + k2 * K_e
     loop = 1.0 - d["lam"] * feedback
-    y_ref_raw = _f(d["y_eq"]) + S["v"] / _f(d["alpha"])
-    saturated_u = sp.Piecewise((1, sp.Abs(S["u_raw"]) > _f(p.F_max)), (0, True))
-    ePB = (_f(d["P12"]) * (S["y"] - S["x_m1"]) + _f(d["P22"]) * (S["y_dot"] - S["x_m2"])) / _f(p.M)
-    g11, g12, g22 = p.Gamma_x[0][0], p.Gamma_x[0][1], p.Gamma_x[1][1]
-    rate = (1 - saturated_u) if freeze_when_saturated else 1
-    Ts, r = _f(p.Ts), S["y_ref"]
-    Phi_m, Gamma_m = d.Phi_m, d.Gamma_m
     return [
         Block("11, 16", "state feedback v = -K x_hat with X1 = theta - lam*v solved for v", (
             ("v", (-_f(feedback) * S["theta"] - _f(k2) * S["eta"]) / _f(loop)),
+            ("tau", sp.Integer(0)),
+            ("tau_saturated", sp.Integer(0)),
         )),
         Block("7, 10", "cart reference from v = alpha*(y - y_eq), saturated to the travel", (
-            ("y_ref_raw", y_ref_raw),
+            ("y_ref_raw", _f(d["y_eq"]) + S["v"] / _f(d["alpha"])),
             ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
-            ("y_ref_saturated", sp.Piecewise((1, sp.Ne(S["y_ref"], S["y_ref_raw"])), (0, True))),
+            ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))),
             ("v_applied", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
         )),
         Block("13-15", "minimum-order observer update (Ogata, no measurement derivative)", (
@@ -86,18 +105,54 @@ def blocks(d: Design, freeze_when_saturated: bool = False) -> list[Block]:
             ("eta_next", _f(d["obs_x2"]) * (S["eta"] + _f(K_e) * S["X1"])
              + _f(d["obs_x1"]) * S["X1"] + _f(d["obs_v"]) * S["v_applied"]),
         )),
+    ]
+
+
+def _ankle_blocks(d: Design) -> list[Block]:
+    p = d.params
+    tau_max = d["tau_max"]
+    xi_lo, xi_hi = p.y_min - d["y_eq"], p.y_max - d["y_eq"]
+    return [
+        Block("12, 16 (ankle)", "ankle torque tau = -K_a [theta, theta_dot_hat], inside the sole", (
+            ("tau_raw", -_f(d["k1_d_a"]) * S["theta"]
+             - _f(d["k2_d_a"]) * (S["eta"] + _f(d["K_e_d_a"]) * S["theta"])),
+            ("tau", _clamp(S["tau_raw"], -tau_max, tau_max)),
+            ("tau_saturated", _flag(sp.Ne(S["tau"], S["tau_raw"]))),
+        )),
+        Block("13-15 (ankle)", "minimum-order observer of theta_dot (Ogata)", (
+            ("eta_next", _f(d["obs_x2_a"]) * (S["eta"] + _f(d["K_e_d_a"]) * S["theta"])
+             + _f(d["obs_x1_a"]) * S["theta"] + _f(d["obs_v_a"]) * S["tau"]),
+        )),
+        Block("7", "static balance: xi integrates the ankle torque into y_ref = y_eq + xi", (
+            ("y_ref_raw", _f(d["y_eq"]) + S["xi"]),
+            ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
+            ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))),
+            ("v", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
+            ("xi_next", _clamp(S["xi"] + _f(p.Ts * d["k_b"]) * S["tau"], xi_lo, xi_hi)),
+        )),
+    ]
+
+
+def _mrac_blocks(d: Design) -> list[Block]:
+    p = d.params
+    r, Ts = S["y_ref"], _f(p.Ts)
+    Phi_m, Gamma_m = d.Phi_m, d.Gamma_m
+    g11, g12, g22 = p.Gamma_x[0][0], p.Gamma_x[0][1], p.Gamma_x[1][1]
+    ePB = (_f(d["P12"]) * (S["y"] - S["x_m1"]) + _f(d["P22"]) * (S["y_dot"] - S["x_m2"])) / _f(p.M)
+    increments = {  # Eq. 37 integrated over one sample
+        "k_x1": -Ts * (_f(g11) * S["y"] + _f(g12) * S["y_dot"]) * S["ePB"],
+        "k_x2": -Ts * (_f(g12) * S["y"] + _f(g22) * S["y_dot"]) * S["ePB"],
+        "k_r": -Ts * _f(p.Gamma_r) * S["ePB"] * r,
+    }
+    return [
         Block("20", "MRAC control u_c = K_x^T X + K_r r, saturated to +-F_max", (
             ("u_raw", S["k_x1"] * S["y"] + S["k_x2"] * S["y_dot"] + S["k_r"] * r),
             ("u_c", _clamp(S["u_raw"], -p.F_max, p.F_max)),
-            ("u_c_saturated", saturated_u),
+            ("u_c_saturated", _flag(sp.Abs(S["u_raw"]) > _f(p.F_max))),
         )),
-        Block("37", "adaptive laws, forward Euler over T_s", (
+        Block("37", f"adaptive laws, forward Euler over T_s ({d.adaptation()['law']})", (
             ("ePB", ePB),
-            ("k_x1_next", S["k_x1"] - Ts * rate * _f(g11) * S["y"] * S["ePB"]
-             - Ts * rate * _f(g12) * S["y_dot"] * S["ePB"]),
-            ("k_x2_next", S["k_x2"] - Ts * rate * _f(g12) * S["y"] * S["ePB"]
-             - Ts * rate * _f(g22) * S["y_dot"] * S["ePB"]),
-            ("k_r_next", S["k_r"] - Ts * rate * _f(p.Gamma_r) * S["ePB"] * r),
+            *_adaptation(d, increments),
         )),
         Block("18", "reference model, exact zero-order hold", (
             ("x_m1_next", _f(Phi_m[0, 0]) * S["x_m1"] + _f(Phi_m[0, 1]) * S["x_m2"]
@@ -106,3 +161,34 @@ def blocks(d: Design, freeze_when_saturated: bool = False) -> list[Block]:
              + _f(Gamma_m[1, 0]) * r),
         )),
     ]
+
+
+def _adaptation(d: Design, increments: dict[str, sp.Expr]) -> list[tuple[str, sp.Expr]]:
+    if not d.robust_adaptation:
+        return [(f"{k}_next", S[k] + increments[k]) for k in GAINS]
+    p = d.params
+    rate: sp.Expr = sp.Integer(1)
+    if p.freeze_when_saturated:
+        rate = 1 - S["u_c_saturated"]
+    if p.dead_zone > 0.0:
+        rate = rate * _flag(sp.Abs(S["y"] - S["x_m1"]) >= _f(p.dead_zone))
+    out: list[tuple[str, sp.Expr]] = [("rate", rate)]
+    for k, bound in zip(GAINS, p.gain_bounds, strict=True):
+        step = S["rate"] * increments[k]
+        if p.projection:
+            out.append((f"d_{k}", _projected(S[k], step, bound, p.projection_epsilon)))
+            out.append((f"{k}_next", _clamp(S[k] + S[f"d_{k}"], -bound, bound)))
+        else:
+            out.append((f"{k}_next", S[k] + step))
+    return out
+
+
+def _projected(k: sp.Symbol, step: sp.Expr, bound: float, eps: float) -> sp.Expr:
+    """Lavretsky-Wise projection of one gain's update onto |k| <= bound.
+
+    f(k) = ((1 + eps) k^2 - bound^2) / (eps bound^2) is 0 at bound/sqrt(1 + eps) and 1 at
+    bound; an update pointing outward is scaled by (1 - f) where f > 0. The clamp after
+    it catches the overshoot of the discrete step."""
+    f = ((1 + eps) * k**2 - bound**2) / (eps * bound**2)
+    outward = sp.And(f > 0, step * k > 0)
+    return sp.Piecewise((step * (1 - f), outward), (step, True))

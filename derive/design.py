@@ -1,8 +1,11 @@
-"""Numbers for one parameter file: the cached symbolic program evaluated, plus checks.
+"""Numbers for one parameter file and one design: the cached symbolic program evaluated,
+plus checks.
 
-For `model="paper"` every number follows the paper's own definitions (Eq. 6, 11, 12
-with B = [0; b], 18, 23, 31) and I_c, h are ignored; `model="derived"` uses the
-Euler-Lagrange model linearised about its equilibrium.
+- `paper`: every number follows the paper's own definitions (Eq. 6, 11, 12 with
+  B = [0; b], 18 as printed, 23, 31, the plain Eq. 37 law); I_c and h are ignored.
+- `corrected`: the same method on the Euler-Lagrange model linearised about its
+  equilibrium, with a unit-DC-gain reference model and the robust adaptive law.
+- `ankle-assist`: the derived model with the ankle torque (derive/ankle.py).
 """
 
 from __future__ import annotations
@@ -12,14 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from derive.params import ParamError, Params
-from derive.program import evaluator
+from derive.program import DESIGNS, evaluator
 
 LOOP_TOLERANCE = 1e-9
+MODEL_OF = {"paper": "paper", "corrected": "derived", "ankle-assist": "derived"}
+LEGACY_MODEL = {"paper": "paper", "derived": "corrected"}  # `balance design --model`
 
 
 @dataclass(frozen=True)
 class Design:
-    model: str
+    name: str
     params: Params
     values: dict[str, float]
     A_m: np.ndarray
@@ -29,6 +34,19 @@ class Design:
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
+
+    @property
+    def model(self) -> str:
+        return MODEL_OF[self.name]
+
+    @property
+    def ankle(self) -> bool:
+        return self.name == "ankle-assist"
+
+    @property
+    def robust_adaptation(self) -> bool:
+        """Projection, dead zone and freezing apply to this toolchain's own designs only."""
+        return self.name != "paper"
 
     @property
     def K(self) -> list[float]:
@@ -47,11 +65,29 @@ class Design:
         B = np.array([[self[f"B{i}"]] for i in range(4)])
         return A, B
 
+    def adaptation(self) -> dict[str, object]:
+        p = self.params
+        if not self.robust_adaptation:
+            return {"law": "Eq. 37 as published"}
+        return {"law": "Eq. 37 with projection" if p.projection else "Eq. 37",
+                "projection": p.projection, "gain_bounds": list(p.gain_bounds),
+                "projection_epsilon": p.projection_epsilon, "dead_zone": p.dead_zone,
+                "freeze_when_saturated": p.freeze_when_saturated}
+
+    def ankle_json(self) -> dict[str, object]:
+        p = self.params
+        return {"half_width": p.half_width, "tau_max": self["tau_max"],
+                "poles": list(p.ankle_poles), "observer_pole": p.ankle_observer_pole,
+                "balance_pole": p.ankle_balance_pole, "c": self["c_a"], "b_tau": self["b_tau"],
+                "J0": self["J0"], "K": [self["k1_a"], self["k2_a"]], "Ke": self["K_e_a"],
+                "K_d": [self["k1_d_a"], self["k2_d_a"]], "Ke_d": self["K_e_d_a"],
+                "k_b": self["k_b"], "B_tau": [self[f"Bt{i}"] for i in range(4)]}
+
     def to_json(self) -> dict[str, object]:
         A, B = self.linear()
         p = self.params
-        return {
-            "params": p.path, "model": self.model,
+        out = {
+            "params": p.path, "design": self.name, "model": self.model,
             "delta": self["delta"], "a": self["a"], "b": self["b12"], "y_eq": self["y_eq"],
             "lambda": self["lam"], "alpha": self["alpha"],
             "K": self.K, "Ke": self["K_e"], "K_d": self.K_d, "Ke_d": self["K_e_d"],
@@ -63,7 +99,11 @@ class Design:
             "linear": {"state": ["theta", "theta_dot", "y", "y_dot"], "input": ["u_c"],
                        "A": A.tolist(), "B": B.tolist(),
                        "eigenvalues": _eig_list(A)},
+            "adaptation": self.adaptation(),
         }
+        if self.ankle:
+            out["ankle"] = self.ankle_json()
+        return out
 
 
 def _eig_list(A: np.ndarray) -> list[list[float]]:
@@ -86,44 +126,43 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray
     return E[:n, :n], E[:n, n:]
 
 
-def paper_reference_model(p: Params) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 18 as printed: A_m = [[0, 1], [-1, -b/M]], B_m = [0; -b/M]."""
-    return (np.array([[0.0, 1.0], [-1.0, -p.b / p.M]]), np.array([[0.0], [-p.b / p.M]]))
-
-
-def design(p: Params, model: str = "paper") -> Design:
+def design(p: Params, name: str = "paper") -> Design:
+    if name not in DESIGNS:
+        raise ValueError(f"unknown design {name!r}; expected one of {DESIGNS}")
     robot = p.robot()
-    if model == "paper":
+    if name == "paper":
         robot.update(I_c=0.0, h=0.0)
-    values = evaluator(model)(
+    values = evaluator(name)(
         robot["L"], robot["m"], robot["M"], robot["y_m"], robot["b"], robot["g"],
         robot["I_c"], robot["h"], p.poles[0], p.poles[1], p.observer_pole, p.Ts,
-        p.Q[0][0], p.Q[0][1], p.Q[1][1],
+        p.Q[0][0], p.Q[0][1], p.Q[1][1], p.omega_m, p.zeta_m, p.ankle_poles[0],
+        p.ankle_poles[1], p.ankle_observer_pole, p.ankle_balance_pole, p.half_width,
     )
     values = {k: float(v) for k, v in values.items()}
-    _check(p, values)
-    A_m, B_m = paper_reference_model(p)
+    _check(p, name, values)
+    A_m = np.array([[0.0, 1.0], [values["Am10"], values["Am11"]]])  # Eq. 18 (or its own form)
+    B_m = np.array([[0.0], [values["Bm1"]]])
     Phi_m, Gamma_m = zoh(A_m, B_m, p.Ts)
-    return Design(model, p, values, A_m, B_m, Phi_m, Gamma_m)
+    return Design(name, p, values, A_m, B_m, Phi_m, Gamma_m)
 
 
-def _check(p: Params, values: dict[str, float]) -> None:
+def _check(p: Params, name: str, values: dict[str, float]) -> None:
     if not all(np.isfinite(v) for v in values.values()):
         bad = sorted(k for k, v in values.items() if not np.isfinite(v))
         raise ParamError(p.path, "design.poles", f"the design is not finite ({', '.join(bad)})")
     if abs(values["b12"]) < 1e-12:
         raise ParamError(p.path, "robot.y_m", "Eq. 12 loses its input (b = 0): uncontrollable")
-    for name in ("loop_c", "loop_d"):
-        if abs(values[name]) < LOOP_TOLERANCE:
+    for loop in ("loop_c", "loop_d"):
+        if name != "ankle-assist" and abs(values[loop]) < LOOP_TOLERANCE:
             raise ParamError(p.path, "design.poles",
                              f"the algebraic loop X1 = theta - lam*v, v = -K x_hat is singular "
-                             f"(1 - lam*(k1 + k2*K_e) = {values[name]:.3g})")
+                             f"(1 - lam*(k1 + k2*K_e) = {values[loop]:.3g})")
     if not (p.y_min <= values["y_eq"] <= p.y_max):
         raise ParamError(p.path, "limits.y_max",
                          f"the equilibrium y_eq = {values['y_eq']:.4f} m is outside the travel "
                          f"[{p.y_min}, {p.y_max}]")
 
 
-def design_json(p: Params, model: str) -> dict[str, object]:
-    return design(p, model).to_json()
+def design_json(p: Params, name: str) -> dict[str, object]:
+    return design(p, name).to_json()
 

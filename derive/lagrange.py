@@ -4,7 +4,9 @@ Frame: D (the stance foot) at the origin, x horizontal, z up. The leg BD makes t
 angle theta with the vertical; z2 runs along the leg, y2 is perpendicular to it
 through B. The body point mass m sits at C = B + y_m*y2, the cart M at
 A = B + h*z2 - y*y2 (the other side of B, on a rail at height h above B).
-u_c pushes the cart along +y; viscous friction -b*y_dot acts on the cart.
+u_c pushes the cart along +y; viscous friction -b*y_dot acts on the cart. The
+ankle-assisted variant adds the ankle servo's torque tau on the leg about D (positive
+along +theta); the flat sole bounds it through the centre of pressure.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from derive.symbols import (
     h,
     m,
     t,
+    tau,
     theta,
     theta_d,
     theta_dd,
@@ -71,11 +74,11 @@ def energies() -> tuple[sp.Expr, sp.Expr]:
     return sp.simplify(kinetic), sp.simplify(potential)
 
 
-def derived_model() -> MechanicalModel:
-    """Euler-Lagrange: d/dt(dT/dq_dot) - dT/dq + dV/dq = Q_q."""
+def derived_model(ankle: bool = False) -> MechanicalModel:
+    """Euler-Lagrange: d/dt(dT/dq_dot) - dT/dq + dV/dq = Q_q (Q_theta = tau with the ankle)."""
     kinetic, potential = energies()
     lagrangian = kinetic - potential
-    generalised_forces = {theta_f: sp.Integer(0), y_f: u_c - b * y_f.diff(t)}
+    generalised_forces = {theta_f: tau if ankle else sp.Integer(0), y_f: u_c - b * y_f.diff(t)}
     rows = []
     for q, force in generalised_forces.items():
         lhs = lagrangian.diff(q.diff(t)).diff(t) - lagrangian.diff(q)
@@ -84,7 +87,8 @@ def derived_model() -> MechanicalModel:
     mass = sp.Matrix(2, 2, lambda i, j: sp.simplify(rows[i].coeff(qdd[j])))
     forcing = sp.Matrix([sp.simplify(-(rows[i] - mass[i, 0] * theta_dd - mass[i, 1] * y_dd))
                          for i in range(2)])
-    return MechanicalModel("derived", mass, forcing, to_plain(kinetic), to_plain(potential))
+    name = "derived-ankle" if ankle else "derived"
+    return MechanicalModel(name, mass, forcing, to_plain(kinetic), to_plain(potential))
 
 
 def state_space(model: MechanicalModel) -> tuple[sp.Matrix, sp.Matrix]:

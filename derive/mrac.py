@@ -17,6 +17,12 @@ Lambda = sp.Integer(1)
 A_m_paper = sp.Matrix([[0, 1], [-1, -b / M]])
 B_m_paper = sp.Matrix([0, -b / M])
 
+# The toolchain's own designs: the same kind of model with unit DC gain, so the cart
+# follows y_ref (Eq. 18 as printed sends it to -b/M times its reference).
+omega_m, zeta_m = sp.symbols("omega_m zeta_m", positive=True)
+A_m_own = sp.Matrix([[0, 1], [-omega_m**2, -2 * zeta_m * omega_m]])
+B_m_own = sp.Matrix([0, omega_m**2])
+
 
 def matching_gains(A_m: sp.Matrix, B_m: sp.Matrix) -> tuple[sp.Matrix, sp.Expr]:
     """Eq. 23: A + B Lambda K_x^T = A_m and B Lambda K_r = B_m, solved for K_x, K_r."""

@@ -1,4 +1,4 @@
-"""Parameter files: TOML with the tables [robot], [limits], [design], [mrac].
+"""Parameter files: TOML with the tables [robot], [limits], [design], [mrac], [foot], [ankle].
 
 Every key is validated here; a bad file raises ParamError naming `table.key`.
 """
@@ -21,12 +21,22 @@ SCHEMA: dict[str, dict[str, object]] = {
               "g": 9.81, "I_c": 0.0, "h": 0.0},
     "limits": {"y_min": REQUIRED, "y_max": REQUIRED, "F_max": REQUIRED},
     "design": {"poles": REQUIRED, "observer_pole": REQUIRED, "Ts": REQUIRED},
-    "mrac": {"Gamma_x": REQUIRED, "Gamma_r": REQUIRED, "Q": REQUIRED},
+    "mrac": {"Gamma_x": REQUIRED, "Gamma_r": REQUIRED, "Q": REQUIRED,
+             # The toolchain's own designs (corrected, ankle-assist); the paper design keeps
+             # Eq. 18 and the plain Eq. 37 law as published and ignores these.
+             "omega_m": 8.0, "zeta_m": 1.0, "projection": True, "gain_bounds": [400.0, 100.0, 400.0],
+             "projection_epsilon": 0.1, "dead_zone": 0.0, "freeze_when_saturated": True},
+    "foot": {"half_width": 0.04},
+    "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
 }
+PREFIXED = {"ankle"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
 
 POSITIVE = {"robot.L", "robot.m", "robot.M", "robot.y_m", "robot.g", "design.Ts",
-            "limits.F_max", "mrac.Gamma_r"}
-NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h"}
+            "limits.F_max", "mrac.Gamma_r", "mrac.omega_m", "mrac.zeta_m", "mrac.projection_epsilon",
+            "foot.half_width"}
+NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h", "mrac.dead_zone"}
+BOOLEANS = {"mrac.projection", "mrac.freeze_when_saturated"}
+NEGATIVE = {"design.observer_pole", "ankle.observer_pole", "ankle.balance_pole"}
 MATRICES = {"mrac.Gamma_x", "mrac.Q"}
 
 
@@ -60,6 +70,17 @@ class Params:
     Gamma_x: tuple[tuple[float, float], tuple[float, float]]
     Gamma_r: float
     Q: tuple[tuple[float, float], tuple[float, float]]
+    omega_m: float = 8.0
+    zeta_m: float = 1.0
+    projection: bool = True
+    gain_bounds: tuple[float, float, float] = (400.0, 100.0, 400.0)
+    projection_epsilon: float = 0.1
+    dead_zone: float = 0.0
+    freeze_when_saturated: bool = True
+    half_width: float = 0.04
+    ankle_poles: tuple[float, float] = (-6.0, -6.0)
+    ankle_observer_pole: float = -40.0
+    ankle_balance_pole: float = -0.5
 
     def robot(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in SCHEMA["robot"]}
@@ -83,8 +104,13 @@ def load(path: str | Path) -> Params:
     _check_values(path, values)
     return Params(
         path=str(path), stem=path.stem, sha256=hashlib.sha256(raw_bytes).hexdigest(),
-        **{k.split(".")[1]: v for k, v in values.items()},
+        **{_field(k): v for k, v in values.items()},
     )
+
+
+def _field(key: str) -> str:
+    table, name = key.split(".")
+    return f"{table}_{name}" if table in PREFIXED else name
 
 
 def _flatten(path: Path, raw: dict) -> dict[str, object]:
@@ -133,8 +159,13 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
     for key, value in list(values.items()):
         if key in MATRICES:
             values[key] = _matrix(path, key, value)
-        elif key == "design.poles":
+        elif key in ("design.poles", "ankle.poles"):
             values[key] = _poles(path, key, value)
+        elif key in BOOLEANS:
+            if not isinstance(value, bool):
+                raise ParamError(path, key, f"must be true or false, got {value!r}")
+        elif key == "mrac.gain_bounds":
+            values[key] = _bounds(path, key, value)
         else:
             values[key] = _number(path, key, value)
     for key in POSITIVE:
@@ -143,14 +174,23 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
     for key in NON_NEGATIVE:
         if values[key] < 0.0:
             raise ParamError(path, key, f"must not be negative, got {values[key]}")
-    if values["design.observer_pole"] >= 0.0:
-        raise ParamError(path, "design.observer_pole",
-                         f"must be in the open left half plane, got {values['design.observer_pole']}")
+    for key in NEGATIVE:
+        if values[key] >= 0.0:
+            raise ParamError(path, key, f"must be in the open left half plane, got {values[key]}")
     if values["limits.y_min"] >= values["limits.y_max"]:
         raise ParamError(path, "limits.y_max", "must be greater than limits.y_min")
     if values["design.observer_pole"] > min(values["design.poles"]):
         warnings.warn(f"{path}: design.observer_pole: {values['design.observer_pole']} is slower "
                       f"than the controller poles {list(values['design.poles'])}", stacklevel=2)
+
+
+def _bounds(path: Path, key: str, value: object) -> tuple[float, float, float]:
+    if not (isinstance(value, list) and len(value) == 3):
+        raise ParamError(path, key, "must be a list of three bounds [k_x1, k_x2, k_r]")
+    bounds = tuple(_number(path, key, x) for x in value)
+    if min(bounds) <= 0.0:
+        raise ParamError(path, key, f"bounds must be positive, got {list(bounds)}")
+    return bounds  # type: ignore[return-value]
 
 
 def _poles(path: Path, key: str, value: object) -> tuple[float, float]:

@@ -16,8 +16,9 @@ from pathlib import Path
 
 DERIVE_DIR = Path(__file__).parent
 MODELS = ("paper", "derived")
+DESIGNS = ("paper", "corrected", "ankle-assist")
 INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", "T_s",
-               "q11", "q12", "q22")
+               "q11", "q12", "q22", "omega_m", "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot")
 
 
 def derivation_hash() -> str:
@@ -29,17 +30,18 @@ def derivation_hash() -> str:
     return digest.hexdigest()
 
 
-def _lines(model: str) -> list[tuple[str, object]]:
+def _lines(design: str) -> list[tuple[str, object]]:
+    """The program of one design: paper (published model, Eq. 18 as printed), corrected
+    (the same method on the derived model) or ankle-assist (derived model with tau)."""
     import sympy as sp
 
     from derive import mrac, observer
     from derive.backstepping import first_subsystem
-    from derive.lagrange import derived_model, state_space
+    from derive.lagrange import derived_model
     from derive.published import published_model
-    from derive.symbols import theta, theta_d, u_c, y, y_d
 
-    mech = published_model() if model == "paper" else derived_model()
-    fs = first_subsystem(mech, paper_simplification=(model == "paper"))
+    mech = published_model() if design == "paper" else derived_model()
+    fs = first_subsystem(mech, paper_simplification=(design == "paper"))
     a, b12, lam, omega = observer.a, observer.b, observer.lam, observer.omega
     lines: list[tuple[str, object]] = [
         ("y_eq", fs.y_eq), ("delta", fs.delta), ("alpha", fs.alpha), ("beta", fs.beta),
@@ -52,66 +54,125 @@ def _lines(model: str) -> list[tuple[str, object]]:
         lines.append((name, sp.sympify(expr).subs(rename, simultaneous=True)))
 
     add("omega", sp.sqrt(-a))
-    K, K_e = observer.continuous_gains()
-    add("k1", K[0])
-    add("k2", K[1])
-    add("K_e", K_e)
-    Phi, Gamma = observer.discretisation()
-    for (i, j), name in {(0, 0): "Phi_aa", (0, 1): "Phi_ab", (1, 0): "Phi_ba",
-                         (1, 1): "Phi_bb"}.items():
-        add(name, Phi[i, j])
-    add("Gamma_a", Gamma[0])
-    add("Gamma_b", Gamma[1])
-    K_d, K_e_d = observer.discrete_gains(Phi, Gamma)
-    add("k1_d", K_d[0])
-    add("k2_d", K_d[1])
-    add("K_e_d", K_e_d)
+    _pole_placement(add, "", {})
     _, loop = observer.algebraic_loop()
     k1, k2, ke = observer.k1, observer.k2, observer.K_e
     add("loop_c", loop)
-    loop_d = loop.subs({k1: sp.Symbol("k1_d"), k2: sp.Symbol("k2_d"), ke: sp.Symbol("K_e_d")},
-                       simultaneous=True)
-    add("loop_d", loop_d)
-    Ked = sp.Symbol("K_e_d")
-    P_aa, P_ab, P_ba, P_bb, G_a, G_b = sp.symbols("Phi_aa Phi_ab Phi_ba Phi_bb Gamma_a Gamma_b")
-    add("obs_x2", P_bb - Ked * P_ab)   # coefficients of observer.observer_update
-    add("obs_x1", P_ba - Ked * P_aa)
-    add("obs_v", G_b - Ked * G_a)
-    K_x, K_r = mrac.matching_gains(mrac.A_m_paper, mrac.B_m_paper)
-    add("Kx1", K_x[0])
-    add("Kx2", K_x[1])
-    add("Kr", K_r)
-    P = mrac.lyapunov(mrac.A_m_paper)
-    add("P11", P[0, 0])
-    add("P12", P[0, 1])
-    add("P22", P[1, 1])
+    add("loop_d", loop.subs({k1: sp.Symbol("k1_d"), k2: sp.Symbol("k2_d"), ke: sp.Symbol("K_e_d")},
+                            simultaneous=True))
+    A_m, B_m = ((mrac.A_m_paper, mrac.B_m_paper) if design == "paper"
+                else (mrac.A_m_own, mrac.B_m_own))
+    K_x, K_r = mrac.matching_gains(A_m, B_m)
+    P = mrac.lyapunov(A_m)
+    for name, expr in (("Kx1", K_x[0]), ("Kx2", K_x[1]), ("Kr", K_r), ("P11", P[0, 0]),
+                       ("P12", P[0, 1]), ("P22", P[1, 1]), ("Am10", A_m[1, 0]),
+                       ("Am11", A_m[1, 1]), ("Bm1", B_m[1])):
+        add(name, expr)
+    if design == "ankle-assist":
+        lines += _ankle_lines()
+    else:
+        lines += _linearisation(mech, fs.y_eq, with_tau=False)
+    return lines
+
+
+def _pole_placement(add: Callable[[str, object], None], suffix: str,
+                    subs: dict) -> None:
+    """Continuous gains, ZOH of Eq. 12, direct discrete gains, the observer coefficients;
+    names carry `suffix` and `subs` maps Eq. 12's symbols onto another loop's."""
+    import sympy as sp
+
+    from derive import observer
+
+    def put(name: str, expr: object) -> None:
+        add(name + suffix, sp.sympify(expr).subs(subs, simultaneous=True))
+
+    K, K_e = observer.continuous_gains()
+    put("k1", K[0])
+    put("k2", K[1])
+    put("K_e", K_e)
+    Phi, Gamma = observer.discretisation()
+    for (i, j), name in {(0, 0): "Phi_aa", (0, 1): "Phi_ab", (1, 0): "Phi_ba",
+                         (1, 1): "Phi_bb"}.items():
+        put(name, Phi[i, j])
+    put("Gamma_a", Gamma[0])
+    put("Gamma_b", Gamma[1])
+    K_d, K_e_d = observer.discrete_gains(Phi, Gamma)
+    put("k1_d", K_d[0])
+    put("k2_d", K_d[1])
+    put("K_e_d", K_e_d)
+    P_aa, P_ab, P_ba, P_bb, G_a, G_b, Ked = (sp.Symbol(n + suffix) for n in (
+        "Phi_aa", "Phi_ab", "Phi_ba", "Phi_bb", "Gamma_a", "Gamma_b", "K_e_d"))
+    add("obs_x2" + suffix, P_bb - Ked * P_ab)   # coefficients of observer.observer_update
+    add("obs_x1" + suffix, P_ba - Ked * P_aa)
+    add("obs_v" + suffix, G_b - Ked * G_a)
+
+
+def _ankle_lines() -> list[tuple[str, object]]:
+    import sympy as sp
+
+    from derive import ankle, observer
+    from derive.lagrange import derived_model
+    from derive.symbols import mu1, mu2, s_o
+
+    mech = derived_model(ankle=True)
+    s = ankle.ankle_subsystem(mech)
+    lines: list[tuple[str, object]] = [
+        ("c_a", s.c), ("alpha_a", s.alpha), ("beta_a", s.beta), ("b_tau", s.b_tau), ("J0", s.J0),
+        ("omega_a", sp.sqrt(sp.Symbol("c_a"))), ("tau_max", ankle.torque_limit()),
+    ]
+    subs = {observer.omega: sp.Symbol("omega_a"), observer.b: sp.Symbol("b_tau"),
+            mu1: ankle.mu_a1, mu2: ankle.mu_a2, s_o: ankle.s_a,
+            observer.a: -sp.Symbol("c_a")}
+    _pole_placement(lambda n, e: lines.append((n, e)), "_a", subs)
+    k_b = ankle.balance_gain(ankle.AnkleSubsystem(*(sp.Symbol(n) for n in (
+        "c_a", "alpha_a", "beta_a", "b_tau", "y_eq", "J0"))), sp.Symbol("k1_a"))
+    lines.append(("k_b", k_b))
+    lines += _linearisation(mech, s.y_eq, with_tau=True)
+    return lines
+
+
+def _linearisation(mech: object, y_eq: object, with_tau: bool) -> list[tuple[str, object]]:
+    """A (4x4), B (u_c) and, with the ankle, B_tau of the full model about its equilibrium."""
+    import sympy as sp
+
+    from derive.lagrange import state_space
+    from derive.symbols import tau, theta, theta_d, u_c, y, y_d
+
     x, f = state_space(mech)
-    at_eq = {theta: 0, theta_d: 0, y_d: 0, u_c: 0, y: fs.y_eq}
+    at_eq = {theta: 0, theta_d: 0, y_d: 0, u_c: 0, tau: 0, y: y_eq}
     A_lin = f.jacobian(x).subs(at_eq)
     B_lin = f.diff(u_c).subs(at_eq)
+    lines: list[tuple[str, object]] = []
     for i in range(4):
         for j in range(4):
-            add(f"A{i}{j}", sp.simplify(A_lin[i, j]))
-        add(f"B{i}", sp.simplify(B_lin[i]))
+            lines.append((f"A{i}{j}", sp.simplify(A_lin[i, j])))
+        lines.append((f"B{i}", sp.simplify(B_lin[i])))
+        if with_tau:
+            lines.append((f"Bt{i}", sp.simplify(f.diff(tau).subs(at_eq)[i])))
     return lines
 
 
 PLANT_INPUTS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h",
-                "theta", "theta_dot", "y", "y_dot", "u_c")
+                "theta", "theta_dot", "y", "y_dot", "u_c", "tau")
 
 
 def _plant_source(model: str) -> str:
-    """Mass matrix, forcing and (derived model) energies as numpy code, for the simulator."""
+    """Mass matrix, forcing and (derived model) energies as numpy code, for the simulator.
+
+    Both plants take the ankle torque tau: the derived model as a generalised force on
+    theta, Eq. 9 (which has none) as tau/J added to its theta row."""
     import sympy as sp
     from sympy.printing.numpy import NumPyPrinter
 
     from derive.lagrange import derived_model
-    from derive.published import eq9_model
+    from derive.published import delta, eq9_model
+    from derive.symbols import tau
 
-    mech = eq9_model() if model == "paper" else derived_model()
+    mech = eq9_model() if model == "paper" else derived_model(ankle=True)
+    f1 = mech.forcing[0] + (tau / delta if model == "paper" else 0)
     printer = NumPyPrinter({"fully_qualified_modules": True})
     entries = {"M11": mech.mass[0, 0], "M12": mech.mass[0, 1], "M21": mech.mass[1, 0],
-               "M22": mech.mass[1, 1], "f1": mech.forcing[0], "f2": mech.forcing[1],
+               "M22": mech.mass[1, 1], "f1": f1, "f2": mech.forcing[1],
                "T": mech.kinetic if mech.kinetic is not None else sp.Integer(0),
                "V": mech.potential if mech.potential is not None else sp.Integer(0)}
     zero = "0.0 * theta"
@@ -133,12 +194,12 @@ def plant(model: str) -> Callable[..., tuple]:
     return namespace[f"plant_{model}"]  # type: ignore[return-value]
 
 
-def _python_source(model: str) -> str:
+def _python_source(design: str) -> str:
     import sympy as sp
 
-    body = [f"def evaluate_{model}({', '.join(INPUT_NAMES)}):"]
+    body = [f"def evaluate_{_identifier(design)}({', '.join(INPUT_NAMES)}):"]
     names = []
-    for name, expr in _lines(model):
+    for name, expr in _lines(design):
         body.append(f"    {name} = {sp.pycode(expr, fully_qualified_modules=True)}")
         names.append(name)
     body.append("    return {" + ", ".join(f"'{n}': {n}" for n in names) + "}")
@@ -163,10 +224,14 @@ def _cached(name: str, build: Callable[[], str]) -> str:
     return source
 
 
-def evaluator(model: str) -> Callable[..., dict[str, float]]:
-    if model not in MODELS:
-        raise ValueError(f"unknown model {model!r}; expected one of {MODELS}")
+def evaluator(design: str) -> Callable[..., dict[str, float]]:
+    if design not in DESIGNS:
+        raise ValueError(f"unknown design {design!r}; expected one of {DESIGNS}")
     namespace: dict[str, object] = {}
-    source = _cached(f"program-{model}", lambda: "import math\n\n\n" + _python_source(model))
-    exec(compile(source, f"<design program {model}>", "exec"), namespace)
-    return namespace[f"evaluate_{model}"]  # type: ignore[return-value]
+    source = _cached(f"program-{design}", lambda: "import math\n\n\n" + _python_source(design))
+    exec(compile(source, f"<design program {design}>", "exec"), namespace)
+    return namespace[f"evaluate_{_identifier(design)}"]  # type: ignore[return-value]
+
+
+def _identifier(design: str) -> str:
+    return design.replace("-", "_")

@@ -9,11 +9,12 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from derive.program import DESIGNS
+
 REPO = Path(__file__).resolve().parent.parent
 PARAMS_DIR = REPO / "params"
 GENERATED_DIR = REPO / "generated"
 MODELS = ("paper", "derived")
-DESIGNS = ("paper",)
 
 
 class UsageError(Exception):
@@ -51,15 +52,18 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    from derive.design import design_json
+    from derive.design import LEGACY_MODEL, design_json
     from derive.params import load
 
-    result = design_json(load(args.params), args.model)
+    name = args.design or LEGACY_MODEL[args.model or "paper"]
+    result = design_json(load(args.params), name)
     if args.json:
         _print_json(result)
     else:
-        for key in ("delta", "a", "b", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P"):
-            print(f"{key:>6} = {result[key]}")
+        for key in ("design", "delta", "a", "b", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P",
+                    "ankle"):
+            if key in result:
+                print(f"{key:>6} = {result[key]}")
     return 0
 
 
@@ -85,7 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _add(sub, "design", cmd_design, "controller design numbers for one parameter file")
     p.add_argument("--params", required=True, type=Path)
-    p.add_argument("--model", choices=MODELS, default="paper")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--design", choices=DESIGNS, help="paper (default), corrected, ankle-assist")
+    group.add_argument("--model", choices=MODELS,
+                       help="older spelling: paper = --design paper, derived = --design corrected")
     p.add_argument("--json", action="store_true")
 
     for register in _extensions():

@@ -6,29 +6,47 @@ import argparse
 import json
 from pathlib import Path
 
+from derive.program import DESIGNS
 
-def generated_folder(params: Path, out: Path | None = None) -> Path:
-    """The generated controller of a parameter file; generated into a temp folder when the
-    file is not one of the committed ones."""
+
+def generated_folder(params: Path, design: str = "paper", out: Path | None = None) -> Path:
+    """The generated controller of a parameter file and design; generated into a temp
+    folder when the file is not one of the committed ones."""
+    from codegen.generate import folder, generate
     from derive.params import load
     from sim.cli import GENERATED_DIR, PARAMS_DIR
 
     p = load(params)
-    committed = GENERATED_DIR / p.stem
+    committed = GENERATED_DIR / folder(p.stem, design)
     if params.resolve().parent == PARAMS_DIR.resolve() and committed.exists():
         return committed
     import tempfile
 
-    from codegen.generate import generate
-
     out = out or Path(tempfile.mkdtemp(prefix="balance-gen-"))
-    return generate([params], out)[0]
+    return generate([params], out, (design,))[0]
+
+
+def robot_overrides(pairs: list[str] | None) -> dict[str, float]:
+    """--robot KEY=VALUE: the simulated robot differs from the one the design assumed."""
+    from sim.cli import UsageError
+    from sim.plant import ROBOT_KEYS
+
+    out: dict[str, float] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in ROBOT_KEYS:
+            raise UsageError(f"--robot {pair}: expected KEY=VALUE with KEY in {', '.join(ROBOT_KEYS)}")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            raise UsageError(f"--robot {pair}: {value!r} is not a number") from None
+    return out
 
 
 def cmd_sil(args: argparse.Namespace) -> int:
     from sim.sil import compare
 
-    folder = generated_folder(args.params)
+    folder = generated_folder(args.params, args.design)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
     result = compare(folder, y_eq, double=args.double)
     if args.json:
@@ -41,13 +59,18 @@ def cmd_sil(args: argparse.Namespace) -> int:
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from derive.params import load
+    from sim.cli import UsageError
     from sim.simulate import Setup
 
-    return Setup(params=load(args.params), generated=generated_folder(args.params),
+    if args.loop == "cascade" and args.design == "ankle-assist":
+        raise UsageError("--loop cascade is the paper's Eq. 12 construction; "
+                         "--design ankle-assist runs --loop coupled")
+    robot = robot_overrides(args.robot)
+    return Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
                  plant=args.plant, loop=args.loop, duration=args.duration,
                  theta0_deg=args.theta0, controller=args.controller,
                  noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
-                 disturbance=args.disturbance)
+                 disturbance=args.disturbance, robot=robot)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -57,7 +80,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = simulate(setup)
     out = {"params": str(args.params), "design": args.design, "plant": args.plant,
            "loop": args.loop, "controller": args.controller, "duration": args.duration,
-           "theta0_deg": args.theta0, **summary(result, 0, args.theta0)}
+           "theta0_deg": args.theta0, "robot_overrides": setup.robot,
+           **summary(result, 0, args.theta0)}
     if args.series:
         out["series"] = series(result)
     if args.plot:
@@ -82,9 +106,21 @@ def cmd_figures(args: argparse.Namespace) -> int:
     for path in shipped_params():
         for plant in PLANTS:
             for loop in LOOPS:
-                setup = Setup(params=load(path), generated=generated_folder(path), plant=plant,
-                              loop=loop, duration=args.duration)
-                print(plot_run(simulate(setup), setup, args.out))
+                if loop == "cascade" and args.design == "ankle-assist":
+                    continue
+                setup = Setup(params=load(path), generated=generated_folder(path, args.design),
+                              plant=plant, loop=loop, duration=args.duration)
+                print(plot_run(simulate(setup), setup, args.out, design=args.design))
+    if args.compare:
+        from sim.figures import plot_comparison
+
+        for path in shipped_params():
+            runs = {}
+            for name in DESIGNS:
+                setup = Setup(params=load(path), generated=generated_folder(path, name),
+                              plant="derived", loop="coupled", duration=args.duration)
+                runs[name] = simulate(setup)
+            print(plot_comparison(runs, load(path), args.out))
     return 0
 
 
@@ -104,9 +140,9 @@ def cmd_pil(args: argparse.Namespace) -> int:
     from sim.cli import REPO
     from sim.pil import pil
 
-    folder = generated_folder(args.params)
+    folder = generated_folder(args.params, args.design)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
-    result = pil(folder, y_eq, REPO / "build" / folder.name / "pil")
+    result = pil(folder, y_eq, REPO / "build" / args.design / folder.name / "pil")
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -119,7 +155,7 @@ def _add_sim_options(p: argparse.ArgumentParser) -> None:
     from sim.simulate import LOOPS, PLANTS
 
     p.add_argument("--params", type=Path, required=True)
-    p.add_argument("--design", choices=["paper"], default="paper")
+    p.add_argument("--design", choices=DESIGNS, default="paper")
     p.add_argument("--plant", choices=PLANTS, default="derived")
     p.add_argument("--loop", choices=LOOPS, default="coupled")
     p.add_argument("--duration", type=float, default=10.0, help="s")
@@ -128,11 +164,15 @@ def _add_sim_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-theta", type=float, default=0.0, help="tilt noise, degrees (1 sigma)")
     p.add_argument("--noise-y", type=float, default=0.0, help="cart position noise, m (1 sigma)")
     p.add_argument("--disturbance", type=float, default=0.0, help="constant force on the cart, N")
+    p.add_argument("--robot", action="append", metavar="KEY=VALUE",
+                   help="simulate a robot that differs from the design's (repeatable), "
+                        "e.g. --robot y_m=0.0539")
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "sil", cmd_sil, "run the generated C (host) and Python on one 10 s input sequence")
     p.add_argument("--params", type=Path, required=True)
+    p.add_argument("--design", choices=DESIGNS, default="paper")
     p.add_argument("--double", action="store_true", help="compare the double build of the C")
     p.add_argument("--json", action="store_true")
 
@@ -145,9 +185,14 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "figures", cmd_figures, "PNGs of every scenario, both loops, both plants")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--design", choices=DESIGNS, default="paper")
+    p.add_argument("--compare", action="store_true",
+                   help="also one figure per scenario with paper, corrected and ankle-assist "
+                        "on the derived plant (coupled)")
 
     p = add(sub, "pil", cmd_pil, "run the controller on the Cortex-M4F under QEMU vs the host build")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
+    p.add_argument("--design", choices=DESIGNS, default="paper")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "sweep", cmd_sweep, "Monte-Carlo runs around a parameter file (vectorised)")

@@ -1,6 +1,6 @@
 """The generated controllers, loaded for the simulator: Python module or C through ctypes.
 
-Both expose reset() and step(theta, y, y_dot) -> (u_c, y_ref, v, status).
+Both expose reset() and step(theta, y, y_dot) -> (u_c, y_ref, v, status, tau).
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ class CController:
         self.Input = type("Input", (ctypes.Structure,),
                           {"_fields_": [("theta", real), ("y", real), ("y_dot", real)]})
         self.Output = type("Output", (ctypes.Structure,), {"_fields_": [
-            ("u_c", real), ("y_ref", real), ("v", real), ("status", ctypes.c_uint32)]})
+            ("u_c", real), ("y_ref", real), ("v", real), ("status", ctypes.c_uint32),
+            ("tau", real)]})
         self.State = _state_struct(real, generated)
         self.state = self.State()
         self._in, self._out = self.Input(), self.Output()
@@ -81,12 +82,12 @@ class CController:
     def state_values(self) -> dict[str, float]:
         return {name: getattr(self.state, name) for name, _ in self.State._fields_}
 
-    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int]:
+    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
         self._in.theta, self._in.y, self._in.y_dot = theta, y, y_dot
         self.lib.balance_step(ctypes.byref(self.state), ctypes.byref(self._in),
                               ctypes.byref(self._out))
         o = self._out
-        return o.u_c, o.y_ref, o.v, o.status
+        return o.u_c, o.y_ref, o.v, o.status, o.tau
 
 
 def controller(kind: str, generated: Path, double: bool = False):  # noqa: ANN201

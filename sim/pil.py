@@ -12,7 +12,7 @@ import numpy as np
 
 from codegen.firmware import build, double_precision_routines, symbols
 from sim.controllers import CController, python_controller
-from sim.sil import input_sequence, run
+from sim.sil import VALUES, input_sequence, run
 
 QEMU = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
         "-serial", "none", "-semihosting-config", "enable=on,target=native"]
@@ -45,10 +45,11 @@ def _run_qemu(elf: Path, workdir: Path, extra: list[str]) -> None:
 def run_on_target(elf: Path, inputs: np.ndarray, workdir: Path) -> np.ndarray:
     inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
     _run_qemu(elf, workdir, [])
-    raw = np.fromfile(workdir / "pil_out.bin", dtype=np.uint8).reshape(-1, 16)
+    raw = np.fromfile(workdir / "pil_out.bin", dtype=np.uint8).reshape(-1, 20)
     values = raw[:, :12].copy().view(np.float32).astype(np.float64)
-    status = raw[:, 12:].copy().view(np.uint32).astype(np.float64)
-    return np.column_stack([values, status])
+    status = raw[:, 12:16].copy().view(np.uint32).astype(np.float64)
+    tau = raw[:, 16:].copy().view(np.float32).astype(np.float64)
+    return np.column_stack([values, status, tau])
 
 
 def instructions_per_step(elf: Path, inputs: np.ndarray, workdir: Path) -> float:
@@ -79,7 +80,7 @@ def pil(generated: Path, y_eq: float, build_dir: Path | None = None,
                            if n in table)
     return {
         "max_abs_diff_vs_host": float(np.abs(target - host).max()),
-        "max_abs_diff_vs_python": float(np.abs(target[:, :3] - py[:, :3]).max()),
+        "max_abs_diff_vs_python": float(np.abs(target[:, VALUES] - py[:, VALUES]).max()),
         "bit_exact_vs_host": bool(np.array_equal(target, host)),
         "instructions_per_step": count, "steps": int(len(inputs)),
         "elf": str(flight.elf), "text": flight.text, "data": flight.data, "bss": flight.bss,

@@ -1,7 +1,8 @@
 """Plants for the simulator, vectorised over runs: x has shape (n, 4) = theta, theta_dot, y, y_dot.
 
 `paper` is the published Eq. 9; `derived` the full nonlinear Euler-Lagrange model
-(I_c, h and every coupling term). Both come from derive/ (derive/program.py).
+(I_c, h and every coupling term). Both come from derive/ (derive/program.py) and take
+the cart force u and the ankle torque tau (zero for the designs without an ankle loop).
 """
 
 from __future__ import annotations
@@ -24,25 +25,27 @@ class Plant:
         self._terms = plant(self.name)
         self._robot_args = tuple(self.robot[k] for k in ROBOT_KEYS)
 
-    def terms(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-        return self._terms(*self._robot_args, x[:, 0], x[:, 1], x[:, 2], x[:, 3], u)
+    def terms(self, x: np.ndarray, u: np.ndarray, tau: np.ndarray | float = 0.0
+              ) -> tuple[np.ndarray, ...]:
+        return self._terms(*self._robot_args, x[:, 0], x[:, 1], x[:, 2], x[:, 3], u, tau)
 
-    def coupled(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The real closed loop: M(q) q_dd = f(q, q_dot, u) for both coordinates."""
-        M11, M12, M21, M22, f1, f2, _, _ = self.terms(x, u)
+    def coupled(self, x: np.ndarray, u: np.ndarray, tau: np.ndarray | float = 0.0) -> np.ndarray:
+        """The real closed loop: M(q) q_dd = f(q, q_dot, u, tau) for both coordinates."""
+        M11, M12, M21, M22, f1, f2, _, _ = self.terms(x, u, tau)
         det = M11 * M22 - M12 * M21
         theta_dd = (M22 * f1 - M12 * f2) / det
         y_dd = (M11 * f2 - M21 * f1) / det
         return np.column_stack([x[:, 1], theta_dd, x[:, 3], y_dd])
 
-    def cascade(self, x: np.ndarray, u: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
+    def cascade(self, x: np.ndarray, u: np.ndarray, y_ref: np.ndarray,
+                tau: np.ndarray | float = 0.0) -> np.ndarray:
         """The paper's cascade: the pendulum sees the cart exactly at y_ref (held, so y_dd = 0
         between samples; the jump at a sample is applied by `cascade_kick`); the real cart is
         driven by u_c and feels the pendulum, but never acts back on it."""
         ideal = np.column_stack([x[:, 0], x[:, 1], y_ref, np.zeros_like(y_ref)])
-        M11, M12, M21, M22, f1, f2, _, _ = self.terms(ideal, u)
+        M11, M12, M21, M22, f1, f2, _, _ = self.terms(ideal, u, tau)
         theta_dd = f1 / M11
-        _, _, _, _, _, f2_real, _, _ = self.terms(x, u)
+        _, _, _, _, _, f2_real, _, _ = self.terms(x, u, tau)
         y_dd = (f2_real - M21 * theta_dd) / M22
         return np.column_stack([x[:, 1], theta_dd, x[:, 3], y_dd])
 

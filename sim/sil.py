@@ -21,6 +21,9 @@ def input_sequence(y_eq: float, duration: float = 10.0, Ts: float = 0.01,
     return np.column_stack([theta, y, y_dot])
 
 
+VALUES = [0, 1, 2, 4]  # u_c, y_ref, v, tau in the rows of run(); column 3 is the status
+
+
 def run(ctrl, inputs: np.ndarray) -> np.ndarray:  # noqa: ANN001
     ctrl.reset()
     return np.array([ctrl.step(*map(float, row)) for row in inputs], dtype=float)
@@ -30,8 +33,8 @@ def compare(generated: Path, y_eq: float, double: bool = False) -> dict[str, flo
     inputs = input_sequence(y_eq)
     c_out = run(CController(generated, double), inputs)
     py_out = run(python_controller(generated), inputs)
-    diff = np.abs(c_out[:, :3] - py_out[:, :3])
-    scale = np.maximum(np.abs(py_out[:, :3]), 1e-6)
+    diff = np.abs(c_out[:, VALUES] - py_out[:, VALUES])
+    scale = np.maximum(np.abs(py_out[:, VALUES]), 1e-6)
     return {"max_abs_diff": float(diff.max()), "max_rel_diff": float((diff / scale).max()),
             "status_mismatches": int(np.sum(c_out[:, 3] != py_out[:, 3])),
             "steps": int(inputs.shape[0]), "build": "double" if double else "float"}

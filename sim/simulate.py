@@ -4,9 +4,12 @@ integrated with fixed-step RK4 at T_s/10, vectorised over runs.
 Loops: `cascade`, as the paper simulated it (the pendulum sees the cart exactly at the
 reference the first subsystem produces; the MRAC drives the real cart after it; the
 cart never acts back), and `coupled`, the real closed loop (the actual cart drives the
-pendulum). A run has fallen when |theta| > 30 degrees or the cart leaves its travel;
+pendulum and the ankle torque, where the design has one, acts on the leg). A run has
+fallen when |theta| > 30 degrees, the cart leaves its travel or the ankle torque asks
+for a centre of pressure outside the simulated robot's sole ((M+m) g half_width);
 a fallen coupled run is frozen there, a cascade run goes on (its pendulum does not
-depend on the cart) so X1 can be read to the end.
+depend on the cart) so X1 can be read to the end. The cascade is the paper's
+construction of Eq. 12 and exists for the paper and corrected designs only.
 """
 
 from __future__ import annotations
@@ -39,11 +42,13 @@ class Setup:
     controller: str = "python"
     noise_theta_deg: float = 0.0
     noise_y: float = 0.0
-    disturbance: float = 0.0
+    disturbance: float | np.ndarray = 0.0
     runs: int = 1
     robot: dict[str, np.ndarray] = field(default_factory=dict)
     theta0: np.ndarray | None = None
     seed: int = 0
+    jitter: float = 0.0          # s, 1 sigma of the sampling instant (the hold stays T_s long)
+    pushes: np.ndarray | None = None  # (runs, 3): time s, duration s, force N on the body
 
 
 @dataclass
@@ -60,6 +65,7 @@ class Result:
     t_fall: np.ndarray
     fall_reason: list[str | None]
     gains: np.ndarray | None = None
+    tau: np.ndarray | None = None
 
 
 def _robot(setup: Setup) -> dict[str, np.ndarray]:
@@ -130,16 +136,20 @@ def simulate(setup: Setup) -> Result:
     n, Ts = setup.runs, p.Ts
     steps = int(round(setup.duration / Ts))
     design = json.loads((setup.generated / "design.json").read_text())
+    if setup.loop == "cascade" and "ankle" in design:
+        raise ValueError("the cascade loop is the paper's Eq. 12 construction; the ankle-assist "
+                         "design runs --loop coupled")
     robot = _robot(setup)
     plant = Plant(setup.plant, robot)
     rng = np.random.default_rng(setup.seed)
     y_eq = robot["m"] * robot["y_m"] / robot["M"]  # Eq. 7 for the simulated robot
+    sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
     theta0 = (np.full(n, np.deg2rad(setup.theta0_deg)) if setup.theta0 is None
               else np.asarray(setup.theta0, dtype=float))
     x = np.column_stack([theta0, np.zeros(n), y_eq, np.zeros(n)])
     ctrl = _controller(setup)
     beta = plant.feedthrough(x)
-    record = {k: np.zeros((steps, n)) for k in ("theta", "y", "y_ref", "u_c", "v", "status")}
+    record = {k: np.zeros((steps, n)) for k in ("theta", "y", "y_ref", "u_c", "v", "status", "tau")}
     gains = np.zeros((steps, n, 3))
     alive = np.ones(n, dtype=bool)
     fell = np.zeros(n, dtype=bool)
@@ -147,7 +157,6 @@ def simulate(setup: Setup) -> Result:
     reason: list[str | None] = [None] * n
     y_ref_prev = x[:, 2].copy()
     y_meas_prev = x[:, 2].copy()
-    dt = Ts / SUBSTEPS
     for k in range(steps):
         theta_m = x[:, 0] + rng.normal(0.0, np.deg2rad(setup.noise_theta_deg), n)
         y_m = x[:, 2] + rng.normal(0.0, setup.noise_y, n)
@@ -159,26 +168,32 @@ def simulate(setup: Setup) -> Result:
             x[:, 0] = np.where(alive, theta_now, x[:, 0])
         else:
             out = ctrl.step(theta_m, y_m, y_dot_m)
-        u_c, y_ref, v, status = (np.asarray(a, dtype=float) for a in out)
+        u_c, y_ref, v, status, tau = (np.asarray(a, dtype=float) for a in out)
         for name, value in (("theta", x[:, 0]), ("y", x[:, 2]), ("y_ref", y_ref), ("u_c", u_c),
-                            ("v", v), ("status", status)):
+                            ("v", v), ("status", status), ("tau", tau)):
             record[name][k] = value
         gains[k] = _gains(ctrl)
         force = u_c + setup.disturbance
+        torque = tau + _push_torque(setup, robot, k * Ts)
+        hold = Ts + (np.clip(rng.normal(0.0, setup.jitter, n), -0.5 * Ts, 0.5 * Ts)
+                     if setup.jitter > 0 else np.zeros(n))
+        dt = (hold / SUBSTEPS)[:, None]
         x_new = x
         if setup.loop == "cascade":
             y_ref_prev = y_ref
             for _ in range(SUBSTEPS):
-                x_new = rk4(lambda s: plant.cascade(s, force, y_ref), x_new, dt)  # noqa: B023
+                x_new = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x_new, dt)  # noqa: B023
         else:
             for _ in range(SUBSTEPS):
-                x_new = rk4(lambda s: plant.coupled(s, force), x_new, dt)  # noqa: B023
+                x_new = rk4(lambda s: plant.coupled(s, force, torque), x_new, dt)  # noqa: B023
         x = np.where(alive[:, None], x_new, x)
         over_theta = np.abs(x[:, 0]) > FALL_THETA
         over_cart = (x[:, 2] < p.y_min) | (x[:, 2] > p.y_max) | ~np.isfinite(x).all(axis=1)
-        newly = (over_theta | over_cart) & ~fell
+        over_sole = np.abs(tau) > sole * (1 + 1e-6)
+        newly = (over_theta | over_cart | over_sole) & ~fell
         for i in np.flatnonzero(newly):
-            reason[i] = "theta" if over_theta[i] else "cart_travel"
+            reason[i] = ("theta" if over_theta[i] else "cart_travel" if over_cart[i]
+                         else "foot_tipping")
         t_fall[newly] = (k + 1) * Ts
         fell |= newly
         if setup.loop == "coupled":
@@ -186,7 +201,17 @@ def simulate(setup: Setup) -> Result:
     t = np.arange(steps) * Ts
     X1 = record["theta"] - design["lambda"] * record["v"]
     return Result(t, record["theta"], record["y"], record["y_ref"], record["u_c"], record["v"],
-                  X1, record["status"].astype(np.uint32), fell, t_fall, reason, gains)
+                  X1, record["status"].astype(np.uint32), fell, t_fall, reason, gains,
+                  record["tau"])
+
+
+def _push_torque(setup: Setup, robot: dict[str, np.ndarray], t: float) -> np.ndarray | float:
+    """A horizontal push on the body at hip height: torque about the ankle F*L."""
+    if setup.pushes is None:
+        return 0.0
+    start, length, force = setup.pushes.T
+    active = (t >= start) & (t < start + length)
+    return np.where(active, force * robot["L"], 0.0)
 
 
 def settling_time(t: np.ndarray, theta: np.ndarray, band: float) -> float | None:
@@ -215,9 +240,11 @@ def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, 
         "y_range": [float(result.y[sl, run].min()), float(result.y[sl, run].max())],
         "max_abs_u": float(np.max(np.abs(result.u_c[sl, run]))),
         "max_abs_gain": float(np.max(np.abs(result.gains[sl, run]))),
+        "max_abs_tau": float(np.max(np.abs(result.tau[sl, run]))),
+        "final_gains": [float(g) for g in result.gains[sl, run][-1]],
     }
 
 
 def series(result: Result, run: int = 0) -> dict[str, list[float]]:
     return {name: getattr(result, name)[:, run].tolist() if name != "t" else result.t.tolist()
-            for name in ("t", "theta", "X1", "y", "y_ref", "u_c", "v")}
+            for name in ("t", "theta", "X1", "y", "y_ref", "u_c", "v", "tau")}

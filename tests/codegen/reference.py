@@ -1,11 +1,16 @@
 """A plain numpy implementation of the discrete controller, written from the Design numbers
-alone (Eq. 7, 11, 13-16, 18, 20, 37), for back-to-back tests of the generated code."""
+alone (Eq. 7, 11, 13-16, 18, 20, 37 and the ankle loop), for back-to-back tests of the
+generated code. Returns (u_c, y_ref, v, status, tau) like balance_step."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from derive.design import Design
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    return min(max(x, lo), hi)
 
 
 class ReferenceController:
@@ -16,36 +21,69 @@ class ReferenceController:
     def reset(self) -> None:
         d = self.d
         self.eta = 0.0
+        self.xi = 0.0
         self.x_m = np.array([d["y_eq"], 0.0])
-        self.k_x = np.array([d["Kx1"], d["Kx2"]])
-        self.k_r = d["Kr"]
+        self.k = np.array([d["Kx1"], d["Kx2"], d["Kr"]])
 
-    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int]:
+    def _backstepping(self, theta: float) -> tuple[float, float, float, int]:
         d, p = self.d, self.p
-        K = np.array(d.K_d)
+        k1, k2 = d.K_d
         Ke, lam, alpha, y_eq = d["K_e_d"], d["lam"], d["alpha"], d["y_eq"]
         # v = -k1*X1 - k2*(eta + Ke*X1), X1 = theta - lam*v
-        v = -(K[0] + K[1] * Ke) * theta - K[1] * self.eta
-        v /= 1.0 - lam * (K[0] + K[1] * Ke)
+        v = (-(k1 + k2 * Ke) * theta - k2 * self.eta) / (1.0 - lam * (k1 + k2 * Ke))
         y_ref_raw = y_eq + v / alpha
-        y_ref = min(max(y_ref_raw, p.y_min), p.y_max)
+        y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
         v_applied = alpha * (y_ref - y_eq)
         X1 = theta - lam * v_applied
-        X2_hat = self.eta + Ke * X1
-        Phi = np.array([[d["Phi_aa"], d["Phi_ab"]], [d["Phi_ba"], d["Phi_bb"]]])
-        Gam = np.array([d["Gamma_a"], d["Gamma_b"]])
-        eta_next = ((Phi[1, 1] - Ke * Phi[0, 1]) * X2_hat + (Phi[1, 0] - Ke * Phi[0, 0]) * X1
-                    + (Gam[1] - Ke * Gam[0]) * v_applied)
+        self.eta = self._observer(X1, v_applied, Ke, "")
+        return y_ref, v, 0.0, 4 if y_ref != y_ref_raw else 0
+
+    def _observer(self, x_a: float, u: float, Ke: float, s: str) -> float:
+        d = self.d
+        X2_hat = self.eta + Ke * x_a
+        return ((d["Phi_bb" + s] - Ke * d["Phi_ab" + s]) * X2_hat
+                + (d["Phi_ba" + s] - Ke * d["Phi_aa" + s]) * x_a
+                + (d["Gamma_b" + s] - Ke * d["Gamma_a" + s]) * u)
+
+    def _ankle(self, theta: float) -> tuple[float, float, float, int]:
+        d, p = self.d, self.p
+        Ke = d["K_e_d_a"]
+        tau_raw = -d["k1_d_a"] * theta - d["k2_d_a"] * (self.eta + Ke * theta)
+        tau = _clip(tau_raw, -d["tau_max"], d["tau_max"])
+        self.eta = self._observer(theta, tau, Ke, "_a")
+        y_ref_raw = d["y_eq"] + self.xi
+        y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
+        self.xi = _clip(self.xi + p.Ts * d["k_b"] * tau, p.y_min - d["y_eq"], p.y_max - d["y_eq"])
+        status = (4 if y_ref != y_ref_raw else 0) | (0x20 if tau != tau_raw else 0)
+        return y_ref, d["alpha"] * (y_ref - d["y_eq"]), tau, status
+
+    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
+        d, p = self.d, self.p
+        y_ref, v, tau, status = (self._ankle if d.ankle else self._backstepping)(theta)
         X = np.array([y, y_dot])
-        r = y_ref
-        u_raw = self.k_x @ X + self.k_r * r
-        u_c = min(max(u_raw, -p.F_max), p.F_max)
+        regressor = np.array([y, y_dot, y_ref])
+        u_raw = self.k @ regressor
+        u_c = _clip(u_raw, -p.F_max, p.F_max)
+        saturated = abs(u_raw) > p.F_max
         e = X - self.x_m
-        B = np.array([0.0, 1.0 / p.M])
-        ePB = e @ np.array(d.P) @ B
-        self.k_x = self.k_x - p.Ts * np.array(p.Gamma_x) @ X * ePB
-        self.k_r = self.k_r - p.Ts * p.Gamma_r * ePB * r
-        self.x_m = d.Phi_m @ self.x_m + d.Gamma_m[:, 0] * r
-        self.eta = eta_next
-        status = (4 if y_ref != y_ref_raw else 0) | (8 if abs(u_raw) > p.F_max else 0)
-        return u_c, y_ref, v, status
+        ePB = e @ np.array(d.P) @ np.array([0.0, 1.0 / p.M])
+        gamma = np.zeros((3, 3))
+        gamma[:2, :2], gamma[2, 2] = np.array(p.Gamma_x), p.Gamma_r
+        step = -p.Ts * gamma @ regressor * ePB
+        self.k = self._adapt(step, saturated, abs(e[0]))
+        self.x_m = d.Phi_m @ self.x_m + d.Gamma_m[:, 0] * y_ref
+        return u_c, y_ref, v, status | (8 if saturated else 0), tau
+
+    def _adapt(self, step: np.ndarray, saturated: bool, error: float) -> np.ndarray:
+        p = self.p
+        if not self.d.robust_adaptation:
+            return self.k + step
+        if (p.freeze_when_saturated and saturated) or (p.dead_zone > 0 and error < p.dead_zone):
+            step = np.zeros(3)
+        if not p.projection:
+            return self.k + step
+        bound, eps = np.array(p.gain_bounds), p.projection_epsilon
+        f = ((1 + eps) * self.k**2 - bound**2) / (eps * bound**2)
+        outward = (f > 0) & (step * self.k > 0)
+        step = np.where(outward, step * (1 - f), step)
+        return np.clip(self.k + step, -bound, bound)

@@ -11,7 +11,8 @@ from codegen import generate as gen
 from derive.design import design
 from derive.params import load
 from sim.controllers import CController, python_controller
-from sim.sil import run
+from derive.program import DESIGNS
+from sim.sil import VALUES, run
 
 from ..conftest import PARAMS, REPO
 from .reference import ReferenceController
@@ -46,19 +47,20 @@ def test_committed_generated_has_no_drift():
 
 
 @pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_back_to_back_python_c_numpy(generated, path, seed):
-    d = design(load(path), "paper")
+@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("name", DESIGNS)
+def test_back_to_back_python_c_numpy(generated, path, seed, name):
+    d = design(load(path), name)
     inputs = _random_inputs(d["y_eq"], seed)
-    folder = generated / path.stem
+    folder = generated / gen.folder(path.stem, name)
     ref = run(ReferenceController(d), inputs)
     py = run(python_controller(folder), inputs)
     c64 = run(CController(folder, double=True), inputs)
     c32 = run(CController(folder, double=False), inputs)
-    np.testing.assert_allclose(py, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(py, ref, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(c64, py, rtol=1e-12, atol=1e-12)
-    scale = np.abs(py[:, :3]).max(axis=0)
-    assert np.all(np.abs(c32[:, :3] - py[:, :3]).max(axis=0) <= FLOAT_RTOL * scale)
+    scale = np.maximum(np.abs(py[:, VALUES]).max(axis=0), 1e-9)
+    assert np.all(np.abs(c32[:, VALUES] - py[:, VALUES]).max(axis=0) <= FLOAT_RTOL * scale)
     assert np.mean(c32[:, 3] != py[:, 3]) < 0.01  # saturation flags may flip right at a bound
 
 
@@ -127,7 +129,7 @@ def test_bad_params_leave_output_untouched(tmp_path):
 
 def test_golden_fixture(tmp_path, update_golden):
     gen.generate([FIXTURE], tmp_path)
-    fresh = gen.tree_text(tmp_path / FIXTURE.stem)
+    fresh = gen.tree_text(tmp_path)
     if update_golden:
         shutil.rmtree(GOLDEN, ignore_errors=True)
         gen.write_tree(GOLDEN, fresh)

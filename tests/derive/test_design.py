@@ -33,7 +33,7 @@ def _eq12(d):
 
 
 @settings(max_examples=40, deadline=None)
-@given(robots, st.sampled_from(["paper", "derived"]))
+@given(robots, st.sampled_from(["paper", "corrected"]))
 def test_continuous_gains_place_the_poles(draw, model):
     d = _design(draw, model)
     A, B = _eq12(d)
@@ -44,7 +44,7 @@ def test_continuous_gains_place_the_poles(draw, model):
 
 
 @settings(max_examples=40, deadline=None)
-@given(robots, st.sampled_from(["paper", "derived"]))
+@given(robots, st.sampled_from(["paper", "corrected"]))
 def test_discrete_design_puts_poles_at_exp_mu_ts(draw, model):
     d = _design(draw, model)
     A, B = _eq12(d)
@@ -88,6 +88,83 @@ def test_paper_reference_model_has_negative_dc_gain():
 
 @pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
 def test_shipped_designs_linearisation_is_unstable_open_loop(path):
-    for model in ("paper", "derived"):
+    for model in ("paper", "corrected"):
         A, _ = design(load(path), model).linear()
         assert max(np.linalg.eigvals(A).real) > 0
+
+
+ankle_draws = st.fixed_dictionaries({
+    "mu_a1": st.floats(-15.0, -2.0), "mu_a2": st.floats(-15.0, -2.0),
+    "s_a": st.floats(-60.0, -20.0), "Ts": st.sampled_from([0.002, 0.005, 0.01]),
+    "y_m": st.floats(0.02, 0.06), "half_width": st.floats(0.02, 0.08),
+})
+
+
+def _ankle_design(draw: dict):
+    p = load(PARAMS[0]).replace(ankle_poles=(draw["mu_a1"], draw["mu_a2"]), y_m=draw["y_m"],
+                                ankle_observer_pole=draw["s_a"], Ts=draw["Ts"],
+                                half_width=draw["half_width"], y_max=10.0)
+    return design(p, "ankle-assist")
+
+
+@settings(max_examples=30, deadline=None)
+@given(ankle_draws)
+def test_ankle_loop_places_its_poles(draw):
+    """theta_dd = c*theta + b_tau*tau: place the poles, then check the eigenvalues."""
+    d = _ankle_design(draw)
+    A = np.array([[0.0, 1.0], [d["c_a"], 0.0]])
+    B = np.array([[0.0], [d["b_tau"]]])
+    K = np.array([[d["k1_a"], d["k2_a"]]])
+    assert np.sort(np.linalg.eigvals(A - B @ K).real) == pytest.approx(
+        sorted([draw["mu_a1"], draw["mu_a2"]]), rel=1e-4, abs=1e-4)
+    Ts = draw["Ts"]
+    sysd = control.c2d(control.ss(A, B, np.eye(2), np.zeros((2, 1))), Ts, method="zoh")
+    Phi, Gamma = np.asarray(sysd.A), np.asarray(sysd.B)
+    K_d = np.array([[d["k1_d_a"], d["k2_d_a"]]])
+    z = np.sort(np.linalg.eigvals(Phi - Gamma @ K_d).real)
+    assert z == pytest.approx(np.sort(np.exp(np.array([draw["mu_a1"], draw["mu_a2"]]) * Ts)),
+                              abs=1e-6)
+    assert d["obs_x2_a"] == pytest.approx(np.exp(draw["s_a"] * Ts), rel=1e-9)
+    p = d.params
+    assert d["tau_max"] == pytest.approx((p.m + p.M) * p.g * draw["half_width"])
+
+
+def _ankle_closed_loop(d) -> np.ndarray:
+    """Continuous linear closed loop [theta, theta_dot, y, y_dot, xi] with full-state ankle
+    feedback, the matched cart controller and xi_dot = k_b*tau."""
+    A, B = d.linear()
+    B_tau = np.array(d.ankle_json()["B_tau"])[:, None]
+    K_a = np.array([[d["k1_a"], d["k2_a"], 0.0, 0.0, 0.0]])
+    K_u = np.array([[0.0, 0.0, d["Kx1"], d["Kx2"], d["Kr"]]])  # r = y_eq + xi, y about y_eq
+    A5 = np.zeros((5, 5))
+    A5[:4, :4] = A
+    A5[:4] += -B_tau @ K_a + B @ K_u
+    A5[4] = -d["k_b"] * K_a[0]
+    return A5
+
+
+@pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
+def test_ankle_assist_linear_closed_loop_is_stable(path):
+    d = design(load(path), "ankle-assist")
+    eig = np.linalg.eigvals(_ankle_closed_loop(d))
+    assert eig.real.max() < 0
+
+
+@pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
+def test_balance_gain_gives_the_balance_pole(path):
+    """Quasi-static: with theta held by the ankle, tau = G*(y - y_eq) and tau_dot = p_b*tau."""
+    d = design(load(path), "ankle-assist")
+    A, B = d.linear()  # the full linearisation, not the subsystem the gain was derived from
+    B_tau, k1 = np.array(d.ankle_json()["B_tau"]), d["k1_a"]
+    # at rest, theta_dd = y_dd = 0 for a cart offset dy = 1, tau = -k1*theta, u_c holding y
+    rows = [1, 3]
+    lhs = np.column_stack([A[rows, 0] - k1 * B_tau[rows], B[rows, 0]])
+    theta, _ = np.linalg.solve(lhs, -A[rows, 2])
+    G = -k1 * theta
+    assert G * d["k_b"] == pytest.approx(d.params.ankle_balance_pole, rel=1e-9)
+
+
+def test_corrected_reference_model_has_unit_dc_gain():
+    d = design(load(PARAMS[0]), "corrected").to_json()
+    assert d["reference_dc_gain"] == pytest.approx(1.0)
+    assert d["adaptation"]["projection"] is True

@@ -2,7 +2,7 @@ import sympy as sp
 from sympy.physics.mechanics import LagrangesMethod, dynamicsymbols
 
 from derive.lagrange import derived_model, energies
-from derive.symbols import I_c, L, M, b, g, h, m, t, theta_f, to_plain, u_c, y_f, y_m
+from derive.symbols import I_c, L, M, b, g, h, m, t, tau, theta_f, to_plain, u_c, y_f, y_m
 
 
 def test_mass_matrix_matches_sympy_mechanics():
@@ -35,3 +35,10 @@ def test_cart_force_is_the_y_generalised_force():
     forcing = derived_model().forcing
     assert forcing[0].diff(u_c) == 0
     assert forcing[1].diff(u_c) == 1
+
+
+def test_ankle_torque_is_the_theta_generalised_force():
+    """The ankle variant adds tau to the theta row only and equals the point-foot model at 0."""
+    plain, ankle = derived_model(), derived_model(ankle=True)
+    assert ankle.mass == plain.mass
+    assert sp.simplify(ankle.forcing - plain.forcing - sp.Matrix([tau, 0])) == sp.zeros(2, 1)

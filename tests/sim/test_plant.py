@@ -41,7 +41,7 @@ def test_equilibrium_of_eq7_stays_put(name):
 def test_linearised_and_nonlinear_agree_for_small_tilts(name):
     """(The paper plant is Eq. 9, already linear; its `linear` block linearises Eq. 3.)"""
     p = load(PARAMS[1])
-    d = design(p, name)
+    d = design(p, "corrected")
     A, B = d.linear()
     plant = Plant(name, _robot(p) if name == "derived" else _robot(p, I_c=0.0, h=0.0))
     y_eq = d["y_eq"]

@@ -127,7 +127,12 @@ def folder(stem: str, design_name: str) -> Path:
 def generate(param_files: list[Path], out: Path,
              designs: tuple[str, ...] = DESIGNS) -> list[Path]:
     """Render everything first; replace the output folders only when every stage succeeded."""
-    loaded = [load(path) for path in param_files]
+    return generate_params([load(path) for path in param_files], out, designs)
+
+
+def generate_params(loaded: list[Params], out: Path,
+                    designs: tuple[str, ...] = DESIGNS) -> list[Path]:
+    """generate() for parameters already loaded (and possibly changed with Params.replace)."""
     rendered = {folder(p.stem, name): render(p, name) for p in loaded for name in designs}
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))

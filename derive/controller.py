@@ -9,9 +9,10 @@ How each continuous-time piece becomes discrete:
 - Eq. 18 (reference model): exact zero-order hold, r held over the sample.
 - Eq. 37 (adaptive laws): forward Euler, the integral of the law over one sample
   with e, X and r held; it keeps the update a function of the current sample only.
-  The toolchain's own designs bound it with the Lavretsky-Wise projection (element-wise,
-  exact for a diagonal Gamma_x), an optional dead zone on the tracking error and no
-  adaptation while u_c saturates; the paper design keeps the plain law as published.
+  The toolchain's own designs bound it with the Lavretsky-Wise projection (element-wise
+  about the Eq. 23 matching gains, exact for a diagonal Gamma_x), an optional dead zone
+  on the tracking error and no adaptation while u_c saturates; the paper design keeps
+  the plain law as published.
 The algebraic loop of Eq. 11/16 is solved in closed form (derive/observer.py).
 """
 
@@ -173,18 +174,21 @@ def _adaptation(d: Design, increments: dict[str, sp.Expr]) -> list[tuple[str, sp
     if p.dead_zone > 0.0:
         rate = rate * _flag(sp.Abs(S["y"] - S["x_m1"]) >= _f(p.dead_zone))
     out: list[tuple[str, sp.Expr]] = [("rate", rate)]
+    centres = initial_state(d)
     for k, bound in zip(GAINS, p.gain_bounds, strict=True):
         step = S["rate"] * increments[k]
         if p.projection:
-            out.append((f"d_{k}", _projected(S[k], step, bound, p.projection_epsilon)))
-            out.append((f"{k}_next", _clamp(S[k] + S[f"d_{k}"], -bound, bound)))
+            centre = centres[k]
+            out.append((f"d_{k}", _projected(S[k] - _f(centre), step, bound, p.projection_epsilon)))
+            out.append((f"{k}_next", _clamp(S[k] + S[f"d_{k}"], centre - bound, centre + bound)))
         else:
             out.append((f"{k}_next", S[k] + step))
     return out
 
 
-def _projected(k: sp.Symbol, step: sp.Expr, bound: float, eps: float) -> sp.Expr:
-    """Lavretsky-Wise projection of one gain's update onto |k| <= bound.
+def _projected(k: sp.Expr, step: sp.Expr, bound: float, eps: float) -> sp.Expr:
+    """Lavretsky-Wise projection of one gain's update onto |k| <= bound, k measured from
+    its Eq. 23 matching value.
 
     f(k) = ((1 + eps) k^2 - bound^2) / (eps bound^2) is 0 at bound/sqrt(1 + eps) and 1 at
     bound; an update pointing outward is scaled by (1 - f) where f > 0. The clamp after

@@ -70,7 +70,7 @@ class Design:
         if not self.robust_adaptation:
             return {"law": "Eq. 37 as published"}
         return {"law": "Eq. 37 with projection" if p.projection else "Eq. 37",
-                "projection": p.projection, "gain_bounds": list(p.gain_bounds),
+                "projection": p.projection, "gain_bounds_about_matching": list(p.gain_bounds),
                 "projection_epsilon": p.projection_epsilon, "dead_zone": p.dead_zone,
                 "freeze_when_saturated": p.freeze_when_saturated}
 

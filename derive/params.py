@@ -24,7 +24,7 @@ SCHEMA: dict[str, dict[str, object]] = {
     "mrac": {"Gamma_x": REQUIRED, "Gamma_r": REQUIRED, "Q": REQUIRED,
              # The toolchain's own designs (corrected, ankle-assist); the paper design keeps
              # Eq. 18 and the plain Eq. 37 law as published and ignores these.
-             "omega_m": 8.0, "zeta_m": 1.0, "projection": True, "gain_bounds": [400.0, 100.0, 400.0],
+             "omega_m": 8.0, "zeta_m": 1.0, "projection": True, "gain_bounds": [60.0, 20.0, 60.0],
              "projection_epsilon": 0.1, "dead_zone": 0.0, "freeze_when_saturated": True},
     "foot": {"half_width": 0.04},
     "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
@@ -73,7 +73,7 @@ class Params:
     omega_m: float = 8.0
     zeta_m: float = 1.0
     projection: bool = True
-    gain_bounds: tuple[float, float, float] = (400.0, 100.0, 400.0)
+    gain_bounds: tuple[float, float, float] = (60.0, 20.0, 60.0)
     projection_epsilon: float = 0.1
     dead_zone: float = 0.0
     freeze_when_saturated: bool = True

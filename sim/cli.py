@@ -10,15 +10,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from derive.program import DESIGNS
+from sim.errors import UsageError
 
 REPO = Path(__file__).resolve().parent.parent
 PARAMS_DIR = REPO / "params"
 GENERATED_DIR = REPO / "generated"
 MODELS = ("paper", "derived")
-
-
-class UsageError(Exception):
-    """A problem with the user's input: one line on stderr, exit code 2."""
 
 
 def shipped_params() -> list[Path]:

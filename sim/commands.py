@@ -28,7 +28,7 @@ def generated_folder(params: Path, design: str = "paper", out: Path | None = Non
 
 def robot_overrides(pairs: list[str] | None) -> dict[str, float]:
     """--robot KEY=VALUE: the simulated robot differs from the one the design assumed."""
-    from sim.cli import UsageError
+    from sim.errors import UsageError
     from sim.plant import ROBOT_KEYS
 
     out: dict[str, float] = {}
@@ -59,7 +59,7 @@ def cmd_sil(args: argparse.Namespace) -> int:
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from derive.params import load
-    from sim.cli import UsageError
+    from sim.errors import UsageError
     from sim.simulate import Setup
 
     if args.loop == "cascade" and args.design == "ankle-assist":
@@ -136,6 +136,24 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_noise_study(args: argparse.Namespace) -> int:
+    from derive.params import load
+    from sim.noise_study import Study, noise_study
+
+    study = Study(params=load(args.params), design=args.design, duration=args.duration,
+                  noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
+                  disturbance=args.disturbance, seed=args.seed)
+    result = noise_study(study)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for law in ("robust", "plain"):
+            r = result[law]
+            print(f"{law:>6} ({r['adaptation']}): fell {r['fell']}, max |k - k*| "
+                  f"{r['max_gain_offset']}, drift/h at the end {r['drift_per_hour_at_end']}")
+    return 0
+
+
 def cmd_pil(args: argparse.Namespace) -> int:
     from sim.cli import REPO
     from sim.pil import pil
@@ -193,6 +211,17 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "pil", cmd_pil, "run the controller on the Cortex-M4F under QEMU vs the host build")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
     p.add_argument("--design", choices=DESIGNS, default="paper")
+    p.add_argument("--json", action="store_true")
+
+    p = add(sub, "noise-study", cmd_noise_study,
+            "long noisy coupled run: robust adaptive law against the plain Eq. 37 law")
+    p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
+    p.add_argument("--design", choices=[d for d in DESIGNS if d != "paper"], default="ankle-assist")
+    p.add_argument("--duration", type=float, default=600.0, help="s (default 600)")
+    p.add_argument("--noise-theta", type=float, default=0.05, help="degrees, 1 sigma")
+    p.add_argument("--noise-y", type=float, default=1e-4, help="m, 1 sigma")
+    p.add_argument("--disturbance", type=float, default=0.2, help="constant cart force, N")
+    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "sweep", cmd_sweep, "Monte-Carlo runs around a parameter file (vectorised)")

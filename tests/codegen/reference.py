@@ -83,7 +83,9 @@ class ReferenceController:
         if not p.projection:
             return self.k + step
         bound, eps = np.array(p.gain_bounds), p.projection_epsilon
-        f = ((1 + eps) * self.k**2 - bound**2) / (eps * bound**2)
-        outward = (f > 0) & (step * self.k > 0)
+        centre = np.array([self.d["Kx1"], self.d["Kx2"], self.d["Kr"]])
+        offset = self.k - centre
+        f = ((1 + eps) * offset**2 - bound**2) / (eps * bound**2)
+        outward = (f > 0) & (step * offset > 0)
         step = np.where(outward, step * (1 - f), step)
-        return np.clip(self.k + step, -bound, bound)
+        return np.clip(self.k + step, centre - bound, centre + bound)

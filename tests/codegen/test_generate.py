@@ -10,8 +10,8 @@ import pytest
 from codegen import generate as gen
 from derive.design import design
 from derive.params import load
-from sim.controllers import CController, python_controller
 from derive.program import DESIGNS
+from sim.controllers import CController, python_controller
 from sim.sil import VALUES, run
 
 from ..conftest import PARAMS, REPO

@@ -37,6 +37,16 @@ BAD = [
     ("Gamma_r = 10.0", "Gamma_r = -1.0", "mrac.Gamma_r", "positive"),
     ("Gamma_r = 10.0", "Gamma_r = \"ten\"", "mrac.Gamma_r", "number"),
     ("y_max = 0.15", "y_max = -0.5", "limits.y_max", "greater"),
+    ("projection = true", "projection = 1", "mrac.projection", "true or false"),
+    ("gain_bounds = [60.0, 20.0, 60.0]", "gain_bounds = [60.0, 20.0]", "mrac.gain_bounds", "three"),
+    ("gain_bounds = [60.0, 20.0, 60.0]", "gain_bounds = [60.0, 0.0, 60.0]", "mrac.gain_bounds",
+     "positive"),
+    ("dead_zone = 0.0 ", "dead_zone = -0.001 ", "mrac.dead_zone", "negative"),
+    ("omega_m = 8.0", "omega_m = 0.0", "mrac.omega_m", "positive"),
+    ("half_width = 0.04", "half_width = 0.0", "foot.half_width", "positive"),
+    ("half_width = 0.04", "width = 0.04", "foot.width", "unknown key"),
+    ("poles = [-6.0, -6.0]", "poles = [-6.0, 6.0]", "ankle.poles", "right half plane"),
+    ("balance_pole = -0.5", "balance_pole = 0.5", "ankle.balance_pole", "left half plane"),
 ]
 
 

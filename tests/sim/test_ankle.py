@@ -1,0 +1,72 @@
+"""Issue 7's acceptance: the ankle-assist design keeps the derived robot up; the paper's
+and the corrected designs are reported as they are."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from derive.params import load
+from sim.simulate import Setup, simulate, summary
+
+from ..conftest import PARAMS, REPO
+
+Y_M_SCALES = (1.0, 0.9, 1.1)
+
+
+def _setup(path, design: str, **kw) -> Setup:
+    folder = "" if design == "paper" else f"{design}/"
+    return Setup(params=load(path), generated=REPO / "generated" / f"{folder}{path.stem}", **kw)
+
+
+@pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
+def test_ankle_assist_holds_the_derived_robot_with_y_m_off(path):
+    p = load(path)
+    y_m = np.array(Y_M_SCALES) * p.y_m
+    result = simulate(_setup(path, "ankle-assist", runs=len(y_m), robot={"y_m": y_m}))
+    sole = (p.M + p.m) * p.g * p.half_width
+    for run, scale in enumerate(Y_M_SCALES):
+        s = summary(result, run)
+        assert not s["fell"], (scale, s)
+        assert abs(s["theta_final"]) < 1e-3, (scale, s)
+        assert s["max_abs_tau"] <= sole * (1 + 1e-6)
+        assert p.y_min <= s["y_range"][0] and s["y_range"][1] <= p.y_max
+    # the cart found the simulated robot's own balance point, not the nominal one
+    y_eq_true = p.m * y_m / p.M
+    assert np.abs(result.y[-1] - y_eq_true).max() < 2e-3
+
+
+def test_paper_and_corrected_designs_do_not_hold_the_derived_robot():
+    """A finding, not a target: both fall from 2 degrees on the derived coupled plant."""
+    for design in ("paper", "corrected"):
+        s = summary(simulate(_setup(PARAMS[0], design, duration=3.0)))
+        assert s["fell"], design
+
+
+def test_simulate_json_has_max_abs_tau():
+    off = load(PARAMS[0]).y_m * 1.1
+    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+                          "--design", "ankle-assist", "--plant", "derived", "--loop", "coupled",
+                          "--duration", "10", "--robot", f"y_m={off}", "--json"],
+                         capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["design"] == "ankle-assist" and not out["fell"]
+    assert 0 < out["max_abs_tau"] <= (4.1 + 2.0) * 9.81 * 0.04 + 1e-9
+    assert abs(out["theta_final"]) < 1e-3
+
+
+def test_cascade_is_refused_for_the_ankle_design():
+    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+                          "--design", "ankle-assist", "--loop", "cascade"],
+                         capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 2 and "Traceback" not in run.stderr and "coupled" in run.stderr
+
+
+def test_bad_robot_override_is_one_line():
+    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+                          "--robot", "mass=3"], capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1

@@ -22,6 +22,7 @@ from derive.symbols import M, g, m, tau, y
 
 mu_a1, mu_a2, s_a, p_b = sp.symbols("mu_a1 mu_a2 s_a p_b", real=True)
 half_width = sp.Symbol("w_foot", positive=True)
+cop_margin = sp.Symbol("cop_margin", positive=True)
 
 
 @dataclass(frozen=True)
@@ -46,8 +47,9 @@ def ankle_subsystem(model: MechanicalModel) -> AnkleSubsystem:
 
 
 def torque_limit() -> sp.Expr:
-    """|tau| <= (M + m) g w: the centre of pressure stays inside the sole (massless leg)."""
-    return (M + m) * g * half_width
+    """|tau| <= margin (M + m) g w: the centre of pressure stays inside the given fraction
+    of the sole (massless leg), so a lighter robot than the nominal one keeps its foot flat."""
+    return cop_margin * (M + m) * g * half_width
 
 
 def balance_gain(s: AnkleSubsystem, k1: sp.Expr) -> sp.Expr:

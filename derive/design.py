@@ -74,9 +74,21 @@ class Design:
                 "projection_epsilon": p.projection_epsilon, "dead_zone": p.dead_zone,
                 "freeze_when_saturated": p.freeze_when_saturated}
 
+    def sensitivity(self) -> dict[str, object]:
+        """Peak of the output sensitivity of the loop that holds theta (derive/sensitivity.py)."""
+        from derive import sensitivity
+
+        if self.ankle:
+            return {"loop": "ankle (tau from theta)", "peak": sensitivity.peak(
+                        self.values, self.params.Ts, "_a", lam=0.0),
+                    "rhp_zero": None, "rhp_pole": float(np.sqrt(self["c_a"])), "lower_bound": 1.0}
+        return {"loop": "first subsystem (y_ref from theta)",
+                "peak": sensitivity.peak(self.values, self.params.Ts),
+                **sensitivity.rhp_bound(self["c"], self["alpha"], self["beta"])}
+
     def ankle_json(self) -> dict[str, object]:
         p = self.params
-        return {"half_width": p.half_width, "tau_max": self["tau_max"],
+        return {"half_width": p.half_width, "cop_margin": p.cop_margin, "tau_max": self["tau_max"],
                 "poles": list(p.ankle_poles), "observer_pole": p.ankle_observer_pole,
                 "balance_pole": p.ankle_balance_pole, "c": self["c_a"], "b_tau": self["b_tau"],
                 "J0": self["J0"], "K": [self["k1_a"], self["k2_a"]], "Ke": self["K_e_a"],
@@ -100,6 +112,7 @@ class Design:
                        "A": A.tolist(), "B": B.tolist(),
                        "eigenvalues": _eig_list(A)},
             "adaptation": self.adaptation(),
+            "sensitivity": self.sensitivity(),
         }
         if self.ankle:
             out["ankle"] = self.ankle_json()
@@ -137,6 +150,7 @@ def design(p: Params, name: str = "paper") -> Design:
         robot["I_c"], robot["h"], p.poles[0], p.poles[1], p.observer_pole, p.Ts,
         p.Q[0][0], p.Q[0][1], p.Q[1][1], p.omega_m, p.zeta_m, p.ankle_poles[0],
         p.ankle_poles[1], p.ankle_observer_pole, p.ankle_balance_pole, p.half_width,
+        p.cop_margin,
     )
     values = {k: float(v) for k, v in values.items()}
     _check(p, name, values)

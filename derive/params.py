@@ -26,7 +26,7 @@ SCHEMA: dict[str, dict[str, object]] = {
              # Eq. 18 and the plain Eq. 37 law as published and ignores these.
              "omega_m": 8.0, "zeta_m": 1.0, "projection": True, "gain_bounds": [60.0, 20.0, 60.0],
              "projection_epsilon": 0.1, "dead_zone": 0.0, "freeze_when_saturated": True},
-    "foot": {"half_width": 0.04},
+    "foot": {"half_width": 0.04, "cop_margin": 0.8},
     "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
 }
 PREFIXED = {"ankle"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
@@ -78,6 +78,7 @@ class Params:
     dead_zone: float = 0.0
     freeze_when_saturated: bool = True
     half_width: float = 0.04
+    cop_margin: float = 0.8
     ankle_poles: tuple[float, float] = (-6.0, -6.0)
     ankle_observer_pole: float = -40.0
     ankle_balance_pole: float = -0.5
@@ -174,6 +175,9 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
     for key in NON_NEGATIVE:
         if values[key] < 0.0:
             raise ParamError(path, key, f"must not be negative, got {values[key]}")
+    if not 0.0 < values["foot.cop_margin"] <= 1.0:
+        raise ParamError(path, "foot.cop_margin",
+                         f"must be in (0, 1] (a fraction of the sole), got {values['foot.cop_margin']}")
     for key in NEGATIVE:
         if values[key] >= 0.0:
             raise ParamError(path, key, f"must be in the open left half plane, got {values[key]}")

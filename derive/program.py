@@ -18,7 +18,8 @@ DERIVE_DIR = Path(__file__).parent
 MODELS = ("paper", "derived")
 DESIGNS = ("paper", "corrected", "ankle-assist")
 INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", "T_s",
-               "q11", "q12", "q22", "omega_m", "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot")
+               "q11", "q12", "q22", "omega_m", "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot",
+               "cop_margin")
 
 
 def derivation_hash() -> str:

@@ -125,9 +125,22 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from sim.sweep import sweep
+    from sim.sweep import robustness, sweep
 
-    result = sweep(_setup(args), args.runs, args.seed)
+    result = (robustness if args.report else sweep)(_setup(args), args.runs, args.seed)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for k, v in result.items():
+            print(f"{k}: {v}")
+    return 0
+
+
+def cmd_recoverable(args: argparse.Namespace) -> int:
+    from sim.sweep import recoverable_tilt
+
+    result = {"params": str(args.params), "design": args.design,
+              **recoverable_tilt(_setup(args), args.runs, args.largest)}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -213,6 +226,13 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--design", choices=DESIGNS, default="paper")
     p.add_argument("--json", action="store_true")
 
+    p = add(sub, "recoverable", cmd_recoverable,
+            "largest initial tilt a design recovers from (log grid, one vectorised batch)")
+    _add_sim_options(p)
+    p.add_argument("--runs", type=int, default=60)
+    p.add_argument("--largest", type=float, default=10.0, help="top of the grid, degrees")
+    p.add_argument("--json", action="store_true")
+
     p = add(sub, "noise-study", cmd_noise_study,
             "long noisy coupled run: robust adaptive law against the plain Eq. 37 law")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
@@ -228,4 +248,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     _add_sim_options(p)
     p.add_argument("--runs", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--report", action="store_true",
+                   help="robustness report: one batch per kind of trouble (mass and friction "
+                        "+-20%%, y_m error, noise, pushes, sampling jitter, all together)")
     p.add_argument("--json", action="store_true")

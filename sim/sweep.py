@@ -1,5 +1,11 @@
-"""Monte-Carlo sweep around a parameter file, vectorised over runs (one numpy array per
-quantity, one simulation loop for all runs)."""
+"""Monte-Carlo sweeps around a parameter file, vectorised over runs (one numpy array per
+quantity, one simulation loop for all runs).
+
+`sweep` draws everything at once; `robustness` runs one batch per kind of trouble
+(mass, friction, y_m error, noise, pushes, sampling jitter, then all of them together)
+and reports a success rate for each. The controller is always the one designed for the
+nominal parameter file; only the simulated robot and its environment change.
+"""
 
 from __future__ import annotations
 
@@ -9,15 +15,45 @@ import numpy as np
 
 from sim.simulate import Setup, settling_time, simulate
 
-SPREAD = {"m": 0.10, "M": 0.10, "b": 0.20, "y_m": 0.10}  # relative 1-sigma-ish uniform spread
+SPREAD = {"m": 0.10, "M": 0.10, "b": 0.20, "y_m": 0.10}  # relative, uniform
+NOISE = {"noise_theta_deg": 0.05, "noise_y": 1e-4}        # 1 sigma, y_dot from the noisy y
+PUSH = {"start": (2.0, 6.0), "duration": 0.1, "force": 5.0}  # s, s, N (uniform +-force)
+JITTER = 1e-3                                              # s, 1 sigma of the sample instant
+KINDS = {
+    "mass +-20%": {"robot": {"m": 0.2, "M": 0.2}},
+    "friction +-20%": {"robot": {"b": 0.2}},
+    "y_m +-10%": {"robot": {"y_m": 0.1}},
+    "sensor noise": {"noise": True},
+    "pushes": {"pushes": True},
+    "sampling jitter": {"jitter": True},
+    "all of the above": {"robot": {"m": 0.2, "M": 0.2, "b": 0.2, "y_m": 0.1}, "noise": True,
+                         "pushes": True, "jitter": True},
+}
+
+
+def _uniform(rng: np.random.Generator, centre: float, spread: float, runs: int) -> np.ndarray:
+    return centre * rng.uniform(1 - spread, 1 + spread, runs)
 
 
 def draw(setup: Setup, runs: int, seed: int) -> Setup:
     rng = np.random.default_rng(seed)
     p = setup.params
-    robot = {k: getattr(p, k) * rng.uniform(1 - s, 1 + s, runs) for k, s in SPREAD.items()}
+    robot = {k: _uniform(rng, getattr(p, k), s, runs) for k, s in SPREAD.items()}
     theta0 = np.deg2rad(rng.uniform(0.5, 3.0, runs)) * rng.choice([-1.0, 1.0], runs)
     return replace(setup, runs=runs, robot=robot, theta0=theta0, seed=seed)
+
+
+def _pct(x: np.ndarray) -> dict[str, float | None]:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"p5": None, "p50": None, "p95": None}
+    return {f"p{q}": float(np.percentile(x, q)) for q in (5, 50, 95)}
+
+
+def _fall_reasons(result) -> dict[str, int]:  # noqa: ANN001
+    return {r: int(sum(1 for x in result.fall_reason if x == r))
+            for r in ("theta", "cart_travel", "foot_tipping")}
 
 
 def sweep(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
@@ -26,23 +62,57 @@ def sweep(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
     ok = ~result.fell
     settle = []
     for i in np.flatnonzero(ok):
-        band = 0.02 * abs(drawn.theta0[i])
-        s = settling_time(result.t, result.theta[:, i], band)
+        s = settling_time(result.t, result.theta[:, i], 0.02 * abs(drawn.theta0[i]))
         settle.append(np.nan if s is None else s)
     travel = np.abs(result.y - result.y[0]).max(axis=0)
     force = np.abs(result.u_c).max(axis=0)
-
-    def pct(x: np.ndarray) -> dict[str, float | None]:
-        x = np.asarray(x, dtype=float)
-        x = x[np.isfinite(x)]
-        if x.size == 0:
-            return {"p5": None, "p50": None, "p95": None}
-        return {f"p{q}": float(np.percentile(x, q)) for q in (5, 50, 95)}
-
     return {"runs": runs, "success_rate": float(ok.mean()),
             "spread": SPREAD, "theta0_deg_range": [-3.0, 3.0],
             "noise_theta_deg": setup.noise_theta_deg, "noise_y": setup.noise_y,
-            "settling_time": pct(np.array(settle)), "peak_cart_travel": pct(travel),
-            "peak_force": pct(force),
-            "fall_reasons": {r: int(sum(1 for x in result.fall_reason if x == r))
-                             for r in ("theta", "cart_travel")}}
+            "settling_time": _pct(np.array(settle)), "peak_cart_travel": _pct(travel),
+            "peak_force": _pct(force), "fall_reasons": _fall_reasons(result)}
+
+
+def _batch(setup: Setup, kind: dict, runs: int, rng: np.random.Generator) -> Setup:
+    p = setup.params
+    robot = {k: _uniform(rng, getattr(p, k), s, runs) for k, s in kind.get("robot", {}).items()}
+    changes: dict[str, object] = {"runs": runs, "robot": robot, "seed": int(rng.integers(2**31))}
+    if kind.get("noise"):
+        changes.update(NOISE)
+    if kind.get("pushes"):
+        start = rng.uniform(*PUSH["start"], runs)
+        force = rng.uniform(-PUSH["force"], PUSH["force"], runs)
+        changes["pushes"] = np.column_stack([start, np.full(runs, PUSH["duration"]), force])
+    if kind.get("jitter"):
+        changes["jitter"] = JITTER
+    return replace(setup, **changes)
+
+
+def robustness(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
+    """One batch of `runs` per kind of trouble, each from the setup's initial tilt."""
+    rng = np.random.default_rng(seed)
+    report: dict[str, object] = {}
+    for name, kind in KINDS.items():
+        result = simulate(_batch(setup, kind, runs, rng))
+        ok = ~result.fell
+        final = np.abs(result.theta[-1, ok]) if ok.any() else np.array([])
+        report[name] = {"success_rate": float(ok.mean()),
+                        "theta_final_within_1mrad": float(np.mean(final < 1e-3)) if ok.any() else 0.0,
+                        "peak_abs_tau": _pct(np.abs(result.tau).max(axis=0)),
+                        "peak_abs_u": _pct(np.abs(result.u_c).max(axis=0)),
+                        "fall_reasons": _fall_reasons(result)}
+    return {"runs_per_kind": runs, "theta0_deg": setup.theta0_deg, "duration": setup.duration,
+            "push": PUSH, "noise": NOISE, "jitter_s": JITTER, "kinds": report}
+
+
+def recoverable_tilt(setup: Setup, runs: int = 60, largest_deg: float = 10.0) -> dict[str, object]:
+    """The largest initial tilt from which the robot stays up, on a log grid from 1e-3 degrees
+    (one vectorised batch): every smaller tilt of the grid must stand as well."""
+    grid = np.logspace(-3, np.log10(largest_deg), runs)
+    result = simulate(replace(setup, runs=runs, theta0=np.deg2rad(grid)))
+    standing = ~result.fell
+    first_fall = int(np.argmin(standing)) if not standing.all() else runs
+    return {"recoverable_tilt_deg": float(grid[first_fall - 1]) if first_fall else 0.0,
+            "first_falling_tilt_deg": float(grid[first_fall]) if first_fall < runs else None,
+            "grid_deg": [float(grid[0]), float(grid[-1])], "runs": runs,
+            "duration": setup.duration, "plant": setup.plant, "loop": setup.loop}

@@ -126,7 +126,7 @@ def test_ankle_loop_places_its_poles(draw):
                               abs=1e-6)
     assert d["obs_x2_a"] == pytest.approx(np.exp(draw["s_a"] * Ts), rel=1e-9)
     p = d.params
-    assert d["tau_max"] == pytest.approx((p.m + p.M) * p.g * draw["half_width"])
+    assert d["tau_max"] == pytest.approx(p.cop_margin * (p.m + p.M) * p.g * draw["half_width"])
 
 
 def _ankle_closed_loop(d) -> np.ndarray:
@@ -168,3 +168,34 @@ def test_corrected_reference_model_has_unit_dc_gain():
     d = design(load(PARAMS[0]), "corrected").to_json()
     assert d["reference_dc_gain"] == pytest.approx(1.0)
     assert d["adaptation"]["projection"] is True
+
+
+@pytest.mark.parametrize("name", ["paper", "corrected"])
+def test_sensitivity_peak_matches_python_control(name):
+    """S = 1/(1 - P K) with P: v -> theta (Eq. 12 ZOH, theta = X1 + lam v), K: theta_m -> v."""
+    d = design(load(PARAMS[0]), name)
+    Ts, lam = d.params.Ts, d["lam"]
+    Phi = np.array([[d["Phi_aa"], d["Phi_ab"]], [d["Phi_ba"], d["Phi_bb"]]])
+    Gam = np.array([[d["Gamma_a"]], [d["Gamma_b"]]])
+    P = control.ss(Phi, Gam, [[1.0, 0.0]], [[lam]], Ts)
+    k1, k2, Ke = d["k1_d"], d["k2_d"], d["K_e_d"]
+    loop = 1 - lam * (k1 + k2 * Ke)
+    a_th, a_eta = -(k1 + k2 * Ke) / loop, -k2 / loop
+    # eta+ = obs_x2 (eta + Ke X1m) + obs_x1 X1m + obs_v v, X1m = theta_m - lam v
+    x1m_th, x1m_eta = 1 - lam * a_th, -lam * a_eta
+    A_k = d["obs_x2"] * (1 + Ke * x1m_eta) + d["obs_x1"] * x1m_eta + d["obs_v"] * a_eta
+    B_k = d["obs_x2"] * Ke * x1m_th + d["obs_x1"] * x1m_th + d["obs_v"] * a_th
+    K = control.ss([[A_k]], [[B_k]], [[a_eta]], [[a_th]], Ts)
+    S = control.feedback(control.ss([], [], [], [[1.0]], Ts), P * K, sign=1)
+    w = np.linspace(1e-3, np.pi / Ts, 4000)
+    mag = np.abs(np.asarray(S(np.exp(1j * w * Ts))).ravel())
+    assert d.sensitivity()["peak"] == pytest.approx(mag.max(), rel=1e-3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(robots)
+def test_corrected_sensitivity_respects_the_rhp_bound(draw):
+    """No design can beat |z + p|/|z - p|; the corrected design's peak must be above it."""
+    s = _design(draw, "corrected").sensitivity()
+    if s["rhp_zero"] is not None and np.isfinite(s["peak"]):
+        assert s["peak"] >= s["lower_bound"] * (1 - 1e-3)

@@ -1,0 +1,55 @@
+"""Output sensitivity of the discrete first-subsystem loop, and the bound a right-half-plane
+zero puts on it.
+
+The loop is broken at the measured tilt, theta_m = theta + d: S(z) is the transfer from d to
+theta_m with the plant of Eq. 12 (exact zero-order hold, output theta = X1 + lam*v) and the
+discrete controller (observer and feedback) as generated, saturations left out. For the
+ankle loop the same construction applies with X1 = theta, v = tau and lam = 0.
+
+Any stabilising controller of a plant with a real RHP zero z and a real RHP pole p has
+||S||_inf >= |z + p| / |z - p| (the maximum modulus principle); the cart-only design on the
+derived model has such a zero from theta_dd = c*theta + alpha*(y - y_eq) + beta*y_dd.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRID = 4000
+
+
+def _loop_matrices(v: dict[str, float], s: str, lam: float) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of d -> theta_m; state [X1, X2, eta]."""
+    Phi = np.array([[v["Phi_aa" + s], v["Phi_ab" + s]], [v["Phi_ba" + s], v["Phi_bb" + s]]])
+    Gam = np.array([v["Gamma_a" + s], v["Gamma_b" + s]])
+    k1, k2, Ke = v["k1_d" + s], v["k2_d" + s], v["K_e_d" + s]
+    loop = 1.0 - lam * (k1 + k2 * Ke)
+    a_theta, a_eta = -(k1 + k2 * Ke) / loop, -k2 / loop   # v = a_theta*theta_m + a_eta*eta
+    # theta_m = (X1 + lam*a_eta*eta + d) / (1 - lam*a_theta), as rows over [X1, X2, eta, d]
+    theta_m = np.array([1.0, 0.0, lam * a_eta, 1.0]) / (1.0 - lam * a_theta)
+    u = a_theta * theta_m + np.array([0.0, 0.0, a_eta, 0.0])
+    X1_m = theta_m - lam * u
+    eta_next = (v["obs_x2" + s] * (np.array([0.0, 0.0, 1.0, 0.0]) + Ke * X1_m)
+                + v["obs_x1" + s] * X1_m + v["obs_v" + s] * u)
+    plant_next = np.column_stack([Phi, np.zeros((2, 2))]) + np.outer(Gam, u)
+    M = np.vstack([plant_next, eta_next])
+    return M[:, :3], M[:, 3:], theta_m[None, :3], theta_m[None, 3:]
+
+
+def peak(v: dict[str, float], Ts: float, suffix: str = "", lam: float | None = None) -> float:
+    """max over the unit circle of |S(e^{j w Ts})|; inf if the loop is not stable."""
+    A, B, C, D = _loop_matrices(v, suffix, v["lam"] if lam is None else lam)
+    if np.abs(np.linalg.eigvals(A)).max() >= 1.0:
+        return float("inf")
+    z = np.exp(1j * np.linspace(0.0, np.pi, GRID))
+    eye = np.eye(A.shape[0])
+    values = [abs((C @ np.linalg.solve(zk * eye - A, B) + D)[0, 0]) for zk in z]
+    return float(max(values))
+
+
+def rhp_bound(c: float, alpha: float, beta: float) -> dict[str, float | None]:
+    """Zero and pole of theta/y = (beta s^2 + alpha)/(s^2 - c) and the bound they imply."""
+    pole = float(np.sqrt(c)) if c > 0 else None
+    zero = float(np.sqrt(-alpha / beta)) if beta != 0 and -alpha / beta > 0 else None
+    bound = 1.0 if pole is None or zero is None else abs(zero + pole) / abs(zero - pole)
+    return {"rhp_zero": zero, "rhp_pole": pole, "lower_bound": float(bound)}

@@ -6,10 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.params import Params
 from sim.simulate import Result, Setup
 
 
-def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0) -> Path:
+def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0,
+             design: str = "paper") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -32,11 +34,49 @@ def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0) -> Path:
     axes[3].set_ylabel("theta (deg)")
     axes[3].set_xlabel("time (s)")
     fell = f", fell at {result.t_fall[run]:.2f} s" if result.fell[run] else ""
-    fig.suptitle(f"{setup.params.stem}: {setup.loop} loop on the {setup.plant} plant{fell}")
+    fig.suptitle(f"{setup.params.stem}, {design} design: {setup.loop} loop on the "
+                 f"{setup.plant} plant{fell}")
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    path = out_dir / f"{setup.params.stem}-{setup.plant}-{setup.loop}.png"
+    prefix = "" if design == "paper" else f"{design}-"
+    path = out_dir / f"{prefix}{setup.params.stem}-{setup.plant}-{setup.loop}.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_comparison(runs: dict[str, Result], params: Params, out_dir: Path) -> Path:
+    """paper, corrected and ankle-assist on the derived plant, coupled loop, side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
+    for name, r in runs.items():
+        end = len(r.t) if not r.fell[0] else int(round(r.t_fall[0] / (r.t[1] - r.t[0])))
+        label = name + (f" (falls at {r.t_fall[0]:.2f} s)" if r.fell[0] else " (stands)")
+        sl = slice(0, max(end, 1))
+        axes[0].plot(r.t[sl], np.rad2deg(r.theta[sl, 0]), label=label)
+        axes[1].plot(r.t[sl], r.y[sl, 0] * 100)
+        axes[2].plot(r.t[sl], r.u_c[sl, 0])
+        axes[3].plot(r.t[sl], r.tau[sl, 0])
+    axes[0].set_ylabel("theta (deg)")
+    axes[0].set_ylim(-10, 10)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].set_ylabel("cart y (cm)")
+    for y in (params.y_min, params.y_max):
+        axes[1].axhline(y * 100, color="grey", lw=0.5)
+    axes[2].set_ylabel("u_c (N)")
+    axes[3].set_ylabel("ankle tau (N m)")
+    axes[3].set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(f"{params.stem}: the three designs on the derived plant, coupled, 2 degrees")
+    fig.tight_layout()
+    path = out_dir / f"compare-{params.stem}.png"
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

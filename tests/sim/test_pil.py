@@ -12,11 +12,15 @@ from sim.pil import PilFailure, _run_qemu, pil
 from ..conftest import REPO
 
 GENERATED = REPO / "generated" / "scenario1"
+# Issue 5's goal is for the paper's controller; the ankle-assist one adds the ankle loop and
+# the projection of three gains, and gets its own (still 0.03 % of a 100 Hz period at 168 MHz).
+INSTRUCTION_GOAL = {"scenario1": 400, "ankle-assist/scenario1": 600}
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    return pil(GENERATED, 0.10045, tmp_path_factory.mktemp("pil"))
+@pytest.fixture(scope="module", params=list(INSTRUCTION_GOAL))
+def report(request, tmp_path_factory):
+    out = pil(REPO / "generated" / request.param, 0.10045, tmp_path_factory.mktemp("pil"))
+    return {**out, "folder": request.param}
 
 
 def test_target_is_bit_exact_with_host_build(report):
@@ -32,13 +36,14 @@ def test_no_double_precision_soft_float(report):
 
 
 def test_measured_goals(report):
-    assert 0 < report["instructions_per_step"] <= 400
+    assert 0 < report["instructions_per_step"] <= INSTRUCTION_GOAL[report["folder"]]
     assert report["controller_flash_bytes"] <= 2048
     assert report["state_bytes"] <= 128
 
 
 def test_every_scenario_flight_image_builds(tmp_path):
-    for stem in ("scenario1", "scenario2", "scenario3", "scenario4"):
+    for stem in ("scenario1", "scenario2", "scenario3", "scenario4", "corrected/scenario1",
+                 "ankle-assist/scenario4"):
         image = build(REPO / "generated" / stem, tmp_path / stem)
         assert image.bin.stat().st_size > 0 and image.hex.read_text().startswith(":")
         assert double_precision_routines(image.elf) == []
@@ -54,7 +59,7 @@ def test_instruction_count_is_repeatable(report, tmp_path):
     from sim.pil import instructions_per_step
     from sim.sil import input_sequence
 
-    image = build(GENERATED, tmp_path, pil=True)
+    image = build(REPO / "generated" / report["folder"], tmp_path, pil=True)
     again = instructions_per_step(image.elf, input_sequence(0.10045)[:100], tmp_path)
     assert again == report["instructions_per_step"]
     assert np.isfinite(again)

@@ -6,6 +6,7 @@ PY := $(VENV)/bin/python
 BALANCE := $(VENV)/bin/balance
 DEB_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 PARAMS ?= params/scenario1.toml
+DESIGN ?= ankle-assist
 
 .PHONY: setup venv toolchain demo test lint flash clean
 
@@ -33,26 +34,36 @@ STEM = $(basename $(notdir $(PARAMS)))
 
 demo: setup
 	$(BALANCE) audit
-	$(BALANCE) design --params $(PARAMS) --model paper
-	$(BALANCE) design --params $(PARAMS) --model derived
+	@for design in paper corrected ankle-assist; do \
+	  echo "== design $(STEM): $$design"; $(BALANCE) design --params $(PARAMS) --design $$design; \
+	done
 	$(BALANCE) generate
 	$(BALANCE) check
 	$(BALANCE) sil --params $(PARAMS) --json
 	@for plant in paper derived; do for loop in cascade coupled; do \
-	  echo "== simulate $(STEM): $$plant plant, $$loop loop"; \
+	  echo "== simulate $(STEM), paper design: $$plant plant, $$loop loop"; \
 	  $(BALANCE) simulate --params $(PARAMS) --plant $$plant --loop $$loop --plot figures; \
 	done; done
-	$(BALANCE) firmware --params $(PARAMS)
-	$(BALANCE) pil --params $(PARAMS) --json
+	@for design in corrected ankle-assist; do \
+	  echo "== simulate $(STEM), $$design design: derived plant, coupled loop"; \
+	  $(BALANCE) simulate --params $(PARAMS) --design $$design --plot figures; \
+	done
+	$(BALANCE) figures --out figures --design ankle-assist --compare
+	$(BALANCE) sweep --params $(PARAMS) --design ankle-assist --report --runs 50
+	@for design in paper ankle-assist; do \
+	  $(BALANCE) firmware --params $(PARAMS) --design $$design; \
+	  $(BALANCE) pil --params $(PARAMS) --design $$design --json; \
+	done
 
 # Flash the flight image to an STM32F405 board on an ST-Link (openocd, or st-flash).
+# DESIGN=ankle-assist by default (the one that holds the derived robot); DESIGN=paper works too.
 flash: setup
-	$(BALANCE) firmware --params $(PARAMS)
+	$(BALANCE) firmware --params $(PARAMS) --design $(DESIGN)
 	@if command -v openocd >/dev/null; then \
 	  openocd -f interface/stlink.cfg -f target/stm32f4x.cfg \
-	    -c "program build/$(STEM)/balance.elf verify reset exit"; \
+	    -c "program build/$(DESIGN)/$(STEM)/balance.elf verify reset exit"; \
 	elif command -v st-flash >/dev/null; then \
-	  st-flash --reset write build/$(STEM)/balance.bin 0x08000000; \
+	  st-flash --reset write build/$(DESIGN)/$(STEM)/balance.bin 0x08000000; \
 	else echo "install openocd or stlink-tools (apt-get install openocd)"; exit 2; fi
 
 test: setup

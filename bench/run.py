@@ -57,9 +57,11 @@ def main() -> None:
     from sim.simulate import Setup, simulate
 
     params = REPO / "params" / "scenario1.toml"
-    design_cmd = [*BALANCE, 'design', '--params', str(params), '--json']
-    print(f"balance design (warm cache): {wall(design_cmd):.2f} s")
-    print(f"balance generate (4 files): {wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
+    for name in ("paper", "corrected", "ankle-assist"):
+        design_cmd = [*BALANCE, 'design', '--params', str(params), '--design', name, '--json']
+        print(f"balance design --design {name} (warm cache): {wall(design_cmd):.2f} s")
+    print(f"balance generate (4 parameter files x 3 designs): "
+          f"{wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
     setup = Setup(params=load(params), generated=REPO / "generated" / "scenario1",
                   plant="derived", loop="coupled", duration=10.0, runs=args.runs,
@@ -68,6 +70,12 @@ def main() -> None:
     simulate(setup)
     vec = time.perf_counter() - start
     print(f"vectorised: {args.runs} coupled 10 s runs in {vec:.2f} s")
+    standing = Setup(params=load(params), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                     duration=10.0, runs=args.runs)
+    start = time.perf_counter()
+    simulate(standing)
+    print(f"vectorised, ankle-assist (no run falls): {args.runs} coupled 10 s runs in "
+          f"{time.perf_counter() - start:.2f} s")
     per_run = one_by_one_solve_ivp(setup, args.ivp_runs)
     print(f"solve_ivp one by one: {per_run:.3f} s per run (mean of {args.ivp_runs}; runs stop when "
           f"they fall), {per_run * args.runs:.1f} s for {args.runs}; ratio {per_run * args.runs / vec:.1f}x")

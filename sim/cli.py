@@ -57,10 +57,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(result)
     else:
-        for key in ("design", "delta", "a", "b", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P",
-                    "ankle"):
-            if key in result:
-                print(f"{key:>6} = {result[key]}")
+        keys = ("design", "y_eq", "ankle", "Kx", "Kr", "P", "sensitivity") if "ankle" in result else (
+            "design", "delta", "a", "b", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P",
+            "sensitivity")
+        for key in keys:
+            print(f"{key:>11} = {result[key]}")
     return 0
 
 

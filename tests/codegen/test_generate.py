@@ -115,6 +115,24 @@ def test_failed_generation_leaves_output_untouched(tmp_path, monkeypatch):
     assert gen.tree_text(out) == before
 
 
+def test_template_error_leaves_output_untouched(tmp_path, monkeypatch):
+    """StrictUndefined turns a template's unknown name into an error before anything is written."""
+    import jinja2
+
+    out = tmp_path / "out"
+    gen.generate(PARAMS[:1], out)
+    before = gen.tree_text(out)
+    templates = tmp_path / "templates"
+    shutil.copytree(gen.TEMPLATES, templates)
+    (templates / "balance.h.jinja").write_text("{{ no_such_name }}\n")
+    monkeypatch.setattr(gen, "TEMPLATES", templates)
+    monkeypatch.setattr(gen, "environment", lambda: jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(templates)), undefined=jinja2.StrictUndefined))
+    with pytest.raises(jinja2.UndefinedError):
+        gen.generate(PARAMS[:1], out)
+    assert gen.tree_text(out) == before
+
+
 def test_bad_params_leave_output_untouched(tmp_path):
     out = tmp_path / "out"
     gen.generate(PARAMS[:1], out)
@@ -139,3 +157,21 @@ def test_golden_fixture(tmp_path, update_golden):
 def test_design_json_is_written(generated):
     data = json.loads((generated / "scenario1" / "design.json").read_text())
     assert data["operations_per_step"] > 0 and len(data["K_d"]) == 2
+
+
+VARIANTS = [{"dead_zone": 0.002}, {"projection": False}, {"freeze_when_saturated": False},
+            {"gain_bounds": (0.5, 0.2, 0.5), "projection_epsilon": 0.5}]
+
+
+@pytest.mark.parametrize("name", ["corrected", "ankle-assist"])
+@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: ",".join(v))
+def test_adaptation_options_back_to_back(tmp_path, name, variant):
+    """Dead zone, plain law, no freezing, tight bounds: the generated code agrees with numpy."""
+    p = load(PARAMS[0]).replace(**variant)
+    folder = gen.generate_params([p], tmp_path, (name,))[0]
+    d = design(p, name)
+    inputs = _random_inputs(d["y_eq"], 7, steps=2000)
+    ref = run(ReferenceController(d), inputs)
+    np.testing.assert_allclose(run(python_controller(folder), inputs), ref, rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(run(CController(folder, double=True), inputs), ref, rtol=1e-11,
+                               atol=1e-11)

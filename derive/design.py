@@ -163,7 +163,8 @@ def design(p: Params, name: str = "paper") -> Design:
 def _check(p: Params, name: str, values: dict[str, float]) -> None:
     if not all(np.isfinite(v) for v in values.values()):
         bad = sorted(k for k, v in values.items() if not np.isfinite(v))
-        raise ParamError(p.path, "design.poles", f"the design is not finite ({', '.join(bad)})")
+        key = "ankle.poles" if all(k.endswith("_a") or k == "k_b" for k in bad) else "design.poles"
+        raise ParamError(p.path, key, f"the design is not finite ({', '.join(bad)})")
     if abs(values["b12"]) < 1e-12:
         raise ParamError(p.path, "robot.y_m", "Eq. 12 loses its input (b = 0): uncontrollable")
     for loop in ("loop_c", "loop_d"):

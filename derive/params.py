@@ -183,9 +183,11 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
             raise ParamError(path, key, f"must be in the open left half plane, got {values[key]}")
     if values["limits.y_min"] >= values["limits.y_max"]:
         raise ParamError(path, "limits.y_max", "must be greater than limits.y_min")
-    if values["design.observer_pole"] > min(values["design.poles"]):
-        warnings.warn(f"{path}: design.observer_pole: {values['design.observer_pole']} is slower "
-                      f"than the controller poles {list(values['design.poles'])}", stacklevel=2)
+    for table in ("design", "ankle"):
+        observer, poles = values[f"{table}.observer_pole"], values[f"{table}.poles"]
+        if observer > min(poles):
+            warnings.warn(f"{path}: {table}.observer_pole: {observer} is slower than the "
+                          f"controller poles {list(poles)}", stacklevel=2)
 
 
 def _bounds(path: Path, key: str, value: object) -> tuple[float, float, float]:

@@ -42,9 +42,9 @@ def peak(v: dict[str, float], Ts: float, suffix: str = "", lam: float | None = N
     if np.abs(np.linalg.eigvals(A)).max() >= 1.0:
         return float("inf")
     z = np.exp(1j * np.linspace(0.0, np.pi, GRID))
-    eye = np.eye(A.shape[0])
-    values = [abs((C @ np.linalg.solve(zk * eye - A, B) + D)[0, 0]) for zk in z]
-    return float(max(values))
+    resolvent = z[:, None, None] * np.eye(A.shape[0]) - A
+    response = C @ np.linalg.solve(resolvent, np.broadcast_to(B, (GRID, *B.shape))) + D
+    return float(np.abs(response[:, 0, 0]).max())
 
 
 def rhp_bound(c: float, alpha: float, beta: float) -> dict[str, float | None]:

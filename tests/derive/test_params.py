@@ -92,6 +92,14 @@ def test_slow_observer_is_a_warning(tmp_path):
     assert any("design.observer_pole" in str(w.message) for w in caught)
 
 
+def test_slow_ankle_observer_is_a_warning(tmp_path):
+    path = _variant(tmp_path, "observer_pole = -40.0", "observer_pole = -3.0")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        load(path)
+    assert any("ankle.observer_pole" in str(w.message) for w in caught)
+
+
 def test_unreadable_file(tmp_path):
     with pytest.raises(ParamError) as info:
         load(tmp_path / "nope.toml")

@@ -72,6 +72,14 @@ S = {name: sp.Symbol(name, real=True) for name in
       *(f"d_{k}" for k in GAINS))}
 
 
+def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
+    """y_ref saturated to the travel, and the flag that says it was."""
+    p = d.params
+    return (("y_ref_raw", raw),
+            ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
+            ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))))
+
+
 def initial_state(d: Design) -> dict[str, float]:
     """At rest on the equilibrium; the adaptive gains start at the matching values of Eq. 23."""
     state = {"eta": 0.0, "xi": 0.0, "x_m1": d["y_eq"], "x_m2": 0.0,
@@ -85,7 +93,6 @@ def blocks(d: Design) -> list[Block]:
 
 
 def _backstepping_blocks(d: Design) -> list[Block]:
-    p = d.params
     k1, k2, K_e = d["k1_d"], d["k2_d"], d["K_e_d"]
     feedback = k1 + k2 * K_e
     loop = 1.0 - d["lam"] * feedback
@@ -96,9 +103,7 @@ def _backstepping_blocks(d: Design) -> list[Block]:
             ("tau_saturated", sp.Integer(0)),
         )),
         Block("7, 10", "cart reference from v = alpha*(y - y_eq), saturated to the travel", (
-            ("y_ref_raw", _f(d["y_eq"]) + S["v"] / _f(d["alpha"])),
-            ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
-            ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))),
+            *_cart_reference(d, _f(d["y_eq"]) + S["v"] / _f(d["alpha"])),
             ("v_applied", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
         )),
         Block("13-15", "minimum-order observer update (Ogata, no measurement derivative)", (
@@ -125,9 +130,7 @@ def _ankle_blocks(d: Design) -> list[Block]:
              + _f(d["obs_x1_a"]) * S["theta"] + _f(d["obs_v_a"]) * S["tau"]),
         )),
         Block("7", "static balance: xi integrates the ankle torque into y_ref = y_eq + xi", (
-            ("y_ref_raw", _f(d["y_eq"]) + S["xi"]),
-            ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
-            ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))),
+            *_cart_reference(d, _f(d["y_eq"]) + S["xi"]),
             ("v", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
             ("xi_next", _clamp(S["xi"] + _f(p.Ts * d["k_b"]) * S["tau"], xi_lo, xi_hi)),
         )),

@@ -43,28 +43,34 @@ def robot_overrides(pairs: list[str] | None) -> dict[str, float]:
     return out
 
 
+def _emit(result: dict[str, object], as_json: bool) -> None:
+    """JSON, or one `key: value` line per entry (time series only in the JSON)."""
+    if as_json:
+        print(json.dumps(result, indent=2))
+        return
+    for k, v in result.items():
+        if k != "series":
+            print(f"{k}: {v}")
+
+
 def cmd_sil(args: argparse.Namespace) -> int:
     from sim.sil import compare
 
     folder = generated_folder(args.params, args.design)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
     result = compare(folder, y_eq, double=args.double)
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        for k, v in result.items():
-            print(f"{k}: {v}")
+    _emit(result, args.json)
     return 0
 
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from derive.params import load
     from sim.errors import UsageError
-    from sim.simulate import Setup
+    from sim.simulate import CASCADE_DESIGNS, Setup
 
-    if args.loop == "cascade" and args.design == "ankle-assist":
-        raise UsageError("--loop cascade is the paper's Eq. 12 construction; "
-                         "--design ankle-assist runs --loop coupled")
+    if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
+        raise UsageError(f"--loop cascade is the paper's Eq. 12 construction; "
+                         f"--design {args.design} runs --loop coupled")
     robot = robot_overrides(args.robot)
     return Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
                  plant=args.plant, loop=args.loop, duration=args.duration,
@@ -88,12 +94,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from sim.figures import plot_run
 
         out["plot"] = str(plot_run(result, setup, args.plot))
-    if args.json:
-        print(json.dumps(out, indent=2))
-    else:
-        for k, v in out.items():
-            if k != "series":
-                print(f"{k}: {v}")
+    _emit(out, args.json)
     return 0
 
 
@@ -101,12 +102,12 @@ def cmd_figures(args: argparse.Namespace) -> int:
     from derive.params import load
     from sim.cli import shipped_params
     from sim.figures import plot_run
-    from sim.simulate import LOOPS, PLANTS, Setup, simulate
+    from sim.simulate import CASCADE_DESIGNS, LOOPS, PLANTS, Setup, simulate
 
     for path in shipped_params():
         for plant in PLANTS:
             for loop in LOOPS:
-                if loop == "cascade" and args.design == "ankle-assist":
+                if loop == "cascade" and args.design not in CASCADE_DESIGNS:
                     continue
                 setup = Setup(params=load(path), generated=generated_folder(path, args.design),
                               plant=plant, loop=loop, duration=args.duration)
@@ -128,11 +129,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from sim.sweep import robustness, sweep
 
     result = (robustness if args.report else sweep)(_setup(args), args.runs, args.seed)
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        for k, v in result.items():
-            print(f"{k}: {v}")
+    _emit(result, args.json)
     return 0
 
 
@@ -141,11 +138,7 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
 
     result = {"params": str(args.params), "design": args.design,
               **recoverable_tilt(_setup(args), args.runs, args.largest)}
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        for k, v in result.items():
-            print(f"{k}: {v}")
+    _emit(result, args.json)
     return 0
 
 
@@ -174,11 +167,7 @@ def cmd_pil(args: argparse.Namespace) -> int:
     folder = generated_folder(args.params, args.design)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
     result = pil(folder, y_eq, REPO / "build" / args.design / folder.name / "pil")
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        for k, v in result.items():
-            print(f"{k}: {v}")
+    _emit(result, args.json)
     return 0
 
 

@@ -29,6 +29,7 @@ FALL_THETA = np.deg2rad(30.0)
 SUBSTEPS = 10
 LOOPS = ("cascade", "coupled")
 PLANTS = ("paper", "derived")
+CASCADE_DESIGNS = ("paper", "corrected")  # the cascade is Eq. 12's construction
 
 
 @dataclass
@@ -136,7 +137,7 @@ def simulate(setup: Setup) -> Result:
     n, Ts = setup.runs, p.Ts
     steps = int(round(setup.duration / Ts))
     design = json.loads((setup.generated / "design.json").read_text())
-    if setup.loop == "cascade" and "ankle" in design:
+    if setup.loop == "cascade" and design["design"] not in CASCADE_DESIGNS:
         raise ValueError("the cascade loop is the paper's Eq. 12 construction; the ankle-assist "
                          "design runs --loop coupled")
     robot = _robot(setup)

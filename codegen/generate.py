@@ -16,7 +16,15 @@ import jinja2
 
 from codegen.kernels import block_function
 from codegen.printers import C99, PYTHON, print_function
-from derive.controller import INPUTS, OUTPUTS, Block, blocks, initial_state, state_names
+from derive.controller import (
+    INPUTS,
+    OUTPUTS,
+    RESTART_ON_FAULT,
+    Block,
+    blocks,
+    initial_state,
+    state_names,
+)
 from derive.design import Design, design
 from derive.params import Params, load
 from derive.program import DESIGNS, derivation_hash
@@ -92,6 +100,7 @@ def context(d: Design, derivation: str) -> dict[str, object]:
         "design": d.name, "state": list(state), "inputs": list(INPUTS), "locals": locals_,
         "blocks": printed, "tau_max": _literal(d["tau_max"]) if d.ankle else _literal(0.0),
         "initial": [(k, _literal(v)) for k, v in initial_state(d).items()],
+        "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
         "Ts": _literal(p.Ts), "y_eq": _literal(d["y_eq"]), "y_min": _literal(p.y_min),
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
         "theta_valid": _literal(THETA_VALID), "y_valid_min": _literal(p.y_min - RAIL_MARGIN),

@@ -14,6 +14,11 @@ How each continuous-time piece becomes discrete:
   on the tracking error and no adaptation while u_c saturates; the paper design keeps
   the plain law as published.
 The algebraic loop of Eq. 11/16 is solved in closed form (derive/observer.py).
+
+Bumpless start: `started` is 0 after balance_init and after an input fault. While it is 0,
+the observer takes eta from the current theta so that the estimated rate X2_hat is zero
+(derive/observer.py, observer_start): the first command is -k1*X1 (the ankle design:
+tau = -k1_a*theta), not a kick of -k2*K_e*X1.
 """
 
 from __future__ import annotations
@@ -25,14 +30,16 @@ import sympy as sp
 from derive.design import Design
 
 MRAC_STATE = ("x_m1", "x_m2", "k_x1", "k_x2", "k_r")
+RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
 INPUTS = ("theta", "y", "y_dot")
 OUTPUTS = ("u_c", "y_ref", "v", "tau", "y_ref_saturated", "u_c_saturated", "tau_saturated")
 GAINS = ("k_x1", "k_x2", "k_r")
 
 
 def state_names(d: Design) -> tuple[str, ...]:
-    """The fields of balance_state_t, in order: eta (observer), xi (ankle-assist), the MRAC."""
-    return ("eta", "xi", *MRAC_STATE) if d.ankle else ("eta", *MRAC_STATE)
+    """The fields of balance_state_t, in order: eta (observer), xi (ankle-assist), the MRAC,
+    and started (0 until the observer has taken its first valid sample)."""
+    return ("eta", "xi", *MRAC_STATE, "started") if d.ankle else ("eta", *MRAC_STATE, "started")
 
 
 @dataclass(frozen=True)
@@ -67,8 +74,8 @@ def _flag(condition: sp.Basic) -> sp.Expr:
 
 
 S = {name: sp.Symbol(name, real=True) for name in
-     ("eta", "xi", *MRAC_STATE, *INPUTS, "v", "y_ref", "v_applied", "X1", "u_c", "u_raw", "ePB",
-      "y_ref_raw", "tau", "tau_raw", "rate", "u_c_saturated",
+     ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUTS, "v", "y_ref", "v_applied", "X1",
+      "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "rate", "u_c_saturated",
       *(f"d_{k}" for k in GAINS))}
 
 
@@ -82,7 +89,7 @@ def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
 
 def initial_state(d: Design) -> dict[str, float]:
     """At rest on the equilibrium; the adaptive gains start at the matching values of Eq. 23."""
-    state = {"eta": 0.0, "xi": 0.0, "x_m1": d["y_eq"], "x_m2": 0.0,
+    state = {"eta": 0.0, "started": 0.0, "xi": 0.0, "x_m1": d["y_eq"], "x_m2": 0.0,
              "k_x1": d["Kx1"], "k_x2": d["Kx2"], "k_r": d["Kr"]}
     return {name: state[name] for name in state_names(d)}
 
@@ -92,13 +99,21 @@ def blocks(d: Design) -> list[Block]:
     return [*first, *_mrac_blocks(d)]
 
 
+def _observer_start(start: float) -> Block:
+    return Block("14 (start)", "bumpless start: before the first valid sample, eta makes X2_hat = 0", (
+        ("eta_0", sp.Piecewise((S["eta"], S["started"] > _f(0.5)), (_f(start) * S["theta"], True))),
+        ("started_next", sp.Integer(1)),
+    ))
+
+
 def _backstepping_blocks(d: Design) -> list[Block]:
     k1, k2, K_e = d["k1_d"], d["k2_d"], d["K_e_d"]
     feedback = k1 + k2 * K_e
     loop = 1.0 - d["lam"] * feedback
     return [
+        _observer_start(d["eta_start_d"]),
         Block("11, 16", "state feedback v = -K x_hat with X1 = theta - lam*v solved for v", (
-            ("v", (-_f(feedback) * S["theta"] - _f(k2) * S["eta"]) / _f(loop)),
+            ("v", (-_f(feedback) * S["theta"] - _f(k2) * S["eta_0"]) / _f(loop)),
             ("tau", sp.Integer(0)),
             ("tau_saturated", sp.Integer(0)),
         )),
@@ -108,7 +123,7 @@ def _backstepping_blocks(d: Design) -> list[Block]:
         )),
         Block("13-15", "minimum-order observer update (Ogata, no measurement derivative)", (
             ("X1", S["theta"] - _f(d["lam"]) * S["v_applied"]),
-            ("eta_next", _f(d["obs_x2"]) * (S["eta"] + _f(K_e) * S["X1"])
+            ("eta_next", _f(d["obs_x2"]) * (S["eta_0"] + _f(K_e) * S["X1"])
              + _f(d["obs_x1"]) * S["X1"] + _f(d["obs_v"]) * S["v_applied"]),
         )),
     ]
@@ -119,14 +134,15 @@ def _ankle_blocks(d: Design) -> list[Block]:
     tau_max = d["tau_max"]
     xi_lo, xi_hi = p.y_min - d["y_eq"], p.y_max - d["y_eq"]
     return [
+        _observer_start(d["eta_start_d_a"]),
         Block("12, 16 (ankle)", "ankle torque tau = -K_a [theta, theta_dot_hat], inside the sole", (
             ("tau_raw", -_f(d["k1_d_a"]) * S["theta"]
-             - _f(d["k2_d_a"]) * (S["eta"] + _f(d["K_e_d_a"]) * S["theta"])),
+             - _f(d["k2_d_a"]) * (S["eta_0"] + _f(d["K_e_d_a"]) * S["theta"])),
             ("tau", _clamp(S["tau_raw"], -tau_max, tau_max)),
             ("tau_saturated", _flag(sp.Ne(S["tau"], S["tau_raw"]))),
         )),
         Block("13-15 (ankle)", "minimum-order observer of theta_dot (Ogata)", (
-            ("eta_next", _f(d["obs_x2_a"]) * (S["eta"] + _f(d["K_e_d_a"]) * S["theta"])
+            ("eta_next", _f(d["obs_x2_a"]) * (S["eta_0"] + _f(d["K_e_d_a"]) * S["theta"])
              + _f(d["obs_x1_a"]) * S["theta"] + _f(d["obs_v_a"]) * S["tau"]),
         )),
         Block("7", "static balance: xi integrates the ankle torque into y_ref = y_eq + xi", (

@@ -1,10 +1,12 @@
 """Step 1: the Euler-Lagrange model of Fig. 2, from kinetic and potential energy.
 
-Frame: D (the stance foot) at the origin, x horizontal, z up. The leg BD makes the
-angle theta with the vertical; z2 runs along the leg, y2 is perpendicular to it
-through B. The body point mass m sits at C = B + y_m*y2, the cart M at
-A = B + h*z2 - y*y2 (the other side of B, on a rail at height h above B).
-u_c pushes the cart along +y; viscous friction -b*y_dot acts on the cart. The
+Frame (the paper's convention, Eq. 1): D, the stance foot, at the origin, x horizontal
+toward the cart's side, z up. The leg BD makes the angle theta with the vertical,
+positive when it leans toward the cart's side (+x). z2 runs along the leg, y2 is
+perpendicular to it through B and points to the cart's side. The cart M sits at
+A = B + h*z2 + y*y2 (y is the cart's distance from B, on a rail at height h above B),
+the body point mass m at C = B - y_m*y2 (y_m is the body's distance from B, on the
+other side). u_c pushes the cart along +y2; viscous friction -b*y_dot acts on it. The
 ankle-assisted variant adds the ankle servo's torque tau on the leg about D (positive
 along +theta); the flat sole bounds it through the centre of pressure.
 """
@@ -61,8 +63,8 @@ def positions() -> tuple[sp.Matrix, sp.Matrix]:
     e_z2 = sp.Matrix([sp.sin(theta_f), sp.cos(theta_f)])
     e_y2 = sp.Matrix([sp.cos(theta_f), -sp.sin(theta_f)])
     r_B = L * e_z2
-    r_C = r_B + y_m * e_y2
-    r_A = r_B + h * e_z2 - y_f * e_y2
+    r_C = r_B - y_m * e_y2
+    r_A = r_B + h * e_z2 + y_f * e_y2
     return r_C, r_A
 
 

@@ -66,6 +66,18 @@ def algebraic_loop() -> tuple[sp.Expr, sp.Expr]:
     return sp.factor(solution[0]), denominator
 
 
+def observer_start() -> sp.Expr:
+    """c0 in eta = c0*theta at the first valid sample, so that X2_hat = eta + K_e*X1 is zero.
+
+    Eq. 16 with X2_hat = 0 gives v = -k1*X1, and X1 = theta - lam*v then gives
+    X1 = theta/(1 - lam*k1): the bumpless start eta = -K_e*theta/(1 - lam*k1)."""
+    v, X1 = sp.symbols("v X_1")
+    solution = sp.solve([sp.Eq(v, -k1 * X1), sp.Eq(X1, theta - lam * v)], [v, X1], dict=True)
+    if len(solution) != 1:
+        raise ValueError("the observer start has no unique solution")
+    return sp.factor(sp.diff(-K_e * solution[0][X1], theta))
+
+
 def observer_update(Phi: sp.Matrix, Gamma: sp.Matrix, K_e: sp.Expr) -> sp.Expr:
     """Ogata's discrete minimum-order observer in the form with no measurement derivative:
 

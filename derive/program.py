@@ -59,8 +59,9 @@ def _lines(design: str) -> list[tuple[str, object]]:
     _, loop = observer.algebraic_loop()
     k1, k2, ke = observer.k1, observer.k2, observer.K_e
     add("loop_c", loop)
-    add("loop_d", loop.subs({k1: sp.Symbol("k1_d"), k2: sp.Symbol("k2_d"), ke: sp.Symbol("K_e_d")},
-                            simultaneous=True))
+    discrete = {k1: sp.Symbol("k1_d"), k2: sp.Symbol("k2_d"), ke: sp.Symbol("K_e_d")}
+    add("loop_d", loop.subs(discrete, simultaneous=True))
+    add("eta_start_d", observer.observer_start().subs(discrete, simultaneous=True))
     A_m, B_m = ((mrac.A_m_paper, mrac.B_m_paper) if design == "paper"
                 else (mrac.A_m_own, mrac.B_m_own))
     K_x, K_r = mrac.matching_gains(A_m, B_m)
@@ -125,6 +126,10 @@ def _ankle_lines() -> list[tuple[str, object]]:
             mu1: ankle.mu_a1, mu2: ankle.mu_a2, s_o: ankle.s_a,
             observer.a: -sp.Symbol("c_a")}
     _pole_placement(lambda n, e: lines.append((n, e)), "_a", subs)
+    start = observer.observer_start().subs(
+        {observer.lam: 0, observer.k1: sp.Symbol("k1_d_a"), observer.K_e: sp.Symbol("K_e_d_a")},
+        simultaneous=True)
+    lines.append(("eta_start_d_a", start))  # no algebraic loop in the ankle loop: lam = 0
     k_b = ankle.balance_gain(ankle.AnkleSubsystem(*(sp.Symbol(n) for n in (
         "c_a", "alpha_a", "beta_a", "b_tau", "y_eq", "J0"))), sp.Symbol("k1_a"))
     lines.append(("k_b", k_b))

@@ -42,6 +42,7 @@ int main(void)
             fail(step, "NaN/Inf input without its status bit", &in, &out);
         if (out.status & INVALID_INPUT) {
             if (out.u_c != 0.0f) fail(step, "invalid input but u_c != 0", &in, &out);
+            before.started = 0.0f; /* an input fault restarts the observer, nothing else */
             if (memcmp(&before, &s, sizeof s) != 0) fail(step, "invalid input changed the state", &in, &out);
         }
         step++;

@@ -21,6 +21,7 @@ class ReferenceController:
     def reset(self) -> None:
         d = self.d
         self.eta = 0.0
+        self.started = False
         self.xi = 0.0
         self.x_m = np.array([d["y_eq"], 0.0])
         self.k = np.array([d["Kx1"], d["Kx2"], d["Kr"]])
@@ -29,6 +30,8 @@ class ReferenceController:
         d, p = self.d, self.p
         k1, k2 = d.K_d
         Ke, lam, alpha, y_eq = d["K_e_d"], d["lam"], d["alpha"], d["y_eq"]
+        if not self.started:  # X2_hat = 0: v = -k1*X1 with X1 = theta - lam*v
+            self.eta = -Ke * theta / (1.0 - lam * k1)
         # v = -k1*X1 - k2*(eta + Ke*X1), X1 = theta - lam*v
         v = (-(k1 + k2 * Ke) * theta - k2 * self.eta) / (1.0 - lam * (k1 + k2 * Ke))
         y_ref_raw = y_eq + v / alpha
@@ -48,6 +51,8 @@ class ReferenceController:
     def _ankle(self, theta: float) -> tuple[float, float, float, int]:
         d, p = self.d, self.p
         Ke = d["K_e_d_a"]
+        if not self.started:
+            self.eta = -Ke * theta
         tau_raw = -d["k1_d_a"] * theta - d["k2_d_a"] * (self.eta + Ke * theta)
         tau = _clip(tau_raw, -d["tau_max"], d["tau_max"])
         self.eta = self._observer(theta, tau, Ke, "_a")
@@ -59,7 +64,10 @@ class ReferenceController:
 
     def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
         d, p = self.d, self.p
+        if not all(np.isfinite([theta, y, y_dot])) or abs(theta) > np.pi / 2:
+            raise ValueError("the reference controller is for valid inputs only")
         y_ref, v, tau, status = (self._ankle if d.ankle else self._backstepping)(theta)
+        self.started = True
         X = np.array([y, y_dot])
         regressor = np.array([y, y_dot, y_ref])
         u_raw = self.k @ regressor

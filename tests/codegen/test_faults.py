@@ -1,22 +1,29 @@
-"""Sensor faults: NaN, Inf and impossible readings stop the force, keep the state and clear."""
+"""Sensor faults: NaN, Inf and impossible readings stop the force, hold the state, and the
+observer restarts bumplessly from the next valid sample."""
 
 import math
 
 import numpy as np
 import pytest
 
+from derive.design import design
+from derive.params import load
 from derive.program import DESIGNS
-from sim.controllers import CController, python_controller
+from sim.controllers import CController, load_python_module, python_controller
 
-from ..conftest import REPO
+from ..conftest import PARAMS, REPO
 
 FAULTS = [((math.nan, 0.1, 0.0), 0x01), ((0.0, math.inf, 0.0), 0x01),
           ((0.0, 0.1, -math.inf), 0x01), ((2.0, 0.1, 0.0), 0x02), ((0.0, 0.5, 0.0), 0x02),
           ((0.0, 0.1, 50.0), 0x02)]
 
 
-def _controllers(design: str):
-    folder = REPO / "generated" / ("scenario1" if design == "paper" else f"{design}/scenario1")
+def _folder(design_name: str):
+    return REPO / "generated" / ("scenario1" if design_name == "paper" else f"{design_name}/scenario1")
+
+
+def _controllers(design_name: str):
+    folder = _folder(design_name)
     return [python_controller(folder), CController(folder), CController(folder, double=True)]
 
 
@@ -26,16 +33,54 @@ def _motion(steps: int = 50) -> list[tuple[float, float, float]]:
             for x in t]
 
 
-@pytest.mark.parametrize("design", DESIGNS)
+def _state(ctrl, design_name: str) -> dict[str, float]:
+    if isinstance(ctrl, CController):
+        return ctrl.state_values()
+    names = load_python_module(_folder(design_name)).STATE
+    return dict(zip(names, ctrl.state(), strict=True))
+
+
+def _first_command(design_name: str, theta: float) -> float:
+    """What the controller asks for at a first sample with the estimated rate at zero."""
+    d = design(load(PARAMS[0]), design_name)
+    if d.ankle:
+        return float(np.clip(-d["k1_d_a"] * theta, -d["tau_max"], d["tau_max"]))
+    return -d["k1_d"] * theta / (1.0 - d["lam"] * d["k1_d"])
+
+
+@pytest.mark.parametrize("design_name", DESIGNS)
 @pytest.mark.parametrize("fault, bit", FAULTS)
-def test_fault_stops_the_force_keeps_the_state_and_clears(design, fault, bit):
-    for ctrl, twin in zip(_controllers(design), _controllers(design), strict=True):
+def test_fault_stops_the_force_holds_the_state_and_restarts_the_observer(design_name, fault, bit):
+    nxt = (0.004, 0.101, 0.0)
+    for ctrl in _controllers(design_name):
         for row in _motion():
             ctrl.step(*row)
-            twin.step(*row)
+        before = _state(ctrl, design_name)
         u_c, y_ref, v, status, tau = ctrl.step(*fault)
         assert status & bit and u_c == 0.0 and tau == 0.0 and v == 0.0
         assert all(math.isfinite(x) for x in (u_c, y_ref, v, tau))
-        nxt = (0.004, 0.101, 0.0)
-        assert ctrl.step(*nxt) == twin.step(*nxt)  # state untouched: identical from here on
-        assert not ctrl.step(*nxt)[3] & 0x03
+        after = _state(ctrl, design_name)
+        assert after == before | {"started": 0.0}  # only the observer is told to restart
+        out = ctrl.step(*nxt)
+        assert not out[3] & 0x03
+        command = out[4] if design_name == "ankle-assist" else out[2]
+        assert command == pytest.approx(_first_command(design_name, nxt[0]), rel=2e-6)
+
+
+@pytest.mark.parametrize("design_name", DESIGNS)
+@pytest.mark.parametrize("theta0_deg", [1.0, 2.0])
+def test_first_sample_has_zero_estimated_rate(design_name, theta0_deg):
+    """From rest, the first command is -k1*X1 (ankle: tau = -K_a1*theta, clamped)."""
+    theta = math.radians(theta0_deg)
+    y_eq = design(load(PARAMS[0]), design_name)["y_eq"]
+    for ctrl in _controllers(design_name):
+        out = ctrl.step(theta, y_eq, 0.0)
+        command = out[4] if design_name == "ankle-assist" else out[2]
+        assert command == pytest.approx(_first_command(design_name, theta), rel=2e-6)
+
+
+def test_one_degree_start_of_the_ankle_design_is_not_saturated():
+    d = design(load(PARAMS[0]), "ankle-assist")
+    for ctrl in _controllers("ankle-assist"):
+        out = ctrl.step(math.radians(1.0), d["y_eq"], 0.0)
+        assert not out[3] & 0x20 and abs(out[4]) < d["tau_max"]

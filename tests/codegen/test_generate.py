@@ -19,10 +19,12 @@ from .reference import ReferenceController
 
 GOLDEN = Path(__file__).parent / "golden"
 FIXTURE = Path(__file__).parent / "fixture.toml"
-# float32 carries ~7 significant digits; the controller's largest gain maps 1 mrad of tilt
-# to ~0.04 m of y_ref and the adaptive states integrate over 1000s of steps, so the outputs
-# are compared to 1e-3 of their own scale (u_c ~ 1-20 N, y_ref ~ 0.1 m, v ~ 1).
-FLOAT_RTOL = 1e-3
+# The float32 build against float64 Python, both fed the same float32-rounded inputs, per
+# output relative to that output's largest value over the run. Measured (5000 random-walk
+# steps, seeds 1-2, the four scenarios): at most 1.1e-5 for corrected and ankle-assist; up to
+# 1.2e-3 for paper, whose plain Eq. 37 law (no projection, no freezing while u_c saturates)
+# lets the adaptive gains amplify rounding (scenario 2, seed 2).
+FLOAT_RTOL = {"paper": 2e-3, "corrected": 5e-5, "ankle-assist": 5e-5}
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +53,7 @@ def test_committed_generated_has_no_drift():
 @pytest.mark.parametrize("name", DESIGNS)
 def test_back_to_back_python_c_numpy(generated, path, seed, name):
     d = design(load(path), name)
-    inputs = _random_inputs(d["y_eq"], seed)
+    inputs = _random_inputs(d["y_eq"], seed).astype(np.float32).astype(np.float64)
     folder = generated / gen.folder(path.stem, name)
     ref = run(ReferenceController(d), inputs)
     py = run(python_controller(folder), inputs)
@@ -60,7 +62,7 @@ def test_back_to_back_python_c_numpy(generated, path, seed, name):
     np.testing.assert_allclose(py, ref, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(c64, py, rtol=1e-12, atol=1e-12)
     scale = np.maximum(np.abs(py[:, VALUES]).max(axis=0), 1e-9)
-    assert np.all(np.abs(c32[:, VALUES] - py[:, VALUES]).max(axis=0) <= FLOAT_RTOL * scale)
+    assert np.all(np.abs(c32[:, VALUES] - py[:, VALUES]).max(axis=0) <= FLOAT_RTOL[name] * scale)
     assert np.mean(c32[:, 3] != py[:, 3]) < 0.01  # saturation flags may flip right at a bound
 
 

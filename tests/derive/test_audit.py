@@ -17,7 +17,10 @@ def test_derived_model_differs_where_the_paper_signs_disagree():
     by_eq = {e.equation: e for e in audit(derived_model())}
     assert by_eq["7"].agrees
     terms_1 = {d["term"] for d in by_eq["1"].differences}
-    assert {"cos(theta)", "cos(theta)*y", "theta_dot*y*y_dot"} <= terms_1
+    # In the paper's convention the static terms agree; the cart's reaction on the rail
+    # (-M (L+h) y_ddot) has the opposite sign, and the Coriolis term is missing.
+    assert {"y_ddot", "theta_dot*y*y_dot"} <= terms_1
+    assert not {"cos(theta)", "cos(theta)*y"} & terms_1
     terms_8 = {d["term"] for d in by_eq["8"].differences}
     assert {"theta_ddot", "sin(theta)"} <= terms_8
     assert {d["term"] for d in by_eq["11"].differences} >= {"b", "lambda"}

@@ -1,4 +1,5 @@
-"""Parameter files: TOML with the tables [robot], [limits], [design], [mrac], [foot], [ankle].
+"""Parameter files: TOML with the tables [robot], [limits], [design], [mrac], [foot], [ankle]
+and the optional [hardware].
 
 Every key is validated here; a bad file raises ParamError naming `table.key`.
 """
@@ -28,13 +29,23 @@ SCHEMA: dict[str, dict[str, object]] = {
              "projection_epsilon": 0.1, "dead_zone": 0.0, "freeze_when_saturated": True},
     "foot": {"half_width": 0.04, "cop_margin": 0.8},
     "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
+    # The robot's hardware in the simulated loop (sim/hardware.py). The defaults are typical
+    # of a small servo-driven humanoid, the same for every file; README states each reason.
+    "hardware": {"delay_steps": 1, "cart_lag": 0.02, "ankle_lag": 0.02, "cart_coulomb": 0.5,
+                 "ankle_rate_max": 50.0, "theta_noise": 1e-3, "theta_bias": 5e-3,
+                 "theta_lag": 5e-3, "encoder_resolution": 5e-5},
 }
 PREFIXED = {"ankle"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
 
 POSITIVE = {"robot.L", "robot.m", "robot.M", "robot.y_m", "robot.g", "design.Ts",
             "limits.F_max", "mrac.Gamma_r", "mrac.omega_m", "mrac.zeta_m", "mrac.projection_epsilon",
             "foot.half_width"}
-NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h", "mrac.dead_zone"}
+NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h", "mrac.dead_zone", "hardware.cart_lag",
+                "hardware.ankle_lag", "hardware.cart_coulomb", "hardware.theta_noise",
+                "hardware.theta_lag", "hardware.encoder_resolution"}
+POSITIVE_HARDWARE = {"hardware.ankle_rate_max"}
+INTEGERS = {"hardware.delay_steps"}
+MAX_DELAY_STEPS = 100
 BOOLEANS = {"mrac.projection", "mrac.freeze_when_saturated"}
 NEGATIVE = {"design.observer_pole", "ankle.observer_pole", "ankle.balance_pole"}
 MATRICES = {"mrac.Gamma_x", "mrac.Q"}
@@ -82,6 +93,15 @@ class Params:
     ankle_poles: tuple[float, float] = (-6.0, -6.0)
     ankle_observer_pole: float = -40.0
     ankle_balance_pole: float = -0.5
+    delay_steps: int = SCHEMA["hardware"]["delay_steps"]  # type: ignore[assignment]
+    cart_lag: float = SCHEMA["hardware"]["cart_lag"]  # type: ignore[assignment]
+    ankle_lag: float = SCHEMA["hardware"]["ankle_lag"]  # type: ignore[assignment]
+    cart_coulomb: float = SCHEMA["hardware"]["cart_coulomb"]  # type: ignore[assignment]
+    ankle_rate_max: float = SCHEMA["hardware"]["ankle_rate_max"]  # type: ignore[assignment]
+    theta_noise: float = SCHEMA["hardware"]["theta_noise"]  # type: ignore[assignment]
+    theta_bias: float = SCHEMA["hardware"]["theta_bias"]  # type: ignore[assignment]
+    theta_lag: float = SCHEMA["hardware"]["theta_lag"]  # type: ignore[assignment]
+    encoder_resolution: float = SCHEMA["hardware"]["encoder_resolution"]  # type: ignore[assignment]
 
     def robot(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in SCHEMA["robot"]}
@@ -167,9 +187,11 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
                 raise ParamError(path, key, f"must be true or false, got {value!r}")
         elif key == "mrac.gain_bounds":
             values[key] = _bounds(path, key, value)
+        elif key in INTEGERS:
+            values[key] = _count(path, key, value)
         else:
             values[key] = _number(path, key, value)
-    for key in POSITIVE:
+    for key in POSITIVE | POSITIVE_HARDWARE:
         if values[key] <= 0.0:
             raise ParamError(path, key, f"must be positive, got {values[key]}")
     for key in NON_NEGATIVE:
@@ -188,6 +210,14 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
         if observer > min(poles):
             warnings.warn(f"{path}: {table}.observer_pole: {observer} is slower than the "
                           f"controller poles {list(poles)}", stacklevel=2)
+
+
+def _count(path: Path, key: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ParamError(path, key, f"must be a whole number of samples, got {value!r}")
+    if not 0 <= value <= MAX_DELAY_STEPS:
+        raise ParamError(path, key, f"must be in [0, {MAX_DELAY_STEPS}], got {value}")
+    return value
 
 
 def _bounds(path: Path, key: str, value: object) -> tuple[float, float, float]:

@@ -68,15 +68,29 @@ def _setup(args: argparse.Namespace):  # noqa: ANN202
     from sim.errors import UsageError
     from sim.simulate import CASCADE_DESIGNS, Setup
 
+    from sim.hardware import Hardware
+
     if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
         raise UsageError(f"--loop cascade is the paper's Eq. 12 construction; "
                          f"--design {args.design} runs --loop coupled")
+    if args.loop == "cascade" and (args.noise_theta > 0 or args.noise_y > 0):
+        raise UsageError("--loop cascade is the paper's noise-free construction on ideal "
+                         "hardware; --noise-theta and --noise-y run in --loop coupled")
     robot = robot_overrides(args.robot)
+    ideal = args.ideal or args.loop == "cascade"
     return Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
                  plant=args.plant, loop=args.loop, duration=args.duration,
                  theta0_deg=args.theta0, controller=args.controller,
                  noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
-                 disturbance=args.disturbance, robot=robot)
+                 disturbance=args.disturbance, robot=robot,
+                 hardware=Hardware.ideal() if ideal else None)
+
+
+def _hardware_json(setup) -> dict[str, object]:  # noqa: ANN001
+    from sim.hardware import Hardware
+
+    hw = setup.hardware or Hardware.of(setup.params)
+    return {"ideal": hw.is_ideal(), **hw.to_json()}
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -87,7 +101,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = {"params": str(args.params), "design": args.design, "plant": args.plant,
            "loop": args.loop, "controller": args.controller, "duration": args.duration,
            "theta0_deg": args.theta0, "robot_overrides": setup.robot,
-           **summary(result, 0, args.theta0)}
+           "hardware": _hardware_json(setup), **summary(result, 0, args.theta0)}
     if args.series:
         out["series"] = series(result)
     if args.plot:
@@ -142,6 +156,26 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_margins(args: argparse.Namespace) -> int:
+    from derive.params import load
+    from sim.margins import margins
+    from sim.simulate import Setup
+
+    setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design))
+    result = {"params": str(args.params), "design": args.design, **margins(setup)}
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{args.design}: {'stands' if result['stands_at_defaults'] else 'falls'} at the "
+          f"hardware defaults (from {setup.theta0_deg} degrees, {setup.duration} s, derived plant, "
+          f"coupled loop)")
+    for key, value in result["margins"].items():
+        flag = " (search bound: survives all of it)" if key in result["at_search_bound"] else ""
+        worse = result["worse_when"][key]
+        print(f"  {key:>18}: {value}{flag}  [default {result['defaults'][key]}, {worse} is worse]")
+    return 0
+
+
 def cmd_noise_study(args: argparse.Namespace) -> int:
     from derive.params import load
     from sim.noise_study import Study, noise_study
@@ -187,6 +221,9 @@ def _add_sim_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", action="append", metavar="KEY=VALUE",
                    help="simulate a robot that differs from the design's (repeatable), "
                         "e.g. --robot y_m=0.0539")
+    p.add_argument("--ideal", action="store_true",
+                   help="ideal hardware: no delay, lag, friction, sensor noise, bias or "
+                        "quantisation (default: the file's [hardware], or its defaults)")
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
@@ -220,6 +257,12 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     _add_sim_options(p)
     p.add_argument("--runs", type=int, default=60)
     p.add_argument("--largest", type=float, default=10.0, help="top of the grid, degrees")
+    p.add_argument("--json", action="store_true")
+
+    p = add(sub, "margins", cmd_margins,
+            "per [hardware] key, the worst value at which a design still stands (bisection)")
+    p.add_argument("--params", type=Path, required=True)
+    p.add_argument("--design", choices=DESIGNS, default="paper")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "noise-study", cmd_noise_study,

@@ -23,6 +23,7 @@ import numpy as np
 
 from derive.params import Params
 from sim.controllers import CController, python_controller
+from sim.hardware import Hardware, coulomb, direct, lag_rate, quantise
 from sim.plant import ROBOT_KEYS, Plant, rk4
 
 FALL_THETA = np.deg2rad(30.0)
@@ -50,6 +51,7 @@ class Setup:
     seed: int = 0
     jitter: float = 0.0          # s, 1 sigma of the sampling instant (the hold stays T_s long)
     pushes: np.ndarray | None = None  # (runs, 3): time s, duration s, force N on the body
+    hardware: Hardware | None = None  # None: the parameter file's [hardware] (or its defaults)
 
 
 @dataclass
@@ -133,77 +135,160 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas):  # noqa: ANN00
 
 
 def simulate(setup: Setup) -> Result:
-    p = setup.params
-    n, Ts = setup.runs, p.Ts
-    steps = int(round(setup.duration / Ts))
     design = json.loads((setup.generated / "design.json").read_text())
-    if setup.loop == "cascade" and design["design"] not in CASCADE_DESIGNS:
-        raise ValueError("the cascade loop is the paper's Eq. 12 construction; the ankle-assist "
-                         "design runs --loop coupled")
+    if setup.loop == "cascade":
+        if design["design"] not in CASCADE_DESIGNS:
+            raise ValueError("the cascade loop is the paper's Eq. 12 construction; the ankle-assist "
+                             "design runs --loop coupled")
+        if setup.noise_theta_deg > 0 or setup.noise_y > 0:
+            raise ValueError("the cascade is the paper's noise-free construction; sensor noise "
+                             "runs in --loop coupled")
+        return _cascade(setup, design)
+    return _coupled(setup, design)
+
+
+def _start(setup: Setup) -> tuple[dict[str, np.ndarray], Plant, np.ndarray, np.ndarray]:
     robot = _robot(setup)
-    plant = Plant(setup.plant, robot)
-    rng = np.random.default_rng(setup.seed)
     y_eq = robot["m"] * robot["y_m"] / robot["M"]  # Eq. 7 for the simulated robot
-    sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
-    theta0 = (np.full(n, np.deg2rad(setup.theta0_deg)) if setup.theta0 is None
+    theta0 = (np.full(setup.runs, np.deg2rad(setup.theta0_deg)) if setup.theta0 is None
               else np.asarray(setup.theta0, dtype=float))
-    x = np.column_stack([theta0, np.zeros(n), y_eq, np.zeros(n)])
-    ctrl = _controller(setup)
-    beta = plant.feedthrough(x)
-    record = {k: np.zeros((steps, n)) for k in ("theta", "y", "y_ref", "u_c", "v", "status", "tau")}
-    gains = np.zeros((steps, n, 3))
-    alive = np.ones(n, dtype=bool)
-    fell = np.zeros(n, dtype=bool)
-    t_fall = np.full(n, np.nan)
-    reason: list[str | None] = [None] * n
-    y_ref_prev = x[:, 2].copy()
-    y_meas_prev = x[:, 2].copy()
-    for k in range(steps):
-        theta_m = x[:, 0] + rng.normal(0.0, np.deg2rad(setup.noise_theta_deg), n)
-        y_m = x[:, 2] + rng.normal(0.0, setup.noise_y, n)
-        y_dot_m = (y_m - y_meas_prev) / Ts if setup.noise_y > 0 else x[:, 3]
-        y_meas_prev = y_m
-        if setup.loop == "cascade":
-            X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
-            theta_now, out = _simultaneous_step(ctrl, X1_plant, beta, y_eq, y_m, y_dot_m)
-            x[:, 0] = np.where(alive, theta_now, x[:, 0])
-        else:
-            out = ctrl.step(theta_m, y_m, y_dot_m)
-        u_c, y_ref, v, status, tau = (np.asarray(a, dtype=float) for a in out)
+    x = np.column_stack([theta0, np.zeros(setup.runs), y_eq, np.zeros(setup.runs)])
+    return robot, Plant(setup.plant, robot), y_eq, x
+
+
+class _Recorder:
+    NAMES = ("theta", "y", "y_ref", "u_c", "v", "status", "tau")
+
+    def __init__(self, steps: int, n: int) -> None:
+        self.data = {k: np.zeros((steps, n)) for k in self.NAMES}
+        self.gains = np.zeros((steps, n, 3))
+        self.fell = np.zeros(n, dtype=bool)
+        self.t_fall = np.full(n, np.nan)
+        self.reason: list[str | None] = [None] * n
+
+    def sample(self, k: int, x: np.ndarray, out: tuple, ctrl) -> None:  # noqa: ANN001
+        u_c, y_ref, v, status, tau = out
         for name, value in (("theta", x[:, 0]), ("y", x[:, 2]), ("y_ref", y_ref), ("u_c", u_c),
                             ("v", v), ("status", status), ("tau", tau)):
-            record[name][k] = value
-        gains[k] = _gains(ctrl)
-        force = u_c + setup.disturbance
-        torque = tau + _push_torque(setup, robot, k * Ts)
-        hold = Ts + (np.clip(rng.normal(0.0, setup.jitter, n), -0.5 * Ts, 0.5 * Ts)
-                     if setup.jitter > 0 else np.zeros(n))
-        dt = (hold / SUBSTEPS)[:, None]
-        x_new = x
-        if setup.loop == "cascade":
-            y_ref_prev = y_ref
-            for _ in range(SUBSTEPS):
-                x_new = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x_new, dt)  # noqa: B023
-        else:
-            for _ in range(SUBSTEPS):
-                x_new = rk4(lambda s: plant.coupled(s, force, torque), x_new, dt)  # noqa: B023
-        x = np.where(alive[:, None], x_new, x)
+            self.data[name][k] = value
+        self.gains[k] = _gains(ctrl)
+
+    def judge(self, k: int, x: np.ndarray, p: Params, tau: np.ndarray, sole: np.ndarray) -> None:
+        """A fall: |theta| past FALL_THETA, the cart off its travel, or the ankle torque
+        asking for a centre of pressure outside the simulated robot's sole."""
         over_theta = np.abs(x[:, 0]) > FALL_THETA
         over_cart = (x[:, 2] < p.y_min) | (x[:, 2] > p.y_max) | ~np.isfinite(x).all(axis=1)
         over_sole = np.abs(tau) > sole * (1 + 1e-6)
-        newly = (over_theta | over_cart | over_sole) & ~fell
+        newly = (over_theta | over_cart | over_sole) & ~self.fell
         for i in np.flatnonzero(newly):
-            reason[i] = ("theta" if over_theta[i] else "cart_travel" if over_cart[i]
-                         else "foot_tipping")
-        t_fall[newly] = (k + 1) * Ts
-        fell |= newly
-        if setup.loop == "coupled":
-            alive &= ~fell
-    t = np.arange(steps) * Ts
-    X1 = record["theta"] - design["lambda"] * record["v"]
-    return Result(t, record["theta"], record["y"], record["y_ref"], record["u_c"], record["v"],
-                  X1, record["status"].astype(np.uint32), fell, t_fall, reason, gains,
-                  record["tau"])
+            self.reason[i] = ("theta" if over_theta[i] else "cart_travel" if over_cart[i]
+                              else "foot_tipping")
+        self.t_fall[newly] = (k + 1) * p.Ts
+        self.fell |= newly
+
+    def result(self, Ts: float, lam: float) -> Result:
+        r = self.data
+        t = np.arange(r["theta"].shape[0]) * Ts
+        return Result(t, r["theta"], r["y"], r["y_ref"], r["u_c"], r["v"], r["theta"] - lam * r["v"],
+                      r["status"].astype(np.uint32), self.fell, self.t_fall, self.reason,
+                      self.gains, r["tau"])
+
+
+def _hold(setup: Setup, rng: np.random.Generator) -> np.ndarray:
+    """The sample period, with the sampling instant jittered (the hold stays about T_s)."""
+    n, Ts = setup.runs, setup.params.Ts
+    if setup.jitter <= 0:
+        return np.full(n, Ts)
+    return Ts + np.clip(rng.normal(0.0, setup.jitter, n), -0.5 * Ts, 0.5 * Ts)
+
+
+def _cascade(setup: Setup, design: dict) -> Result:
+    """The paper's cascade, on ideal hardware. theta(0) is the initial tilt exactly: the first
+    sample sets X1(0) = theta0 - lam*v(0), so the feed-through of Eq. 12 does not add to it."""
+    p, n = setup.params, setup.runs
+    steps = int(round(setup.duration / p.Ts))
+    robot, plant, y_eq, x = _start(setup)
+    rng = np.random.default_rng(setup.seed)
+    ctrl = _controller(setup)
+    beta = plant.feedthrough(x)
+    rec = _Recorder(steps, n)
+    sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
+    y_ref_prev = x[:, 2].copy()
+    for k in range(steps):
+        y_meas, y_dot_meas = x[:, 2], x[:, 3]
+        if k == 0:
+            out = ctrl.step(x[:, 0], y_meas, y_dot_meas)
+        else:
+            X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
+            theta_now, out = _simultaneous_step(ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas)
+            x[:, 0] = theta_now
+        out = tuple(np.asarray(a, dtype=float) for a in out)
+        rec.sample(k, x, out, ctrl)
+        u_c, y_ref, _, _, tau = out
+        force = u_c + setup.disturbance
+        torque = tau + _push_torque(setup, robot, k * p.Ts)
+        dt = (_hold(setup, rng) / SUBSTEPS)[:, None]
+        y_ref_prev = y_ref
+        for _ in range(SUBSTEPS):
+            x = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x, dt)  # noqa: B023
+        rec.judge(k, x, p, tau, sole)
+    return rec.result(p.Ts, design["lambda"])
+
+
+def _coupled(setup: Setup, design: dict) -> Result:
+    """The real closed loop through the hardware models (sim/hardware.py): the sensor sees
+    the IMU-filtered, biased, noisy tilt and the encoder's counts; the commands reach the
+    plant delay_steps samples later through the actuators' lags and slew limit."""
+    p, n = setup.params, setup.runs
+    steps = int(round(setup.duration / p.Ts))
+    robot, plant, _, x = _start(setup)
+    hw = (setup.hardware or Hardware.of(p)).per_run(n)
+    rng = np.random.default_rng(setup.seed)
+    ctrl = _controller(setup)
+    rec = _Recorder(steps, n)
+    sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
+    sigma_theta = np.hypot(hw["theta_noise"], np.deg2rad(setup.noise_theta_deg))
+    differenced = (hw["encoder_resolution"] > 0) | (setup.noise_y > 0)
+    delay = hw["delay_steps"].astype(int)
+    commands = np.zeros((steps, 2, n))
+    z = np.column_stack([x, np.zeros(n), np.zeros(n), x[:, 0]])  # + applied F, tau; IMU state
+    y_prev = quantise(x[:, 2], hw["encoder_resolution"])
+    alive = np.ones(n, dtype=bool)
+    runs = np.arange(n)
+    for k in range(steps):
+        tilt = np.where(hw["theta_lag"] > 0, z[:, 6], z[:, 0])
+        theta_m = tilt + hw["theta_bias"] + rng.normal(0.0, sigma_theta, n)
+        y_m = quantise(z[:, 2] + rng.normal(0.0, setup.noise_y, n), hw["encoder_resolution"])
+        y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
+        y_prev = y_m
+        out = tuple(np.asarray(a, dtype=float) for a in ctrl.step(theta_m, y_m, y_dot_m))
+        rec.sample(k, z, out, ctrl)
+        commands[k] = out[0], out[4]
+        since = k - delay
+        u_cmd, tau_cmd = np.where(since >= 0, commands[np.maximum(since, 0), :, runs].T, 0.0)
+        hold = _hold(setup, rng)
+        z[:, 4] = direct(u_cmd, z[:, 4], hw["cart_lag"], hold)
+        z[:, 5] = direct(tau_cmd, z[:, 5], hw["ankle_lag"], hold, hw["ankle_rate_max"])
+        push = _push_torque(setup, robot, k * p.Ts)
+
+        def f(s: np.ndarray) -> np.ndarray:
+            force = s[:, 4] - coulomb(s[:, 3], hw["cart_coulomb"]) + setup.disturbance
+            return np.column_stack([
+                plant.coupled(s[:, :4], force, s[:, 5] + push),
+                lag_rate(u_cmd, s[:, 4], hw["cart_lag"]),  # noqa: B023
+                lag_rate(tau_cmd, s[:, 5], hw["ankle_lag"], hw["ankle_rate_max"]),  # noqa: B023
+                lag_rate(s[:, 0], s[:, 6], hw["theta_lag"]),
+            ])
+
+        dt = (hold / SUBSTEPS)[:, None]
+        z_new, peak_tau = z, np.abs(z[:, 5])
+        for _ in range(SUBSTEPS):
+            z_new = rk4(f, z_new, dt)
+            peak_tau = np.maximum(peak_tau, np.abs(z_new[:, 5]))
+        z = np.where(alive[:, None], z_new, z)
+        rec.judge(k, z, p, np.where(alive, peak_tau, 0.0), sole)
+        alive &= ~rec.fell
+    return rec.result(p.Ts, design["lambda"])
 
 
 def _push_torque(setup: Setup, robot: dict[str, np.ndarray], t: float) -> np.ndarray | float:
@@ -215,9 +300,22 @@ def _push_torque(setup: Setup, robot: dict[str, np.ndarray], t: float) -> np.nda
     return np.where(active, force * robot["L"], 0.0)
 
 
-def settling_time(t: np.ndarray, theta: np.ndarray, band: float) -> float | None:
-    """Last time |theta| is outside the band, or None if it is outside at the end."""
-    outside = np.abs(theta) > band
+STEADY_WINDOW_S = 1.0  # the steady tilt is the mean of theta over the run's last second
+
+
+def steady_state(t: np.ndarray, theta: np.ndarray, theta0: float) -> tuple[float, float]:
+    """(theta_steady, band): the mean tilt over the last STEADY_WINDOW_S, and the settling
+    band around it: 2 % of the initial tilt, or three times the steady-state rms deviation
+    where sensor noise keeps theta moving more than that."""
+    last = t >= t[-1] - STEADY_WINDOW_S + 1e-9
+    steady = float(np.mean(theta[last]))
+    rms = float(np.sqrt(np.mean((theta[last] - steady) ** 2)))
+    return steady, max(0.02 * abs(theta0), 3.0 * rms)
+
+
+def settling_time(t: np.ndarray, theta: np.ndarray, band: float, steady: float = 0.0) -> float | None:
+    """Last time |theta - steady| is outside the band, or None if it is outside at the end."""
+    outside = np.abs(theta - steady) > band
     if outside[-1]:
         return None
     idx = np.flatnonzero(outside)
@@ -226,7 +324,7 @@ def settling_time(t: np.ndarray, theta: np.ndarray, band: float) -> float | None
 
 def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, object]:
     theta = result.theta[:, run]
-    band = 0.02 * np.deg2rad(abs(theta0_deg)) if theta0_deg else 0.02 * np.deg2rad(2.0)
+    steady, band = steady_state(result.t, theta, np.deg2rad(theta0_deg or 2.0))
     end = len(result.t)
     if result.fell[run] and not np.isnan(result.t_fall[run]):
         end = max(1, int(round(result.t_fall[run] / (result.t[1] - result.t[0]))))
@@ -234,8 +332,9 @@ def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, 
     t_fall = None if np.isnan(result.t_fall[run]) else float(result.t_fall[run])
     return {
         "fell": bool(result.fell[run]), "t_fall": t_fall, "fall_reason": result.fall_reason[run],
-        "settling_time": None if result.fell[run] else settling_time(result.t, theta, band),
+        "settling_time": None if result.fell[run] else settling_time(result.t, theta, band, steady),
         "settling_band_rad": float(band),
+        "theta_steady": None if result.fell[run] else steady,
         "max_abs_theta": float(np.max(np.abs(theta[sl]))), "theta_final": float(theta[sl][-1]),
         "X1_final": float(result.X1[sl, run][-1]),
         "y_range": [float(result.y[sl, run].min()), float(result.y[sl, run].max())],

@@ -13,11 +13,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim.simulate import Setup, settling_time, simulate
+from sim.simulate import Setup, settling_time, simulate, steady_state
 
 SPREAD = {"m": 0.10, "M": 0.10, "b": 0.20, "y_m": 0.10}  # relative, uniform
 NOISE = {"noise_theta_deg": 0.05, "noise_y": 1e-4}        # 1 sigma, y_dot from the noisy y
 PUSH = {"start": (2.0, 6.0), "duration": 0.1, "force": 5.0}  # s, s, N (uniform +-force)
+THETA0_DEG = (0.5, 3.0)                                   # |theta0| drawn uniformly, random sign
 JITTER = 1e-3                                              # s, 1 sigma of the sample instant
 KINDS = {
     "mass +-20%": {"robot": {"m": 0.2, "M": 0.2}},
@@ -39,7 +40,7 @@ def draw(setup: Setup, runs: int, seed: int) -> Setup:
     rng = np.random.default_rng(seed)
     p = setup.params
     robot = {k: _uniform(rng, getattr(p, k), s, runs) for k, s in SPREAD.items()}
-    theta0 = np.deg2rad(rng.uniform(0.5, 3.0, runs)) * rng.choice([-1.0, 1.0], runs)
+    theta0 = np.deg2rad(rng.uniform(*THETA0_DEG, runs)) * rng.choice([-1.0, 1.0], runs)
     return replace(setup, runs=runs, robot=robot, theta0=theta0, seed=seed)
 
 
@@ -62,12 +63,13 @@ def sweep(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
     ok = ~result.fell
     settle = []
     for i in np.flatnonzero(ok):
-        s = settling_time(result.t, result.theta[:, i], 0.02 * abs(drawn.theta0[i]))
+        steady, band = steady_state(result.t, result.theta[:, i], drawn.theta0[i])
+        s = settling_time(result.t, result.theta[:, i], band, steady)
         settle.append(np.nan if s is None else s)
     travel = np.abs(result.y - result.y[0]).max(axis=0)
     force = np.abs(result.u_c).max(axis=0)
     return {"runs": runs, "success_rate": float(ok.mean()),
-            "spread": SPREAD, "theta0_deg_range": [-3.0, 3.0],
+            "spread": SPREAD, "theta0_deg_abs_range": list(THETA0_DEG), "theta0_sign": "random",
             "noise_theta_deg": setup.noise_theta_deg, "noise_y": setup.noise_y,
             "settling_time": _pct(np.array(settle)), "peak_cart_travel": _pct(travel),
             "peak_force": _pct(force), "fall_reasons": _fall_reasons(result)}

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from derive.params import load
+from sim.hardware import Hardware
 from sim.simulate import Setup, simulate, summary
 
 from ..conftest import PARAMS, REPO
@@ -45,10 +46,14 @@ def test_python_and_c_controllers_give_the_same_run():
 
 
 def test_vectorised_runs_match_single_runs():
+    """Without noise (its draws depend on how many runs share the generator)."""
     theta0 = np.deg2rad([1.0, 2.0, -1.5])
-    many = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, runs=3, theta0=theta0))
+    quiet = Hardware.of(load(PARAMS[0])).with_values(theta_noise=0.0)
+    many = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, runs=3, theta0=theta0,
+                               hardware=quiet))
     for i, th in enumerate(theta0):
-        one = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, theta0=[th]))
+        one = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, theta0=[th],
+                                  hardware=quiet))
         np.testing.assert_allclose(many.theta[:, i], one.theta[:, 0], rtol=1e-12, atol=1e-15)
 
 

@@ -1,0 +1,88 @@
+"""The robot's hardware in the simulated loop: what stands between the controller and the
+plant on a real board. Every value may be one number or one per run (numpy arrays), so a
+margin search tries many values in one vectorised batch.
+
+- delay_steps: whole samples between measuring and acting (a command computed at sample k
+  is applied from sample k + delay_steps; zero before the first command arrives);
+- cart_lag, ankle_lag: s, first-order lag from command to applied force or torque;
+- cart_coulomb: N, Coulomb friction on the cart, smoothed over CART_STICTION_SPEED;
+- ankle_rate_max: N m/s, the servo's torque slew limit;
+- theta_noise, theta_bias: rad, white noise (1 sigma per sample) and a constant offset;
+- theta_lag: s, the IMU filter's time constant;
+- encoder_resolution: m per count; y is quantised and y_dot is differenced from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from derive.params import SCHEMA, Params
+
+KEYS = tuple(SCHEMA["hardware"])
+CART_STICTION_SPEED = 1e-3  # m/s, width of the smoothed sign(y_dot) of the Coulomb force
+
+
+@dataclass(frozen=True)
+class Hardware:
+    delay_steps: int | np.ndarray = 0
+    cart_lag: float | np.ndarray = 0.0
+    ankle_lag: float | np.ndarray = 0.0
+    cart_coulomb: float | np.ndarray = 0.0
+    ankle_rate_max: float | np.ndarray = np.inf
+    theta_noise: float | np.ndarray = 0.0
+    theta_bias: float | np.ndarray = 0.0
+    theta_lag: float | np.ndarray = 0.0
+    encoder_resolution: float | np.ndarray = 0.0
+
+    @classmethod
+    def ideal(cls) -> Hardware:
+        return cls()
+
+    @classmethod
+    def of(cls, p: Params) -> Hardware:
+        """The parameter file's [hardware] table (its defaults where a key is left out)."""
+        return cls(**{k: getattr(p, k) for k in KEYS})
+
+    def with_values(self, **changes: object) -> Hardware:
+        return replace(self, **changes)
+
+    def per_run(self, n: int) -> dict[str, np.ndarray]:
+        return {f.name: np.broadcast_to(np.asarray(getattr(self, f.name), dtype=float), (n,))
+                for f in fields(self)}
+
+    def is_ideal(self) -> bool:
+        return all(np.all(np.asarray(getattr(self, f.name)) == f.default) for f in fields(self))
+
+    def to_json(self) -> dict[str, object]:
+        def plain(x: object) -> object:
+            a = np.asarray(x)
+            return a.item() if a.ndim == 0 else a.tolist()
+
+        return {f.name: plain(getattr(self, f.name)) for f in fields(self)}
+
+
+def quantise(y: np.ndarray, resolution: np.ndarray) -> np.ndarray:
+    """The encoder's reading: y rounded to whole counts (unchanged where resolution is 0)."""
+    counts = np.round(y / np.where(resolution > 0, resolution, 1.0))
+    return np.where(resolution > 0, counts * resolution, y)
+
+
+def lag_rate(command: np.ndarray, applied: np.ndarray, lag: np.ndarray,
+             rate_max: np.ndarray | float = np.inf) -> np.ndarray:
+    """d(applied)/dt of a first-order lag, slew-limited; 0 where the lag is 0 (applied directly)."""
+    lagged = lag > 0
+    rate = np.where(lagged, (command - applied) / np.where(lagged, lag, 1.0), 0.0)
+    return np.clip(rate, -rate_max, rate_max)
+
+
+def direct(command: np.ndarray, applied: np.ndarray, lag: np.ndarray, hold: np.ndarray,
+           rate_max: np.ndarray | float = np.inf) -> np.ndarray:
+    """Where there is no lag the command is applied at the sample, within the slew limit."""
+    step = np.clip(command - applied, -rate_max * hold, rate_max * hold)
+    return np.where(lag > 0, applied, applied + step)
+
+
+def coulomb(y_dot: np.ndarray, force: np.ndarray) -> np.ndarray:
+    return force * np.tanh(y_dot / CART_STICTION_SPEED)

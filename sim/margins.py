@@ -1,0 +1,87 @@
+"""`balance margins`: how much of each hardware imperfection a design survives.
+
+For each [hardware] key, with the other keys at the parameter file's values (the shipped
+defaults where a file has no [hardware] table), the largest imperfection at which the
+design still stands from 2 degrees for 10 s on the derived plant, coupled loop. A bracket
+[still stands, falls] is narrowed by trying BRACKET_POINTS values inside it per round, every
+key and every value in one vectorised batch; one seeded run per value. A key the design
+survives up to its search bound is reported as that bound and listed in at_search_bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from sim.hardware import KEYS, Hardware
+from sim.simulate import Setup, simulate
+
+# (search bound, direction): the value searched toward, and whether larger or smaller is worse
+SEARCH = {"delay_steps": (20, "larger"), "cart_lag": (0.5, "larger"), "ankle_lag": (0.5, "larger"),
+          "cart_coulomb": (20.0, "larger"), "ankle_rate_max": (0.1, "smaller"),
+          "theta_noise": (0.05, "larger"), "theta_bias": (0.2, "larger"),
+          "theta_lag": (0.5, "larger"), "encoder_resolution": (0.01, "larger")}
+BRACKET_POINTS = 7
+ROUNDS = 3
+
+
+def _batch(setup: Setup, trials: list[tuple[str, float]]) -> np.ndarray:
+    """Stands (bool per trial): each trial changes one key from the setup's hardware."""
+    base = setup.hardware or Hardware.of(setup.params)
+    n = len(trials)
+    values = {k: np.array(np.broadcast_to(np.asarray(getattr(base, k), dtype=float), (n,)))
+              for k in KEYS}
+    for i, (key, value) in enumerate(trials):
+        values[key][i] = value
+    hw = Hardware(**values)
+    result = simulate(replace(setup, runs=n, hardware=hw, theta0=None, robot={}))
+    return ~result.fell
+
+
+def _candidates(key: str, good: float, bad: float) -> list[float]:
+    points = np.linspace(good, bad, BRACKET_POINTS + 2)[1:-1]
+    if key == "delay_steps":
+        return sorted({float(v) for v in np.round(points)} - {good, bad})
+    return [float(v) for v in points]
+
+
+def _narrowed(bracket: list[float], values: list[float], stood: list[bool]) -> list[float]:
+    """The new [still stands, falls]: around the first value, from the good end, that fell."""
+    good, bad = bracket
+    for value, ok in zip(values, stood, strict=True):
+        if not ok:
+            return [good, value]
+        good = value
+    return [good, bad]
+
+
+def margins(setup: Setup, progress=None) -> dict[str, object]:  # noqa: ANN001
+    base = setup.hardware or Hardware.of(setup.params)
+    defaults = {k: float(np.asarray(getattr(base, k))) for k in KEYS}
+    first = [("delay_steps", defaults["delay_steps"])] + [(k, SEARCH[k][0]) for k in KEYS]
+    stands = _batch(setup, first)
+    out: dict[str, object] = {"stands_at_defaults": bool(stands[0]),
+                              "theta0_deg": setup.theta0_deg, "duration": setup.duration,
+                              "plant": setup.plant, "loop": setup.loop, "defaults": defaults,
+                              "search_bounds": {k: SEARCH[k][0] for k in KEYS},
+                              "worse_when": {k: SEARCH[k][1] for k in KEYS}}
+    if not stands[0]:
+        return out | {"margins": dict.fromkeys(KEYS), "at_search_bound": [],
+                      "note": "falls at the defaults: no margin to search"}
+    bracket = {k: [defaults[k], SEARCH[k][0]] for k in KEYS}
+    at_bound = [k for k, ok in zip(KEYS, stands[1:], strict=True) if ok]
+    open_keys = [k for k in KEYS if k not in at_bound]
+    for round_ in range(ROUNDS):
+        if progress:
+            progress(f"margins: round {round_ + 1}/{ROUNDS}")
+        tried = {k: _candidates(k, *bracket[k]) for k in open_keys}
+        trials = [(k, v) for k in open_keys for v in tried[k]]
+        if not trials:
+            break
+        outcome = iter(_batch(setup, trials))
+        for key in open_keys:
+            bracket[key] = _narrowed(bracket[key], tried[key], [next(outcome) for _ in tried[key]])
+    values = {k: (SEARCH[k][0] if k in at_bound else bracket[k][0]) for k in KEYS}
+    return out | {"margins": values, "at_search_bound": at_bound,
+                  "falls_at": {k: bracket[k][1] for k in open_keys}}

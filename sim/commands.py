@@ -66,9 +66,8 @@ def cmd_sil(args: argparse.Namespace) -> int:
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from derive.params import load
     from sim.errors import UsageError
-    from sim.simulate import CASCADE_DESIGNS, Setup
-
     from sim.hardware import Hardware
+    from sim.simulate import CASCADE_DESIGNS, Setup
 
     if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
         raise UsageError(f"--loop cascade is the paper's Eq. 12 construction; "

@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import json
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -235,6 +236,20 @@ def _cascade(setup: Setup, design: dict) -> Result:
     return rec.result(p.Ts, design["lambda"])
 
 
+def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
+                   commands: tuple[np.ndarray, np.ndarray], push: np.ndarray | float,
+                   disturbance: float | np.ndarray) -> np.ndarray:
+    """d/dt of [theta, theta_dot, y, y_dot, applied force, applied torque, IMU filter state]."""
+    u_cmd, tau_cmd = commands
+    force = z[:, 4] - coulomb(z[:, 3], hw["cart_coulomb"]) + disturbance
+    return np.column_stack([
+        plant.coupled(z[:, :4], force, z[:, 5] + push),
+        lag_rate(u_cmd, z[:, 4], hw["cart_lag"]),
+        lag_rate(tau_cmd, z[:, 5], hw["ankle_lag"], hw["ankle_rate_max"]),
+        lag_rate(z[:, 0], z[:, 6], hw["theta_lag"]),
+    ])
+
+
 def _coupled(setup: Setup, design: dict) -> Result:
     """The real closed loop through the hardware models (sim/hardware.py): the sensor sees
     the IMU-filtered, biased, noisy tilt and the encoder's counts; the commands reach the
@@ -269,17 +284,8 @@ def _coupled(setup: Setup, design: dict) -> Result:
         hold = _hold(setup, rng)
         z[:, 4] = direct(u_cmd, z[:, 4], hw["cart_lag"], hold)
         z[:, 5] = direct(tau_cmd, z[:, 5], hw["ankle_lag"], hold, hw["ankle_rate_max"])
-        push = _push_torque(setup, robot, k * p.Ts)
-
-        def f(s: np.ndarray) -> np.ndarray:
-            force = s[:, 4] - coulomb(s[:, 3], hw["cart_coulomb"]) + setup.disturbance
-            return np.column_stack([
-                plant.coupled(s[:, :4], force, s[:, 5] + push),
-                lag_rate(u_cmd, s[:, 4], hw["cart_lag"]),  # noqa: B023
-                lag_rate(tau_cmd, s[:, 5], hw["ankle_lag"], hw["ankle_rate_max"]),  # noqa: B023
-                lag_rate(s[:, 0], s[:, 6], hw["theta_lag"]),
-            ])
-
+        f = partial(_with_hardware, plant=plant, hw=hw, commands=(u_cmd, tau_cmd),
+                    push=_push_torque(setup, robot, k * p.Ts), disturbance=setup.disturbance)
         dt = (hold / SUBSTEPS)[:, None]
         z_new, peak_tau = z, np.abs(z[:, 5])
         for _ in range(SUBSTEPS):

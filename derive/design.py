@@ -89,25 +89,34 @@ class Design:
     def ankle_json(self) -> dict[str, object]:
         p = self.params
         return {"half_width": p.half_width, "cop_margin": p.cop_margin, "tau_max": self["tau_max"],
-                "poles": list(p.ankle_poles), "observer_pole": p.ankle_observer_pole,
                 "balance_pole": p.ankle_balance_pole, "c": self["c_a"], "b_tau": self["b_tau"],
-                "J0": self["J0"], "K": [self["k1_a"], self["k2_a"]], "Ke": self["K_e_a"],
-                "K_d": [self["k1_d_a"], self["k2_d_a"]], "Ke_d": self["K_e_d_a"],
-                "k_b": self["k_b"], "B_tau": [self[f"Bt{i}"] for i in range(4)]}
+                "J0": self["J0"], "k_b": self["k_b"], "B_tau": [self[f"Bt{i}"] for i in range(4)]}
+
+    def tilt_loop_json(self) -> dict[str, object]:
+        """The gains of the loop that holds theta: Eq. 12-16 on X1 through the cart, or, for
+        ankle-assist, the same construction on theta through the ankle (no X1, lambda = 0)."""
+        if self.ankle:
+            return {"gains_loop": "ankle: tau = -K [theta, theta_dot_hat] (N m/rad, N m s/rad)",
+                    "lambda": 0.0, "K": [self["k1_a"], self["k2_a"]], "Ke": self["K_e_a"],
+                    "K_d": [self["k1_d_a"], self["k2_d_a"]], "Ke_d": self["K_e_d_a"],
+                    "poles": list(self.params.ankle_poles),
+                    "observer_pole": self.params.ankle_observer_pole}
+        return {"gains_loop": "first subsystem: v = -K [X1, X2_hat] (Eq. 16)",
+                "delta": self["delta"], "a": self["a"], "b": self["b12"], "lambda": self["lam"],
+                "K": self.K, "Ke": self["K_e"], "K_d": self.K_d, "Ke_d": self["K_e_d"],
+                "loop_denominator": self["loop_c"], "loop_denominator_d": self["loop_d"],
+                "poles": list(self.params.poles), "observer_pole": self.params.observer_pole}
 
     def to_json(self) -> dict[str, object]:
         A, B = self.linear()
         p = self.params
         out = {
             "params": p.path, "design": self.name, "model": self.model,
-            "delta": self["delta"], "a": self["a"], "b": self["b12"], "y_eq": self["y_eq"],
-            "lambda": self["lam"], "alpha": self["alpha"],
-            "K": self.K, "Ke": self["K_e"], "K_d": self.K_d, "Ke_d": self["K_e_d"],
-            "loop_denominator": self["loop_c"], "loop_denominator_d": self["loop_d"],
+            "y_eq": self["y_eq"], "alpha": self["alpha"], **self.tilt_loop_json(),
             "Kx": [self["Kx1"], self["Kx2"]], "Kr": self["Kr"], "P": self.P,
             "A_m": self.A_m.tolist(), "B_m": self.B_m.ravel().tolist(),
             "reference_dc_gain": reference_dc_gain(self.A_m, self.B_m),
-            "poles": list(p.poles), "observer_pole": p.observer_pole, "Ts": p.Ts,
+            "Ts": p.Ts,
             "linear": {"state": ["theta", "theta_dot", "y", "y_dot"], "input": ["u_c"],
                        "A": A.tolist(), "B": B.tolist(),
                        "eigenvalues": _eig_list(A)},

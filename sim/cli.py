@@ -57,10 +57,9 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(result)
     else:
-        keys = ("design", "y_eq", "ankle", "Kx", "Kr", "P", "sensitivity") if "ankle" in result else (
-            "design", "delta", "a", "b", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P",
-            "sensitivity")
-        for key in keys:
+        keys = ("design", "gains_loop", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P",
+                "sensitivity", "ankle")
+        for key in (k for k in keys if k in result):
             print(f"{key:>11} = {result[key]}")
     return 0
 

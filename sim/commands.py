@@ -141,16 +141,18 @@ def cmd_figures(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from sim.sweep import robustness, sweep
 
-    result = (robustness if args.report else sweep)(_setup(args), args.runs, args.seed)
-    _emit(result, args.json)
+    setup = _setup(args)
+    result = (robustness if args.report else sweep)(setup, args.runs, args.seed)
+    _emit({**result, "hardware": _hardware_json(setup)}, args.json)
     return 0
 
 
 def cmd_recoverable(args: argparse.Namespace) -> int:
     from sim.sweep import recoverable_tilt
 
+    setup = _setup(args)
     result = {"params": str(args.params), "design": args.design,
-              **recoverable_tilt(_setup(args), args.runs, args.largest)}
+              **recoverable_tilt(setup, args.runs, args.largest), "hardware": _hardware_json(setup)}
     _emit(result, args.json)
     return 0
 

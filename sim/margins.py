@@ -4,7 +4,8 @@ For each [hardware] key, with the other keys at the parameter file's values (the
 defaults where a file has no [hardware] table), the largest imperfection at which the
 design still stands from 2 degrees for 10 s on the derived plant, coupled loop. A bracket
 [still stands, falls] is narrowed by trying BRACKET_POINTS values inside it per round, every
-key and every value in one vectorised batch; one seeded run per value. A key the design
+key and every value in one vectorised batch; one seeded run per value, every run with the
+same noise sequence (so values differ only in the key, not in their luck). A key the design
 survives up to its search bound is reported as that bound and listed in at_search_bound.
 """
 
@@ -35,7 +36,8 @@ def _batch(setup: Setup, trials: list[tuple[str, float]]) -> np.ndarray:
     for i, (key, value) in enumerate(trials):
         values[key][i] = value
     hw = Hardware(**values)
-    result = simulate(replace(setup, runs=n, hardware=hw, theta0=None, robot={}))
+    result = simulate(replace(setup, runs=n, hardware=hw, theta0=None, robot={},
+                              run_seeds=np.zeros(n, dtype=int)))
     return ~result.fell
 
 

@@ -2,8 +2,11 @@
 (projection, freezing, dead zone as configured) and with the plain Eq. 37 law.
 
 Sensor noise on theta and y, y_dot differentiated from the noisy y, a constant force
-on the cart, the coupled loop on the derived plant. Reports how far each adaptive gain
-wandered from its Eq. 23 matching value and how fast it was still moving at the end.
+on the cart, the coupled loop on the derived plant, through the [hardware] models.
+Reports how far each adaptive gain wandered from its Eq. 23 matching value and how fast
+it was still moving at the end.
+theta_rms and the drift are taken over the steady state, the run's second half
+(steady_window_s), so the 2-degree start does not enter them.
 """
 
 from __future__ import annotations
@@ -54,7 +57,9 @@ def _run(study: Study, law: str, p: Params) -> dict[str, object]:
     return {
         "law": law, "adaptation": "plain Eq. 37" if law == "plain" else _robust_label(p),
         "fell": s["fell"], "t_fall": s["t_fall"], "theta_final": s["theta_final"],
-        "theta_rms": float(np.sqrt(np.mean(result.theta[:, 0] ** 2))),
+        "theta_rms": float(np.sqrt(np.mean(result.theta[half:, 0] ** 2))),
+        "theta_rms_about_steady": float(np.std(result.theta[half:, 0])),
+        "steady_window_s": [float(result.t[half]), float(result.t[-1])],
         "max_abs_gain": s["max_abs_gain"], "final_gains": s["final_gains"],
         "max_gain_offset": {n: float(np.abs(gains[:, i] - matching[i]).max())
                             for i, n in enumerate(GAIN_NAMES)},

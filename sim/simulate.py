@@ -53,6 +53,7 @@ class Setup:
     jitter: float = 0.0          # s, 1 sigma of the sampling instant (the hold stays T_s long)
     pushes: np.ndarray | None = None  # (runs, 3): time s, duration s, force N on the body
     hardware: Hardware | None = None  # None: the parameter file's [hardware] (or its defaults)
+    run_seeds: np.ndarray | None = None  # per-run noise streams (default: the run's index)
 
 
 @dataclass
@@ -195,12 +196,27 @@ class _Recorder:
                       self.gains, r["tau"])
 
 
-def _hold(setup: Setup, rng: np.random.Generator) -> np.ndarray:
+class _Draws:
+    """Standard normal draws per run and sample (tilt noise, cart noise, jitter), each run
+    from its own stream seeded by (seed, run_seeds[i]): a run sees the same noise whatever
+    else shares its batch, and runs given the same run seed see the same noise (common
+    random numbers, as the margin search uses)."""
+
+    def __init__(self, setup: Setup, steps: int) -> None:
+        seeds = np.arange(setup.runs) if setup.run_seeds is None else np.asarray(setup.run_seeds)
+        self.normal = np.stack([np.random.default_rng([setup.seed, int(s)]).standard_normal(
+            (steps, 3), dtype=np.float32) for s in seeds], axis=1)
+
+    def __call__(self, k: int, which: int) -> np.ndarray:
+        return self.normal[k, :, which].astype(float)
+
+
+def _hold(setup: Setup, draws: _Draws, k: int) -> np.ndarray:
     """The sample period, with the sampling instant jittered (the hold stays about T_s)."""
     n, Ts = setup.runs, setup.params.Ts
     if setup.jitter <= 0:
         return np.full(n, Ts)
-    return Ts + np.clip(rng.normal(0.0, setup.jitter, n), -0.5 * Ts, 0.5 * Ts)
+    return Ts + np.clip(setup.jitter * draws(k, 2), -0.5 * Ts, 0.5 * Ts)
 
 
 def _cascade(setup: Setup, design: dict) -> Result:
@@ -209,7 +225,7 @@ def _cascade(setup: Setup, design: dict) -> Result:
     p, n = setup.params, setup.runs
     steps = int(round(setup.duration / p.Ts))
     robot, plant, y_eq, x = _start(setup)
-    rng = np.random.default_rng(setup.seed)
+    draws = _Draws(setup, steps)
     ctrl = _controller(setup)
     beta = plant.feedthrough(x)
     rec = _Recorder(steps, n)
@@ -228,7 +244,7 @@ def _cascade(setup: Setup, design: dict) -> Result:
         u_c, y_ref, _, _, tau = out
         force = u_c + setup.disturbance
         torque = tau + _push_torque(setup, robot, k * p.Ts)
-        dt = (_hold(setup, rng) / SUBSTEPS)[:, None]
+        dt = (_hold(setup, draws, k) / SUBSTEPS)[:, None]
         y_ref_prev = y_ref
         for _ in range(SUBSTEPS):
             x = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x, dt)  # noqa: B023
@@ -258,7 +274,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
     steps = int(round(setup.duration / p.Ts))
     robot, plant, _, x = _start(setup)
     hw = (setup.hardware or Hardware.of(p)).per_run(n)
-    rng = np.random.default_rng(setup.seed)
+    draws = _Draws(setup, steps)
     ctrl = _controller(setup)
     rec = _Recorder(steps, n)
     sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
@@ -272,8 +288,8 @@ def _coupled(setup: Setup, design: dict) -> Result:
     runs = np.arange(n)
     for k in range(steps):
         tilt = np.where(hw["theta_lag"] > 0, z[:, 6], z[:, 0])
-        theta_m = tilt + hw["theta_bias"] + rng.normal(0.0, sigma_theta, n)
-        y_m = quantise(z[:, 2] + rng.normal(0.0, setup.noise_y, n), hw["encoder_resolution"])
+        theta_m = tilt + hw["theta_bias"] + sigma_theta * draws(k, 0)
+        y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
         out = tuple(np.asarray(a, dtype=float) for a in ctrl.step(theta_m, y_m, y_dot_m))
@@ -281,7 +297,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
         commands[k] = out[0], out[4]
         since = k - delay
         u_cmd, tau_cmd = np.where(since >= 0, commands[np.maximum(since, 0), :, runs].T, 0.0)
-        hold = _hold(setup, rng)
+        hold = _hold(setup, draws, k)
         z[:, 4] = direct(u_cmd, z[:, 4], hw["cart_lag"], hold)
         z[:, 5] = direct(tau_cmd, z[:, 5], hw["ankle_lag"], hold, hw["ankle_rate_max"])
         f = partial(_with_hardware, plant=plant, hw=hw, commands=(u_cmd, tau_cmd),

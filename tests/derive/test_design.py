@@ -170,21 +170,23 @@ def test_corrected_reference_model_has_unit_dc_gain():
     assert d["adaptation"]["projection"] is True
 
 
-@pytest.mark.parametrize("name", ["paper", "corrected"])
+@pytest.mark.parametrize("name", ["paper", "corrected", "ankle-assist"])
 def test_sensitivity_peak_matches_python_control(name):
-    """S = 1/(1 - P K) with P: v -> theta (Eq. 12 ZOH, theta = X1 + lam v), K: theta_m -> v."""
+    """S = 1/(1 - P K) with P: v -> theta (Eq. 12 ZOH, theta = X1 + lam v), K: theta_m -> v.
+    The ankle loop is the same construction with v = tau, X1 = theta and lam = 0."""
     d = design(load(PARAMS[0]), name)
-    Ts, lam = d.params.Ts, d["lam"]
-    Phi = np.array([[d["Phi_aa"], d["Phi_ab"]], [d["Phi_ba"], d["Phi_bb"]]])
-    Gam = np.array([[d["Gamma_a"]], [d["Gamma_b"]]])
+    s = "_a" if d.ankle else ""
+    Ts, lam = d.params.Ts, 0.0 if d.ankle else d["lam"]
+    Phi = np.array([[d["Phi_aa" + s], d["Phi_ab" + s]], [d["Phi_ba" + s], d["Phi_bb" + s]]])
+    Gam = np.array([[d["Gamma_a" + s]], [d["Gamma_b" + s]]])
     P = control.ss(Phi, Gam, [[1.0, 0.0]], [[lam]], Ts)
-    k1, k2, Ke = d["k1_d"], d["k2_d"], d["K_e_d"]
+    k1, k2, Ke = d["k1_d" + s], d["k2_d" + s], d["K_e_d" + s]
     loop = 1 - lam * (k1 + k2 * Ke)
     a_th, a_eta = -(k1 + k2 * Ke) / loop, -k2 / loop
     # eta+ = obs_x2 (eta + Ke X1m) + obs_x1 X1m + obs_v v, X1m = theta_m - lam v
     x1m_th, x1m_eta = 1 - lam * a_th, -lam * a_eta
-    A_k = d["obs_x2"] * (1 + Ke * x1m_eta) + d["obs_x1"] * x1m_eta + d["obs_v"] * a_eta
-    B_k = d["obs_x2"] * Ke * x1m_th + d["obs_x1"] * x1m_th + d["obs_v"] * a_th
+    A_k = d["obs_x2" + s] * (1 + Ke * x1m_eta) + d["obs_x1" + s] * x1m_eta + d["obs_v" + s] * a_eta
+    B_k = d["obs_x2" + s] * Ke * x1m_th + d["obs_x1" + s] * x1m_th + d["obs_v" + s] * a_th
     K = control.ss([[A_k]], [[B_k]], [[a_eta]], [[a_th]], Ts)
     S = control.feedback(control.ss([], [], [], [[1.0]], Ts), P * K, sign=1)
     w = np.linspace(1e-3, np.pi / Ts, 4000)

@@ -109,3 +109,41 @@ def test_unreadable_file(tmp_path):
 @pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
 def test_shipped_files_load(path):
     assert load(path).stem == path.stem
+
+
+HARDWARE_BAD = [
+    ("delay_steps = 1.5", "hardware.delay_steps", "whole number"),
+    ("delay_steps = -1", "hardware.delay_steps", "[0, 100]"),
+    ("delay_steps = true", "hardware.delay_steps", "whole number"),
+    ("cart_lag = -0.01", "hardware.cart_lag", "negative"),
+    ("ankle_lag = \"fast\"", "hardware.ankle_lag", "number"),
+    ("cart_coulomb = -1.0", "hardware.cart_coulomb", "negative"),
+    ("ankle_rate_max = 0.0", "hardware.ankle_rate_max", "positive"),
+    ("theta_noise = -1e-3", "hardware.theta_noise", "negative"),
+    ("theta_bias = nan", "hardware.theta_bias", "finite"),
+    ("theta_lag = -0.005", "hardware.theta_lag", "negative"),
+    ("encoder_resolution = -1e-5", "hardware.encoder_resolution", "negative"),
+    ("encoder = 1e-5", "hardware.encoder", "unknown key"),
+]
+
+
+@pytest.mark.parametrize(("line", "key", "words"), HARDWARE_BAD,
+                         ids=[b[1] + ":" + b[2] for b in HARDWARE_BAD])
+def test_bad_hardware_names_the_key(tmp_path, line, key, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(GOOD + f"\n[hardware]\n{line}\n")
+    with pytest.raises(ParamError) as info:
+        load(path)
+    assert info.value.key == key and words in str(info.value)
+
+
+def test_hardware_defaults_are_the_same_for_every_file(tmp_path):
+    """A file without [hardware] gets the code's defaults; a partial table keeps the rest."""
+    from derive.params import SCHEMA
+
+    defaults = [{k: getattr(load(p), k) for k in SCHEMA["hardware"]} for p in PARAMS]
+    assert all(d == defaults[0] for d in defaults) and defaults[0] == SCHEMA["hardware"]
+    path = tmp_path / "partial.toml"
+    path.write_text(GOOD + "\n[hardware]\ndelay_steps = 3\ntheta_bias = -0.01\n")
+    p = load(path)
+    assert p.delay_steps == 3 and p.theta_bias == -0.01 and p.cart_lag == SCHEMA["hardware"]["cart_lag"]

@@ -12,9 +12,11 @@ from sim.pil import PilFailure, _run_qemu, pil
 from ..conftest import REPO
 
 GENERATED = REPO / "generated" / "scenario1"
-# Issue 5's goal is for the paper's controller; the ankle-assist one adds the ankle loop and
-# the projection of three gains, and gets its own (still 0.03 % of a 100 Hz period at 168 MHz).
-INSTRUCTION_GOAL = {"scenario1": 400, "ankle-assist/scenario1": 600}
+# The instruction count is deterministic: each bound is the measured count plus 5 %, so a
+# regression shows (measured 237, 418, 509 on scenario 1). The PIL output against float64
+# Python is bounded at 5x the measured max |difference| (1.05e-5, 6.1e-5, 5.3e-5).
+INSTRUCTION_GOAL = {"scenario1": 250, "corrected/scenario1": 440, "ankle-assist/scenario1": 535}
+PYTHON_TOLERANCE = {"scenario1": 5e-5, "corrected/scenario1": 3e-4, "ankle-assist/scenario1": 2.7e-4}
 
 
 @pytest.fixture(scope="module", params=list(INSTRUCTION_GOAL))
@@ -28,7 +30,7 @@ def test_target_is_bit_exact_with_host_build(report):
 
 
 def test_target_matches_python_within_float_tolerance(report):
-    assert report["max_abs_diff_vs_python"] < 1e-3 * 20.0  # of the +-F_max force scale
+    assert report["max_abs_diff_vs_python"] < PYTHON_TOLERANCE[report["folder"]]
 
 
 def test_no_double_precision_soft_float(report):

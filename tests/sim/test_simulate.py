@@ -15,6 +15,9 @@ from ..conftest import PARAMS, REPO
 
 GOLDEN = Path(__file__).parent / "golden" / "scenario1_cascade_paper.csv"
 COLUMNS = ("t", "theta", "X1", "y", "y_ref", "u_c")
+# max |theta_C - theta_Python| before the fall, 3 s from 2 degrees on ideal hardware;
+# measured 8.6e-9 (paper), 2.6e-9 (corrected), 8.1e-8 rad (ankle-assist)
+TOLERANCE_C_VS_PYTHON = {"paper": 4.5e-8, "corrected": 1.3e-8, "ankle-assist": 4e-7}
 
 
 def _scenario1(**kw) -> Setup:
@@ -38,22 +41,14 @@ def test_golden_cascade_run(update_golden):
     np.testing.assert_allclose(rows, golden, rtol=1e-8, atol=1e-12)
 
 
-def test_python_and_c_controllers_give_the_same_run():
-    a = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, controller="python"))
-    b = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, controller="c"))
-    assert np.abs(a.theta - b.theta).max() < 1e-4
-    assert summary(a)["fell"] == summary(b)["fell"]
-
-
 def test_vectorised_runs_match_single_runs():
-    """Without noise (its draws depend on how many runs share the generator)."""
+    """On the default hardware, noise included: each run draws from its own stream."""
     theta0 = np.deg2rad([1.0, 2.0, -1.5])
-    quiet = Hardware.of(load(PARAMS[0])).with_values(theta_noise=0.0)
     many = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, runs=3, theta0=theta0,
-                               hardware=quiet))
+                               jitter=1e-3))
     for i, th in enumerate(theta0):
         one = simulate(_scenario1(plant="derived", loop="coupled", duration=1.0, theta0=[th],
-                                  hardware=quiet))
+                                  jitter=1e-3, run_seeds=np.array([i])))
         np.testing.assert_allclose(many.theta[:, i], one.theta[:, 0], rtol=1e-12, atol=1e-15)
 
 
@@ -86,3 +81,20 @@ def test_simulate_json_keys():
                 "y_range", "max_abs_u", "series"):
         assert key in s
     assert len(s["series"]["t"]) == 50
+
+
+@pytest.mark.parametrize("design_name", ["paper", "corrected", "ankle-assist"])
+def test_closed_loop_with_the_c_controller(design_name):
+    """The generated C (float32, through ctypes) closing the loop for every design, against the
+    Python module on the same run: the same outcome and fall time on the default hardware,
+    and the same trajectory on ideal hardware (where no noise amplifies float32 rounding)."""
+    folder = REPO / "generated" / ("scenario1" if design_name == "paper" else f"{design_name}/scenario1")
+    setup = dict(params=load(PARAMS[0]), generated=folder, duration=3.0)
+    c = simulate(Setup(**setup, controller="c"))
+    py = simulate(Setup(**setup, controller="python"))
+    assert summary(c)["fell"] == summary(py)["fell"]
+    assert summary(c)["t_fall"] == summary(py)["t_fall"]
+    c = simulate(Setup(**setup, controller="c", hardware=Hardware.ideal()))
+    py = simulate(Setup(**setup, controller="python", hardware=Hardware.ideal()))
+    alive = slice(0, int(round((summary(py)["t_fall"] or 3.0) / 0.01)) - 1)
+    assert np.abs(c.theta[alive] - py.theta[alive]).max() < TOLERANCE_C_VS_PYTHON[design_name]

@@ -1,6 +1,9 @@
 import numpy as np
+import pytest
 
+from codegen.generate import generate_params
 from derive.params import load
+from sim.hardware import Hardware
 from sim.noise_study import Study, noise_study
 from sim.simulate import Setup, simulate
 from sim.sweep import KINDS, recoverable_tilt, robustness
@@ -36,11 +39,6 @@ def test_jitter_changes_the_run_but_not_the_outcome():
     assert not jittered.fell[0] and not np.array_equal(jittered.theta, calm.theta)
 
 
-def test_recoverable_tilt_of_the_ankle_design_covers_two_degrees():
-    result = recoverable_tilt(_setup(duration=4.0), runs=12, largest_deg=8.0)
-    assert result["recoverable_tilt_deg"] >= 2.0
-
-
 def test_projection_bounds_the_gain_the_plain_law_lets_drift():
     """Issue 6's mechanism at CI size: a k_x2 bound of 0.05 about its matching value holds
     under noise and a constant force; the plain Eq. 37 law passes it (drift ~27/h)."""
@@ -49,3 +47,35 @@ def test_projection_bounds_the_gain_the_plain_law_lets_drift():
     assert out["robust"]["max_gain_offset"]["k_x2"] <= 0.05 + 1e-9
     assert out["plain"]["max_gain_offset"]["k_x2"] > 0.1
     assert not out["robust"]["fell"] and not out["plain"]["fell"]
+
+
+@pytest.mark.parametrize("design_name, loop, expected", [
+    ("paper", "coupled", (0.0, 0.0)), ("corrected", "coupled", (0.0, 0.0)),
+    ("ankle-assist", "coupled", (3.0, 4.0))])
+def test_recoverable_tilt_of_every_design(design_name, loop, expected):
+    """Measured on the default hardware, 12-point grid to 8 degrees, 10 s: the cart-only
+    designs fall from the grid's smallest tilt (0.001 degree); ankle-assist recovers 3.3."""
+    folder = REPO / "generated" / design_name / "scenario1" if design_name != "paper" else \
+        REPO / "generated" / "scenario1"
+    setup = Setup(params=load(PARAMS[0]), generated=folder, loop=loop)
+    result = recoverable_tilt(setup, runs=12, largest_deg=8.0)
+    assert expected[0] <= result["recoverable_tilt_deg"] <= expected[1], result
+
+
+def test_foot_tipping_is_reported(tmp_path):
+    """A clamp at the whole sole (cop_margin = 1) on a robot 20 % lighter than designed: the
+    first sample's tau = -K_a1 * 2 degrees = 2.19 N m exceeds its sole's 1.92 N m."""
+    p = load(PARAMS[0]).replace(cop_margin=1.0)
+    folder = generate_params([p], tmp_path, ("ankle-assist",))[0]
+    result = simulate(Setup(params=p, generated=folder, runs=2, duration=1.0,
+                            robot={"m": np.array([0.8, 1.0]) * p.m, "M": np.array([0.8, 1.0]) * p.M},
+                            hardware=Hardware.ideal()))
+    assert result.fall_reason == ["foot_tipping", None]
+    assert result.t_fall[0] == pytest.approx(0.01)
+
+
+def test_robustness_floor_of_the_ankle_design():
+    """Seeded: 8 runs per kind, 10 s from 2 degrees on the default hardware."""
+    report = robustness(_setup(), runs=8, seed=3)
+    rates = {name: entry["success_rate"] for name, entry in report["kinds"].items()}
+    assert all(rate == 1.0 for rate in rates.values()), rates

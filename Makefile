@@ -67,11 +67,11 @@ flash: setup
 	else echo "install openocd or stlink-tools (apt-get install openocd)"; exit 2; fi
 
 test: setup
-	$(VENV)/bin/ruff check derive codegen sim tests bench
+	$(VENV)/bin/ruff check balance derive codegen sim tests bench
 	$(VENV)/bin/pytest
 
 lint: venv
-	$(VENV)/bin/ruff check derive codegen sim tests bench
+	$(VENV)/bin/ruff check balance derive codegen sim tests bench
 
 clean:
 	rm -rf build out .pytest_cache

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-BALANCE = [sys.executable, "-m", "sim.cli"]
+BALANCE = [sys.executable, "-m", "balance"]
 
 
 def wall(cmd: list[str]) -> float:

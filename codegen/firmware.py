@@ -12,15 +12,13 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from derive.errors import ToolchainMissing, ToolFailure
+
 TARGETS = {
     "cortex-m4f": ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"],
 }
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
           "-ffunction-sections", "-fdata-sections", "-ffp-contract=off"]
-
-
-class ToolchainMissing(RuntimeError):
-    pass
 
 
 @dataclass(frozen=True)
@@ -44,7 +42,8 @@ def tool(name: str) -> str:
 def _run(cmd: list[str]) -> str:
     run = subprocess.run(cmd, capture_output=True, text=True)
     if run.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd[:2])} ...: {run.stderr.strip()[:2000]}")
+        first = (run.stderr.strip().splitlines() or ["no output"])[0]
+        raise ToolFailure(f"{Path(cmd[0]).name} failed: {first}")
     return run.stdout
 
 

@@ -26,6 +26,7 @@ from derive.controller import (
     state_names,
 )
 from derive.design import Design, design
+from derive.errors import ToolchainMissing, ToolFailure
 from derive.params import Params, load
 from derive.program import DESIGNS, derivation_hash
 
@@ -159,15 +160,16 @@ STRICT_CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdoub
                  "-Wconversion", "-Wshadow"]
 
 
-class CompileError(RuntimeError):
-    pass
+class CompileError(ToolFailure):
+    """The generated C does not compile strictly: nothing is written."""
 
 
 def compile_check(c_dir: Path) -> None:
     """The generation stage that proves the C compiles strictly (float and double builds)."""
     gcc = shutil.which("gcc")
     if gcc is None:
-        return
+        raise ToolchainMissing("gcc not found: install the Debian package gcc; generation "
+                               "compiles the C before it writes anything")
     for extra in ([], ["-DBALANCE_DOUBLE"]):
         run = subprocess.run([gcc, *STRICT_CFLAGS, *extra, "-fsyntax-only", str(c_dir / "balance.c")],
                              capture_output=True, text=True)

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.errors import UserError
+
 REQUIRED = object()
 
 SCHEMA: dict[str, dict[str, object]] = {
@@ -51,7 +53,7 @@ NEGATIVE = {"design.observer_pole", "ankle.observer_pole", "ankle.balance_pole"}
 MATRICES = {"mrac.Gamma_x", "mrac.Q"}
 
 
-class ParamError(ValueError):
+class ParamError(UserError):
     """A parameter file that cannot be used; str() is the one line shown to the user."""
 
     def __init__(self, path: str | Path, key: str, message: str) -> None:

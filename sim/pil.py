@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.firmware import build, double_precision_routines, symbols
+from derive.errors import ToolchainMissing, ToolFailure
 from sim.controllers import CController, python_controller
 from sim.sil import VALUES, input_sequence, run
 
@@ -20,14 +21,15 @@ TIMEOUT_S = 60
 MEASURED = ("balance_step", "fminf", "fmaxf")  # balance_step and what it calls
 
 
-class PilFailure(RuntimeError):
-    pass
+class PilFailure(ToolFailure):
+    """The image ran under QEMU and did not finish cleanly."""
 
 
 def qemu() -> str:
     path = shutil.which("qemu-system-arm")
     if path is None:
-        raise PilFailure("qemu-system-arm not found: install qemu-system-arm (make setup does)")
+        raise ToolchainMissing("qemu-system-arm not found: install the Debian package "
+                               "qemu-system-arm (make setup does)")
     return path
 
 

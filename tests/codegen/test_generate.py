@@ -43,7 +43,7 @@ def _random_inputs(y_eq: float, seed: int, steps: int = 5000) -> np.ndarray:
 
 
 def test_committed_generated_has_no_drift():
-    run_ = subprocess.run([sys.executable, "-m", "sim.cli", "check"], capture_output=True, text=True,
+    run_ = subprocess.run([sys.executable, "-m", "balance", "check"], capture_output=True, text=True,
                           cwd=REPO)
     assert run_.returncode == 0, run_.stdout[-2000:] + run_.stderr
 
@@ -141,7 +141,7 @@ def test_bad_params_leave_output_untouched(tmp_path):
     before = gen.tree_text(out)
     bad = tmp_path / "scenario1.toml"
     bad.write_text(PARAMS[0].read_text().replace("M = 2.0 ", "M = -2.0 "))
-    run_ = subprocess.run([sys.executable, "-m", "sim.cli", "generate", "--params", str(bad),
+    run_ = subprocess.run([sys.executable, "-m", "balance", "generate", "--params", str(bad),
                            "--out", str(out)], capture_output=True, text=True, cwd=REPO)
     assert run_.returncode == 2 and "robot.M" in run_.stderr and "Traceback" not in run_.stderr
     assert gen.tree_text(out) == before

@@ -62,7 +62,7 @@ def test_bad_input_names_the_key(tmp_path, old, new, key, words):
 @pytest.mark.parametrize(("old", "new", "key", "words"), BAD[:4] + BAD[7:8], ids=lambda x: str(x)[:12])
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, old, new, key, words):
     path = _variant(tmp_path, old, new)
-    run = subprocess.run([sys.executable, "-m", "sim.cli", "design", "--params", str(path), "--json"],
+    run = subprocess.run([sys.executable, "-m", "balance", "design", "--params", str(path), "--json"],
                          capture_output=True, text=True, cwd=REPO)
     assert run.returncode == 2
     assert run.stdout == ""

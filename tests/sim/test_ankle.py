@@ -68,7 +68,7 @@ def test_paper_and_corrected_designs_do_not_hold_the_derived_robot():
 
 def test_simulate_json_has_max_abs_tau():
     off = load(PARAMS[0]).y_m * 1.1
-    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+    run = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
                           "--design", "ankle-assist", "--plant", "derived", "--loop", "coupled",
                           "--duration", "10", "--robot", f"y_m={off}", "--ideal", "--json"],
                          capture_output=True, text=True, cwd=REPO)
@@ -80,14 +80,14 @@ def test_simulate_json_has_max_abs_tau():
 
 
 def test_cascade_is_refused_for_the_ankle_design():
-    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+    run = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
                           "--design", "ankle-assist", "--loop", "cascade"],
                          capture_output=True, text=True, cwd=REPO)
     assert run.returncode == 2 and "Traceback" not in run.stderr and "coupled" in run.stderr
 
 
 def test_bad_robot_override_is_one_line():
-    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+    run = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
                           "--robot", "mass=3"], capture_output=True, text=True, cwd=REPO)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1

@@ -32,7 +32,7 @@ def test_margins_bracket_where_the_design_falls():
 
 
 def test_margins_json_of_a_design_that_falls_at_the_defaults():
-    run = subprocess.run([sys.executable, "-m", "sim.cli", "margins", "--params", str(PARAMS[0]),
+    run = subprocess.run([sys.executable, "-m", "balance", "margins", "--params", str(PARAMS[0]),
                           "--design", "paper", "--json"], capture_output=True, text=True, cwd=REPO)
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
@@ -41,7 +41,7 @@ def test_margins_json_of_a_design_that_falls_at_the_defaults():
 
 
 def test_ideal_switches_every_model_off():
-    run = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+    run = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
                           "--design", "ankle-assist", "--duration", "1", "--ideal", "--json"],
                          capture_output=True, text=True, cwd=REPO, check=True)
     hw = json.loads(run.stdout)["hardware"]

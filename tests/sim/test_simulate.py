@@ -64,7 +64,7 @@ def test_cascade_regulates_x1_when_the_cart_is_unconstrained(tmp_path):
     wide = tmp_path / "wide.toml"
     text = PARAMS[0].read_text().replace("y_min = 0.0 ", "y_min = -5.0 ")
     wide.write_text(text.replace("y_max = 0.15", "y_max = 5.0").replace("F_max = 20.0", "F_max = 2000.0"))
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(wide),
+    out = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(wide),
                           "--plant", "paper", "--loop", "cascade", "--json"],
                          capture_output=True, text=True, cwd=REPO, check=True)
     s = json.loads(out.stdout)
@@ -73,7 +73,7 @@ def test_cascade_regulates_x1_when_the_cart_is_unconstrained(tmp_path):
 
 
 def test_simulate_json_keys():
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--params", str(PARAMS[0]),
+    out = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
                           "--plant", "paper", "--loop", "cascade", "--duration", "0.5", "--json",
                           "--series"], capture_output=True, text=True, cwd=REPO, check=True)
     s = json.loads(out.stdout)

@@ -1,4 +1,5 @@
-"""Subcommands of `balance` that judge the generated code: sil, simulate, figures, sweep, pil."""
+"""Subcommands of `balance` that judge the generated code: sil, simulate, figures, sweep,
+recoverable, margins, noise-study, pil."""
 
 from __future__ import annotations
 
@@ -6,29 +7,13 @@ import argparse
 import json
 from pathlib import Path
 
+from codegen.paths import BUILD_DIR, generated_folder, shipped_params
+from derive.errors import UsageError
 from derive.program import DESIGNS
-
-
-def generated_folder(params: Path, design: str = "paper", out: Path | None = None) -> Path:
-    """The generated controller of a parameter file and design; generated into a temp
-    folder when the file is not one of the committed ones."""
-    from codegen.generate import folder, generate
-    from derive.params import load
-    from sim.cli import GENERATED_DIR, PARAMS_DIR
-
-    p = load(params)
-    committed = GENERATED_DIR / folder(p.stem, design)
-    if params.resolve().parent == PARAMS_DIR.resolve() and committed.exists():
-        return committed
-    import tempfile
-
-    out = out or Path(tempfile.mkdtemp(prefix="balance-gen-"))
-    return generate([params], out, (design,))[0]
 
 
 def robot_overrides(pairs: list[str] | None) -> dict[str, float]:
     """--robot KEY=VALUE: the simulated robot differs from the one the design assumed."""
-    from sim.errors import UsageError
     from sim.plant import ROBOT_KEYS
 
     out: dict[str, float] = {}
@@ -65,7 +50,6 @@ def cmd_sil(args: argparse.Namespace) -> int:
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from derive.params import load
-    from sim.errors import UsageError
     from sim.hardware import Hardware
     from sim.simulate import CASCADE_DESIGNS, Setup
 
@@ -113,7 +97,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_figures(args: argparse.Namespace) -> int:
     from derive.params import load
-    from sim.cli import shipped_params
     from sim.figures import plot_run
     from sim.simulate import CASCADE_DESIGNS, LOOPS, PLANTS, Setup, simulate
 
@@ -196,12 +179,11 @@ def cmd_noise_study(args: argparse.Namespace) -> int:
 
 
 def cmd_pil(args: argparse.Namespace) -> int:
-    from sim.cli import REPO
     from sim.pil import pil
 
     folder = generated_folder(args.params, args.design)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
-    result = pil(folder, y_eq, REPO / "build" / args.design / folder.name / "pil")
+    result = pil(folder, y_eq, BUILD_DIR / args.design / folder.name / "pil")
     _emit(result, args.json)
     return 0
 

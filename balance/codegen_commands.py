@@ -6,10 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from codegen.paths import BUILD_DIR, GENERATED_DIR, generated_folder, shipped_params
+
 
 def _param_files(args: argparse.Namespace) -> list[Path]:
-    from sim.cli import shipped_params
-
     return list(args.params) if args.params else shipped_params()
 
 
@@ -29,8 +29,6 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from codegen.generate import drift
-    from sim.cli import GENERATED_DIR
-
     diff = drift(_param_files(args), GENERATED_DIR, _designs(args))
     if diff:
         sys.stdout.write(diff)
@@ -45,14 +43,12 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     from codegen.firmware import build
     from codegen.generate import folder as output_folder
     from derive.params import load
-    from sim.cli import GENERATED_DIR, REPO
-    from sim.commands import generated_folder
 
     design = args.design or "paper"
     for path in _param_files(args):
         rel = output_folder(load(path).stem, design)
         folder = generated_folder(path, design) if args.params else GENERATED_DIR / rel
-        image = build(folder, (args.out or REPO / "build") / design / rel.name)
+        image = build(folder, (args.out or BUILD_DIR) / design / rel.name)
         print(f"{image.elf}: text {image.text} data {image.data} bss {image.bss} "
               f"(+ {image.bin.name}, {image.hex.name})")
     return 0
@@ -60,8 +56,6 @@ def cmd_firmware(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     from derive.program import DESIGNS
-    from sim.cli import GENERATED_DIR
-
     p = add(sub, "generate", cmd_generate, "emit the controller as C and Python into generated/")
     p.add_argument("--params", type=Path, nargs="+", action="extend",
                    help="parameter files (default: every file in params/)")

@@ -9,18 +9,11 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from balance import codegen_commands, sim_commands
+from derive.errors import BalanceError
 from derive.program import DESIGNS
-from sim.errors import UsageError
 
-REPO = Path(__file__).resolve().parent.parent
-PARAMS_DIR = REPO / "params"
-GENERATED_DIR = REPO / "generated"
 MODELS = ("paper", "derived")
-
-
-def shipped_params() -> list[Path]:
-    return sorted(PARAMS_DIR.glob("*.toml"))
-
 
 def _print_json(obj: object) -> None:
     print(json.dumps(obj, indent=2, sort_keys=False))
@@ -92,16 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="older spelling: paper = --design paper, derived = --design corrected")
     p.add_argument("--json", action="store_true")
 
-    for register in _extensions():
-        register(sub, _add)
+    codegen_commands.register(sub, _add)
+    sim_commands.register(sub, _add)
     return parser
-
-
-def _extensions() -> list[Callable]:
-    from codegen.cli import register as register_codegen
-    from sim.commands import register as register_sim
-
-    return [register_codegen, register_sim]
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
@@ -109,15 +95,14 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from derive.params import ParamError
-
+    """The one place a BalanceError becomes one line on stderr and its exit code."""
     warnings.showwarning = _show_warning
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ParamError, UsageError) as exc:
+    except BalanceError as exc:
         print(f"balance {args.command}: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
     except BrokenPipeError:
         return 0
 

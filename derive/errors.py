@@ -1,0 +1,28 @@
+"""The one exception hierarchy. The `balance` command turns a BalanceError into one line on
+stderr and its exit code; anything else is a bug and keeps its traceback."""
+
+
+class BalanceError(Exception):
+    """Base of every error the toolchain reports to its user; str() is the line shown."""
+
+    exit_code = 1
+
+
+class UserError(BalanceError):
+    """Bad input: a parameter file, a command-line option, a folder that cannot be written."""
+
+    exit_code = 2
+
+
+class UsageError(UserError):
+    """A command-line option that cannot be used."""
+
+
+class ToolchainMissing(BalanceError):
+    """A program the command needs is not installed; the message names the Debian package."""
+
+    exit_code = 3
+
+
+class ToolFailure(BalanceError):
+    """A tool ran and failed: the generated C does not compile, the target image faulted."""

@@ -1,0 +1,44 @@
+"""The one place errors become exit codes: 2 for bad input, 3 for a missing toolchain, one
+line each, never a traceback."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ..conftest import PARAMS, REPO
+
+
+def _balance(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "balance", *args], capture_output=True, text=True,
+                          cwd=REPO, env=env)
+
+
+def _one_line(run: subprocess.CompletedProcess, code: int) -> str:
+    assert run.returncode == code, run.stderr
+    assert "Traceback" not in run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("command, package", [
+    (("firmware", "--params", str(PARAMS[0]), "--design", "paper"), "gcc-arm-none-eabi"),
+    (("pil", "--params", str(PARAMS[0]), "--design", "paper"), "gcc-arm-none-eabi"),
+])
+def test_missing_toolchain_is_exit_3_naming_the_package(command, package):
+    env = {**os.environ, "PATH": "/nonexistent"}
+    assert package in _one_line(_balance(*command, env=env), 3)
+
+
+def test_missing_host_compiler_stops_generation(tmp_path):
+    env = {**os.environ, "PATH": "/nonexistent"}
+    line = _one_line(_balance("generate", "--params", str(PARAMS[0]), "--out", str(tmp_path), env=env), 3)
+    assert "gcc" in line and not any(tmp_path.iterdir())
+
+
+def test_bad_parameter_file_is_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PARAMS[0].read_text().replace("L = 0.42", "L = -0.42"))
+    assert "robot.L" in _one_line(_balance("design", "--params", str(bad)), 2)

@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from codegen.paths import BUILD_DIR, GENERATED_DIR, generated_folder, shipped_params
+from codegen.generate import generated_folder
+from codegen.paths import BOARD_FILE, BUILD_DIR, GENERATED_DIR, shipped_params
 
 
 def _param_files(args: argparse.Namespace) -> list[Path]:
@@ -40,15 +41,20 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_firmware(args: argparse.Namespace) -> int:
-    from codegen.firmware import build
+    from codegen.firmware import board_file, build, tool
     from codegen.generate import folder as output_folder
     from derive.params import load
 
     design = args.design or "paper"
+    tool("gcc")
+    board, written = board_file(args.board)
+    if written:
+        print(f"wrote the starting point of your board file to {board}: fill in its FILL IN parts",
+              file=sys.stderr)
     for path in _param_files(args):
         rel = output_folder(load(path).stem, design)
         folder = generated_folder(path, design) if args.params else GENERATED_DIR / rel
-        image = build(folder, (args.out or BUILD_DIR) / design / rel.name)
+        image = build(folder, (args.out or BUILD_DIR) / design / rel.name, board=board)
         print(f"{image.elf}: text {image.text} data {image.data} bss {image.bss} "
               f"(+ {image.bin.name}, {image.hex.name})")
     return 0
@@ -70,3 +76,6 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--params", type=Path, nargs="+", action="extend")
     p.add_argument("--design", choices=DESIGNS, help="paper (default), corrected, ankle-assist")
     p.add_argument("--out", type=Path, help="build folder (default build/)")
+    p.add_argument("--board", type=Path, default=BOARD_FILE,
+                   help="your board file (HAL); written from the starting point if missing "
+                        "(default board/hal_board.c)")

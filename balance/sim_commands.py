@@ -7,7 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
-from codegen.paths import BUILD_DIR, generated_folder, shipped_params
+from codegen.generate import generated_folder
+from codegen.paths import BUILD_DIR, shipped_params
 from derive.errors import UsageError
 from derive.program import DESIGNS
 

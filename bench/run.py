@@ -63,7 +63,7 @@ def main() -> None:
     print(f"balance generate (4 parameter files x 3 designs): "
           f"{wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
-    setup = Setup(params=load(params), generated=REPO / "generated" / "scenario1",
+    setup = Setup(params=load(params), generated=REPO / "generated" / "paper" / "scenario1",
                   plant="derived", loop="coupled", duration=10.0, runs=args.runs,
                   theta0=np.deg2rad(2.0 + 0.001 * np.arange(args.runs)))
     start = time.perf_counter()

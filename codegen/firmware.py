@@ -12,7 +12,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from derive.errors import ToolchainMissing, ToolFailure
+from derive.errors import ToolchainMissing, ToolFailure, UserError
 
 TARGETS = {
     "cortex-m4f": ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"],
@@ -52,22 +52,42 @@ def size(elf: Path) -> tuple[int, int, int]:
     return int(out[0]), int(out[1]), int(out[2])
 
 
-def build(generated: Path, out: Path, pil: bool = False, target: str = "cortex-m4f") -> Image:
-    fw, c = generated / "firmware", generated / "c"
+FIRMWARE_SRC = Path(__file__).parent / "firmware_src"  # start-up, linker script, HAL, main loops
+BOARD_START = FIRMWARE_SRC / "hal_board.c"            # the starting point of a user's board file
+
+
+def board_file(path: Path) -> tuple[Path, bool]:
+    """The user's board file at `path`, written from the starting point where none exists
+    (never overwritten). Returns (path, whether it was just written)."""
+    if path.exists():
+        return path, False
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(BOARD_START, path)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write the board file ({exc.strerror})") from None
+    return path, True
+
+
+def build(generated: Path, out: Path, pil: bool = False, target: str = "cortex-m4f",
+          board: Path = BOARD_START) -> Image:
+    """The flight image (main.c's SysTick loop with `board` as the HAL) or the PIL image, from
+    the generated c/ and the toolchain's firmware_src/."""
+    c = generated / "c"
     out.mkdir(parents=True, exist_ok=True)
     name = "pil" if pil else "balance"
-    sources = [fw / "startup.c", c / "balance.c"]
+    sources = [FIRMWARE_SRC / "startup.c", c / "balance.c"]
     if pil:
-        sources.append(fw / "pil_main.c")
+        sources.append(FIRMWARE_SRC / "pil_main.c")
         link = ["-DBALANCE_SEMIHOSTING", "--specs=rdimon.specs", "-Wl,--start-group", "-lc",
                 "-lrdimon", "-lm", "-Wl,--end-group"]
     else:
-        sources += [fw / "main.c", fw / "hal_board.c"]
+        sources += [FIRMWARE_SRC / "main.c", board]
         link = ["--specs=nano.specs", "-lm"]
     elf = out / f"{name}.elf"
-    _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-nostartfiles", "-I", str(c), "-I", str(fw),
-          "-T", str(fw / "linker.ld"), "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map",
-          *map(str, sources), *link, "-o", str(elf)])
+    _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-nostartfiles", "-I", str(c), "-I",
+          str(FIRMWARE_SRC), "-T", str(FIRMWARE_SRC / "linker.ld"), "-Wl,--gc-sections",
+          f"-Wl,-Map={out / name}.map", *map(str, sources), *link, "-o", str(elf)])
     _run([tool("objcopy"), "-O", "binary", str(elf), str(out / f"{name}.bin")])
     _run([tool("objcopy"), "-O", "ihex", str(elf), str(out / f"{name}.hex")])
     text, data, bss = size(elf)

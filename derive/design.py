@@ -11,6 +11,7 @@ plus checks.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
@@ -148,19 +149,24 @@ def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray
     return E[:n, :n], E[:n, n:]
 
 
-def design(p: Params, name: str = "paper") -> Design:
-    if name not in DESIGNS:
-        raise ValueError(f"unknown design {name!r}; expected one of {DESIGNS}")
+def program_inputs(p: Params, name: str) -> dict[str, float]:
+    """The keyword arguments of a design program (derive/program.py INPUT_NAMES)."""
     robot = p.robot()
     if name == "paper":
         robot.update(I_c=0.0, h=0.0)
-    values = evaluator(name)(
-        robot["L"], robot["m"], robot["M"], robot["y_m"], robot["b"], robot["g"],
-        robot["I_c"], robot["h"], p.poles[0], p.poles[1], p.observer_pole, p.Ts,
-        p.Q[0][0], p.Q[0][1], p.Q[1][1], p.omega_m, p.zeta_m, p.ankle_poles[0],
-        p.ankle_poles[1], p.ankle_observer_pole, p.ankle_balance_pole, p.half_width,
-        p.cop_margin,
-    )
+    return {**robot, "mu1": p.poles[0], "mu2": p.poles[1], "s_o": p.observer_pole, "T_s": p.Ts,
+            "q11": p.Q[0][0], "q12": p.Q[0][1], "q22": p.Q[1][1], "omega_m": p.omega_m,
+            "zeta_m": p.zeta_m, "mu_a1": p.ankle_poles[0], "mu_a2": p.ankle_poles[1],
+            "s_a": p.ankle_observer_pole, "p_b": p.ankle_balance_pole, "w_foot": p.half_width,
+            "cop_margin": p.cop_margin}
+
+
+def design(p: Params, name: str = "paper", programs: dict[str, ModuleType] | None = None) -> Design:
+    """The numbers of one design: the committed program (generated/program/) evaluated, or
+    `programs` fresh from derive/program.py (what `balance generate` renders with)."""
+    if name not in DESIGNS:
+        raise ValueError(f"unknown design {name!r}; expected one of {DESIGNS}")
+    values = evaluator(name, programs)(**program_inputs(p, name))
     values = {k: float(v) for k, v in values.items()}
     _check(p, name, values)
     A_m = np.array([[0.0, 1.0], [values["Am10"], values["Am11"]]])  # Eq. 18 (or its own form)

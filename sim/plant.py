@@ -1,7 +1,8 @@
 """Plants for the simulator, vectorised over runs: x has shape (n, 4) = theta, theta_dot, y, y_dot.
 
 `paper` is the published Eq. 9; `derived` the full nonlinear Euler-Lagrange model
-(I_c, h and every coupling term). Both come from derive/ (derive/program.py) and take
+(I_c, h and every coupling term). Both are derived in derive/ and committed in
+generated/program/ (derive/program.py); they take
 the cart force u and the ankle torque tau (zero for the designs without an ankle loop).
 """
 

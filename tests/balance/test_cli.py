@@ -27,9 +27,23 @@ def _one_line(run: subprocess.CompletedProcess, code: int) -> str:
     (("firmware", "--params", str(PARAMS[0]), "--design", "paper"), "gcc-arm-none-eabi"),
     (("pil", "--params", str(PARAMS[0]), "--design", "paper"), "gcc-arm-none-eabi"),
 ])
-def test_missing_toolchain_is_exit_3_naming_the_package(command, package):
+def test_missing_toolchain_is_exit_3_naming_the_package(command, package, tmp_path):
     env = {**os.environ, "PATH": "/nonexistent"}
-    assert package in _one_line(_balance(*command, env=env), 3)
+    out = ("--board", str(tmp_path / "hal_board.c")) if command[0] == "firmware" else ()
+    assert package in _one_line(_balance(*command, *out, env=env), 3)
+    assert not (tmp_path / "hal_board.c").exists()  # nothing written before the toolchain check
+
+
+def test_firmware_writes_the_board_file_once(tmp_path):
+    board = tmp_path / "board" / "hal_board.c"
+    args = ("firmware", "--params", str(PARAMS[0]), "--design", "ankle-assist", "--board", str(board),
+            "--out", str(tmp_path / "build"))
+    first = _balance(*args)
+    assert first.returncode == 0 and "starting point" in first.stderr and board.exists()
+    board.write_text(board.read_text() + "/* my board */\n")
+    second = _balance(*args)
+    assert second.returncode == 0 and "starting point" not in second.stderr
+    assert board.read_text().endswith("/* my board */\n")
 
 
 def test_missing_host_compiler_stops_generation(tmp_path):

@@ -19,7 +19,7 @@ FAULTS = [((math.nan, 0.1, 0.0), 0x01), ((0.0, math.inf, 0.0), 0x01),
 
 
 def _folder(design_name: str):
-    return REPO / "generated" / ("scenario1" if design_name == "paper" else f"{design_name}/scenario1")
+    return REPO / "generated" / design_name / "scenario1"
 
 
 def _controllers(design_name: str):

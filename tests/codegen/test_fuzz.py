@@ -5,7 +5,7 @@ import pytest
 from ..conftest import REPO
 from .fuzz import fuzz
 
-FOLDERS = ["scenario1", "corrected/scenario1", "ankle-assist/scenario2"]
+FOLDERS = ["paper/scenario1", "corrected/scenario1", "ankle-assist/scenario2"]
 
 
 @pytest.mark.parametrize("folder", FOLDERS)
@@ -21,7 +21,7 @@ def test_fuzzer_catches_a_missing_guard(tmp_path):
     import shutil
 
     broken = tmp_path / "broken"
-    shutil.copytree(REPO / "generated" / "scenario1", broken)
+    shutil.copytree(REPO / "generated" / "paper" / "scenario1", broken)
     c = broken / "c" / "balance.c"
     source = c.read_text()
     assert "if (!inputs_finite(in)) {" in source

@@ -1,4 +1,5 @@
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -77,17 +78,16 @@ def test_every_file_has_banner_and_op_count(generated):
     for path in PARAMS:
         p = load(path)
         for rel in gen.FILES:
-            head = (generated / path.stem / rel).read_text().splitlines()[:2]
+            head = (generated / "paper" / path.stem / rel).read_text().splitlines()[:2]
             assert "DO NOT EDIT" in head[0] and p.sha256[:16] in head[0]
-            if not rel.startswith("firmware/"):
-                assert "operations" in head[1]
-        c = (generated / path.stem / "c" / "balance.c").read_text()
+            assert "operations" in head[1]
+        c = (generated / "paper" / path.stem / "c" / "balance.c").read_text()
         for eq in ("Eq. 11, 16", "Eq. 7, 10", "Eq. 13-15", "Eq. 20", "Eq. 37", "Eq. 18"):
             assert f"/* {eq}:" in c
 
 
 def test_float_build_has_no_double_literal_or_call(generated):
-    c = (generated / "scenario1" / "c" / "balance.c").read_text()
+    c = (generated / "paper" / "scenario1" / "c" / "balance.c").read_text()
     body = c.split("#endif", 1)[1]
     for call in ("fmin(", "fmax(", "fabs(", "sqrt("):
         assert call not in body.replace("BALANCE_F", "")
@@ -157,7 +157,7 @@ def test_golden_fixture(tmp_path, update_golden):
 
 
 def test_design_json_is_written(generated):
-    data = json.loads((generated / "scenario1" / "design.json").read_text())
+    data = json.loads((generated / "paper" / "scenario1" / "design.json").read_text())
     assert data["operations_per_step"] > 0 and len(data["K_d"]) == 2
 
 
@@ -177,3 +177,24 @@ def test_adaptation_options_back_to_back(tmp_path, name, variant):
     np.testing.assert_allclose(run(python_controller(folder), inputs), ref, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(run(CController(folder, double=True), inputs), ref, rtol=1e-11,
                                atol=1e-11)
+
+
+def test_comments_and_docstrings_in_derive_change_no_generated_file(tmp_path):
+    """Banners hash what produced a file, not derive/'s text: a copy of the repository with a
+    comment added to derive/lagrange.py and a docstring edited in derive/controller.py still
+    passes `balance check`."""
+    copy = tmp_path / "repo"
+    for part in ("balance", "derive", "codegen", "sim", "generated", "params"):
+        shutil.copytree(REPO / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    lagrange = copy / "derive" / "lagrange.py"
+    lagrange.write_text(lagrange.read_text() + "\n# A note for the reader: theta leans toward the cart.\n")
+    controller = copy / "derive" / "controller.py"
+    text = controller.read_text()
+    controller.write_text(text.replace('"""The discrete controller', '"""(Reworded.) The controller', 1))
+    env = {**os.environ, "PYTHONPATH": str(copy)}
+    run_ = subprocess.run([sys.executable, "-c", "import codegen.paths as p; print(p.REPO)"],
+                          capture_output=True, text=True, cwd=copy, env=env)
+    assert run_.stdout.strip() == str(copy)  # the copy is what runs
+    run_ = subprocess.run([sys.executable, "-m", "balance", "check"], capture_output=True, text=True,
+                          cwd=copy, env=env)
+    assert run_.returncode == 0, run_.stdout[-2000:] + run_.stderr

@@ -18,8 +18,7 @@ Y_M_SCALES = (1.0, 0.9, 1.1)
 
 
 def _setup(path, design: str, **kw) -> Setup:
-    folder = "" if design == "paper" else f"{design}/"
-    return Setup(params=load(path), generated=REPO / "generated" / f"{folder}{path.stem}", **kw)
+    return Setup(params=load(path), generated=REPO / "generated" / design / path.stem, **kw)
 
 
 def _y_m_runs(path, hardware) -> tuple:

@@ -11,12 +11,12 @@ from sim.pil import PilFailure, _run_qemu, pil
 
 from ..conftest import REPO
 
-GENERATED = REPO / "generated" / "scenario1"
+GENERATED = REPO / "generated" / "paper" / "scenario1"
 # The instruction count is deterministic: each bound is the measured count plus 5 %, so a
 # regression shows (measured 237, 418, 509 on scenario 1). The PIL output against float64
 # Python is bounded at 5x the measured max |difference| (1.05e-5, 6.1e-5, 5.3e-5).
-INSTRUCTION_GOAL = {"scenario1": 250, "corrected/scenario1": 440, "ankle-assist/scenario1": 535}
-PYTHON_TOLERANCE = {"scenario1": 5e-5, "corrected/scenario1": 3e-4, "ankle-assist/scenario1": 2.7e-4}
+INSTRUCTION_GOAL = {"paper/scenario1": 250, "corrected/scenario1": 440, "ankle-assist/scenario1": 535}
+PYTHON_TOLERANCE = {"paper/scenario1": 5e-5, "corrected/scenario1": 3e-4, "ankle-assist/scenario1": 2.7e-4}
 
 
 @pytest.fixture(scope="module", params=list(INSTRUCTION_GOAL))
@@ -44,7 +44,8 @@ def test_measured_goals(report):
 
 
 def test_every_scenario_flight_image_builds(tmp_path):
-    for stem in ("scenario1", "scenario2", "scenario3", "scenario4", "corrected/scenario1",
+    for stem in ("paper/scenario1", "paper/scenario2", "paper/scenario3", "paper/scenario4",
+                 "corrected/scenario1",
                  "ankle-assist/scenario4"):
         image = build(REPO / "generated" / stem, tmp_path / stem)
         assert image.bin.stat().st_size > 0 and image.hex.read_text().startswith(":")

@@ -21,7 +21,7 @@ TOLERANCE_C_VS_PYTHON = {"paper": 4.5e-8, "corrected": 1.3e-8, "ankle-assist": 4
 
 
 def _scenario1(**kw) -> Setup:
-    return Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "scenario1", **kw)
+    return Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "paper" / "scenario1", **kw)
 
 
 def test_golden_cascade_run(update_golden):
@@ -88,7 +88,7 @@ def test_closed_loop_with_the_c_controller(design_name):
     """The generated C (float32, through ctypes) closing the loop for every design, against the
     Python module on the same run: the same outcome and fall time on the default hardware,
     and the same trajectory on ideal hardware (where no noise amplifies float32 rounding)."""
-    folder = REPO / "generated" / ("scenario1" if design_name == "paper" else f"{design_name}/scenario1")
+    folder = REPO / "generated" / design_name / "scenario1"
     setup = dict(params=load(PARAMS[0]), generated=folder, duration=3.0)
     c = simulate(Setup(**setup, controller="c"))
     py = simulate(Setup(**setup, controller="python"))

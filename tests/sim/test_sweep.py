@@ -55,8 +55,7 @@ def test_projection_bounds_the_gain_the_plain_law_lets_drift():
 def test_recoverable_tilt_of_every_design(design_name, loop, expected):
     """Measured on the default hardware, 12-point grid to 8 degrees, 10 s: the cart-only
     designs fall from the grid's smallest tilt (0.001 degree); ankle-assist recovers 3.3."""
-    folder = REPO / "generated" / design_name / "scenario1" if design_name != "paper" else \
-        REPO / "generated" / "scenario1"
+    folder = REPO / "generated" / design_name / "scenario1"
     setup = Setup(params=load(PARAMS[0]), generated=folder, loop=loop)
     result = recoverable_tilt(setup, runs=12, largest_deg=8.0)
     assert expected[0] <= result["recoverable_tilt_deg"] <= expected[1], result

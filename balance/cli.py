@@ -57,6 +57,28 @@ def cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from balance import report
+
+    files = report.build(args.long, report.progress_printer())
+    if args.out.resolve() != report.DOCS.resolve():
+        files = {(str(args.out / Path(rel).name) if rel == report.RESULTS else rel): text
+                 for rel, text in files.items()}
+    if args.check:
+        diff = report.check(files)
+        if diff:
+            sys.stdout.write(diff)
+            print("balance report: README.md or docs/ differs from what the commands print; "
+                  "run `balance report`", file=sys.stderr)
+            return 1
+        print("README.md and docs/ match what the commands print")
+        return 0
+    report.write(files, report.REPO)
+    for rel in files:
+        print(rel)
+    return 0
+
+
 def _add(sub: argparse._SubParsersAction, name: str, func: Callable[[argparse.Namespace], int],
          help_text: str) -> argparse.ArgumentParser:
     parser = sub.add_parser(name, help=help_text, description=help_text)
@@ -84,6 +106,14 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--model", choices=MODELS,
                        help="older spelling: paper = --design paper, derived = --design corrected")
     p.add_argument("--json", action="store_true")
+
+    p = _add(sub, "report", cmd_report,
+             "run what README.md and docs/ quote and write it (docs/results.md, README tables)")
+    p.add_argument("--out", type=Path, default=Path("docs"), help="docs folder (default docs)")
+    p.add_argument("--check", action="store_true",
+                   help="render into memory and fail with a diff where the committed text differs")
+    p.add_argument("--long", action="store_true",
+                   help=f"also rerun the long studies (the {3600} s noise study) and store them")
 
     codegen_commands.register(sub, _add)
     sim_commands.register(sub, _add)

@@ -23,7 +23,7 @@ def _designs(args: argparse.Namespace) -> tuple[str, ...]:
 def cmd_generate(args: argparse.Namespace) -> int:
     from codegen.generate import generate
 
-    for folder in generate(_param_files(args), args.out, _designs(args)):
+    for folder in generate(_param_files(args), args.out, _designs(args), derive=True):
         print(folder)
     return 0
 

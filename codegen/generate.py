@@ -151,9 +151,19 @@ class Programs:
 
     @classmethod
     def derive(cls) -> Programs:
+        """Fresh from the symbolic derivation (what `balance generate` and `check` use)."""
         sources = program.sources()
         modules = {Path(rel).stem: program.execute(text, Path(rel).stem)
                    for rel, text in sources.items() if rel != "__init__.py"}
+        return cls(sources, modules)
+
+    @classmethod
+    def committed(cls) -> Programs:
+        """The committed generated/program/: any other parameter file needs no sympy."""
+        folder = GENERATED_DIR / PROGRAM_DIR
+        sources = {path.name: path.read_text() for path in sorted(folder.glob("*.py"))}
+        modules = {Path(rel).stem: program.committed(Path(rel).stem)
+                   for rel in sources if rel != "__init__.py"}
         return cls(sources, modules)
 
 
@@ -193,17 +203,20 @@ def generated_folder(params: Path, design: str = "paper", out: Path | None = Non
     return generate([params], out, (design,))[0]
 
 
-def generate(param_files: list[Path], out: Path,
-             designs: tuple[str, ...] = DESIGNS) -> list[Path]:
+def generate(param_files: list[Path], out: Path, designs: tuple[str, ...] = DESIGNS,
+             derive: bool = False) -> list[Path]:
     """Render everything first; replace the output folders only when every stage succeeded."""
-    return generate_params([load(path) for path in param_files], out, designs)
+    return generate_params([load(path) for path in param_files], out, designs, derive)
 
 
-def generate_params(loaded: list[Params], out: Path,
-                    designs: tuple[str, ...] = DESIGNS) -> list[Path]:
+def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = DESIGNS,
+                    derive: bool = False) -> list[Path]:
     """generate() for parameters already loaded (and possibly changed with Params.replace).
-    The programs are derived once and written with the controllers."""
-    programs = Programs.derive()
+    With `derive`, the programs come fresh from the symbolic derivation (balance generate,
+    balance check); otherwise from the committed generated/program/. Either way they are
+    written with the controllers."""
+    host_compiler()  # before any work: generation compiles the C before it writes anything
+    programs = Programs.derive() if derive else Programs.committed()
     rendered = {folder(p.stem, name): render(p, name, programs) for p in loaded for name in designs}
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -229,12 +242,17 @@ class CompileError(ToolFailure):
     """The generated C does not compile strictly: nothing is written."""
 
 
-def compile_check(c_dir: Path) -> None:
-    """The generation stage that proves the C compiles strictly (float and double builds)."""
+def host_compiler() -> str:
     gcc = shutil.which("gcc")
     if gcc is None:
         raise ToolchainMissing("gcc not found: install the Debian package gcc; generation "
                                "compiles the C before it writes anything")
+    return gcc
+
+
+def compile_check(c_dir: Path) -> None:
+    """The generation stage that proves the C compiles strictly (float and double builds)."""
+    gcc = host_compiler()
     for extra in ([], ["-DBALANCE_DOUBLE"]):
         run = subprocess.run([gcc, *STRICT_CFLAGS, *extra, "-fsyntax-only", str(c_dir / "balance.c")],
                              capture_output=True, text=True)
@@ -262,7 +280,7 @@ def drift(param_files: list[Path], committed: Path, designs: tuple[str, ...] = D
     fresh: dict[str, str] = {}
     old: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="balance-check-") as tmp:
-        for out in [Path(tmp) / PROGRAM_DIR, *generate(param_files, Path(tmp), designs)]:
+        for out in [Path(tmp) / PROGRAM_DIR, *generate(param_files, Path(tmp), designs, derive=True)]:
             rel = out.relative_to(tmp)
             fresh |= {str(rel / k): v for k, v in tree_text(out).items()}
             if (committed / rel).exists():

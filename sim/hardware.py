@@ -21,7 +21,25 @@ import numpy as np
 from derive.params import SCHEMA, Params
 
 KEYS = tuple(SCHEMA["hardware"])
-CART_STICTION_SPEED = 1e-3  # m/s, width of the smoothed sign(y_dot) of the Coulomb force
+UNITS = {"delay_steps": "samples", "cart_lag": "s", "ankle_lag": "s", "cart_coulomb": "N",
+         "ankle_rate_max": "N m/s", "theta_noise": "rad", "theta_bias": "rad", "theta_lag": "s",
+         "encoder_resolution": "m per count"}
+# Why each default (derive/params.py SCHEMA["hardware"]) is typical of a small servo-driven
+# humanoid such as the UXA-90; `balance report` writes this table into the README.
+REASONS = {
+    "delay_steps": "one sample: the sensors are read at a tick and the command reaches the "
+                   "drivers at the next tick (bus servos and a 100 Hz loop)",
+    "cart_lag": "20 ms: DC motor current loop, driver PWM filter and belt compliance",
+    "ankle_lag": "20 ms: the torque response of a hobby-class bus servo",
+    "cart_coulomb": "0.5 N: static friction of a small linear rail and belt carrying 2 kg",
+    "ankle_rate_max": "50 N m/s: such a servo reaches its ~3 N m stall torque in ~60 ms",
+    "theta_noise": "1 mrad (0.06 degree) rms: a MEMS IMU's fused tilt at 100 Hz",
+    "theta_bias": "5 mrad (0.3 degree): IMU mounting and gyro-bias residual after calibration",
+    "theta_lag": "5 ms: the IMU's digital low-pass filter (about 30 Hz)",
+    "encoder_resolution": "0.05 mm per count: a 500-line quadrature encoder (2000 counts per "
+                          "turn) on a 32 mm belt pulley",
+}
+CART_STICTION_SPEED = 5e-3  # m/s, width of the smoothed sign(y_dot) of the Coulomb force
 
 
 @dataclass(frozen=True)

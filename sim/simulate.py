@@ -1,5 +1,5 @@
 """Closed-loop simulation: the generated controller at T_s (zero-order hold) on a plant
-integrated with fixed-step RK4 at T_s/10, vectorised over runs.
+integrated with fixed-step RK4 at T_s/SUBSTEPS, vectorised over runs.
 
 Loops: `cascade`, as the paper simulated it (the pendulum sees the cart exactly at the
 reference the first subsystem produces; the MRAC drives the real cart after it; the
@@ -28,7 +28,7 @@ from sim.hardware import Hardware, coulomb, direct, lag_rate, quantise
 from sim.plant import ROBOT_KEYS, Plant, rk4
 
 FALL_THETA = np.deg2rad(30.0)
-SUBSTEPS = 10
+SUBSTEPS = 2  # RK4 steps per sample: bench/convergence.py, max theta error <= 2.2e-9 rad (ideal)
 LOOPS = ("cascade", "coupled")
 PLANTS = ("paper", "derived")
 CASCADE_DESIGNS = ("paper", "corrected")  # the cascade is Eq. 12's construction

@@ -1,0 +1,340 @@
+"""`balance report`: run what README.md and docs/ quote, and write it.
+
+Writes docs/results.md (every table), docs/figures/ (the figures it refers to) and the
+README's tables between `<!-- report:NAME -->` and `<!-- /report:NAME -->` markers. Every
+run is seeded, so the output is the same each time; `--check` renders into a temporary
+folder and fails with a diff where the committed text differs at its printed precision.
+
+The long study (the 3600 s noise study) is not run by default: it is stored in
+docs/records/ with the hash of the code that produced it, `--check` flags a stale record,
+and `--long` refreshes it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import re
+import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from codegen.generate import generate_params
+from codegen.paths import GENERATED_DIR, REPO, shipped_params
+from derive.errors import UserError
+from derive.program import DESIGNS
+
+DOCS = REPO / "docs"
+RESULTS = "docs/results.md"
+README = "README.md"
+RECORDS = "docs/records"
+NOISE_RECORD = f"{RECORDS}/noise-study-3600s.json"
+MARKER = re.compile(r"(<!-- report:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /report:(?P=name) -->)", re.S)
+ROBUSTNESS_RUNS = {"ankle-assist": 100, "ankle-assist, cop_margin = 1.0": 100, "paper": 20}
+NOISE_LONG_S = 3600.0
+
+
+def _fmt(x: object, digits: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int | np.integer):
+        return str(int(x))
+    if isinstance(x, float | np.floating):
+        if not np.isfinite(x):
+            return str(x)
+        return f"{x:.{digits}g}"
+    if isinstance(x, list | tuple):
+        return "[" + ", ".join(_fmt(v, digits) for v in x) + "]"
+    return str(x)
+
+
+def _table(header: list[str], rows: list[list[object]], digits: int = 3) -> str:
+    out = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    out += ["| " + " | ".join(_fmt(c, digits) for c in row) + " |" for row in rows]
+    return "\n".join(out) + "\n"
+
+
+def _folder(design: str, stem: str) -> Path:
+    return GENERATED_DIR / design / stem
+
+
+def hardware_table() -> str:
+    from derive.params import SCHEMA
+    from sim.hardware import KEYS, REASONS, UNITS
+
+    return _table(["key", "default", "unit", "why"],
+                  [[k, SCHEMA["hardware"][k], UNITS[k], REASONS[k]] for k in KEYS])
+
+
+def audit_table() -> str:
+    from derive.audit import audit_json
+
+    report = audit_json()
+    rows = []
+    for e in report["equations"]:
+        terms = ", ".join(f"`{d['term']}`" for d in e["differences"]) or "-"
+        rows.append([f"Eq. {e['equation']}", e["title"], e["agrees"], len(e["differences"]), terms])
+    mirrored = ", ".join(report["summary"]["differ_with_mirrored_y_convention"])
+    return (_table(["equation", "what", "agrees", "differences", "terms that differ"], rows)
+            + f"\nWith y and y_m measured the other way, these still differ: Eq. {mirrored}.\n")
+
+
+def design_table() -> str:
+    from derive.design import design_json
+    from derive.params import load
+
+    rows = []
+    for path in shipped_params():
+        for name in DESIGNS:
+            d = design_json(load(path), name)
+            s = d["sensitivity"]
+            rows.append([path.stem, name, d["K"], d["K_d"], d["Ke_d"], s["peak"], s["lower_bound"],
+                         s["rhp_zero"], s["rhp_pole"], d["y_eq"]])
+    return _table(["scenario", "design", "K (continuous)", "K_d (discrete)", "K_e,d",
+                   "sensitivity peak", "RHP-zero bound", "RHP zero (rad/s)", "unstable pole (rad/s)",
+                   "y_eq (m)"], rows, 4)
+
+
+def _closed_loop_cases() -> list[tuple[str, str, str]]:
+    from sim.simulate import CASCADE_DESIGNS, LOOPS, PLANTS
+
+    return [(d, plant, loop) for d in DESIGNS for plant in PLANTS for loop in LOOPS
+            if loop == "coupled" or d in CASCADE_DESIGNS]
+
+
+CLOSED_LOOP_HEADER = ["scenario", "design", "plant", "loop", "hardware", "10 s from 2 degrees",
+                      "settling (s)", "steady theta (rad)", "max abs tau (N m)", "cart range (m)"]
+
+
+def closed_loop_rows(progress: Callable[[str], None]) -> list[list[object]]:
+    from derive.params import load
+    from sim.hardware import Hardware
+    from sim.simulate import Setup, simulate, summary
+
+    rows = []
+    for path in shipped_params():
+        progress(f"report: closed loop, {path.stem}")
+        for design, plant, loop in _closed_loop_cases():
+            hw = Hardware.ideal() if loop == "cascade" else None
+            s = summary(simulate(Setup(params=load(path), generated=_folder(design, path.stem),
+                                       plant=plant, loop=loop, hardware=hw)))
+            outcome = f"falls at {s['t_fall']:.2f} s ({s['fall_reason']})" if s["fell"] else "stands"
+            rows.append([path.stem, design, plant, loop, "ideal" if hw else "default", outcome,
+                         s["settling_time"], s["theta_steady"], s["max_abs_tau"], s["y_range"]])
+    return rows
+
+
+def code_table(progress: Callable[[str], None]) -> str:
+    from sim.pil import pil
+    from sim.sil import compare
+
+    rows = []
+    for design in DESIGNS:
+        progress(f"report: generated code, {design}")
+        folder = _folder(design, "scenario1")
+        meta = json.loads((folder / "design.json").read_text())
+        with tempfile.TemporaryDirectory(prefix="balance-report-pil-") as tmp:
+            target = pil(folder, meta["y_eq"], Path(tmp))
+        sil = compare(folder, meta["y_eq"])
+        rows.append([design, meta["operations_per_step"], target["instructions_per_step"],
+                     target["controller_flash_bytes"], target["state_bytes"],
+                     f"{target['text']} / {target['bss']}", target["bit_exact_vs_host"],
+                     target["max_abs_diff_vs_python"], max(sil["max_rel_diff"].values()),
+                     max(sil["max_ulp_vs_double"].values())])
+    return _table(["design", "ops/step", "M4F instructions/step (QEMU)", "controller flash (B)",
+                   "state (B)", "flight image text / bss (B)", "PIL bit-exact with host",
+                   "PIL vs Python, max abs", "SIL C vs Python, max rel", "float vs double, max ULP"],
+                  rows)
+
+
+def margins_table(progress: Callable[[str], None]) -> str:
+    from derive.params import load
+    from sim.hardware import KEYS
+    from sim.margins import margins
+    from sim.simulate import Setup
+
+    results = {}
+    for design in DESIGNS:
+        progress(f"report: margins, {design}")
+        results[design] = margins(Setup(params=load(shipped_params()[0]),
+                                        generated=_folder(design, "scenario1")))
+    first = next(iter(results.values()))
+    rows = []
+    for key in KEYS:
+        row: list[object] = [key, first["defaults"][key], first["worse_when"][key]]
+        for r in results.values():
+            value = r["margins"][key]
+            row.append("falls at the defaults" if value is None else
+                       f"{_fmt(value)}{' (search bound)' if key in r['at_search_bound'] else ''}")
+        rows.append(row)
+    return _table(["key", "default", "worse when", *DESIGNS], rows)
+
+
+def _robustness_setups() -> dict[str, tuple[Path, str]]:
+    cop = Path(tempfile.mkdtemp(prefix="balance-report-")) / "scenario1-cop1.toml"
+    text = shipped_params()[0].read_text()
+    cop.write_text(re.sub(r"cop_margin = 0\.8", "cop_margin = 1.0", text))
+    return {"ankle-assist": (shipped_params()[0], "ankle-assist"),
+            "ankle-assist, cop_margin = 1.0": (cop, "ankle-assist"),
+            "paper": (shipped_params()[0], "paper")}
+
+
+def robustness_table(progress: Callable[[str], None]) -> str:
+    from derive.params import load
+    from sim.simulate import Setup
+    from sim.sweep import KINDS, robustness
+
+    columns = {}
+    for label, (path, design) in _robustness_setups().items():
+        progress(f"report: robustness, {label}")
+        p = load(path)
+        with tempfile.TemporaryDirectory(prefix="balance-report-gen-") as tmp:
+            folder = generate_params([p], Path(tmp), (design,))[0]
+            columns[label] = robustness(Setup(params=p, generated=folder),
+                                        ROBUSTNESS_RUNS[label], seed=0)["kinds"]
+    rows = []
+    for kind in KINDS:
+        row: list[object] = [kind]
+        for kinds in columns.values():
+            r = kinds[kind]
+            falls = ", ".join(f"{n} {why}" for why, n in r["fall_reasons"].items() if n)
+            row.append(f"{100 * r['success_rate']:.0f} %" + (f" ({falls})" if falls else ""))
+        rows.append(row)
+    header = ["trouble (scenario 1, 10 s from 2 degrees, default hardware)",
+              *(f"{label} ({ROBUSTNESS_RUNS[label]} runs)" for label in columns)]
+    return _table(header, rows)
+
+
+def _noise_inputs_hash() -> str:
+    """What the long noise study depends on: the generated controller, the plant, the sim."""
+    digest = hashlib.sha256()
+    folder = _folder("ankle-assist", "scenario1")
+    for path in [folder / "python" / "balance_controller.py", GENERATED_DIR / "program" /
+                 "plant_derived.py", *sorted((REPO / "sim").glob("*.py"))]:
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, object]:
+    from derive.params import load
+    from sim.noise_study import Study, noise_study
+
+    path = REPO / NOISE_RECORD
+    if refresh:
+        progress(f"report: the {NOISE_LONG_S:.0f} s noise study (long)")
+        result = noise_study(Study(params=load(shipped_params()[0]), duration=NOISE_LONG_S))
+        record = {"inputs_sha256": _noise_inputs_hash(), "command": "balance report --long",
+                  "result": result}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record, indent=2) + "\n")
+    if not path.exists():
+        raise UserError(f"{NOISE_RECORD}: no record of the long noise study; run "
+                        "`balance report --long`")
+    return json.loads(path.read_text())
+
+
+def noise_table(record: dict[str, object], short: dict[str, object]) -> str:
+    rows = []
+    for label, result in (("600 s", short), (f"{NOISE_LONG_S:.0f} s (record)", record["result"])):
+        for law in ("robust", "plain"):
+            r = result[law]
+            rows.append([label, r["adaptation"], r["max_gain_offset"]["k_x2"],
+                         r["drift_per_hour_at_end"]["k_x2"], r["fell"], r["theta_rms_about_steady"],
+                         f"{r['steady_window_s'][0]:.0f}-{r['steady_window_s'][1]:.0f} s"])
+    stale = record["inputs_sha256"] != _noise_inputs_hash()
+    note = ("\n**The record is stale**: the code it was produced with has changed since; "
+            "run `balance report --long`.\n" if stale else "")
+    return _table(["run", "law", "max abs(k_x2 - k_x2*)", "k_x2 drift at the end (per hour)",
+                   "fell", "theta rms about its mean (rad)", "window"], rows) + note
+
+
+def short_noise_study(progress: Callable[[str], None]) -> dict[str, object]:
+    from derive.params import load
+    from sim.noise_study import Study, noise_study
+
+    progress("report: the 600 s noise study")
+    return noise_study(Study(params=load(shipped_params()[0]), duration=600.0))
+
+
+def build(long: bool, progress: Callable[[str], None]) -> dict[str, str]:
+    loop_rows = closed_loop_rows(progress)
+    tables = {
+        "hardware": hardware_table(),
+        "audit": audit_table(),
+        "design": design_table(),
+        "closed-loop": _table(CLOSED_LOOP_HEADER, loop_rows),
+        "closed-loop-scenario1": _table(CLOSED_LOOP_HEADER[1:],
+                                        [r[1:] for r in loop_rows if r[0] == "scenario1"]),
+        "code": code_table(progress),
+        "margins": margins_table(progress),
+        "robustness": robustness_table(progress),
+        "noise": noise_table(noise_record(long, progress), short_noise_study(progress)),
+    }
+    return {RESULTS: results_markdown(tables), README: readme_with(tables)}
+
+
+TITLES = {
+    "hardware": "The hardware defaults (`[hardware]`, derive/params.py)",
+    "audit": "The audit: the paper's equations against the Euler-Lagrange model (`balance audit`)",
+    "design": "Design numbers (`balance design --json`)",
+    "closed-loop": "Closed loop (`balance simulate`; default hardware in the coupled loop, "
+                   "the paper's ideal construction in the cascade)",
+    "closed-loop-scenario1": "Closed loop, scenario 1",
+    "code": "Generated code, scenario 1 (`balance pil`, `balance sil`)",
+    "margins": "Hardware margins, scenario 1 (`balance margins`)",
+    "robustness": "Robustness (`balance sweep --report`)",
+    "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",
+}
+
+
+def results_markdown(tables: dict[str, str]) -> str:
+    parts = ["# Results\n", "Written by `balance report`; do not edit. Every number below is "
+             "what the named command prints, seeded and re-runnable.\n"]
+    for name, text in tables.items():
+        parts += [f"## {TITLES[name]}\n", text]
+    return "\n".join(parts)
+
+
+def readme_with(tables: dict[str, str]) -> str:
+    text = (REPO / README).read_text()
+
+    def fill(match: re.Match) -> str:
+        name = match.group("name")
+        if name not in tables:
+            raise UserError(f"README.md: unknown report marker {name!r}")
+        return match.group(1) + tables[name] + match.group(4)
+
+    return MARKER.sub(fill, text)
+
+
+def write(files: dict[str, str], root: Path) -> None:
+    for rel, text in files.items():
+        path = root / rel
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+        except OSError as exc:
+            raise UserError(f"{path}: cannot write ({exc.strerror})") from None
+
+
+def check(files: dict[str, str]) -> str:
+    diff: list[str] = []
+    for rel, fresh in files.items():
+        path = REPO / rel
+        old = path.read_text() if path.exists() else ""
+        diff += difflib.unified_diff(old.splitlines(True), fresh.splitlines(True),
+                                     f"committed/{rel}", f"regenerated/{rel}")
+    return "".join(diff)
+
+
+def progress_printer() -> Callable[[str], None]:
+    if not sys.stderr.isatty():
+        return lambda _msg: None
+    return lambda msg: print(msg, file=sys.stderr, flush=True)
+

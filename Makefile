@@ -1,5 +1,6 @@
 # make demo: set everything up and run the main job (scenario 1).
-# make test: set everything up and run the whole test suite.
+# make test: set everything up, run the whole test suite and check that README.md and docs/
+# quote what the commands print (balance report --check).
 SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -50,6 +51,7 @@ demo: setup
 	done
 	$(BALANCE) figures --out figures --design ankle-assist --compare
 	$(BALANCE) sweep --params $(PARAMS) --design ankle-assist --report --runs 50
+	$(BALANCE) margins --params $(PARAMS) --design ankle-assist
 	@for design in paper ankle-assist; do \
 	  $(BALANCE) firmware --params $(PARAMS) --design $$design; \
 	  $(BALANCE) pil --params $(PARAMS) --design $$design --json; \
@@ -69,6 +71,7 @@ flash: setup
 test: setup
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench
 	$(VENV)/bin/pytest
+	$(BALANCE) report --check
 
 lint: venv
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench

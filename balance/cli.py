@@ -22,7 +22,7 @@ def _print_json(obj: object) -> None:
 def cmd_derive(args: argparse.Namespace) -> int:
     from derive.report import render
 
-    print(render(args.model, args.latex))
+    print(render(args.model, latex=args.latex, markdown=args.markdown))
     return 0
 
 
@@ -62,7 +62,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     files = report.build(args.long, report.progress_printer())
     if args.out.resolve() != report.DOCS.resolve():
-        files = {(str(args.out / Path(rel).name) if rel == report.RESULTS else rel): text
+        files = {(str(args.out / Path(rel).name) if rel.startswith("docs/") else rel): text
                  for rel, text in files.items()}
     if args.check:
         diff = report.check(files)
@@ -76,6 +76,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     report.write(files, report.REPO)
     for rel in files:
         print(rel)
+    for path in report.figures(report.progress_printer()):
+        print(path.relative_to(report.REPO))
     return 0
 
 
@@ -86,15 +88,25 @@ def _add(sub: argparse._SubParsersAction, name: str, func: Callable[[argparse.Na
     return parser
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """Bad options are one line on stderr and exit 2, like every other user error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="balance",
         description="UXA-90 one-leg-stance balance controller: derive, generate, simulate.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = _add(sub, "derive", cmd_derive, "print a model's equations (Euler-Lagrange or the paper's)")
     p.add_argument("--model", choices=MODELS, default="derived")
-    p.add_argument("--latex", action="store_true", help="LaTeX instead of ASCII art")
+    style = p.add_mutually_exclusive_group()
+    style.add_argument("--latex", action="store_true", help="LaTeX instead of pretty-print")
+    style.add_argument("--markdown", action="store_true",
+                       help="markdown with $$ display math (as in docs/derivation.md)")
 
     p = _add(sub, "audit", cmd_audit, "compare the published equations with the derived model")
     p.add_argument("--json", action="store_true")

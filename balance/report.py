@@ -30,12 +30,13 @@ from derive.program import DESIGNS
 
 DOCS = REPO / "docs"
 RESULTS = "docs/results.md"
+DERIVATION = "docs/derivation.md"
 README = "README.md"
 RECORDS = "docs/records"
-NOISE_RECORD = f"{RECORDS}/noise-study-3600s.json"
+NOISE_RECORD = f"{RECORDS}/noise-study.json"
 MARKER = re.compile(r"(<!-- report:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /report:(?P=name) -->)", re.S)
 ROBUSTNESS_RUNS = {"ankle-assist": 100, "ankle-assist, cop_margin = 1.0": 100, "paper": 20}
-NOISE_LONG_S = 3600.0
+NOISE_DURATIONS_S = (600.0, 3600.0)
 
 
 def _fmt(x: object, digits: int = 3) -> str:
@@ -48,6 +49,8 @@ def _fmt(x: object, digits: int = 3) -> str:
     if isinstance(x, float | np.floating):
         if not np.isfinite(x):
             return str(x)
+        if 10**digits <= abs(x) < 1e7:
+            return f"{x:.0f}"
         return f"{x:.{digits}g}"
     if isinstance(x, list | tuple):
         return "[" + ", ".join(_fmt(v, digits) for v in x) + "]"
@@ -222,29 +225,33 @@ def _noise_inputs_hash() -> str:
 
 
 def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, object]:
+    """The noise studies (600 s and 3600 s, too long for CI), stored with the hash of what
+    they depend on; `refresh` reruns them."""
     from derive.params import load
     from sim.noise_study import Study, noise_study
 
     path = REPO / NOISE_RECORD
     if refresh:
-        progress(f"report: the {NOISE_LONG_S:.0f} s noise study (long)")
-        result = noise_study(Study(params=load(shipped_params()[0]), duration=NOISE_LONG_S))
+        runs = {}
+        for duration in NOISE_DURATIONS_S:
+            progress(f"report: the {duration:.0f} s noise study (long)")
+            runs[f"{duration:.0f}"] = noise_study(Study(params=load(shipped_params()[0]),
+                                                        duration=duration))
         record = {"inputs_sha256": _noise_inputs_hash(), "command": "balance report --long",
-                  "result": result}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(record, indent=2) + "\n")
+                  "runs": runs}
+        write({NOISE_RECORD: json.dumps(record, indent=2) + "\n"}, REPO)
     if not path.exists():
         raise UserError(f"{NOISE_RECORD}: no record of the long noise study; run "
                         "`balance report --long`")
     return json.loads(path.read_text())
 
 
-def noise_table(record: dict[str, object], short: dict[str, object]) -> str:
+def noise_table(record: dict[str, object]) -> str:
     rows = []
-    for label, result in (("600 s", short), (f"{NOISE_LONG_S:.0f} s (record)", record["result"])):
+    for duration, result in record["runs"].items():
         for law in ("robust", "plain"):
             r = result[law]
-            rows.append([label, r["adaptation"], r["max_gain_offset"]["k_x2"],
+            rows.append([f"{duration} s", r["adaptation"], r["max_gain_offset"]["k_x2"],
                          r["drift_per_hour_at_end"]["k_x2"], r["fell"], r["theta_rms_about_steady"],
                          f"{r['steady_window_s'][0]:.0f}-{r['steady_window_s'][1]:.0f} s"])
     stale = record["inputs_sha256"] != _noise_inputs_hash()
@@ -254,12 +261,28 @@ def noise_table(record: dict[str, object], short: dict[str, object]) -> str:
                    "fell", "theta rms about its mean (rad)", "window"], rows) + note
 
 
-def short_noise_study(progress: Callable[[str], None]) -> dict[str, object]:
-    from derive.params import load
-    from sim.noise_study import Study, noise_study
+FIGURES = "docs/figures"
 
-    progress("report: the 600 s noise study")
-    return noise_study(Study(params=load(shipped_params()[0]), duration=600.0))
+
+def figures(progress: Callable[[str], None], root: Path = REPO) -> list[Path]:
+    """The figures the README and docs/results.md show (binary: not part of --check)."""
+    from derive.params import load
+    from sim.figures import animate, paper_figure, plot_comparison
+    from sim.simulate import Setup, simulate
+
+    out = root / FIGURES
+    written = []
+    for path in shipped_params():
+        progress(f"report: the paper's figures, {path.stem}")
+        written.append(paper_figure(load(path), _folder("paper", path.stem), out))
+    p = load(shipped_params()[0])
+    runs = {d: simulate(Setup(params=p, generated=_folder(d, p.stem))) for d in DESIGNS}
+    written.append(plot_comparison(runs, p, out))
+    for design in ("paper", "ankle-assist"):
+        progress(f"report: animation, {design}")
+        title = f"{p.stem}, {design} design, derived plant, coupled loop"
+        written.append(animate(runs[design], p, out / f"{design}-{p.stem}.gif", title))
+    return written
 
 
 def build(long: bool, progress: Callable[[str], None]) -> dict[str, str]:
@@ -274,9 +297,13 @@ def build(long: bool, progress: Callable[[str], None]) -> dict[str, str]:
         "code": code_table(progress),
         "margins": margins_table(progress),
         "robustness": robustness_table(progress),
-        "noise": noise_table(noise_record(long, progress), short_noise_study(progress)),
+        "noise": noise_table(noise_record(long, progress)),
     }
-    return {RESULTS: results_markdown(tables), README: readme_with(tables)}
+    from derive.report import derivation_markdown
+
+    progress("report: the derivation")
+    return {RESULTS: results_markdown(tables), DERIVATION: derivation_markdown(),
+            README: readme_with(tables)}
 
 
 TITLES = {

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from codegen.generate import generated_folder
 from codegen.paths import BUILD_DIR, shipped_params
 from derive.errors import UsageError
+from derive.params import check_scalar
 from derive.program import DESIGNS
 
 
@@ -23,10 +25,39 @@ def robot_overrides(pairs: list[str] | None) -> dict[str, float]:
         if not sep or key not in ROBOT_KEYS:
             raise UsageError(f"--robot {pair}: expected KEY=VALUE with KEY in {', '.join(ROBOT_KEYS)}")
         try:
-            out[key] = float(value)
+            number = float(value)
         except ValueError:
             raise UsageError(f"--robot {pair}: {value!r} is not a number") from None
+        out[key] = check_scalar("--robot", f"robot.{key}", number)
     return out
+
+
+MAX_RUNS = 10_000_000
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Every numeric option, refused with one line before anything runs."""
+    from sim.simulate import FALL_DEG
+
+    def finite(name: str) -> float:
+        value = getattr(args, name, None)
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"--{name.replace('_', '-')} {value}: must be finite")
+        return value
+
+    if getattr(args, "duration", None) is not None and not finite("duration") > 0:
+        raise UsageError(f"--duration {args.duration}: must be positive")
+    if getattr(args, "theta0", None) is not None and not abs(finite("theta0")) < FALL_DEG:
+        raise UsageError(f"--theta0 {args.theta0}: must be within the fall angle, +-{FALL_DEG} degrees")
+    for name in ("noise_theta", "noise_y"):
+        if getattr(args, name, None) is not None and finite(name) < 0:
+            raise UsageError(f"--{name.replace('_', '-')} {getattr(args, name)}: must not be negative")
+    finite("disturbance")
+    runs = getattr(args, "runs", None)
+    if runs is not None and not 1 <= runs <= MAX_RUNS:
+        raise UsageError(f"--runs {runs}: must be in [1, {MAX_RUNS}]")
+    if getattr(args, "largest", None) is not None and not 0 < finite("largest") < FALL_DEG:
+        raise UsageError(f"--largest {args.largest}: must be in (0, {FALL_DEG}) degrees")
 
 
 def _emit(result: dict[str, object], as_json: bool) -> None:
@@ -54,6 +85,7 @@ def _setup(args: argparse.Namespace):  # noqa: ANN202
     from sim.hardware import Hardware
     from sim.simulate import CASCADE_DESIGNS, Setup
 
+    _check_options(args)
     if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
         raise UsageError(f"--loop cascade is the paper's Eq. 12 construction; "
                          f"--design {args.design} runs --loop coupled")
@@ -91,12 +123,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot:
         from sim.figures import plot_run
 
-        out["plot"] = str(plot_run(result, setup, args.plot))
+        out["plot"] = str(plot_run(result, setup, args.plot, design=args.design))
     _emit(out, args.json)
     return 0
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
+    _check_options(args)
     from derive.params import load
     from sim.figures import plot_run
     from sim.simulate import CASCADE_DESIGNS, LOOPS, PLANTS, Setup, simulate
@@ -109,6 +142,11 @@ def cmd_figures(args: argparse.Namespace) -> int:
                 setup = Setup(params=load(path), generated=generated_folder(path, args.design),
                               plant=plant, loop=loop, duration=args.duration)
                 print(plot_run(simulate(setup), setup, args.out, design=args.design))
+    if args.paper:
+        from sim.figures import paper_figure
+
+        for path in shipped_params():
+            print(paper_figure(load(path), generated_folder(path, "paper"), args.out))
     if args.compare:
         from sim.figures import plot_comparison
 
@@ -122,11 +160,37 @@ def cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    from derive.params import load
+    from sim.figures import animate
+    from sim.simulate import Setup, simulate
+
+    _check_options(args)
+    if args.out.suffix.lower() != ".gif":
+        raise UsageError(f"--out {args.out}: the animation is a GIF (name it .gif)")
+    p = load(args.params)
+    setup = Setup(params=p, generated=generated_folder(args.params, args.design), plant=args.plant,
+                  duration=args.duration, theta0_deg=args.theta0)
+    result = simulate(setup)
+    title = f"{p.stem}, {args.design} design, {args.plant} plant, coupled loop"
+    try:
+        print(animate(result, p, args.out, title))
+    except OSError as exc:
+        raise UsageError(f"--out {args.out}: cannot write ({exc.strerror})") from None
+    return 0
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from sim.sweep import robustness, sweep
+    from balance.report import progress_printer
+    from sim.sweep import CHUNK, robustness, sweep
 
     setup = _setup(args)
-    result = (robustness if args.report else sweep)(setup, args.runs, args.seed)
+    if args.report and args.runs > CHUNK:
+        raise UsageError(f"--runs {args.runs}: --report runs one batch per kind, at most {CHUNK}")
+    if args.report:
+        result = robustness(setup, args.runs, args.seed)
+    else:
+        result = sweep(setup, args.runs, args.seed, progress=progress_printer())
     _emit({**result, "hardware": _hardware_json(setup)}, args.json)
     return 0
 
@@ -162,6 +226,7 @@ def cmd_margins(args: argparse.Namespace) -> int:
 
 
 def cmd_noise_study(args: argparse.Namespace) -> int:
+    _check_options(args)
     from derive.params import load
     from sim.noise_study import Study, noise_study
 
@@ -230,6 +295,8 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--compare", action="store_true",
                    help="also one figure per scenario with paper, corrected and ankle-assist "
                         "on the derived plant (coupled)")
+    p.add_argument("--paper", action="store_true",
+                   help="also the paper's Figs. 6-13 reproduced, beside the derived robot")
 
     p = add(sub, "pil", cmd_pil, "run the controller on the Cortex-M4F under QEMU vs the host build")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
@@ -259,6 +326,15 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--disturbance", type=float, default=0.2, help="constant cart force, N")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
+
+    p = add(sub, "animate", cmd_animate,
+            "GIF of a run in the frontal plane: leg, body, cart on its rail, ankle torque")
+    p.add_argument("--params", type=Path, required=True)
+    p.add_argument("--design", choices=DESIGNS, default="ankle-assist")
+    p.add_argument("--plant", choices=["paper", "derived"], default="derived")
+    p.add_argument("--duration", type=float, default=10.0)
+    p.add_argument("--theta0", type=float, default=2.0)
+    p.add_argument("--out", type=Path, required=True)
 
     p = add(sub, "sweep", cmd_sweep, "Monte-Carlo runs around a parameter file (vectorised)")
     _add_sim_options(p)

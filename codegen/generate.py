@@ -27,12 +27,16 @@ from codegen.paths import GENERATED_DIR, PARAMS_DIR, REPO
 from codegen.printers import C99, PYTHON, print_function
 from derive import program
 from derive.controller import (
+    BLOCK_OUTPUTS,
     INPUTS,
     OUTPUTS,
     RESTART_ON_FAULT,
+    STATUS,
+    VALUE_OUTPUTS,
     Block,
     blocks,
     initial_state,
+    io_json,
     state_names,
 )
 from derive.design import Design, design
@@ -70,7 +74,7 @@ def environment(templates: Path = TEMPLATES) -> jinja2.Environment:
 
 
 def _needed_outputs(all_blocks: list[Block], state: tuple[str, ...]) -> list[list[str]]:
-    needed: set[str] = set(OUTPUTS) | {f"{name}_next" for name in state}
+    needed: set[str] = set(BLOCK_OUTPUTS) | {f"{name}_next" for name in state}
     per_block: list[list[str]] = []
     for block in reversed(all_blocks):
         per_block.append([name for name in block.outputs if name in needed])
@@ -117,6 +121,19 @@ def producer_hash(program_source: str) -> str:
     return digest.hexdigest()
 
 
+def io_context(d: Design) -> dict[str, object]:
+    """The I/O contract of derive/controller.py, as the templates need it."""
+    safe = {"y_ref": _literal(d["y_eq"])}
+    return {
+        "inputs": [{"name": n, "unit": u, "what": w} for n, u, w in INPUTS],
+        "outputs": [{"name": n, "real": k == "real", "unit": u, "what": w,
+                     "safe": safe.get(n, _literal(0.0))} for n, k, u, w in OUTPUTS],
+        "value_outputs": list(VALUE_OUTPUTS),
+        "status": [{"name": n, "hex": f"0x{v:02X}", "flag": flag, "what": w}
+                   for n, v, flag, w in STATUS],
+    }
+
+
 def context(d: Design, producer: str) -> dict[str, object]:
     p = d.params
     state = state_names(d)
@@ -130,7 +147,7 @@ def context(d: Design, producer: str) -> dict[str, object]:
     locals_ = sorted({name for outs in needed for name in outs})
     return {
         "banner": banner, "operations": operations, "params_name": Path(p.path).name,
-        "design": d.name, "state": list(state), "inputs": list(INPUTS), "locals": locals_,
+        "design": d.name, "state": list(state), "locals": locals_, **io_context(d),
         "blocks": printed, "tau_max": _literal(d["tau_max"]) if d.ankle else _literal(0.0),
         "initial": [(k, _literal(v)) for k, v in initial_state(d).items()],
         "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
@@ -174,7 +191,7 @@ def render(p: Params, design_name: str, programs: Programs) -> dict[str, str]:
     ctx = context(d, producer_hash(source))
     env = environment()
     files = {rel: env.get_template(tpl).render(**ctx) for rel, tpl in FILES.items()}
-    files["design.json"] = json.dumps(d.to_json() | {"params": Path(p.path).name,
+    files["design.json"] = json.dumps(d.to_json() | {"params": Path(p.path).name, "io": io_json(),
                                                      "operations_per_step": ctx["operations"]},
                                       indent=2) + "\n"
     return files

@@ -31,8 +31,30 @@ from derive.design import Design
 
 MRAC_STATE = ("x_m1", "x_m2", "k_x1", "k_x2", "k_r")
 RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
-INPUTS = ("theta", "y", "y_dot")
-OUTPUTS = ("u_c", "y_ref", "v", "tau", "y_ref_saturated", "u_c_saturated", "tau_saturated")
+# The controller's I/O contract, defined once: balance.h, balance.c, the Python module, the
+# ctypes structs, the PIL decoder, design.json and the tests are all built from it.
+INPUTS = (("theta", "rad", "stance-leg tilt from the vertical, + toward the cart's side"),
+          ("y", "m", "cart position from B"),
+          ("y_dot", "m/s", "cart velocity"))
+# balance_output_t in order (tau after status, so the older fields keep their offsets)
+OUTPUTS = (("u_c", "real", "N", "cart force command"),
+           ("y_ref", "real", "m", "cart reference"),
+           ("v", "real", "-", "virtual control of Eq. 10"),
+           ("status", "uint32", "bits", "BALANCE_STATUS_* below"),
+           ("tau", "real", "N m", "ankle torque command (0 without an ankle loop)"))
+# status bits: name, value, the block flag that raises it (None: raised by balance_step itself)
+STATUS = (("INPUT_NONFINITE", 0x01, None, "NaN or Inf in an input: u_c = 0, state held"),
+          ("INPUT_RANGE", 0x02, None, "input outside its physical range: as above"),
+          ("Y_REF_SATURATED", 0x04, "y_ref_saturated", "y_ref clipped to [y_min, y_max]"),
+          ("U_C_SATURATED", 0x08, "u_c_saturated", "u_c clipped to +-F_max"),
+          ("STATE_RESET", 0x10, None, "internal state went non-finite and was reset"),
+          ("TAU_SATURATED", 0x20, "tau_saturated", "ankle torque clipped to +-BALANCE_TAU_MAX_NM"))
+INPUT_NAMES = tuple(name for name, *_ in INPUTS)
+OUTPUT_NAMES = tuple(name for name, *_ in OUTPUTS)
+VALUE_OUTPUTS = tuple(name for name, kind, *_ in OUTPUTS if kind == "real")
+STATUS_BIT = {name: value for name, value, *_ in STATUS}
+FLAGS = tuple(flag for *_, flag, _ in STATUS if flag)
+BLOCK_OUTPUTS = (*VALUE_OUTPUTS, *FLAGS)  # what the blocks must compute
 GAINS = ("k_x1", "k_x2", "k_r")
 
 
@@ -74,7 +96,7 @@ def _flag(condition: sp.Basic) -> sp.Expr:
 
 
 S = {name: sp.Symbol(name, real=True) for name in
-     ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUTS, "v", "y_ref", "v_applied", "X1",
+     ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref", "v_applied", "X1",
       "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "rate", "u_c_saturated",
       *(f"d_{k}" for k in GAINS))}
 
@@ -85,6 +107,14 @@ def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
     return (("y_ref_raw", raw),
             ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
             ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))))
+
+
+def io_json() -> dict[str, object]:
+    """The contract as design.json records it."""
+    return {"inputs": [{"name": n, "unit": u, "what": w} for n, u, w in INPUTS],
+            "outputs": [{"name": n, "type": k, "unit": u, "what": w} for n, k, u, w in OUTPUTS],
+            "status": [{"name": f"BALANCE_STATUS_{n}", "value": v, "what": w}
+                       for n, v, _, w in STATUS]}
 
 
 def initial_state(d: Design) -> dict[str, float]:

@@ -214,6 +214,17 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
                           f"controller poles {list(poles)}", stacklevel=2)
 
 
+def check_scalar(source: str | Path, key: str, value: object) -> float:
+    """One number checked as the parameter file checks it (finite, and its sign where the key
+    has one); the command line's --robot uses it with source '--robot'."""
+    number = _number(Path(str(source)), key, value)
+    if key in POSITIVE | POSITIVE_HARDWARE and number <= 0.0:
+        raise ParamError(source, key, f"must be positive, got {number}")
+    if key in NON_NEGATIVE and number < 0.0:
+        raise ParamError(source, key, f"must not be negative, got {number}")
+    return number
+
+
 def _count(path: Path, key: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ParamError(path, key, f"must be a whole number of samples, got {value!r}")

@@ -1,6 +1,6 @@
 """The generated controllers, loaded for the simulator: Python module or C through ctypes.
 
-Both expose reset() and step(theta, y, y_dot) -> (u_c, y_ref, v, status, tau).
+Both expose reset() and step(*INPUT_NAMES) -> OUTPUT_NAMES (derive/controller.py's contract).
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 from types import ModuleType
+
+from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 
 HOST_CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
                "-Wconversion", "-O2", "-fPIC", "-shared", "-ffp-contract=off"]
@@ -64,10 +66,9 @@ class CController:
         real = ctypes.c_double if double else ctypes.c_float
         self.lib = ctypes.CDLL(str(build_shared(generated, double)))
         self.Input = type("Input", (ctypes.Structure,),
-                          {"_fields_": [("theta", real), ("y", real), ("y_dot", real)]})
+                          {"_fields_": [(name, real) for name in INPUT_NAMES]})
         self.Output = type("Output", (ctypes.Structure,), {"_fields_": [
-            ("u_c", real), ("y_ref", real), ("v", real), ("status", ctypes.c_uint32),
-            ("tau", real)]})
+            (name, real if kind == "real" else ctypes.c_uint32) for name, kind, *_ in OUTPUTS]})
         self.State = _state_struct(real, generated)
         self.state = self.State()
         self._in, self._out = self.Input(), self.Output()
@@ -82,12 +83,13 @@ class CController:
     def state_values(self) -> dict[str, float]:
         return {name: getattr(self.state, name) for name, _ in self.State._fields_}
 
-    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
-        self._in.theta, self._in.y, self._in.y_dot = theta, y, y_dot
+    def step(self, *inputs: float) -> tuple:
+        """balance_step on INPUT_NAMES; returns the fields of balance_output_t in order."""
+        for name, value in zip(INPUT_NAMES, inputs, strict=True):
+            setattr(self._in, name, value)
         self.lib.balance_step(ctypes.byref(self.state), ctypes.byref(self._in),
                               ctypes.byref(self._out))
-        o = self._out
-        return o.u_c, o.y_ref, o.v, o.status, o.tau
+        return tuple(getattr(self._out, name) for name in OUTPUT_NAMES)
 
 
 def controller(kind: str, generated: Path, double: bool = False):  # noqa: ANN201

@@ -1,4 +1,7 @@
-"""PNG figures in the layout of the paper's Figs. 6-13, plus theta, which the paper never plots."""
+"""Figures: the paper's Figs. 6-13 reproduced beside the derived robot, single runs, the three
+designs side by side, and the frontal-plane animation. File names carry the design, plant
+and loop, so no figure overwrites another; a fallen run's curves stop at the fall and the
+axes stay on a physical scale."""
 
 from __future__ import annotations
 
@@ -7,64 +10,118 @@ from pathlib import Path
 import numpy as np
 
 from derive.params import Params
-from sim.simulate import Result, Setup
+from sim.simulate import FALL_DEG, Result, Setup
+
+THETA_AXIS_DEG = 1.2 * FALL_DEG  # the tilt axis never leaves the physical range
+
+
+def _pyplot():  # noqa: ANN202
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _alive(result: Result, run: int = 0) -> slice:
+    """Samples up to and including the fall (the whole run if it stands)."""
+    if not result.fell[run]:
+        return slice(0, len(result.t))
+    return slice(0, max(1, int(round(result.t_fall[run] / (result.t[1] - result.t[0])))))
+
+
+def _save(fig, path: Path) -> Path:  # noqa: ANN001
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, metadata={"Software": None})
+    _pyplot().close(fig)
+    return path
+
+
+def _outcome(result: Result, run: int = 0) -> str:
+    return f"falls at {result.t_fall[run]:.2f} s ({result.fall_reason[run]})" if result.fell[run] \
+        else "stands"
+
+
+def _physical_tilt(ax, theta_deg: np.ndarray) -> None:  # noqa: ANN001
+    ax.set_ylim(*(np.array([-1, 1]) * min(THETA_AXIS_DEG, max(2.5, 1.2 * np.abs(theta_deg).max()))))
 
 
 def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0,
              design: str = "paper") -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t = result.t
+    plt = _pyplot()
+    sl, t = _alive(result, run), result.t
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
-    axes[0].plot(t, result.X1[:, run])
-    axes[0].set_ylabel("X1 (rad)")
-    axes[1].plot(t, result.y[:, run] * 100, label="cart y")
-    axes[1].plot(t, result.y_ref[:, run] * 100, "--", label="reference y_ref")
-    axes[1].axhline(setup.params.y_min * 100, color="grey", lw=0.5)
-    axes[1].axhline(setup.params.y_max * 100, color="grey", lw=0.5)
+    axes[0].plot(t[sl], np.rad2deg(result.X1[sl, run]))
+    axes[0].set_ylabel("X1 (deg)")
+    _physical_tilt(axes[0], np.rad2deg(result.X1[sl, run]))
+    axes[1].plot(t[sl], result.y[sl, run] * 100, label="cart y")
+    axes[1].plot(t[sl], result.y_ref[sl, run] * 100, "--", label="reference y_ref")
+    for y in (setup.params.y_min, setup.params.y_max):
+        axes[1].axhline(y * 100, color="grey", lw=0.5)
     axes[1].set_ylabel("cart position (cm)")
     axes[1].legend(loc="best", fontsize=8)
-    axes[2].plot(t, result.u_c[:, run])
+    axes[2].plot(t[sl], result.u_c[sl, run])
     axes[2].set_ylabel("u_c (N)")
-    axes[3].plot(t, np.rad2deg(result.theta[:, run]))
+    axes[3].plot(t[sl], np.rad2deg(result.theta[sl, run]))
+    _physical_tilt(axes[3], np.rad2deg(result.theta[sl, run]))
     axes[3].set_ylabel("theta (deg)")
     axes[3].set_xlabel("time (s)")
-    fell = f", fell at {result.t_fall[run]:.2f} s" if result.fell[run] else ""
+    axes[3].set_xlim(0, t[-1])
     fig.suptitle(f"{setup.params.stem}, {design} design: {setup.loop} loop on the "
-                 f"{setup.plant} plant{fell}")
+                 f"{setup.plant} plant, {_outcome(result, run)}")
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    prefix = "" if design == "paper" else f"{design}-"
-    path = out_dir / f"{prefix}{setup.params.stem}-{setup.plant}-{setup.loop}.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, out_dir / f"{design}-{setup.params.stem}-{setup.plant}-{setup.loop}.png")
+
+
+def plot_paper_figure(reproduction: Result, derived: Result, params: Params, out_dir: Path) -> Path:
+    """The paper's layout (an X1 and cart-tracking panel, then u_c): left, the reproduction
+    under the paper's own assumptions (the cascade on Eq. 9, no rail or force limits); right,
+    the same scenario on the derived plant with the coupled loop, the shipped limits and the
+    default hardware."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 2, figsize=(11.0, 8.0), sharex=True)
+    for col, (r, title) in enumerate((
+            (reproduction, "reproduction: cascade on Eq. 9, no rail or force limits"),
+            (derived, "derived plant, coupled loop, shipped limits, default hardware"))):
+        sl, t = _alive(r), r.t
+        axes[0, col].plot(t[sl], r.X1[sl, 0], label="X1")
+        axes[0, col].plot(t[sl], r.theta[sl, 0], "--", label="theta")
+        axes[0, col].set_ylabel("X1, theta (rad)")
+        axes[0, col].set_ylim(-np.deg2rad(THETA_AXIS_DEG), np.deg2rad(THETA_AXIS_DEG))
+        axes[0, col].legend(loc="best", fontsize=8)
+        axes[0, col].set_title(f"{title}\n{_outcome(r)}", fontsize=9)
+        axes[1, col].plot(t[sl], r.y[sl, 0], label="cart y")
+        axes[1, col].plot(t[sl], r.y_ref[sl, 0], "--", label="desired y_ref")
+        axes[1, col].set_ylabel("cart position (m)")
+        axes[1, col].legend(loc="best", fontsize=8)
+        axes[2, col].plot(t[sl], r.u_c[sl, 0])
+        axes[2, col].set_ylabel("u_c (N)")
+        axes[2, col].set_xlabel("time (s)")
+        axes[2, col].set_xlim(0, t[-1])
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+    figs = {"scenario1": "6-7", "scenario2": "8-9", "scenario3": "10-11", "scenario4": "12-13"}
+    fig.suptitle(f"Reproduction of the paper's Figs. {figs.get(params.stem, '6-13')} "
+                 f"({params.stem}, y_m = {params.y_m} m), paper design")
+    fig.tight_layout()
+    return _save(fig, out_dir / f"paper-figs-{params.stem}.png")
 
 
 def plot_comparison(runs: dict[str, Result], params: Params, out_dir: Path) -> Path:
     """paper, corrected and ankle-assist on the derived plant, coupled loop, side by side."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir.mkdir(parents=True, exist_ok=True)
+    plt = _pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
     for name, r in runs.items():
-        end = len(r.t) if not r.fell[0] else int(round(r.t_fall[0] / (r.t[1] - r.t[0])))
-        label = name + (f" (falls at {r.t_fall[0]:.2f} s)" if r.fell[0] else " (stands)")
-        sl = slice(0, max(end, 1))
-        axes[0].plot(r.t[sl], np.rad2deg(r.theta[sl, 0]), label=label)
+        sl = _alive(r)
+        axes[0].plot(r.t[sl], np.rad2deg(r.theta[sl, 0]), label=f"{name} ({_outcome(r)})")
         axes[1].plot(r.t[sl], r.y[sl, 0] * 100)
         axes[2].plot(r.t[sl], r.u_c[sl, 0])
         axes[3].plot(r.t[sl], r.tau[sl, 0])
     axes[0].set_ylabel("theta (deg)")
-    axes[0].set_ylim(-10, 10)
+    axes[0].set_ylim(-THETA_AXIS_DEG, THETA_AXIS_DEG)
     axes[0].legend(loc="best", fontsize=8)
     axes[1].set_ylabel("cart y (cm)")
     for y in (params.y_min, params.y_max):
@@ -72,11 +129,87 @@ def plot_comparison(runs: dict[str, Result], params: Params, out_dir: Path) -> P
     axes[2].set_ylabel("u_c (N)")
     axes[3].set_ylabel("ankle tau (N m)")
     axes[3].set_xlabel("time (s)")
+    axes[3].set_xlim(0, next(iter(runs.values())).t[-1])
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{params.stem}: the three designs on the derived plant, coupled, 2 degrees")
     fig.tight_layout()
-    path = out_dir / f"compare-{params.stem}.png"
-    fig.savefig(path, dpi=100)
+    return _save(fig, out_dir / f"compare-{params.stem}.png")
+
+
+UNLIMITED = {"y_min": -5.0, "y_max": 5.0, "F_max": 2000.0}  # the paper simulated no limits
+
+
+def paper_figure(params: Params, generated: Path, out_dir: Path) -> Path:
+    """Run both sides of plot_paper_figure for one scenario and draw it."""
+    import tempfile
+
+    from codegen.generate import generate_params
+    from sim.hardware import Hardware
+    from sim.simulate import simulate
+
+    free = params.replace(**UNLIMITED)
+    with tempfile.TemporaryDirectory(prefix="balance-figs-") as tmp:
+        folder = generate_params([free], Path(tmp), ("paper",))[0]
+        reproduction = simulate(Setup(params=free, generated=folder, plant="paper", loop="cascade",
+                                      hardware=Hardware.ideal()))
+    derived = simulate(Setup(params=params, generated=generated))
+    return plot_paper_figure(reproduction, derived, params, out_dir)
+
+
+def frontal_points(params: Params, theta: float, y: float) -> dict[str, np.ndarray]:
+    """D, B, C (body), A (cart) and the rail's ends in the frontal plane (derive/lagrange.py's
+    frame: x toward the cart's side, z up)."""
+    e_z2 = np.array([np.sin(theta), np.cos(theta)])
+    e_y2 = np.array([np.cos(theta), -np.sin(theta)])
+    B = params.L * e_z2
+    rail = B + params.h * e_z2
+    return {"D": np.zeros(2), "B": B, "C": B - params.y_m * e_y2, "A": rail + y * e_y2,
+            "rail": np.array([rail + params.y_min * e_y2, rail + params.y_max * e_y2])}
+
+
+def animate(result: Result, params: Params, path: Path, title: str, every: int = 5) -> Path:
+    """A GIF of the run in the frontal plane: leg, body mass, cart on its rail and an arrow for
+    the ankle torque, with a time stamp (matplotlib.animation, Pillow)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    plt = _pyplot()
+    sl = _alive(result)
+    frames = list(range(0, sl.stop, every)) + [sl.stop - 1]
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    reach = params.L + params.h + params.y_max
+    ax.set_xlim(-reach * 0.8, reach * 0.8)
+    ax.set_ylim(-0.08, reach * 1.05)
+    ax.set_aspect("equal")
+    ax.axhline(0.0, color="k", lw=1)
+    ax.set_title(title, fontsize=9)
+    leg, = ax.plot([], [], "k-", lw=3)
+    rail, = ax.plot([], [], "-", color="grey", lw=2)
+    arm, = ax.plot([], [], "k-", lw=1)
+    body, = ax.plot([], [], "o", color="tab:blue", ms=14)
+    cart, = ax.plot([], [], "s", color="tab:orange", ms=10)
+    stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, fontsize=8, va="top")
+    arrow = ax.annotate("", xy=(0, 0), xytext=(0, 0),
+                        arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 2})
+    tau_scale = 0.1 / max(1e-9, float(np.abs(result.tau[sl, 0]).max()) or 1.0)
+
+    def draw(k: int):  # noqa: ANN202
+        pts = frontal_points(params, float(result.theta[k, 0]), float(result.y[k, 0]))
+        leg.set_data([pts["D"][0], pts["B"][0]], [pts["D"][1], pts["B"][1]])
+        rail.set_data(pts["rail"][:, 0], pts["rail"][:, 1])
+        arm.set_data([pts["C"][0], pts["B"][0]], [pts["C"][1], pts["B"][1]])
+        body.set_data([pts["C"][0]], [pts["C"][1]])
+        cart.set_data([pts["A"][0]], [pts["A"][1]])
+        tau = float(result.tau[k, 0])
+        arrow.set_position((0.0, 0.03))
+        arrow.xy = (tau * tau_scale, 0.03)
+        fell = " (fallen)" if result.fell[0] and k == sl.stop - 1 else ""
+        stamp.set_text(f"t = {result.t[k]:5.2f} s{fell}\ntheta = {np.rad2deg(result.theta[k, 0]):6.2f} deg"
+                       f"\ntau = {tau:5.2f} N m")
+        return leg, rail, arm, body, cart, stamp, arrow
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(path, writer=PillowWriter(fps=round(1.0 / (every * params.Ts))), dpi=60)
     plt.close(fig)
     return path

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.firmware import build, double_precision_routines, symbols
+from derive.controller import OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolchainMissing, ToolFailure
 from sim.controllers import CController, python_controller
 from sim.sil import VALUES, input_sequence, run
@@ -18,6 +19,8 @@ from sim.sil import VALUES, input_sequence, run
 QEMU = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
         "-serial", "none", "-semihosting-config", "enable=on,target=native"]
 TIMEOUT_S = 60
+# pil_main.c writes balance_output_t as it lies in memory: float32 and uint32 fields, no padding
+OUTPUT_DTYPE = np.dtype([(name, "<f4" if kind == "real" else "<u4") for name, kind, *_ in OUTPUTS])
 MEASURED = ("balance_step", "fminf", "fmaxf")  # balance_step and what it calls
 
 
@@ -47,11 +50,8 @@ def _run_qemu(elf: Path, workdir: Path, extra: list[str]) -> None:
 def run_on_target(elf: Path, inputs: np.ndarray, workdir: Path) -> np.ndarray:
     inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
     _run_qemu(elf, workdir, [])
-    raw = np.fromfile(workdir / "pil_out.bin", dtype=np.uint8).reshape(-1, 20)
-    values = raw[:, :12].copy().view(np.float32).astype(np.float64)
-    status = raw[:, 12:16].copy().view(np.uint32).astype(np.float64)
-    tau = raw[:, 16:].copy().view(np.float32).astype(np.float64)
-    return np.column_stack([values, status, tau])
+    rows = np.fromfile(workdir / "pil_out.bin", dtype=OUTPUT_DTYPE)
+    return np.column_stack([rows[name].astype(np.float64) for name in OUTPUT_NAMES])
 
 
 def instructions_per_step(elf: Path, inputs: np.ndarray, workdir: Path) -> float:

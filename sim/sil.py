@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.controller import OUTPUT_NAMES, VALUE_OUTPUTS
 from sim.controllers import CController, python_controller
 
 
@@ -21,8 +22,9 @@ def input_sequence(y_eq: float, duration: float = 10.0, Ts: float = 0.01,
     return np.column_stack([theta, y, y_dot])
 
 
-VALUES = [0, 1, 2, 4]  # u_c, y_ref, v, tau in the rows of run(); column 3 is the status
-VALUE_NAMES = ("u_c", "y_ref", "v", "tau")
+VALUE_NAMES = VALUE_OUTPUTS
+VALUES = [OUTPUT_NAMES.index(name) for name in VALUE_NAMES]  # columns of run()
+STATUS_COLUMN = OUTPUT_NAMES.index("status")
 
 
 def run(ctrl, inputs: np.ndarray) -> np.ndarray:  # noqa: ANN001
@@ -65,6 +67,6 @@ def compare(generated: Path, y_eq: float, double: bool = False) -> dict[str, obj
     diff = np.abs(c_out[:, VALUES] - py_out[:, VALUES])
     return {"max_abs_diff": float(diff.max()), "max_rel_diff": relative_difference(c_out, py_out),
             "max_ulp_vs_double": ulp_difference(c32, c64),
-            "status_mismatches": int(np.sum(c_out[:, 3] != py_out[:, 3])),
+            "status_mismatches": int(np.sum(c_out[:, STATUS_COLUMN] != py_out[:, STATUS_COLUMN])),
             "steps": int(inputs.shape[0]), "build": "double" if double else "float",
             "inputs": "float32-rounded, the same for every build"}

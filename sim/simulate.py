@@ -7,8 +7,9 @@ cart never acts back), and `coupled`, the real closed loop (the actual cart driv
 pendulum and the ankle torque, where the design has one, acts on the leg). A run has
 fallen when |theta| > 30 degrees, the cart leaves its travel or the ankle torque asks
 for a centre of pressure outside the simulated robot's sole ((M+m) g half_width);
-a fallen coupled run is frozen there, a cascade run goes on (its pendulum does not
-depend on the cart) so X1 can be read to the end. The cascade is the paper's
+a fallen coupled run is frozen there (and the loop stops once every run has fallen), a
+cascade run goes on (its pendulum does not depend on the cart) so X1 can be read to the
+end. The cascade is the paper's
 construction of Eq. 12 and exists for the paper and corrected designs only.
 """
 
@@ -22,12 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.controller import OUTPUT_NAMES
 from derive.params import Params
 from sim.controllers import CController, python_controller
 from sim.hardware import Hardware, coulomb, direct, lag_rate, quantise
 from sim.plant import ROBOT_KEYS, Plant, rk4
 
-FALL_THETA = np.deg2rad(30.0)
+FALL_DEG = 30.0  # a run has fallen past this tilt
+FALL_THETA = np.deg2rad(FALL_DEG)
 SUBSTEPS = 2  # RK4 steps per sample: bench/convergence.py, max theta error <= 2.2e-9 rad (ideal)
 LOOPS = ("cascade", "coupled")
 PLANTS = ("paper", "derived")
@@ -128,7 +131,7 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas):  # noqa: ANN00
     probe = []
     for theta in (X1, X1 + 1e-3):
         ctrl.set_state(saved)
-        probe.append(np.asarray(ctrl.step(theta, y_meas, y_dot_meas)[1], dtype=float))
+        probe.append(_named(ctrl.step(theta, y_meas, y_dot_meas))["y_ref"])
     slope = (probe[1] - probe[0]) / 1e-3
     y_ref = y_eq + (probe[0] - y_eq) / (1.0 - beta * slope)
     theta = X1 + beta * (y_ref - y_eq)
@@ -158,8 +161,12 @@ def _start(setup: Setup) -> tuple[dict[str, np.ndarray], Plant, np.ndarray, np.n
     return robot, Plant(setup.plant, robot), y_eq, x
 
 
+def _named(out: tuple) -> dict[str, np.ndarray]:
+    return {name: np.asarray(v, dtype=float) for name, v in zip(OUTPUT_NAMES, out, strict=True)}
+
+
 class _Recorder:
-    NAMES = ("theta", "y", "y_ref", "u_c", "v", "status", "tau")
+    NAMES = ("theta", "y", *OUTPUT_NAMES)
 
     def __init__(self, steps: int, n: int) -> None:
         self.data = {k: np.zeros((steps, n)) for k in self.NAMES}
@@ -168,11 +175,10 @@ class _Recorder:
         self.t_fall = np.full(n, np.nan)
         self.reason: list[str | None] = [None] * n
 
-    def sample(self, k: int, x: np.ndarray, out: tuple, ctrl) -> None:  # noqa: ANN001
-        u_c, y_ref, v, status, tau = out
-        for name, value in (("theta", x[:, 0]), ("y", x[:, 2]), ("y_ref", y_ref), ("u_c", u_c),
-                            ("v", v), ("status", status), ("tau", tau)):
-            self.data[name][k] = value
+    def sample(self, k: int, x: np.ndarray, out: dict[str, np.ndarray], ctrl) -> None:  # noqa: ANN001
+        self.data["theta"][k], self.data["y"][k] = x[:, 0], x[:, 2]
+        for name in OUTPUT_NAMES:
+            self.data[name][k] = out[name]
         self.gains[k] = _gains(ctrl)
 
     def judge(self, k: int, x: np.ndarray, p: Params, tau: np.ndarray, sole: np.ndarray) -> None:
@@ -188,7 +194,13 @@ class _Recorder:
         self.t_fall[newly] = (k + 1) * p.Ts
         self.fell |= newly
 
-    def result(self, Ts: float, lam: float) -> Result:
+    def result(self, Ts: float, lam: float, hold_fallen: bool = True) -> Result:
+        """A fallen run's records hold the values of its last sample from there on (the
+        cascade's go on: its pendulum does not depend on the cart)."""
+        for i in np.flatnonzero(self.fell if hold_fallen else []):
+            last = int(round(self.t_fall[i] / Ts)) - 1
+            for values in (*self.data.values(), self.gains):
+                values[last + 1:, i] = values[last, i]
         r = self.data
         t = np.arange(r["theta"].shape[0]) * Ts
         return Result(t, r["theta"], r["y"], r["y_ref"], r["u_c"], r["v"], r["theta"] - lam * r["v"],
@@ -239,9 +251,9 @@ def _cascade(setup: Setup, design: dict) -> Result:
             X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
             theta_now, out = _simultaneous_step(ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas)
             x[:, 0] = theta_now
-        out = tuple(np.asarray(a, dtype=float) for a in out)
+        out = _named(out)
         rec.sample(k, x, out, ctrl)
-        u_c, y_ref, _, _, tau = out
+        u_c, y_ref, tau = out["u_c"], out["y_ref"], out["tau"]
         force = u_c + setup.disturbance
         torque = tau + _push_torque(setup, robot, k * p.Ts)
         dt = (_hold(setup, draws, k) / SUBSTEPS)[:, None]
@@ -249,7 +261,7 @@ def _cascade(setup: Setup, design: dict) -> Result:
         for _ in range(SUBSTEPS):
             x = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x, dt)  # noqa: B023
         rec.judge(k, x, p, tau, sole)
-    return rec.result(p.Ts, design["lambda"])
+    return rec.result(p.Ts, design["lambda"], hold_fallen=False)
 
 
 def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
@@ -292,9 +304,9 @@ def _coupled(setup: Setup, design: dict) -> Result:
         y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
-        out = tuple(np.asarray(a, dtype=float) for a in ctrl.step(theta_m, y_m, y_dot_m))
+        out = _named(ctrl.step(theta_m, y_m, y_dot_m))
         rec.sample(k, z, out, ctrl)
-        commands[k] = out[0], out[4]
+        commands[k] = out["u_c"], out["tau"]
         since = k - delay
         u_cmd, tau_cmd = np.where(since >= 0, commands[np.maximum(since, 0), :, runs].T, 0.0)
         hold = _hold(setup, draws, k)
@@ -310,6 +322,8 @@ def _coupled(setup: Setup, design: dict) -> Result:
         z = np.where(alive[:, None], z_new, z)
         rec.judge(k, z, p, np.where(alive, peak_tau, 0.0), sole)
         alive &= ~rec.fell
+        if not alive.any():
+            break
     return rec.result(p.Ts, design["lambda"])
 
 

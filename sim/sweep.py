@@ -57,22 +57,42 @@ def _fall_reasons(result) -> dict[str, int]:  # noqa: ANN001
             for r in ("theta", "cart_travel", "foot_tipping")}
 
 
-def sweep(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
-    drawn = draw(setup, runs, seed)
-    result = simulate(drawn)
-    ok = ~result.fell
-    settle = []
-    for i in np.flatnonzero(ok):
-        steady, band = steady_state(result.t, result.theta[:, i], drawn.theta0[i])
-        s = settling_time(result.t, result.theta[:, i], band, steady)
-        settle.append(np.nan if s is None else s)
-    travel = np.abs(result.y - result.y[0]).max(axis=0)
-    force = np.abs(result.u_c).max(axis=0)
-    return {"runs": runs, "success_rate": float(ok.mean()),
+CHUNK = 2000  # runs per vectorised batch: memory stays flat however many runs are asked for
+
+
+def _chunks(runs: int) -> list[tuple[int, int]]:
+    return [(start, min(CHUNK, runs - start)) for start in range(0, runs, CHUNK)]
+
+
+def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, object]:  # noqa: ANN001
+    """`runs` drawn runs, simulated CHUNK at a time (memory stays flat as runs grow); chunk c
+    draws its robots from a seed made of (seed, c), each run its noise from its global index."""
+    ok, settle, travel, force = [], [], [], []
+    reasons = dict.fromkeys(("theta", "cart_travel", "foot_tipping"), 0)
+    for index, (start, n) in enumerate(_chunks(runs)):
+        if progress:
+            progress(f"sweep: runs {start + 1}-{start + n} of {runs}")
+        drawn = replace(draw(setup, n, seed * 1_000_003 + index),
+                        run_seeds=np.arange(start, start + n))
+        result = simulate(drawn)
+        stood = ~result.fell
+        ok.append(stood)
+        for i in np.flatnonzero(stood):
+            steady, band = steady_state(result.t, result.theta[:, i], drawn.theta0[i])
+            s = settling_time(result.t, result.theta[:, i], band, steady)
+            settle.append(np.nan if s is None else s)
+        travel.append(np.abs(result.y - result.y[0]).max(axis=0))
+        force.append(np.abs(result.u_c).max(axis=0))
+        for why, count in _fall_reasons(result).items():
+            reasons[why] += count
+        del result
+    return {"runs": runs, "success_rate": float(np.concatenate(ok).mean()),
             "spread": SPREAD, "theta0_deg_abs_range": list(THETA0_DEG), "theta0_sign": "random",
             "noise_theta_deg": setup.noise_theta_deg, "noise_y": setup.noise_y,
-            "settling_time": _pct(np.array(settle)), "peak_cart_travel": _pct(travel),
-            "peak_force": _pct(force), "fall_reasons": _fall_reasons(result)}
+            "settling_time": _pct(np.array(settle)),
+            "peak_cart_travel": _pct(np.concatenate(travel)),
+            "peak_force": _pct(np.concatenate(force)), "fall_reasons": reasons,
+            "chunk": CHUNK}
 
 
 def _batch(setup: Setup, kind: dict, runs: int, rng: np.random.Generator) -> Setup:

@@ -1,6 +1,6 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design; compiled with the generated c/balance.c. */
 /* Processor-in-the-loop image (semihosting): reads float32 triples theta, y, y_dot from
- * pil_in.bin, runs balance_step on each, writes u_c, y_ref, v, status, tau to pil_out.bin. */
+ * pil_in.bin, runs balance_step on each, writes each balance_output_t to pil_out.bin. */
 #include <stdint.h>
 #include <stdio.h>
 
@@ -15,16 +15,12 @@ int main(void)
     }
     static balance_state_t state;
     balance_init(&state);
-    float sample[3];
+    balance_input_t x;
     uint32_t steps = 0u;
-    while (fread(sample, sizeof(float), 3u, in) == 3u) {
-        const balance_input_t x = {sample[0], sample[1], sample[2]};
+    while (fread(&x, sizeof x, 1u, in) == 1u) {
         balance_output_t y;
         balance_step(&state, &x, &y);
-        const float row[3] = {y.u_c, y.y_ref, y.v};
-        fwrite(row, sizeof(float), 3u, out);
-        fwrite(&y.status, sizeof(uint32_t), 1u, out);
-        fwrite(&y.tau, sizeof(float), 1u, out);
+        fwrite(&y, sizeof y, 1u, out); /* decoded field by field from derive/controller.py */
         steps++;
     }
     fclose(in);

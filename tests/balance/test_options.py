@@ -1,0 +1,38 @@
+"""Bad options get one line and exit 2 before anything runs."""
+
+import pytest
+
+from ..conftest import PARAMS
+from .test_cli import _balance, _one_line
+
+SIM = ("simulate", "--params", str(PARAMS[0]), "--design", "ankle-assist")
+BAD = [
+    ((*SIM, "--duration", "-5"), "--duration"),
+    ((*SIM, "--duration", "inf"), "--duration"),
+    ((*SIM, "--theta0", "nan"), "--theta0"),
+    ((*SIM, "--theta0", "45"), "fall angle"),
+    ((*SIM, "--noise-theta", "-0.1"), "--noise-theta"),
+    ((*SIM, "--noise-y", "-1e-3"), "--noise-y"),
+    ((*SIM, "--robot", "m=-1"), "robot.m"),
+    ((*SIM, "--robot", "b=nan"), "robot.b"),
+    ((*SIM, "--robot", "mass=3"), "KEY=VALUE"),
+    (("sweep", "--params", str(PARAMS[0]), "--runs", "0"), "--runs"),
+    (("sweep", "--params", str(PARAMS[0]), "--runs", "100000000"), "--runs"),
+    (("sweep", "--params", str(PARAMS[0]), "--report", "--runs", "5000"), "at most"),
+    (("recoverable", "--params", str(PARAMS[0]), "--largest", "0"), "--largest"),
+    (("noise-study", "--duration", "0"), "--duration"),
+    (("simulate", "--params", str(PARAMS[0]), "--loop", "cascade", "--noise-theta", "0.1"),
+     "noise-free"),
+]
+
+
+@pytest.mark.parametrize("args, words", BAD, ids=[" ".join(b[0][-2:]) for b in BAD])
+def test_bad_option_is_one_line_exit_2(args, words):
+    assert words in _one_line(_balance(*args), 2)
+
+
+def test_unwritable_output_folder_is_one_line_exit_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    line = _one_line(_balance("generate", "--params", str(PARAMS[0]), "--out", str(blocker / "out")), 2)
+    assert "cannot write" in line

@@ -1,6 +1,7 @@
-"""Benchmarks (numbers printed, never asserted): design, generate, check, and the simulator.
+"""Benchmarks (numbers printed, never asserted): design, generate, check, report, the
+simulator against solve_ivp, and the sweep's peak memory.
 
-    .venv/bin/python bench/run.py [--runs 1000] [--ivp-runs 10]
+    .venv/bin/python bench/run.py [--runs 1000] [--ivp-runs 10] [--rss-runs 2000 10000]
 """
 
 from __future__ import annotations
@@ -21,6 +22,15 @@ def wall(cmd: list[str]) -> float:
     start = time.perf_counter()
     subprocess.run(cmd, cwd=REPO, check=True, capture_output=True)
     return time.perf_counter() - start
+
+
+def peak_rss_mib(cmd: list[str]) -> float:
+    """Peak resident memory of one command, in its own process."""
+    code = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+            "capture_output=True); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", code, *cmd], cwd=REPO, check=True,
+                         capture_output=True, text=True)
+    return int(out.stdout.strip()) / 1024
 
 
 def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
@@ -51,6 +61,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--ivp-runs", type=int, default=10)
+    ap.add_argument("--rss-runs", type=int, nargs="*", default=[2000, 10000],
+                    help="sweep sizes whose peak RSS is measured (one process each)")
     args = ap.parse_args()
     sys.path.insert(0, str(REPO))
     from derive.params import load
@@ -59,10 +71,16 @@ def main() -> None:
     params = REPO / "params" / "scenario1.toml"
     for name in ("paper", "corrected", "ankle-assist"):
         design_cmd = [*BALANCE, 'design', '--params', str(params), '--design', name, '--json']
-        print(f"balance design --design {name} (warm cache): {wall(design_cmd):.2f} s")
+        print(f"balance design --design {name} (a new process, the committed program): "
+              f"{wall(design_cmd):.2f} s")
     print(f"balance generate (4 parameter files x 3 designs): "
           f"{wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
+    print(f"balance report --check: {wall([*BALANCE, 'report', '--check']):.2f} s")
+    for n in args.rss_runs:
+        sweep = [*BALANCE, "sweep", "--params", str(params), "--design", "ankle-assist",
+                 "--runs", str(n), "--json"]
+        print(f"balance sweep --runs {n}: peak RSS {peak_rss_mib(sweep):.0f} MiB")
     setup = Setup(params=load(params), generated=REPO / "generated" / "paper" / "scenario1",
                   plant="derived", loop="coupled", duration=10.0, runs=args.runs,
                   theta0=np.deg2rad(2.0 + 0.001 * np.arange(args.runs)))

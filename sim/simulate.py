@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.controller import OUTPUT_NAMES
+from derive.controller import OUTPUT_NAMES, STATUS_BIT
 from derive.params import Params
 from sim.controllers import CController, python_controller
 from sim.hardware import Hardware, coulomb, direct, lag_rate, quantise
@@ -120,21 +120,37 @@ def _gains(ctrl) -> np.ndarray:  # noqa: ANN001
                             for k in ("k_x1", "k_x2", "k_r")])
 
 
-def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas):  # noqa: ANN001, ANN202
+PROBE_STEP = 1e-3           # rad, the secant's step
+PROBE_OFFSETS = (0.0, -0.2, 0.2)  # rad, where the secant looks for y_ref's unsaturated branch
+
+
+def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits):  # noqa: ANN001, ANN202
     """Both controller kinds offer state()/set_state(), so the probes can be undone.
 
     Eq. 12's Y = X1 + lam*v holds at the same instant the controller acts, as in the
     paper's continuous simulation: solve theta = X1 + beta*(y_ref(theta) - y_eq) for theta.
-    y_ref is affine in theta until it saturates, so two probes and one secant step are
-    exact; the probes run on a saved copy of the controller state."""
+    y_ref is affine in theta until it saturates at y_min or y_max. The candidates are the
+    affine branch's root (from a secant over two probes that did not saturate) and the two
+    saturated roots; each is probed, and the one that solves the equation is taken. The
+    probes run on a saved copy of the controller state."""
     saved = ctrl.state()
-    probe = []
-    for theta in (X1, X1 + 1e-3):
+    saturated_bit = STATUS_BIT["Y_REF_SATURATED"]
+
+    def probe(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ctrl.set_state(saved)
-        probe.append(_named(ctrl.step(theta, y_meas, y_dot_meas))["y_ref"])
-    slope = (probe[1] - probe[0]) / 1e-3
-    y_ref = y_eq + (probe[0] - y_eq) / (1.0 - beta * slope)
-    theta = X1 + beta * (y_ref - y_eq)
+        out = _named(ctrl.step(theta, y_meas, y_dot_meas))
+        return out["y_ref"], (out["status"].astype(np.uint32) & saturated_bit) != 0
+
+    candidates = [X1 + beta * (bound - y_eq) for bound in limits]
+    affine = np.full_like(X1, np.nan)
+    for offset in PROBE_OFFSETS:
+        (p0, sat0), (p1, sat1) = probe(X1 + offset), probe(X1 + offset + PROBE_STEP)
+        slope = (p1 - p0) / PROBE_STEP
+        root = (X1 + beta * (p0 - slope * (X1 + offset) - y_eq)) / (1.0 - beta * slope)
+        affine = np.where(np.isnan(affine) & ~sat0 & ~sat1, root, affine)
+    candidates.append(np.where(np.isnan(affine), X1, affine))
+    residuals = [np.abs(c - X1 - beta * (probe(c)[0] - y_eq)) for c in candidates]
+    theta = np.choose(np.argmin(np.vstack(residuals), axis=0), candidates)
     ctrl.set_state(saved)
     return theta, ctrl.step(theta, y_meas, y_dot_meas)
 
@@ -249,7 +265,8 @@ def _cascade(setup: Setup, design: dict) -> Result:
             out = ctrl.step(x[:, 0], y_meas, y_dot_meas)
         else:
             X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
-            theta_now, out = _simultaneous_step(ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas)
+            theta_now, out = _simultaneous_step(ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas,
+                                                (p.y_min, p.y_max))
             x[:, 0] = theta_now
         out = _named(out)
         rec.sample(k, x, out, ctrl)

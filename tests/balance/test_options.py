@@ -36,3 +36,16 @@ def test_unwritable_output_folder_is_one_line_exit_2(tmp_path):
     blocker.write_text("not a folder")
     line = _one_line(_balance("generate", "--params", str(PARAMS[0]), "--out", str(blocker / "out")), 2)
     assert "cannot write" in line
+
+
+def test_animate_writes_a_gif_and_refuses_another_suffix(tmp_path):
+    from PIL import Image
+
+    gif = tmp_path / "run.gif"
+    run = _balance("animate", "--params", str(PARAMS[0]), "--design", "paper", "--duration", "1",
+                   "--out", str(gif))
+    assert run.returncode == 0, run.stderr
+    with Image.open(gif) as im:
+        assert im.n_frames > 5
+    assert "GIF" in _one_line(_balance("animate", "--params", str(PARAMS[0]), "--out",
+                                       str(tmp_path / "run.png")), 2)

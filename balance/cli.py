@@ -59,8 +59,9 @@ def cmd_design(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     from balance import report
+    from balance.progress import progress_printer
 
-    files = report.build(args.long, report.progress_printer())
+    files = report.build(args.long, progress_printer())
     if args.out.resolve() != report.DOCS.resolve():
         files = {(str(args.out / Path(rel).name) if rel.startswith("docs/") else rel): text
                  for rel, text in files.items()}
@@ -76,7 +77,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     report.write(files, report.REPO)
     for rel in files:
         print(rel)
-    for path in report.figures(report.progress_printer()):
+    for path in report.figures(progress_printer()):
         print(path.relative_to(report.REPO))
     return 0
 

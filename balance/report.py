@@ -16,7 +16,6 @@ import difflib
 import hashlib
 import json
 import re
-import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -360,8 +359,4 @@ def check(files: dict[str, str]) -> str:
     return "".join(diff)
 
 
-def progress_printer() -> Callable[[str], None]:
-    if not sys.stderr.isatty():
-        return lambda _msg: None
-    return lambda msg: print(msg, file=sys.stderr, flush=True)
 

@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+from balance.progress import progress_printer
 from codegen.generate import generated_folder
 from codegen.paths import BUILD_DIR, shipped_params
 from derive.errors import UsageError
@@ -181,7 +182,6 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from balance.report import progress_printer
     from sim.sweep import CHUNK, robustness, sweep
 
     setup = _setup(args)
@@ -199,6 +199,7 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
     from sim.sweep import recoverable_tilt
 
     setup = _setup(args)
+    progress_printer()(f"recoverable: one batch of {args.runs} runs, {setup.duration} s each")
     result = {"params": str(args.params), "design": args.design,
               **recoverable_tilt(setup, args.runs, args.largest), "hardware": _hardware_json(setup)}
     _emit(result, args.json)
@@ -211,7 +212,8 @@ def cmd_margins(args: argparse.Namespace) -> int:
     from sim.simulate import Setup
 
     setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design))
-    result = {"params": str(args.params), "design": args.design, **margins(setup)}
+    result = {"params": str(args.params), "design": args.design,
+              **margins(setup, progress=progress_printer())}
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
@@ -233,6 +235,8 @@ def cmd_noise_study(args: argparse.Namespace) -> int:
     study = Study(params=load(args.params), design=args.design, duration=args.duration,
                   noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
                   disturbance=args.disturbance, seed=args.seed)
+    progress_printer()(f"noise-study: the robust and the plain law, {study.duration} s each, "
+                       "in two processes")
     result = noise_study(study)
     if args.json:
         print(json.dumps(result, indent=2))

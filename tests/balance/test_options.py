@@ -49,3 +49,25 @@ def test_animate_writes_a_gif_and_refuses_another_suffix(tmp_path):
         assert im.n_frames > 5
     assert "GIF" in _one_line(_balance("animate", "--params", str(PARAMS[0]), "--out",
                                        str(tmp_path / "run.png")), 2)
+
+
+def test_progress_goes_to_a_terminal_stderr_only():
+    import json
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    from ..conftest import REPO
+
+    args = [sys.executable, "-m", "balance", "sweep", "--params", str(PARAMS[0]), "--design",
+            "ankle-assist", "--runs", "3", "--duration", "0.5", "--json"]
+    primary, secondary = pty.openpty()
+    run = subprocess.run(args, stdout=subprocess.PIPE, stderr=secondary, cwd=REPO, text=True)
+    os.close(secondary)
+    shown = os.read(primary, 4096).decode()
+    os.close(primary)
+    assert run.returncode == 0 and "sweep: runs 1-3 of 3" in shown
+    assert json.loads(run.stdout)["runs"] == 3  # the JSON carries no progress
+    quiet = subprocess.run(args, capture_output=True, text=True, cwd=REPO)
+    assert quiet.returncode == 0 and quiet.stderr == ""

@@ -44,7 +44,7 @@ def test_ankle_assist_holds_the_derived_robot_with_y_m_off_on_ideal_hardware(pat
         assert abs(s["theta_final"]) < 1e-5, s  # measured at most 2.0e-6 rad
     # the cart found the simulated robot's own balance point, not the nominal one
     y_eq_true = p.m * y_m / p.M
-    assert np.abs(result.y[-1] - y_eq_true).max() < 1e-5  # measured at most 2.4e-6 m
+    assert np.abs(result.y[-1] - y_eq_true).max() < 1e-5  # measured at most 2.3e-6 m
 
 
 @pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)

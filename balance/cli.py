@@ -61,10 +61,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from balance import report
     from balance.progress import progress_printer
 
-    files = report.build(args.long, progress_printer())
-    if args.out.resolve() != report.DOCS.resolve():
-        files = {(str(args.out / Path(rel).name) if rel.startswith("docs/") else rel): text
-                 for rel, text in files.items()}
+    files = report.build(args.long, progress_printer(), args.out)
     if args.check:
         diff = report.check(files)
         if diff:
@@ -77,8 +74,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     report.write(files, report.REPO)
     for rel in files:
         print(rel)
-    for path in report.figures(progress_printer()):
-        print(path.relative_to(report.REPO))
+    for path in report.figures(progress_printer(), args.out):
+        print(path)
     return 0
 
 
@@ -122,7 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _add(sub, "report", cmd_report,
              "run what README.md and docs/ quote and write it (docs/results.md, README tables)")
-    p.add_argument("--out", type=Path, default=Path("docs"), help="docs folder (default docs)")
+    p.add_argument("--out", type=Path, default=Path("docs"),
+                   help="docs folder, relative to the repository (default docs)")
     p.add_argument("--check", action="store_true",
                    help="render into memory and fail with a diff where the committed text differs")
     p.add_argument("--long", action="store_true",

@@ -27,9 +27,7 @@ from codegen.paths import GENERATED_DIR, REPO, shipped_params
 from derive.errors import UserError
 from derive.program import DESIGNS
 
-DOCS = REPO / "docs"
-RESULTS = "docs/results.md"
-DERIVATION = "docs/derivation.md"
+DOCS = Path("docs")  # relative to the repository unless given absolute (--out)
 README = "README.md"
 RECORDS = "docs/records"
 NOISE_RECORD = f"{RECORDS}/noise-study.json"
@@ -260,16 +258,13 @@ def noise_table(record: dict[str, object]) -> str:
                    "fell", "theta rms about its mean (rad)", "window"], rows) + note
 
 
-FIGURES = "docs/figures"
-
-
-def figures(progress: Callable[[str], None], root: Path = REPO) -> list[Path]:
+def figures(progress: Callable[[str], None], docs: Path = DOCS) -> list[Path]:
     """The figures the README and docs/results.md show (binary: not part of --check)."""
     from derive.params import load
     from sim.figures import animate, paper_figure, plot_comparison
     from sim.simulate import Setup, simulate
 
-    out = root / FIGURES
+    out = REPO / docs / "figures"
     written = []
     for path in shipped_params():
         progress(f"report: the paper's figures, {path.stem}")
@@ -284,7 +279,8 @@ def figures(progress: Callable[[str], None], root: Path = REPO) -> list[Path]:
     return written
 
 
-def build(long: bool, progress: Callable[[str], None]) -> dict[str, str]:
+def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dict[str, str]:
+    """The text files, relative to the repository -> their text."""
     loop_rows = closed_loop_rows(progress)
     tables = {
         "hardware": hardware_table(),
@@ -301,7 +297,8 @@ def build(long: bool, progress: Callable[[str], None]) -> dict[str, str]:
     from derive.report import derivation_markdown
 
     progress("report: the derivation")
-    return {RESULTS: results_markdown(tables), DERIVATION: derivation_markdown(),
+    return {str(docs / "results.md"): results_markdown(tables),
+            str(docs / "derivation.md"): derivation_markdown(),
             README: readme_with(tables)}
 
 

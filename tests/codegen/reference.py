@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from derive.controller import STATUS_BIT as BIT
 from derive.design import Design
 
 
@@ -39,7 +40,7 @@ class ReferenceController:
         v_applied = alpha * (y_ref - y_eq)
         X1 = theta - lam * v_applied
         self.eta = self._observer(X1, v_applied, Ke, "")
-        return y_ref, v, 0.0, 4 if y_ref != y_ref_raw else 0
+        return y_ref, v, 0.0, BIT["Y_REF_SATURATED"] if y_ref != y_ref_raw else 0
 
     def _observer(self, x_a: float, u: float, Ke: float, s: str) -> float:
         d = self.d
@@ -59,7 +60,8 @@ class ReferenceController:
         y_ref_raw = d["y_eq"] + self.xi
         y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
         self.xi = _clip(self.xi + p.Ts * d["k_b"] * tau, p.y_min - d["y_eq"], p.y_max - d["y_eq"])
-        status = (4 if y_ref != y_ref_raw else 0) | (0x20 if tau != tau_raw else 0)
+        status = ((BIT["Y_REF_SATURATED"] if y_ref != y_ref_raw else 0)
+                  | (BIT["TAU_SATURATED"] if tau != tau_raw else 0))
         return y_ref, d["alpha"] * (y_ref - d["y_eq"]), tau, status
 
     def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
@@ -80,7 +82,7 @@ class ReferenceController:
         step = -p.Ts * gamma @ regressor * ePB
         self.k = self._adapt(step, saturated, abs(e[0]))
         self.x_m = d.Phi_m @ self.x_m + d.Gamma_m[:, 0] * y_ref
-        return u_c, y_ref, v, status | (8 if saturated else 0), tau
+        return u_c, y_ref, v, status | (BIT["U_C_SATURATED"] if saturated else 0), tau
 
     def _adapt(self, step: np.ndarray, saturated: bool, error: float) -> np.ndarray:
         p = self.p

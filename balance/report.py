@@ -153,6 +153,25 @@ def code_table(progress: Callable[[str], None]) -> str:
                   rows)
 
 
+def misra_table(progress: Callable[[str], None]) -> str:
+    """The deviation record: each rule cppcheck's misra addon still reports, summed over the
+    twelve generated C folders (tests/codegen/test_misra.py checks every one)."""
+    from codegen import misra
+
+    found: dict[str, int] = {}
+    folders = sorted(GENERATED_DIR.glob("*/*/c"))
+    for c_dir in folders:
+        progress(f"report: MISRA, {c_dir.parent.parent.name}/{c_dir.parent.name}")
+        for rule, n in misra.violations(c_dir).items():
+            found[rule] = found.get(rule, 0) + n
+    rows = [[f"Rule {rule}", misra.category(rule), n, misra.DEVIATIONS.get(rule, "NO DEVIATION RECORD")]
+            for rule, n in sorted(found.items(), key=lambda kv: [int(x) for x in kv[0].split(".")])]
+    rows.append(["mandatory and required rules", "-", sum(n for r, n in found.items()
+                                                           if misra.category(r) != "advisory"),
+                 f"over {len(folders)} folders of balance.c and balance.h"])
+    return _table(["rule", "category", "reports", "reason"], rows)
+
+
 def margins_table(progress: Callable[[str], None]) -> str:
     from derive.params import load
     from sim.hardware import KEYS
@@ -290,6 +309,7 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
         "closed-loop-scenario1": _table(CLOSED_LOOP_HEADER[1:],
                                         [r[1:] for r in loop_rows if r[0] == "scenario1"]),
         "code": code_table(progress),
+        "misra": misra_table(progress),
         "margins": margins_table(progress),
         "robustness": robustness_table(progress),
         "noise": noise_table(noise_record(long, progress)),
@@ -310,6 +330,7 @@ TITLES = {
                    "the paper's ideal construction in the cascade)",
     "closed-loop-scenario1": "Closed loop, scenario 1",
     "code": "Generated code, scenario 1 (`balance pil`, `balance sil`)",
+    "misra": "MISRA C:2012, cppcheck's misra addon on the generated C: the deviation record",
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
     "robustness": "Robustness (`balance sweep --report`)",
     "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",

@@ -29,6 +29,7 @@ class Image:
     text: int
     data: int
     bss: int
+    controller: Path  # balance.o, the generated controller's object file
 
 
 def tool(name: str) -> str:
@@ -85,13 +86,16 @@ def build(generated: Path, out: Path, pil: bool = False, target: str = "cortex-m
         sources += [FIRMWARE_SRC / "main.c", board]
         link = ["--specs=nano.specs", "-lm"]
     elf = out / f"{name}.elf"
+    controller = out / "balance.o"
+    _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-c", str(c / "balance.c"), "-o", str(controller)])
+    sources[sources.index(c / "balance.c")] = controller
     _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-nostartfiles", "-I", str(c), "-I",
           str(FIRMWARE_SRC), "-T", str(FIRMWARE_SRC / "linker.ld"), "-Wl,--gc-sections",
           f"-Wl,-Map={out / name}.map", *map(str, sources), *link, "-o", str(elf)])
     _run([tool("objcopy"), "-O", "binary", str(elf), str(out / f"{name}.bin")])
     _run([tool("objcopy"), "-O", "ihex", str(elf), str(out / f"{name}.hex")])
     text, data, bss = size(elf)
-    return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss)
+    return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, controller)
 
 
 def symbols(elf: Path) -> dict[str, tuple[int, int]]:
@@ -102,6 +106,27 @@ def symbols(elf: Path) -> dict[str, tuple[int, int]]:
         if len(parts) == 4 and parts[2] in "tT":
             table[parts[3]] = (int(parts[0], 16), int(parts[1], 16))
     return table
+
+
+def controller_functions(image: Image) -> dict[str, tuple[int, int]]:
+    """The functions balance_step runs on the target, name -> (address, size): those of
+    balance.o and every routine they call, transitively (libm, the soft-float library)."""
+    table = symbols(image.elf)
+    own = [line.split()[-1] for line in _run([tool("nm"), "--defined-only",
+                                              str(image.controller)]).splitlines()
+           if line.split()[-2] in "tT"]
+    listing = _run([tool("objdump"), "-d", "--no-show-raw-insn", str(image.elf)])
+    bodies = dict(re.findall(r"<([\w.]+)>:\n(.*?)(?:\n\n|\Z)", listing, re.S))
+    found: set[str] = set()
+    stack = [n for n in own if n in table]
+    while stack:
+        name = stack.pop()
+        if name not in found:
+            found.add(name)
+            stack += [callee for callee in re.findall(r"\bb(?:l|lx|x)?(?:\.[nw])?\s+[0-9a-f]+ <([\w.]+)>",
+                                                      bodies.get(name, ""))
+                      if callee in table and callee not in found]
+    return {name: table[name] for name in sorted(found)}
 
 
 def double_precision_routines(elf: Path) -> list[str]:

@@ -53,6 +53,12 @@ def to_casadi(expr: sp.Basic, env: dict[str, ca.SX]) -> ca.SX:
         return ca.if_else(rec(cond), rec(value), rec(otherwise))
     if isinstance(expr, sp.And):
         return _binary_chain(ca.logic_and, [rec(a) for a in expr.args])
+    if isinstance(expr, sp.Or):
+        return _binary_chain(ca.logic_or, [rec(a) for a in expr.args])
+    if isinstance(expr, sp.Not):
+        return ca.logic_not(rec(expr.args[0]))
+    if expr in (sp.true, sp.false):
+        return ca.SX(1.0 if expr == sp.true else 0.0)
     relations = {sp.StrictGreaterThan: lambda a, b: a > b, sp.StrictLessThan: lambda a, b: a < b,
                  sp.GreaterThan: lambda a, b: a >= b, sp.LessThan: lambda a, b: a <= b,
                  sp.Unequality: lambda a, b: a != b}

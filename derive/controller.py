@@ -91,13 +91,9 @@ def _f(x: float) -> sp.Float:
     return sp.Float(x, 17)
 
 
-def _flag(condition: sp.Basic) -> sp.Expr:
-    return sp.Piecewise((1, condition), (0, True))
-
-
 S = {name: sp.Symbol(name, real=True) for name in
      ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref", "v_applied", "X1",
-      "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "rate", "u_c_saturated",
+      "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "adapting", "u_c_saturated",
       *(f"d_{k}" for k in GAINS))}
 
 
@@ -106,7 +102,7 @@ def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
     p = d.params
     return (("y_ref_raw", raw),
             ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
-            ("y_ref_saturated", _flag(sp.Ne(S["y_ref"], S["y_ref_raw"]))))
+            ("y_ref_saturated", sp.Or(S["y_ref_raw"] < _f(p.y_min), S["y_ref_raw"] > _f(p.y_max))))
 
 
 def io_json() -> dict[str, object]:
@@ -145,7 +141,7 @@ def _backstepping_blocks(d: Design) -> list[Block]:
         Block("11, 16", "state feedback v = -K x_hat with X1 = theta - lam*v solved for v", (
             ("v", (-_f(feedback) * S["theta"] - _f(k2) * S["eta_0"]) / _f(loop)),
             ("tau", sp.Integer(0)),
-            ("tau_saturated", sp.Integer(0)),
+            ("tau_saturated", sp.false),
         )),
         Block("7, 10", "cart reference from v = alpha*(y - y_eq), saturated to the travel", (
             *_cart_reference(d, _f(d["y_eq"]) + S["v"] / _f(d["alpha"])),
@@ -160,25 +156,25 @@ def _backstepping_blocks(d: Design) -> list[Block]:
 
 
 def _ankle_blocks(d: Design) -> list[Block]:
-    p = d.params
-    tau_max = d["tau_max"]
+    p, a = d.params, d.ankle_loop
+    tau_max = a["tau_max"]
     xi_lo, xi_hi = p.y_min - d["y_eq"], p.y_max - d["y_eq"]
     return [
-        _observer_start(d["eta_start_d_a"]),
+        _observer_start(a["eta_start_d"]),
         Block("12, 16 (ankle)", "ankle torque tau = -K_a [theta, theta_dot_hat], inside the sole", (
-            ("tau_raw", -_f(d["k1_d_a"]) * S["theta"]
-             - _f(d["k2_d_a"]) * (S["eta_0"] + _f(d["K_e_d_a"]) * S["theta"])),
+            ("tau_raw", -_f(a["k1_d"]) * S["theta"]
+             - _f(a["k2_d"]) * (S["eta_0"] + _f(a["K_e_d"]) * S["theta"])),
             ("tau", _clamp(S["tau_raw"], -tau_max, tau_max)),
-            ("tau_saturated", _flag(sp.Ne(S["tau"], S["tau_raw"]))),
+            ("tau_saturated", sp.Abs(S["tau_raw"]) > _f(tau_max)),
         )),
         Block("13-15 (ankle)", "minimum-order observer of theta_dot (Ogata)", (
-            ("eta_next", _f(d["obs_x2_a"]) * (S["eta_0"] + _f(d["K_e_d_a"]) * S["theta"])
-             + _f(d["obs_x1_a"]) * S["theta"] + _f(d["obs_v_a"]) * S["tau"]),
+            ("eta_next", _f(a["obs_x2"]) * (S["eta_0"] + _f(a["K_e_d"]) * S["theta"])
+             + _f(a["obs_x1"]) * S["theta"] + _f(a["obs_v"]) * S["tau"]),
         )),
         Block("7", "static balance: xi integrates the ankle torque into y_ref = y_eq + xi", (
             *_cart_reference(d, _f(d["y_eq"]) + S["xi"]),
             ("v", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
-            ("xi_next", _clamp(S["xi"] + _f(p.Ts * d["k_b"]) * S["tau"], xi_lo, xi_hi)),
+            ("xi_next", _clamp(S["xi"] + _f(p.Ts * a["k_b"]) * S["tau"], xi_lo, xi_hi)),
         )),
     ]
 
@@ -198,7 +194,7 @@ def _mrac_blocks(d: Design) -> list[Block]:
         Block("20", "MRAC control u_c = K_x^T X + K_r r, saturated to +-F_max", (
             ("u_raw", S["k_x1"] * S["y"] + S["k_x2"] * S["y_dot"] + S["k_r"] * r),
             ("u_c", _clamp(S["u_raw"], -p.F_max, p.F_max)),
-            ("u_c_saturated", _flag(sp.Abs(S["u_raw"]) > _f(p.F_max))),
+            ("u_c_saturated", sp.Abs(S["u_raw"]) > _f(p.F_max)),
         )),
         Block("37", f"adaptive laws, forward Euler over T_s ({d.adaptation()['law']})", (
             ("ePB", ePB),
@@ -217,15 +213,15 @@ def _adaptation(d: Design, increments: dict[str, sp.Expr]) -> list[tuple[str, sp
     if not d.robust_adaptation:
         return [(f"{k}_next", S[k] + increments[k]) for k in GAINS]
     p = d.params
-    rate: sp.Expr = sp.Integer(1)
+    conditions = []  # adaptation runs while all of them hold
     if p.freeze_when_saturated:
-        rate = 1 - S["u_c_saturated"]
+        conditions.append(sp.Not(S["u_c_saturated"]))
     if p.dead_zone > 0.0:
-        rate = rate * _flag(sp.Abs(S["y"] - S["x_m1"]) >= _f(p.dead_zone))
-    out: list[tuple[str, sp.Expr]] = [("rate", rate)]
+        conditions.append(sp.Abs(S["y"] - S["x_m1"]) >= _f(p.dead_zone))
+    out: list[tuple[str, sp.Basic]] = [("adapting", sp.And(*conditions))] if conditions else []
     centres = initial_state(d)
     for k, bound in zip(GAINS, p.gain_bounds, strict=True):
-        step = S["rate"] * increments[k]
+        step = sp.Piecewise((increments[k], S["adapting"]), (0, True)) if conditions else increments[k]
         if p.projection:
             centre = centres[k]
             out.append((f"d_{k}", _projected(S[k] - _f(centre), step, bound, p.projection_epsilon)))

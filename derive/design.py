@@ -18,6 +18,8 @@ import numpy as np
 from derive.params import ParamError, Params
 from derive.program import DESIGNS, evaluator
 
+SHARED_GROUPS = ("first_subsystem", "tilt_loop", "mrac", "linearisation")  # d[name] looks here
+
 LOOP_TOLERANCE = 1e-9
 MODEL_OF = {"paper": "paper", "corrected": "derived", "ankle-assist": "derived"}
 LEGACY_MODEL = {"paper": "paper", "derived": "corrected"}  # `balance design --model`
@@ -27,14 +29,23 @@ LEGACY_MODEL = {"paper": "paper", "derived": "corrected"}  # `balance design --m
 class Design:
     name: str
     params: Params
-    values: dict[str, float]
+    groups: dict[str, dict[str, float]]  # the design program's named groups
     A_m: np.ndarray
     B_m: np.ndarray
     Phi_m: np.ndarray
     Gamma_m: np.ndarray
 
     def __getitem__(self, name: str) -> float:
-        return self.values[name]
+        """A number of the first subsystem, the tilt loop, the MRAC or the linearisation."""
+        for group in SHARED_GROUPS:
+            if name in self.groups.get(group, {}):
+                return self.groups[group][name]
+        raise KeyError(name)
+
+    @property
+    def ankle_loop(self) -> dict[str, float]:
+        """The ankle loop of ankle-assist: the tilt loop's names, on theta_dd = c*theta + b_tau*tau."""
+        return self.groups["ankle_loop"]
 
     @property
     def model(self) -> str:
@@ -81,25 +92,28 @@ class Design:
 
         if self.ankle:
             return {"loop": "ankle (tau from theta)", "peak": sensitivity.peak(
-                        self.values, self.params.Ts, "_a", lam=0.0),
-                    "rhp_zero": None, "rhp_pole": float(np.sqrt(self["c_a"])), "lower_bound": 1.0}
+                        self.ankle_loop, self.params.Ts, lam=0.0),
+                    "rhp_zero": None, "rhp_pole": float(np.sqrt(self.ankle_loop["c"])),
+                    "lower_bound": 1.0}
         return {"loop": "first subsystem (y_ref from theta)",
-                "peak": sensitivity.peak(self.values, self.params.Ts),
+                "peak": sensitivity.peak(self.groups["tilt_loop"], self.params.Ts, self["lam"]),
                 **sensitivity.rhp_bound(self["c"], self["alpha"], self["beta"])}
 
     def ankle_json(self) -> dict[str, object]:
-        p = self.params
-        return {"half_width": p.half_width, "cop_margin": p.cop_margin, "tau_max": self["tau_max"],
-                "balance_pole": p.ankle_balance_pole, "c": self["c_a"], "b_tau": self["b_tau"],
-                "J0": self["J0"], "k_b": self["k_b"], "B_tau": [self[f"Bt{i}"] for i in range(4)]}
+        p, a = self.params, self.ankle_loop
+        return {"half_width": p.half_width, "cop_margin": p.cop_margin, "tau_max": a["tau_max"],
+                "balance_pole": p.ankle_balance_pole, "c": a["c"], "b_tau": a["b_tau"],
+                "J0": a["J0"], "k_b": a["k_b"], "B_tau": [self[f"Bt{i}"] for i in range(4)]}
 
     def tilt_loop_json(self) -> dict[str, object]:
         """The gains of the loop that holds theta: Eq. 12-16 on X1 through the cart, or, for
         ankle-assist, the same construction on theta through the ankle (no X1, lambda = 0)."""
         if self.ankle:
             return {"gains_loop": "ankle: tau = -K [theta, theta_dot_hat] (N m/rad, N m s/rad)",
-                    "lambda": 0.0, "K": [self["k1_a"], self["k2_a"]], "Ke": self["K_e_a"],
-                    "K_d": [self["k1_d_a"], self["k2_d_a"]], "Ke_d": self["K_e_d_a"],
+                    "lambda": 0.0, "K": [self.ankle_loop["k1"], self.ankle_loop["k2"]],
+                    "Ke": self.ankle_loop["K_e"],
+                    "K_d": [self.ankle_loop["k1_d"], self.ankle_loop["k2_d"]],
+                    "Ke_d": self.ankle_loop["K_e_d"],
                     "poles": list(self.params.ankle_poles),
                     "observer_pole": self.params.ankle_observer_pole}
         return {"gains_loop": "first subsystem: v = -K [X1, X2_hat] (Eq. 16)",
@@ -166,20 +180,25 @@ def design(p: Params, name: str = "paper", programs: dict[str, ModuleType] | Non
     `programs` fresh from derive/program.py (what `balance generate` renders with)."""
     if name not in DESIGNS:
         raise ValueError(f"unknown design {name!r}; expected one of {DESIGNS}")
-    values = evaluator(name, programs)(**program_inputs(p, name))
-    values = {k: float(v) for k, v in values.items()}
-    _check(p, name, values)
+    groups = {group: {k: float(v) for k, v in numbers.items()}
+              for group, numbers in evaluator(name, programs)(**program_inputs(p, name)).items()}
+    _check(p, name, groups)
+    values = {k: v for group, numbers in groups.items() if group != "ankle_loop"
+              for k, v in numbers.items()}
     A_m = np.array([[0.0, 1.0], [values["Am10"], values["Am11"]]])  # Eq. 18 (or its own form)
     B_m = np.array([[0.0], [values["Bm1"]]])
     Phi_m, Gamma_m = zoh(A_m, B_m, p.Ts)
-    return Design(name, p, values, A_m, B_m, Phi_m, Gamma_m)
+    return Design(name, p, groups, A_m, B_m, Phi_m, Gamma_m)
 
 
-def _check(p: Params, name: str, values: dict[str, float]) -> None:
-    if not all(np.isfinite(v) for v in values.values()):
-        bad = sorted(k for k, v in values.items() if not np.isfinite(v))
-        key = "ankle.poles" if all(k.endswith("_a") or k == "k_b" for k in bad) else "design.poles"
+def _check(p: Params, name: str, groups: dict[str, dict[str, float]]) -> None:
+    bad = sorted(f"{group}.{k}" for group, numbers in groups.items()
+                 for k, v in numbers.items() if not np.isfinite(v))
+    if bad:
+        key = ("ankle.poles" if all(b.startswith("ankle_loop.") for b in bad)
+               else "design.poles")
         raise ParamError(p.path, key, f"the design is not finite ({', '.join(bad)})")
+    values = {k: v for group in SHARED_GROUPS for k, v in groups.get(group, {}).items()}
     if abs(values["b12"]) < 1e-12:
         raise ParamError(p.path, "robot.y_m", "Eq. 12 loses its input (b = 0): uncontrollable")
     for loop in ("loop_c", "loop_d"):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.firmware import build, double_precision_routines, symbols
+from codegen.firmware import Image, build, controller_functions, double_precision_routines
 from derive.controller import OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolchainMissing, ToolFailure
 from sim.controllers import CController, python_controller
@@ -21,7 +21,6 @@ QEMU = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "non
 TIMEOUT_S = 60
 # pil_main.c writes balance_output_t as it lies in memory: float32 and uint32 fields, no padding
 OUTPUT_DTYPE = np.dtype([(name, "<f4" if kind == "real" else "<u4") for name, kind, *_ in OUTPUTS])
-MEASURED = ("balance_step", "fminf", "fmaxf")  # balance_step and what it calls
 
 
 class PilFailure(ToolFailure):
@@ -54,12 +53,14 @@ def run_on_target(elf: Path, inputs: np.ndarray, workdir: Path) -> np.ndarray:
     return np.column_stack([rows[name].astype(np.float64) for name in OUTPUT_NAMES])
 
 
-def instructions_per_step(elf: Path, inputs: np.ndarray, workdir: Path) -> float:
-    table = symbols(elf)
-    ranges = ",".join(f"{hex(table[n][0])}+{hex(table[n][1])}" for n in MEASURED if n in table)
+def instructions_per_step(image: Image, inputs: np.ndarray, workdir: Path) -> float:
+    """Instructions executed in balance_step and everything it calls, per step (QEMU's
+    single-step execution trace, filtered to those functions' addresses)."""
+    ranges = ",".join(f"{hex(addr & ~1)}+{hex(size)}"
+                      for addr, size in controller_functions(image).values())
     inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
     log = workdir / "exec.log"
-    _run_qemu(elf, workdir, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
+    _run_qemu(image.elf, workdir, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
                              "-D", str(log)])
     with log.open() as fh:
         executed = sum(1 for line in fh if line.startswith("Trace"))
@@ -74,12 +75,10 @@ def pil(generated: Path, y_eq: float, build_dir: Path | None = None,
     inputs = input_sequence(y_eq, duration)
     with tempfile.TemporaryDirectory(prefix="qemu-") as tmp:
         target = run_on_target(image.elf, inputs, Path(tmp))
-        count = instructions_per_step(image.elf, inputs[:100], Path(tmp))
+        count = instructions_per_step(image, inputs[:100], Path(tmp))
     host = run(CController(generated, double=False), inputs.astype(np.float32))
     py = run(python_controller(generated), inputs.astype(np.float32).astype(np.float64))
-    table = symbols(flight.elf)
-    controller_flash = sum(table[n][1] for n in ("balance_step", "balance_init", "fminf", "fmaxf")
-                           if n in table)
+    controller_flash = sum(size for _, size in controller_functions(flight).values())
     return {
         "max_abs_diff_vs_host": float(np.abs(target - host).max()),
         "max_abs_diff_vs_python": float(np.abs(target[:, VALUES] - py[:, VALUES]).max()),

@@ -23,16 +23,16 @@ class Plant:
     robot: dict[str, np.ndarray | float]
 
     def __post_init__(self) -> None:
-        self._terms = plant(self.name)
-        self._robot_args = tuple(self.robot[k] for k in ROBOT_KEYS)
+        self._dynamics, self._energy = plant(self.name)(**{k: self.robot[k] for k in ROBOT_KEYS})
 
     def terms(self, x: np.ndarray, u: np.ndarray, tau: np.ndarray | float = 0.0
               ) -> tuple[np.ndarray, ...]:
-        return self._terms(*self._robot_args, x[:, 0], x[:, 1], x[:, 2], x[:, 3], u, tau)
+        """M11, M12, M21, M22, f1, f2 (a term of the robot alone may be a number)."""
+        return self._dynamics(x[:, 0], x[:, 1], x[:, 2], x[:, 3], u, tau)
 
     def coupled(self, x: np.ndarray, u: np.ndarray, tau: np.ndarray | float = 0.0) -> np.ndarray:
         """The real closed loop: M(q) q_dd = f(q, q_dot, u, tau) for both coordinates."""
-        M11, M12, M21, M22, f1, f2, _, _ = self.terms(x, u, tau)
+        M11, M12, M21, M22, f1, f2 = self.terms(x, u, tau)
         det = M11 * M22 - M12 * M21
         theta_dd = (M22 * f1 - M12 * f2) / det
         y_dd = (M11 * f2 - M21 * f1) / det
@@ -44,9 +44,9 @@ class Plant:
         between samples; the jump at a sample is applied by `cascade_kick`); the real cart is
         driven by u_c and feels the pendulum, but never acts back on it."""
         ideal = np.column_stack([x[:, 0], x[:, 1], y_ref, np.zeros_like(y_ref)])
-        M11, M12, M21, M22, f1, f2, _, _ = self.terms(ideal, u, tau)
+        M11, M12, M21, M22, f1, f2 = self.terms(ideal, u, tau)
         theta_dd = f1 / M11
-        _, _, _, _, _, f2_real, _, _ = self.terms(x, u, tau)
+        *_, f2_real = self.terms(x, u, tau)
         y_dd = (f2_real - M21 * theta_dd) / M22
         return np.column_stack([x[:, 1], theta_dd, x[:, 3], y_dd])
 
@@ -58,11 +58,11 @@ class Plant:
         """
         at_rest = np.column_stack([np.zeros(len(x)), np.zeros(len(x)), x[:, 2], np.zeros(len(x))])
         M11, M12, *_ = self.terms(at_rest, np.zeros(len(x)))
-        return -M12 / M11
+        return np.broadcast_to(-M12 / M11, (len(x),))
 
     def energy(self, x: np.ndarray) -> np.ndarray:
-        *_, T, V = self.terms(x, np.zeros(x.shape[0]))
-        return T + V
+        T, V = self._energy(x[:, 0], x[:, 1], x[:, 2], x[:, 3])
+        return np.broadcast_to(T + V, (len(x),))
 
 
 def rk4(f, x: np.ndarray, dt: float) -> np.ndarray:  # noqa: ANN001

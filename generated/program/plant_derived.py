@@ -2,13 +2,51 @@
 import numpy
 
 
-def plant_derived(L, m, M, y_m, b, g, I_c, h, theta, theta_dot, y, y_dot, u_c, tau):
-    M11 = I_c + L**2*M + L**2*m + 2*L*M*h + M*h**2 + M*y**2 + m*y_m**2 + 0.0 * theta
-    M12 = M*(L + h) + 0.0 * theta
-    M21 = M*(L + h) + 0.0 * theta
-    M22 = M + 0.0 * theta
-    f1 = L*M*g*numpy.sin(theta) + L*g*m*numpy.sin(theta) + M*g*h*numpy.sin(theta) + M*g*y*numpy.cos(theta) - 2*M*theta_dot*y*y_dot - g*m*y_m*numpy.cos(theta) + tau + 0.0 * theta
-    f2 = M*g*numpy.sin(theta) + M*theta_dot**2*y - b*y_dot + u_c + 0.0 * theta
-    T = (1/2)*I_c*theta_dot**2 + (1/2)*M*(L**2*theta_dot**2 + 2*L*h*theta_dot**2 + 2*L*theta_dot*y_dot + h**2*theta_dot**2 + 2*h*theta_dot*y_dot + theta_dot**2*y**2 + y_dot**2) + (1/2)*m*theta_dot**2*(L**2 + y_m**2) + 0.0 * theta
-    V = g*(M*(L*numpy.cos(theta) + h*numpy.cos(theta) - y*numpy.sin(theta)) + m*(L*numpy.cos(theta) + y_m*numpy.sin(theta))) + 0.0 * theta
-    return M11, M12, M21, M22, f1, f2, T, V
+def plant_derived(*, L, m, M, y_m, b, g, I_c, h):
+    """The derived plant of one robot (numbers or per-run arrays)."""
+    d_c0 = L**2
+    d_c1 = M*h
+    d_c2 = L*M
+    d_c3 = d_c1 + d_c2
+    d_c4 = M*g
+    d_c5 = g*m
+    d_r0 = I_c + 2*L*d_c1 + M*d_c0 + M*h**2 + d_c0*m + m*y_m**2
+    d_r1 = d_c3
+    d_r2 = d_c3
+    d_r3 = d_c4
+    d_r4 = -d_c5*y_m
+    d_r5 = L*d_c5 + d_c1*g + d_c2*g
+    d_r6 = -2*M
+    d_r7 = -b
+    d_r8 = d_c4
+    e_c0 = M*h
+    e_c1 = L*M
+    e_c2 = (1/2)*M
+    e_c3 = L**2
+    e_c4 = (1/2)*m
+    e_c5 = g*m
+    e_r0 = e_c0
+    e_r1 = e_c1
+    e_r2 = e_c2
+    e_r3 = (1/2)*I_c + L*e_c0 + e_c2*e_c3 + e_c2*h**2 + e_c3*e_c4 + e_c4*y_m**2
+    e_r4 = e_c2
+    e_r5 = -M*g
+    e_r6 = e_c5*y_m
+    e_r7 = L*e_c5 + e_c0*g + e_c1*g
+
+    def dynamics(theta, theta_dot, y, y_dot, u_c, tau):
+        d_0 = numpy.sin(theta)
+        d_M11 = M*y**2 + d_r0
+        d_M12 = d_r1
+        d_M21 = d_r2
+        d_M22 = M
+        d_f1 = d_0*d_r5 + d_r6*theta_dot*y*y_dot + tau + (d_r3*y + d_r4)*numpy.cos(theta)
+        d_f2 = M*theta_dot**2*y + d_0*d_r8 + d_r7*y_dot + u_c
+        return d_M11, d_M12, d_M21, d_M22, d_f1, d_f2
+
+    def energy(theta, theta_dot, y, y_dot):
+        e_T = e_r4*y_dot**2 + theta_dot**2*(e_r2*y**2 + e_r3) + theta_dot*(e_r0*y_dot + e_r1*y_dot)
+        e_V = e_r7*numpy.cos(theta) + (e_r5*y + e_r6)*numpy.sin(theta)
+        return e_T, e_V
+
+    return dynamics, energy

@@ -39,27 +39,26 @@ class ReferenceController:
         y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
         v_applied = alpha * (y_ref - y_eq)
         X1 = theta - lam * v_applied
-        self.eta = self._observer(X1, v_applied, Ke, "")
+        self.eta = self._observer(X1, v_applied, Ke, self.d.groups["tilt_loop"])
         return y_ref, v, 0.0, BIT["Y_REF_SATURATED"] if y_ref != y_ref_raw else 0
 
-    def _observer(self, x_a: float, u: float, Ke: float, s: str) -> float:
-        d = self.d
+    def _observer(self, x_a: float, u: float, Ke: float, v: dict) -> float:
         X2_hat = self.eta + Ke * x_a
-        return ((d["Phi_bb" + s] - Ke * d["Phi_ab" + s]) * X2_hat
-                + (d["Phi_ba" + s] - Ke * d["Phi_aa" + s]) * x_a
-                + (d["Gamma_b" + s] - Ke * d["Gamma_a" + s]) * u)
+        return ((v["Phi_bb"] - Ke * v["Phi_ab"]) * X2_hat
+                + (v["Phi_ba"] - Ke * v["Phi_aa"]) * x_a
+                + (v["Gamma_b"] - Ke * v["Gamma_a"]) * u)
 
     def _ankle(self, theta: float) -> tuple[float, float, float, int]:
-        d, p = self.d, self.p
-        Ke = d["K_e_d_a"]
+        d, p, a = self.d, self.p, self.d.ankle_loop
+        Ke = a["K_e_d"]
         if not self.started:
             self.eta = -Ke * theta
-        tau_raw = -d["k1_d_a"] * theta - d["k2_d_a"] * (self.eta + Ke * theta)
-        tau = _clip(tau_raw, -d["tau_max"], d["tau_max"])
-        self.eta = self._observer(theta, tau, Ke, "_a")
+        tau_raw = -a["k1_d"] * theta - a["k2_d"] * (self.eta + Ke * theta)
+        tau = _clip(tau_raw, -a["tau_max"], a["tau_max"])
+        self.eta = self._observer(theta, tau, Ke, a)
         y_ref_raw = d["y_eq"] + self.xi
         y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
-        self.xi = _clip(self.xi + p.Ts * d["k_b"] * tau, p.y_min - d["y_eq"], p.y_max - d["y_eq"])
+        self.xi = _clip(self.xi + p.Ts * a["k_b"] * tau, p.y_min - d["y_eq"], p.y_max - d["y_eq"])
         status = ((BIT["Y_REF_SATURATED"] if y_ref != y_ref_raw else 0)
                   | (BIT["TAU_SATURATED"] if tau != tau_raw else 0))
         return y_ref, d["alpha"] * (y_ref - d["y_eq"]), tau, status

@@ -44,7 +44,8 @@ def _first_command(design_name: str, theta: float) -> float:
     """What the controller asks for at a first sample with the estimated rate at zero."""
     d = design(load(PARAMS[0]), design_name)
     if d.ankle:
-        return float(np.clip(-d["k1_d_a"] * theta, -d["tau_max"], d["tau_max"]))
+        a = d.ankle_loop
+        return float(np.clip(-a["k1_d"] * theta, -a["tau_max"], a["tau_max"]))
     return -d["k1_d"] * theta / (1.0 - d["lam"] * d["k1_d"])
 
 
@@ -83,4 +84,4 @@ def test_one_degree_start_of_the_ankle_design_is_not_saturated():
     d = design(load(PARAMS[0]), "ankle-assist")
     for ctrl in _controllers("ankle-assist"):
         out = ctrl.step(math.radians(1.0), d["y_eq"], 0.0)
-        assert not out[3] & 0x20 and abs(out[4]) < d["tau_max"]
+        assert not out[3] & 0x20 and abs(out[4]) < d.ankle_loop["tau_max"]

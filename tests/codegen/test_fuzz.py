@@ -17,14 +17,15 @@ def test_sanitized_controller_survives_fuzzing(folder):
 
 
 def test_fuzzer_catches_a_missing_guard(tmp_path):
-    """The harness can fail: with the NaN guard edited out, it reports the first bad step."""
+    """The harness can fail: with the input guard edited out, it reports the first bad step."""
     import shutil
 
     broken = tmp_path / "broken"
     shutil.copytree(REPO / "generated" / "paper" / "scenario1", broken)
     c = broken / "c" / "balance.c"
     source = c.read_text()
-    assert "if (!inputs_finite(in)) {" in source
-    c.write_text(source.replace("if (!inputs_finite(in)) {", "if (inputs_finite(in) == 2) {"))
+    assert "if (inputs_in_range(in)) {" in source
+    unguarded = "if (inputs_in_range(in) || !inputs_finite(in)) {"
+    c.write_text(source.replace("if (inputs_in_range(in)) {", unguarded))
     with pytest.raises(AssertionError, match="NaN/Inf input without its status bit"):
         fuzz(broken, 0.1, examples=200, seed=0)

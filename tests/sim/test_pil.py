@@ -12,10 +12,10 @@ from sim.pil import PilFailure, _run_qemu, pil
 from ..conftest import REPO
 
 GENERATED = REPO / "generated" / "paper" / "scenario1"
-# The instruction count is deterministic: each bound is the measured count plus 5 %, so a
-# regression shows (measured 237, 418, 509 on scenario 1). The PIL output against float64
+# The instruction count is deterministic; the bounds are issue 12's goals (measured 156.1,
+# 236.5 and 262.5 on scenario 1, counting every routine balance_step calls). The PIL output against float64
 # Python is bounded at 5x the measured max |difference| (1.05e-5, 6.1e-5, 5.3e-5).
-INSTRUCTION_GOAL = {"paper/scenario1": 250, "corrected/scenario1": 440, "ankle-assist/scenario1": 535}
+INSTRUCTION_GOAL = {"paper/scenario1": 160, "corrected/scenario1": 300, "ankle-assist/scenario1": 300}
 PYTHON_TOLERANCE = {"paper/scenario1": 5e-5, "corrected/scenario1": 3e-4, "ankle-assist/scenario1": 2.7e-4}
 
 
@@ -63,6 +63,6 @@ def test_instruction_count_is_repeatable(report, tmp_path):
     from sim.sil import input_sequence
 
     image = build(REPO / "generated" / report["folder"], tmp_path, pil=True)
-    again = instructions_per_step(image.elf, input_sequence(0.10045)[:100], tmp_path)
+    again = instructions_per_step(image, input_sequence(0.10045)[:100], tmp_path)
     assert again == report["instructions_per_step"]
     assert np.isfinite(again)

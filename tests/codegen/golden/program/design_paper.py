@@ -7,7 +7,7 @@ INPUTS = ('L', 'm', 'M', 'y_m', 'b', 'g', 'I_c', 'h', 'mu1', 'mu2', 's_o', 'T_s'
 
 
 def evaluate(*, L, m, M, y_m, b, g, I_c, h, mu1, mu2, s_o, T_s, q11, q12, q22, omega_m, zeta_m, mu_a1, mu_a2, s_a, p_b, w_foot, cop_margin):
-    """Every number of the paper design, in order (see derive/program.py)."""
+    """Every number of the paper design, in named groups (derive/program.py)."""
     y_eq = m*y_m/M
     delta = L**2*M + L**2*m + m*y_m**2
     alpha = M*g/(L**2*M + L**2*m + m*y_m**2)
@@ -64,4 +64,9 @@ def evaluate(*, L, m, M, y_m, b, g, I_c, h, mu1, mu2, s_o, T_s, q11, q12, q22, o
     A32 = 0
     A33 = -b/M
     B3 = 1/M
-    return {'y_eq': y_eq, 'delta': delta, 'alpha': alpha, 'beta': beta, 'c': c, 'lam': lam, 'a': a, 'b12': b12, 'omega': omega, 'k1': k1, 'k2': k2, 'K_e': K_e, 'Phi_aa': Phi_aa, 'Phi_ab': Phi_ab, 'Phi_ba': Phi_ba, 'Phi_bb': Phi_bb, 'Gamma_a': Gamma_a, 'Gamma_b': Gamma_b, 'k1_d': k1_d, 'k2_d': k2_d, 'K_e_d': K_e_d, 'obs_x2': obs_x2, 'obs_x1': obs_x1, 'obs_v': obs_v, 'loop_c': loop_c, 'loop_d': loop_d, 'eta_start_d': eta_start_d, 'Kx1': Kx1, 'Kx2': Kx2, 'Kr': Kr, 'P11': P11, 'P12': P12, 'P22': P22, 'Am10': Am10, 'Am11': Am11, 'Bm1': Bm1, 'A00': A00, 'A01': A01, 'A02': A02, 'A03': A03, 'B0': B0, 'A10': A10, 'A11': A11, 'A12': A12, 'A13': A13, 'B1': B1, 'A20': A20, 'A21': A21, 'A22': A22, 'A23': A23, 'B2': B2, 'A30': A30, 'A31': A31, 'A32': A32, 'A33': A33, 'B3': B3}
+    return {
+        'first_subsystem': {'y_eq': y_eq, 'delta': delta, 'alpha': alpha, 'beta': beta, 'c': c, 'lam': lam, 'a': a, 'b12': b12, 'omega': omega},
+        'tilt_loop': {'k1': k1, 'k2': k2, 'K_e': K_e, 'Phi_aa': Phi_aa, 'Phi_ab': Phi_ab, 'Phi_ba': Phi_ba, 'Phi_bb': Phi_bb, 'Gamma_a': Gamma_a, 'Gamma_b': Gamma_b, 'k1_d': k1_d, 'k2_d': k2_d, 'K_e_d': K_e_d, 'obs_x2': obs_x2, 'obs_x1': obs_x1, 'obs_v': obs_v, 'loop_c': loop_c, 'loop_d': loop_d, 'eta_start_d': eta_start_d},
+        'mrac': {'Kx1': Kx1, 'Kx2': Kx2, 'Kr': Kr, 'P11': P11, 'P12': P12, 'P22': P22, 'Am10': Am10, 'Am11': Am11, 'Bm1': Bm1},
+        'linearisation': {'A00': A00, 'A01': A01, 'A02': A02, 'A03': A03, 'B0': B0, 'A10': A10, 'A11': A11, 'A12': A12, 'A13': A13, 'B1': B1, 'A20': A20, 'A21': A21, 'A22': A22, 'A23': A23, 'B2': B2, 'A30': A30, 'A31': A31, 'A32': A32, 'A33': A33, 'B3': B3},
+    }

@@ -2,13 +2,34 @@
 import numpy
 
 
-def plant_paper(L, m, M, y_m, b, g, I_c, h, theta, theta_dot, y, y_dot, u_c, tau):
-    M11 = 1 + 0.0 * theta
-    M12 = -L*M/(L**2*M + L**2*m + m*y_m**2) + 0.0 * theta
-    M21 = 0 + 0.0 * theta
-    M22 = 1 + 0.0 * theta
-    f1 = L*M*g*theta/(L**2*M + L**2*m + m*y_m**2) + L*g*m*theta/(L**2*M + L**2*m + m*y_m**2) + M*g*y/(L**2*M + L**2*m + m*y_m**2) - g*m*y_m/(L**2*M + L**2*m + m*y_m**2) + tau/(L**2*M + m*(L**2 + y_m**2)) + 0.0 * theta
-    f2 = -b*y_dot/M + u_c/M + 0.0 * theta
-    T = 0 + 0.0 * theta
-    V = 0 + 0.0 * theta
-    return M11, M12, M21, M22, f1, f2, T, V
+def plant_paper(*, L, m, M, y_m, b, g, I_c, h):
+    """The paper plant of one robot (numbers or per-run arrays)."""
+    d_c0 = L**2
+    d_c1 = (M*d_c0 + d_c0*m + m*y_m**2)**(-1.0)
+    d_c2 = M*d_c1
+    d_c3 = L*d_c2
+    d_c4 = d_c1*g*m
+    d_c5 = M**(-1.0)
+    d_r0 = -d_c3
+    d_r1 = d_c1
+    d_r2 = L*d_c4 + d_c3*g
+    d_r3 = d_c2*g
+    d_r4 = -d_c4*y_m
+    d_r5 = d_c5
+    d_r6 = -b*d_c5
+
+    def dynamics(theta, theta_dot, y, y_dot, u_c, tau):
+        d_M11 = 1
+        d_M12 = d_r0
+        d_M21 = 0
+        d_M22 = 1
+        d_f1 = d_r1*tau + d_r2*theta + d_r3*y + d_r4
+        d_f2 = d_r5*u_c + d_r6*y_dot
+        return d_M11, d_M12, d_M21, d_M22, d_f1, d_f2
+
+    def energy(theta, theta_dot, y, y_dot):
+        e_T = 0
+        e_V = 0
+        return e_T, e_V
+
+    return dynamics, energy

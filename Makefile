@@ -55,6 +55,7 @@ demo: setup
 	@for design in paper ankle-assist; do \
 	  $(BALANCE) firmware --params $(PARAMS) --design $$design; \
 	  $(BALANCE) pil --params $(PARAMS) --design $$design --json; \
+	  $(BALANCE) hil --params $(PARAMS) --design $$design --json; \
 	done
 
 # Flash the flight image to an STM32F405 board on an ST-Link (openocd, or st-flash).

@@ -41,7 +41,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_firmware(args: argparse.Namespace) -> int:
-    from codegen.firmware import board_file, build, tool
+    from codegen.firmware import DEFAULT_TARGET, board_file, build, tool
     from codegen.generate import folder as output_folder
     from derive.params import load
 
@@ -54,10 +54,22 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     for path in _param_files(args):
         rel = output_folder(load(path).stem, design)
         folder = generated_folder(path, design) if args.params else GENERATED_DIR / rel
-        image = build(folder, (args.out or BUILD_DIR) / design / rel.name, board=board)
+        out = (args.out or BUILD_DIR) / design / rel.name
+        if args.target != DEFAULT_TARGET:
+            out = out / args.target
+        image = build(folder, out, "flight", args.target, board=board)
         print(f"{image.elf}: text {image.text} data {image.data} bss {image.bss} "
               f"(+ {image.bin.name}, {image.hex.name})")
     return 0
+
+
+def add_target(p: argparse.ArgumentParser) -> None:
+    """--target, for firmware, pil and hil."""
+    from codegen.firmware import DEFAULT_TARGET, TARGETS
+
+    p.add_argument("--target", choices=TARGETS, default=DEFAULT_TARGET,
+                   help=f"processor and QEMU machine (default {DEFAULT_TARGET}): "
+                        + ", ".join(f"{k} ({t.machine})" for k, t in TARGETS.items()))
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
@@ -79,3 +91,4 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--board", type=Path, default=BOARD_FILE,
                    help="your board file (HAL); written from the starting point if missing "
                         "(default board/hal_board.c)")
+    add_target(p)

@@ -153,6 +153,50 @@ def code_table(progress: Callable[[str], None]) -> str:
                   rows)
 
 
+def target_table(progress: Callable[[str], None]) -> str:
+    """PIL of ankle-assist (scenario 1) on every target; the period share assumes one
+    instruction per cycle, a lower bound (soft-float calls and flash wait states add cycles)."""
+    from codegen.firmware import TARGETS
+    from sim.pil import pil
+
+    folder = _folder("ankle-assist", "scenario1")
+    y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
+    rows = []
+    for name, t in TARGETS.items():
+        progress(f"report: PIL on {name}")
+        with tempfile.TemporaryDirectory(prefix="balance-report-pil-") as tmp:
+            r = pil(folder, y_eq, Path(tmp), target_name=name)
+        share = r["instructions_per_step"] / (t.usual_clock_hz * 0.01)
+        rows.append([name, t.machine, r["instructions_per_step"], r["controller_flash_bytes"],
+                     r["text"], r["data"] + r["bss"], f"{t.usual_clock_hz / 1e6:g} MHz",
+                     f"{100 * share:.2g} %", r["bit_exact_vs_host"]])
+    return _table(["target", "QEMU machine", "instructions/step", "controller flash (B)",
+                   "flight image flash (B)", "static RAM (B)", "usual clock",
+                   "share of a 100 Hz period", "PIL bit-exact with host"], rows)
+
+
+def hil_table(progress: Callable[[str], None]) -> str:
+    """`balance hil` for paper and ankle-assist on every scenario, default target."""
+    from derive.params import load
+    from sim.hil import hil
+    from sim.simulate import Setup
+
+    rows = []
+    for path in shipped_params():
+        for design in ("paper", "ankle-assist"):
+            progress(f"report: HIL, {path.stem}, {design}")
+            setup = Setup(params=load(path), generated=_folder(design, path.stem))
+            with tempfile.TemporaryDirectory(prefix="balance-report-hil-") as tmp:
+                r = hil(setup, Path(tmp))
+            rows.append([path.stem, design, "falls" if r["fell"] else "stands", r["t_fall"],
+                         r["sim_t_fall"], r["theta_final"], r["settling_time"], r["steps"],
+                         r["max_abs_diff_vs_sim"], r["instructions_per_step"]])
+    return _table(["scenario", "design", "10 s from 2 degrees", "t_fall (s)",
+                   "t_fall in balance simulate (s)", "theta at the end (rad)", "settling (s)",
+                   "steps", "max abs theta diff vs simulate (rad)", "M4F instructions/step"],
+                  rows)
+
+
 def misra_table(progress: Callable[[str], None]) -> str:
     """The deviation record: each rule cppcheck's misra addon still reports, summed over the
     twelve generated C folders (tests/codegen/test_misra.py checks every one)."""
@@ -310,6 +354,8 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
                                         [r[1:] for r in loop_rows if r[0] == "scenario1"]),
         "code": code_table(progress),
         "misra": misra_table(progress),
+        "targets": target_table(progress),
+        "hil": hil_table(progress),
         "margins": margins_table(progress),
         "robustness": robustness_table(progress),
         "noise": noise_table(noise_record(long, progress)),
@@ -330,6 +376,9 @@ TITLES = {
                    "the paper's ideal construction in the cascade)",
     "closed-loop-scenario1": "Closed loop, scenario 1",
     "code": "Generated code, scenario 1 (`balance pil`, `balance sil`)",
+    "targets": "Target processors, ankle-assist, scenario 1 (`balance pil --target`)",
+    "hil": "Hardware in the loop: the flight image under QEMU balancing the simulated robot "
+           "(`balance hil`)",
     "misra": "MISRA C:2012, cppcheck's misra addon on the generated C: the deviation record",
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
     "robustness": "Robustness (`balance sweep --report`)",

@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+from balance.codegen_commands import add_target
 from balance.progress import progress_printer
 from codegen.generate import generated_folder
 from codegen.paths import BUILD_DIR, shipped_params
@@ -253,8 +254,24 @@ def cmd_pil(args: argparse.Namespace) -> int:
 
     folder = generated_folder(args.params, args.design)
     y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
-    result = pil(folder, y_eq, BUILD_DIR / args.design / folder.name / "pil")
+    result = pil(folder, y_eq, BUILD_DIR / args.design / folder.name / "pil" / args.target,
+                 target_name=args.target)
     _emit(result, args.json)
+    return 0
+
+
+def cmd_hil(args: argparse.Namespace) -> int:
+    from derive.params import load
+    from sim.hil import hil
+    from sim.simulate import Setup
+
+    _check_options(args)
+    setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
+                  duration=args.duration, theta0_deg=args.theta0)
+    folder = setup.generated.name
+    result = hil(setup, BUILD_DIR / args.design / folder / "hil" / args.target, args.target)
+    _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
+           "theta0_deg": args.theta0, **result}, args.json)
     return 0
 
 
@@ -302,9 +319,20 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--paper", action="store_true",
                    help="also the paper's Figs. 6-13 reproduced, beside the derived robot")
 
-    p = add(sub, "pil", cmd_pil, "run the controller on the Cortex-M4F under QEMU vs the host build")
+    p = add(sub, "pil", cmd_pil, "run the controller on a target processor under QEMU vs the "
+            "host build")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
     p.add_argument("--design", choices=DESIGNS, default="paper")
+    add_target(p)
+    p.add_argument("--json", action="store_true")
+
+    p = add(sub, "hil", cmd_hil, "close the loop with the flight image under QEMU: the "
+            "simulated robot (derived plant, [hardware]) in lockstep with the board")
+    p.add_argument("--params", type=Path, required=True)
+    p.add_argument("--design", choices=DESIGNS, default="ankle-assist")
+    add_target(p)
+    p.add_argument("--duration", type=float, default=10.0, help="s")
+    p.add_argument("--theta0", type=float, default=2.0, help="initial tilt, degrees (default 2)")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "recoverable", cmd_recoverable,

@@ -1,22 +1,55 @@
-"""Cross-compile generated/<stem>/firmware with Debian's arm-none-eabi toolchain.
+"""Cross-compile a generated controller with Debian's arm-none-eabi toolchain.
 
-Two images: the flight image (SysTick control loop, HAL) and the processor-in-the-loop
-image (semihosting file I/O). Outputs ELF, .bin and .hex into the build folder.
+Three images, each source compiled to its own object file and linked with the target's
+linker script:
+- flight: start-up, main.c's SysTick loop, balance.o and the user's board file (the HAL);
+- hil: the same objects and script with the simulation board file hal_sim.c instead;
+- pil: start-up, balance.o and pil_main.c (semihosting file I/O, no HAL).
+Outputs ELF, .bin and .hex into the build folder.
 """
 
 from __future__ import annotations
 
 import re
 import shutil
+import string
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 from derive.errors import ToolchainMissing, ToolFailure, UserError
 
+
+@dataclass(frozen=True)
+class Target:
+    """A processor the images are built for, and the QEMU machine that boots it."""
+
+    cflags: tuple[str, ...]
+    machine: str             # qemu-system-arm -M
+    flash: tuple[int, int]   # origin, length (bytes)
+    ram: tuple[int, int]
+    systick_hz: int          # the emulated part's SysTick clock (the HIL board file's tick)
+    usual_clock_hz: int      # a usual core clock of such a part (the README's target table)
+    part: str
+
+
+_K = 1024
 TARGETS = {
-    "cortex-m4f": ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"],
+    "cortex-m4f": Target(("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"),
+                         "netduinoplus2", (0x08000000, 1024 * _K), (0x20000000, 128 * _K),
+                         168_000_000, 168_000_000, "STM32F405 (netduinoplus2)"),
+    "cortex-m7": Target(("-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-sp-d16", "-mfloat-abi=hard"),
+                        "mps2-an500", (0x00000000, 4096 * _K), (0x20000000, 4096 * _K),
+                        25_000_000, 216_000_000, "Cortex-M7 (MPS2 AN500; an STM32F7 runs 216 MHz)"),
+    "cortex-m3": Target(("-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft"),
+                        "mps2-an385", (0x00000000, 4096 * _K), (0x20000000, 4096 * _K),
+                        25_000_000, 72_000_000, "Cortex-M3 (MPS2 AN385; an STM32F103 runs 72 MHz)"),
+    "cortex-m0": Target(("-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft"),
+                        "microbit", (0x00000000, 256 * _K), (0x20000000, 16 * _K),
+                        16_000_000, 16_000_000, "nRF51822 (micro:bit)"),
 }
+DEFAULT_TARGET = "cortex-m4f"
+IMAGES = ("flight", "hil", "pil")
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
           "-ffunction-sections", "-fdata-sections", "-ffp-contract=off"]
 
@@ -29,7 +62,13 @@ class Image:
     text: int
     data: int
     bss: int
-    controller: Path  # balance.o, the generated controller's object file
+    objects: dict[str, Path]  # source name -> its object file (balance.c -> balance.o)
+    target: str
+
+    @property
+    def controller(self) -> Path:
+        """balance.o, the generated controller's object file."""
+        return self.objects["balance.c"]
 
 
 def tool(name: str) -> str:
@@ -55,6 +94,7 @@ def size(elf: Path) -> tuple[int, int, int]:
 
 FIRMWARE_SRC = Path(__file__).parent / "firmware_src"  # start-up, linker script, HAL, main loops
 BOARD_START = FIRMWARE_SRC / "hal_board.c"            # the starting point of a user's board file
+BOARD_SIM = FIRMWARE_SRC / "hal_sim.c"                # the HIL board file: the robot on the host
 
 
 def board_file(path: Path) -> tuple[Path, bool]:
@@ -70,41 +110,73 @@ def board_file(path: Path) -> tuple[Path, bool]:
     return path, True
 
 
-def build(generated: Path, out: Path, pil: bool = False, target: str = "cortex-m4f",
+def target(name: str) -> Target:
+    if name not in TARGETS:
+        raise UserError(f"--target: unknown target {name!r}; expected one of {', '.join(TARGETS)}")
+    return TARGETS[name]
+
+
+def linker_script(t: Target, out: Path) -> Path:
+    """firmware_src/linker.ld.in with the target's memory filled in."""
+    text = string.Template((FIRMWARE_SRC / "linker.ld.in").read_text()).substitute(
+        flash_origin=hex(t.flash[0]), flash_length=hex(t.flash[1]), ram_origin=hex(t.ram[0]),
+        ram_length=hex(t.ram[1]), part=t.part)
+    path = out / "linker.ld"
+    path.write_text(text)
+    return path
+
+
+def _sources(generated: Path, image: str, board: Path) -> list[Path]:
+    c = generated / "c" / "balance.c"
+    return {"flight": [FIRMWARE_SRC / "startup.c", FIRMWARE_SRC / "main.c", c, board],
+            "hil": [FIRMWARE_SRC / "startup.c", FIRMWARE_SRC / "main.c", c, BOARD_SIM],
+            "pil": [FIRMWARE_SRC / "startup.c", c, FIRMWARE_SRC / "pil_main.c"]}[image]
+
+
+def build(generated: Path, out: Path, image: str = "flight", target_name: str = DEFAULT_TARGET,
           board: Path = BOARD_START) -> Image:
-    """The flight image (main.c's SysTick loop with `board` as the HAL) or the PIL image, from
-    the generated c/ and the toolchain's firmware_src/."""
-    c = generated / "c"
+    """One image (IMAGES) of the controller in `generated` for a target, into `out`."""
+    t = target(target_name)
     out.mkdir(parents=True, exist_ok=True)
-    name = "pil" if pil else "balance"
-    sources = [FIRMWARE_SRC / "startup.c", c / "balance.c"]
-    if pil:
-        sources.append(FIRMWARE_SRC / "pil_main.c")
-        link = ["-DBALANCE_SEMIHOSTING", "--specs=rdimon.specs", "-Wl,--start-group", "-lc",
-                "-lrdimon", "-lm", "-Wl,--end-group"]
+    name = {"flight": "balance", "hil": "hil", "pil": "pil"}[image]
+    defines = [f"-DBALANCE_CORE_CLOCK_HZ={t.systick_hz}u"]
+    if image == "pil":
+        defines.append("-DBALANCE_SEMIHOSTING")
+        link = ["--specs=rdimon.specs", "-Wl,--start-group", "-lc", "-lrdimon", "-lm",
+                "-Wl,--end-group"]
     else:
-        sources += [FIRMWARE_SRC / "main.c", board]
         link = ["--specs=nano.specs", "-lm"]
+    objects: dict[str, Path] = {}
+    for source in _sources(generated, image, board):
+        obj = out / f"{source.stem}.o"
+        _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, "-I", str(generated / "c"), "-I",
+              str(FIRMWARE_SRC), "-c", str(source), "-o", str(obj)])
+        objects[source.name] = obj
     elf = out / f"{name}.elf"
-    controller = out / "balance.o"
-    _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-c", str(c / "balance.c"), "-o", str(controller)])
-    sources[sources.index(c / "balance.c")] = controller
-    _run([tool("gcc"), *TARGETS[target], *CFLAGS, "-nostartfiles", "-I", str(c), "-I",
-          str(FIRMWARE_SRC), "-T", str(FIRMWARE_SRC / "linker.ld"), "-Wl,--gc-sections",
-          f"-Wl,-Map={out / name}.map", *map(str, sources), *link, "-o", str(elf)])
+    _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T", str(linker_script(t, out)),
+          "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map", *map(str, objects.values()),
+          *link, "-o", str(elf)])
     _run([tool("objcopy"), "-O", "binary", str(elf), str(out / f"{name}.bin")])
     _run([tool("objcopy"), "-O", "ihex", str(elf), str(out / f"{name}.hex")])
     text, data, bss = size(elf)
-    return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, controller)
+    return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, objects,
+                 target_name)
 
 
 def symbols(elf: Path) -> dict[str, tuple[int, int]]:
-    """name -> (address, size) of every function symbol."""
+    """name -> (address, size) of every code symbol, weak ones included (libgcc's soft-float
+    entry points are weak aliases); a symbol without a size runs to the next one."""
+    rows = [line.split() for line in
+            _run([tool("nm"), "-S", "-n", "--defined-only", str(elf)]).splitlines()]
+    code = [(int(r[0], 16), int(r[1], 16) if len(r) == 4 else None, r[-1]) for r in rows
+            if len(r) in (3, 4) and r[-2] in "tTwW"]
+    addresses = sorted({address for address, _, _ in code})
     table = {}
-    for line in _run([tool("nm"), "-S", "--defined-only", str(elf)]).splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[2] in "tT":
-            table[parts[3]] = (int(parts[0], 16), int(parts[1], 16))
+    for address, length, name in code:
+        if length is None:
+            later = [a for a in addresses if a > address]
+            length = (later[0] - address) if later else 0
+        table[name] = (address, length)
     return table
 
 
@@ -127,6 +199,17 @@ def controller_functions(image: Image) -> dict[str, tuple[int, int]]:
                                                       bodies.get(name, ""))
                       if callee in table and callee not in found]
     return {name: table[name] for name in sorted(found)}
+
+
+def code_bytes(functions: dict[str, tuple[int, int]]) -> int:
+    """Bytes covered by the functions' address ranges (aliases and fall-through entry points
+    such as __aeabi_fsub into __addsf3 overlap: counted once)."""
+    total, reached = 0, -1
+    for start, length in sorted(((a & ~1, n) for a, n in functions.values())):
+        end = start + length
+        total += max(0, end - max(start, reached))
+        reached = max(reached, end)
+    return total
 
 
 def double_precision_routines(elf: Path) -> list[str]:

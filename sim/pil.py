@@ -1,5 +1,6 @@
-"""Processor in the loop: the generated controller on the Cortex-M4F instruction set under
-QEMU (netduinoplus2, an STM32F405 machine), against the same C built for the host."""
+"""Processor in the loop: the generated controller on a target's instruction set under QEMU
+(codegen/firmware.py TARGETS: the Cortex-M4F of the netduinoplus2 by default), against the
+same C built for the host."""
 
 from __future__ import annotations
 
@@ -10,14 +11,22 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.firmware import Image, build, controller_functions, double_precision_routines
+from codegen.firmware import (
+    DEFAULT_TARGET,
+    Image,
+    build,
+    code_bytes,
+    controller_functions,
+    double_precision_routines,
+    target,
+)
 from derive.controller import OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolchainMissing, ToolFailure
 from sim.controllers import CController, python_controller
 from sim.sil import VALUES, input_sequence, run
 
-QEMU = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-        "-serial", "none", "-semihosting-config", "enable=on,target=native"]
+QEMU_OPTIONS = ["-nographic", "-monitor", "none", "-serial", "none", "-semihosting-config",
+                "enable=on,target=native"]
 TIMEOUT_S = 60
 # pil_main.c writes balance_output_t as it lies in memory: float32 and uint32 fields, no padding
 OUTPUT_DTYPE = np.dtype([(name, "<f4" if kind == "real" else "<u4") for name, kind, *_ in OUTPUTS])
@@ -35,9 +44,15 @@ def qemu() -> str:
     return path
 
 
-def _run_qemu(elf: Path, workdir: Path, extra: list[str]) -> None:
+def qemu_command(image: Image, extra: list[str]) -> list[str]:
+    return [qemu(), "-M", target(image.target).machine, *QEMU_OPTIONS, "-kernel", str(image.elf),
+            *extra]
+
+
+def _run_qemu(image: Image, workdir: Path, extra: list[str]) -> None:
+    elf = image.elf
     try:
-        done = subprocess.run([qemu(), *QEMU[1:], "-kernel", str(elf), *extra], cwd=workdir,
+        done = subprocess.run(qemu_command(image, extra), cwd=workdir,
                               capture_output=True, text=True, timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired:
         raise PilFailure(f"{elf.name}: no exit within {TIMEOUT_S} s under QEMU (hang)") from None
@@ -46,9 +61,9 @@ def _run_qemu(elf: Path, workdir: Path, extra: list[str]) -> None:
                          f" {done.stderr.strip()[:300]}")
 
 
-def run_on_target(elf: Path, inputs: np.ndarray, workdir: Path) -> np.ndarray:
+def run_on_target(image: Image, inputs: np.ndarray, workdir: Path) -> np.ndarray:
     inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
-    _run_qemu(elf, workdir, [])
+    _run_qemu(image, workdir, [])
     rows = np.fromfile(workdir / "pil_out.bin", dtype=OUTPUT_DTYPE)
     return np.column_stack([rows[name].astype(np.float64) for name in OUTPUT_NAMES])
 
@@ -60,7 +75,7 @@ def instructions_per_step(image: Image, inputs: np.ndarray, workdir: Path) -> fl
                       for addr, size in controller_functions(image).values())
     inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
     log = workdir / "exec.log"
-    _run_qemu(image.elf, workdir, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
+    _run_qemu(image, workdir, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
                              "-D", str(log)])
     with log.open() as fh:
         executed = sum(1 for line in fh if line.startswith("Trace"))
@@ -68,22 +83,23 @@ def instructions_per_step(image: Image, inputs: np.ndarray, workdir: Path) -> fl
 
 
 def pil(generated: Path, y_eq: float, build_dir: Path | None = None,
-        duration: float = 10.0) -> dict[str, object]:
+        duration: float = 10.0, target_name: str = DEFAULT_TARGET) -> dict[str, object]:
     build_dir = build_dir or Path(tempfile.mkdtemp(prefix="balance-pil-"))
-    image = build(generated, build_dir, pil=True)
-    flight = build(generated, build_dir / "flight", pil=False)
+    image = build(generated, build_dir, "pil", target_name)
+    flight = build(generated, build_dir / "flight", "flight", target_name)
     inputs = input_sequence(y_eq, duration)
     with tempfile.TemporaryDirectory(prefix="qemu-") as tmp:
-        target = run_on_target(image.elf, inputs, Path(tmp))
+        on_target = run_on_target(image, inputs, Path(tmp))
         count = instructions_per_step(image, inputs[:100], Path(tmp))
     host = run(CController(generated, double=False), inputs.astype(np.float32))
     py = run(python_controller(generated), inputs.astype(np.float32).astype(np.float64))
-    controller_flash = sum(size for _, size in controller_functions(flight).values())
+    controller_flash = code_bytes(controller_functions(flight))
     return {
-        "max_abs_diff_vs_host": float(np.abs(target - host).max()),
-        "max_abs_diff_vs_python": float(np.abs(target[:, VALUES] - py[:, VALUES]).max()),
-        "bit_exact_vs_host": bool(np.array_equal(target, host)),
+        "max_abs_diff_vs_host": float(np.abs(on_target - host).max()),
+        "max_abs_diff_vs_python": float(np.abs(on_target[:, VALUES] - py[:, VALUES]).max()),
+        "bit_exact_vs_host": bool(np.array_equal(on_target, host)),
         "instructions_per_step": count, "steps": int(len(inputs)),
+        "target": target_name, "machine": target(target_name).machine,
         "elf": str(flight.elf), "text": flight.text, "data": flight.data, "bss": flight.bss,
         "controller_flash_bytes": controller_flash,
         "state_bytes": 4 * len(python_controller(generated).state()),

@@ -57,6 +57,7 @@ class Setup:
     pushes: np.ndarray | None = None  # (runs, 3): time s, duration s, force N on the body
     hardware: Hardware | None = None  # None: the parameter file's [hardware] (or its defaults)
     run_seeds: np.ndarray | None = None  # per-run noise streams (default: the run's index)
+    external: object | None = None  # a controller outside this process (sim/hil.py), one run
 
 
 @dataclass
@@ -86,6 +87,8 @@ def _robot(setup: Setup) -> dict[str, np.ndarray]:
 
 
 def _controller(setup: Setup):  # noqa: ANN202
+    if setup.external is not None:
+        return setup.external
     if setup.controller == "python":
         return python_controller(setup.generated, setup.runs)
     if setup.runs != 1:
@@ -114,7 +117,7 @@ class _ScalarAsVector:
 
 
 def _gains(ctrl) -> np.ndarray:  # noqa: ANN001
-    if isinstance(ctrl, _ScalarAsVector):
+    if hasattr(ctrl, "gains"):
         return ctrl.gains()
     return np.column_stack([np.broadcast_to(getattr(ctrl, k), (ctrl.n,))
                             for k in ("k_x1", "k_x2", "k_r")])

@@ -24,8 +24,10 @@ int main(void)
             __asm volatile("wfi");
         }
         done = ticks;
-        const balance_input_t in = {hal_imu_tilt_rad(), hal_cart_position_m(),
-                                    hal_cart_velocity_m_s()};
+        balance_input_t in; /* one statement each: the sensors are read in this order */
+        in.theta = hal_imu_tilt_rad();
+        in.y = hal_cart_position_m();
+        in.y_dot = hal_cart_velocity_m_s();
         balance_output_t out;
         balance_step(&state, &in, &out);
         hal_motor_force_n(out.u_c);

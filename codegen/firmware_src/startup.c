@@ -1,5 +1,6 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design; compiled with the generated c/balance.c. */
-/* Cortex-M4F start-up: vector table, FPU enable, .data copy, .bss zero, then main(). */
+/* Cortex-M start-up: vector table, FPU enable (where there is one), .data copy, .bss zero,
+ * then main(). */
 #include <stdint.h>
 
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
@@ -28,8 +29,10 @@ void (*const vector_table[16])(void) = {
 
 void Reset_Handler(void)
 {
+#if defined(__ARM_FP)
     SCB_CPACR |= (0xFu << 20); /* CP10, CP11 full access: before any float instruction */
     __asm volatile("dsb\n\tisb" ::: "memory");
+#endif
     uint32_t *src = &_sidata;
     for (uint32_t *dst = &_sdata; dst < &_edata;) {
         *dst++ = *src++;

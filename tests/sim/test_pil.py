@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.firmware import build, double_precision_routines
+from codegen.firmware import TARGETS, build, controller_functions, double_precision_routines
 from sim.pil import PilFailure, _run_qemu, pil
 
 from ..conftest import REPO
@@ -53,16 +53,57 @@ def test_every_scenario_flight_image_builds(tmp_path):
 
 
 def test_a_failing_image_ends_with_a_status_not_a_hang(tmp_path):
-    image = build(GENERATED, tmp_path, pil=True)
+    image = build(GENERATED, tmp_path, "pil")
     with tempfile.TemporaryDirectory() as empty, pytest.raises(PilFailure, match="exit status"):
-        _run_qemu(image.elf, Path(empty), [])  # no pil_in.bin: main returns 2
+        _run_qemu(image, Path(empty), [])  # no pil_in.bin: main returns 2
 
 
 def test_instruction_count_is_repeatable(report, tmp_path):
     from sim.pil import instructions_per_step
     from sim.sil import input_sequence
 
-    image = build(REPO / "generated" / report["folder"], tmp_path, pil=True)
+    image = build(REPO / "generated" / report["folder"], tmp_path, "pil")
     again = instructions_per_step(image, input_sequence(0.10045)[:100], tmp_path)
     assert again == report["instructions_per_step"]
     assert np.isfinite(again)
+
+
+# Every target, ankle-assist scenario 1: the PIL output is bit-exact with the host build on
+# each (soft-float included), and the instructions per step count the routines balance_step
+# calls (on the 2 s input sequence). Measured about 262, 261, 4145 and 7950; the bounds are
+# those plus 5 %.
+TARGET_INSTRUCTIONS = {"cortex-m4f": 276, "cortex-m7": 275, "cortex-m3": 4350, "cortex-m0": 8350}
+ANKLE = REPO / "generated" / "ankle-assist" / "scenario1"
+
+
+@pytest.fixture(scope="module", params=list(TARGETS))
+def on_target(request, tmp_path_factory):
+    out = pil(ANKLE, 0.10045, tmp_path_factory.mktemp("pil"), duration=2.0,
+              target_name=request.param)
+    return {**out, "name": request.param}
+
+
+def test_targets_cover_the_issue():
+    assert set(TARGETS) == {"cortex-m4f", "cortex-m7", "cortex-m3", "cortex-m0"}
+    assert set(TARGET_INSTRUCTIONS) == set(TARGETS)
+
+
+def test_every_target_is_bit_exact_with_the_host(on_target):
+    assert on_target["bit_exact_vs_host"], on_target["name"]
+    assert on_target["machine"] == TARGETS[on_target["name"]].machine
+
+
+def test_every_target_counts_its_instructions(on_target):
+    assert 0 < on_target["instructions_per_step"] <= TARGET_INSTRUCTIONS[on_target["name"]]
+
+
+def test_no_target_links_double_precision_routines(on_target):
+    assert on_target["double_precision_routines"] == []
+
+
+def test_fpu_less_targets_count_their_soft_float_routines(tmp_path):
+    for name in ("cortex-m3", "cortex-m0"):
+        called = controller_functions(build(ANKLE, tmp_path / name, "flight", name))
+        assert {"__aeabi_fmul", "__aeabi_fcmplt"} <= set(called), name
+    assert set(controller_functions(build(ANKLE, tmp_path / "m4f", "flight"))) == {
+        "balance_step", "balance_init"}

@@ -147,7 +147,8 @@ def code_table(progress: Callable[[str], None]) -> str:
                      f"{target['text']} / {target['bss']}", target["bit_exact_vs_host"],
                      target["max_abs_diff_vs_python"], max(sil["max_rel_diff"].values()),
                      max(sil["max_ulp_vs_double"].values())])
-    return _table(["design", "ops/step", "M4F instructions/step (QEMU)", "controller flash (B)",
+    return _table(["design", "ops/step (native, after CSE)", "M4F instructions/step (QEMU)",
+                   "controller flash (B)",
                    "state (B)", "flight image text / bss (B)", "PIL bit-exact with host",
                    "PIL vs Python, max abs", "SIL C vs Python, max rel", "float vs double, max ULP"],
                   rows)

@@ -2,6 +2,7 @@
 simulator against solve_ivp, and the sweep's peak memory.
 
     .venv/bin/python bench/run.py [--runs 1000] [--ivp-runs 10] [--rss-runs 2000 10000]
+    .venv/bin/python bench/run.py --rss-only --rss-runs 10000 1000000   # memory only
 """
 
 from __future__ import annotations
@@ -57,14 +58,29 @@ def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
     return (time.perf_counter() - start) / runs
 
 
+def _rss(sizes: list[int]) -> None:
+    params = REPO / "params" / "scenario1.toml"
+    for n in sizes:
+        sweep = [*BALANCE, "sweep", "--params", str(params), "--design", "ankle-assist",
+                 "--runs", str(n), "--json"]
+        start = time.perf_counter()
+        rss = peak_rss_mib(sweep)
+        print(f"balance sweep --runs {n}: peak RSS {rss:.0f} MiB "
+              f"({time.perf_counter() - start:.0f} s)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--ivp-runs", type=int, default=10)
     ap.add_argument("--rss-runs", type=int, nargs="*", default=[2000, 10000],
                     help="sweep sizes whose peak RSS is measured (one process each)")
+    ap.add_argument("--rss-only", action="store_true", help="only the sweeps' peak memory")
     args = ap.parse_args()
     sys.path.insert(0, str(REPO))
+    if args.rss_only:
+        _rss(args.rss_runs)
+        return
     from derive.params import load
     from sim.simulate import Setup, simulate
 
@@ -77,10 +93,7 @@ def main() -> None:
           f"{wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
     print(f"balance report --check: {wall([*BALANCE, 'report', '--check']):.2f} s")
-    for n in args.rss_runs:
-        sweep = [*BALANCE, "sweep", "--params", str(params), "--design", "ankle-assist",
-                 "--runs", str(n), "--json"]
-        print(f"balance sweep --runs {n}: peak RSS {peak_rss_mib(sweep):.0f} MiB")
+    _rss(args.rss_runs)
     setup = Setup(params=load(params), generated=REPO / "generated" / "paper" / "scenario1",
                   plant="derived", loop="coupled", duration=10.0, runs=args.runs,
                   theta0=np.deg2rad(2.0 + 0.001 * np.arange(args.runs)))

@@ -61,3 +61,12 @@ def test_hil_cli_json_and_a_bad_target(tmp_path):
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     neg = subprocess.run([*cmd[:-3], "--duration", "-1"], capture_output=True, text=True, cwd=REPO)
     assert neg.returncode == 2 and len(neg.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("target", ["cortex-m7", "cortex-m3", "cortex-m0"])
+def test_the_loop_closes_on_every_target(tmp_path, target):
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                  duration=1.0)
+    r = hil(setup, tmp_path, target)
+    assert r["target"] == target and r["steps"] == 100 and not r["fell"]
+    assert r["max_abs_diff_vs_sim"] == 0.0

@@ -24,7 +24,6 @@ import numpy as np
 
 REAL, BOOL = "real", "bool"
 INLINE_LIMIT = 100  # characters: a longer single-use expression gets its own temporary
-STRUCTURAL = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST}
 _ARITHMETIC = {ca.OP_ADD: "add", ca.OP_SUB: "sub", ca.OP_MUL: "mul", ca.OP_DIV: "div",
                ca.OP_FMIN: "min", ca.OP_FMAX: "max"}
 _UNARY = {ca.OP_NEG: "neg", ca.OP_FABS: "fabs", ca.OP_SQRT: "sqrt"}
@@ -299,8 +298,3 @@ def _form(lang: Language, node: Node, text: dict[int, str]) -> str:
     if node.op == "iez":
         return lang.forms["iez"].format(c=a[0], a=a[1], zero=lang.literal(0.0))
     return lang.forms[node.op].format(a=a[0], b=a[1] if len(a) > 1 else "")
-
-
-def operation_count(fn: ca.Function) -> int:
-    """CasADi's own count of operations (before the native folding)."""
-    return sum(1 for k in range(fn.n_instructions()) if fn.instruction_id(k) not in STRUCTURAL)

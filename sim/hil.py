@@ -24,12 +24,18 @@ from pathlib import Path
 import numpy as np
 
 from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
+from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure
 from sim.pil import qemu_command
 from sim.simulate import Setup, simulate, summary
 
-SENSOR_FRAME = struct.Struct("<3f")     # theta, y, y_dot: what hal_sim.c reads
-ACTUATOR_FRAME = struct.Struct("<ffI")  # u_c, tau, status: what hal_sim.c writes
+# The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order, then the
+# commands main.c hands the HAL (u_c, tau) and the status word, all 32-bit little-endian.
+SENSOR_FIELDS = INPUT_NAMES
+ACTUATOR_FIELDS = ("u_c", "tau", "status")
+_CODES = {name: "f" if kind == "real" else "I" for name, kind, *_ in OUTPUTS}
+SENSOR_FRAME = struct.Struct("<" + "f" * len(SENSOR_FIELDS))
+ACTUATOR_FRAME = struct.Struct("<" + "".join(_CODES[name] for name in ACTUATOR_FIELDS))
 REPLY_TIMEOUT_S = 20.0
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 
@@ -40,7 +46,7 @@ class HilFailure(ToolFailure):
 
 class HilLink:
     """The image under QEMU as a controller of one run: step() sends a sensor frame and
-    returns the actuator frame (y_ref and v do not leave the board: NaN)."""
+    returns the outputs the actuator frame carries (the others do not leave the board: NaN)."""
 
     def __init__(self, image: Image, workdir: Path, count_instructions: bool = True) -> None:
         self.workdir = workdir
@@ -56,12 +62,12 @@ class HilLink:
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.steps = 0
 
-    def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
-        os.write(self.tx, SENSOR_FRAME.pack(float(theta[0]), float(y[0]), float(y_dot[0])))
-        u_c, tau, status = ACTUATOR_FRAME.unpack(self._read(ACTUATOR_FRAME.size))
+    def step(self, *inputs):  # noqa: ANN002, ANN201
+        os.write(self.tx, SENSOR_FRAME.pack(*(float(x[0]) for x in inputs)))
+        reply = dict(zip(ACTUATOR_FIELDS, ACTUATOR_FRAME.unpack(self._read(ACTUATOR_FRAME.size)),
+                         strict=True))
         self.steps += 1
-        nan = np.array([np.nan])
-        return np.array([u_c]), nan, nan, np.array([float(status)]), np.array([tau])
+        return tuple(np.array([float(reply.get(name, np.nan))]) for name in OUTPUT_NAMES)
 
     def gains(self) -> np.ndarray:
         return np.full((1, 3), np.nan)  # the adaptive gains stay on the board

@@ -65,8 +65,9 @@ def _chunks(runs: int) -> list[tuple[int, int]]:
 
 
 def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, object]:  # noqa: ANN001
-    """`runs` drawn runs, simulated CHUNK at a time (memory stays flat as runs grow); chunk c
-    draws its robots from a seed made of (seed, c), each run its noise from its global index."""
+    """`runs` drawn runs, simulated CHUNK at a time; chunk c draws its robots from a seed made
+    of (seed, c), each run its noise from its global index. Memory is one chunk's working set
+    plus 25 bytes a run for the exact percentiles (settling, travel, force and standing)."""
     ok, settle, travel, force = [], [], [], []
     reasons = dict.fromkeys(("theta", "cart_travel", "foot_tipping"), 0)
     for index, (start, n) in enumerate(_chunks(runs)):
@@ -77,10 +78,8 @@ def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, ob
         result = simulate(drawn)
         stood = ~result.fell
         ok.append(stood)
-        for i in np.flatnonzero(stood):
-            steady, band = steady_state(result.t, result.theta[:, i], drawn.theta0[i])
-            s = settling_time(result.t, result.theta[:, i], band, steady)
-            settle.append(np.nan if s is None else s)
+        settle.append(np.array([_settling(result, drawn, i) for i in np.flatnonzero(stood)],
+                               dtype=float))
         travel.append(np.abs(result.y - result.y[0]).max(axis=0))
         force.append(np.abs(result.u_c).max(axis=0))
         for why, count in _fall_reasons(result).items():
@@ -89,10 +88,16 @@ def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, ob
     return {"runs": runs, "success_rate": float(np.concatenate(ok).mean()),
             "spread": SPREAD, "theta0_deg_abs_range": list(THETA0_DEG), "theta0_sign": "random",
             "noise_theta_deg": setup.noise_theta_deg, "noise_y": setup.noise_y,
-            "settling_time": _pct(np.array(settle)),
+            "settling_time": _pct(np.concatenate(settle)),
             "peak_cart_travel": _pct(np.concatenate(travel)),
             "peak_force": _pct(np.concatenate(force)), "fall_reasons": reasons,
             "chunk": CHUNK}
+
+
+def _settling(result, drawn: Setup, i: int) -> float:  # noqa: ANN001
+    steady, band = steady_state(result.t, result.theta[:, i], drawn.theta0[i])
+    s = settling_time(result.t, result.theta[:, i], band, steady)
+    return np.nan if s is None else s
 
 
 def _batch(setup: Setup, kind: dict, runs: int, rng: np.random.Generator) -> Setup:

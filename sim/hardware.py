@@ -87,12 +87,28 @@ def quantise(y: np.ndarray, resolution: np.ndarray) -> np.ndarray:
     return np.where(resolution > 0, counts * resolution, y)
 
 
+class Lag:
+    """A first-order actuator or filter lag per run, slew-limited, with what depends on the
+    runs alone worked out once (the integrator asks for its rate four times a substep)."""
+
+    def __init__(self, lag: np.ndarray, rate_max: np.ndarray | float = np.inf) -> None:
+        self.lagged = np.asarray(lag) > 0
+        self.time_constant = np.where(self.lagged, lag, 1.0)
+        self.rate_max = rate_max
+        self.limited = bool(np.any(np.isfinite(rate_max)))
+
+    def rate(self, command: np.ndarray, applied: np.ndarray) -> np.ndarray:
+        """d(applied)/dt; 0 where the lag is 0 (the command is applied at the sample)."""
+        rate = np.where(self.lagged, (command - applied) / self.time_constant, 0.0)
+        if self.limited:
+            rate = np.minimum(np.maximum(rate, -self.rate_max), self.rate_max)
+        return rate
+
+
 def lag_rate(command: np.ndarray, applied: np.ndarray, lag: np.ndarray,
              rate_max: np.ndarray | float = np.inf) -> np.ndarray:
     """d(applied)/dt of a first-order lag, slew-limited; 0 where the lag is 0 (applied directly)."""
-    lagged = lag > 0
-    rate = np.where(lagged, (command - applied) / np.where(lagged, lag, 1.0), 0.0)
-    return np.clip(rate, -rate_max, rate_max)
+    return Lag(lag, rate_max).rate(command, applied)
 
 
 def direct(command: np.ndarray, applied: np.ndarray, lag: np.ndarray, hold: np.ndarray,

@@ -26,7 +26,7 @@ import numpy as np
 from derive.controller import OUTPUT_NAMES, STATUS_BIT
 from derive.params import Params
 from sim.controllers import CController, python_controller
-from sim.hardware import Hardware, coulomb, direct, lag_rate, quantise
+from sim.hardware import Hardware, Lag, coulomb, direct, quantise
 from sim.plant import ROBOT_KEYS, Plant, rk4
 
 FALL_DEG = 30.0  # a run has fallen past this tilt
@@ -284,18 +284,24 @@ def _cascade(setup: Setup, design: dict) -> Result:
     return rec.result(p.Ts, design["lambda"], hold_fallen=False)
 
 
+def _lags(hw: dict[str, np.ndarray]) -> tuple[Lag, Lag, Lag]:
+    """The cart's, the ankle's and the IMU filter's lags."""
+    return (Lag(hw["cart_lag"]), Lag(hw["ankle_lag"], hw["ankle_rate_max"]), Lag(hw["theta_lag"]))
+
+
 def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
                    commands: tuple[np.ndarray, np.ndarray], push: np.ndarray | float,
-                   disturbance: float | np.ndarray) -> np.ndarray:
+                   disturbance: float | np.ndarray, lags: tuple[Lag, Lag, Lag]) -> np.ndarray:
     """d/dt of [theta, theta_dot, y, y_dot, applied force, applied torque, IMU filter state]."""
     u_cmd, tau_cmd = commands
+    cart, ankle, imu = lags
     force = z[:, 4] - coulomb(z[:, 3], hw["cart_coulomb"]) + disturbance
-    return np.column_stack([
-        plant.coupled(z[:, :4], force, z[:, 5] + push),
-        lag_rate(u_cmd, z[:, 4], hw["cart_lag"]),
-        lag_rate(tau_cmd, z[:, 5], hw["ankle_lag"], hw["ankle_rate_max"]),
-        lag_rate(z[:, 0], z[:, 6], hw["theta_lag"]),
-    ])
+    out = np.empty_like(z)
+    out[:, :4] = plant.coupled(z[:, :4], force, z[:, 5] + push)
+    out[:, 4] = cart.rate(u_cmd, z[:, 4])
+    out[:, 5] = ankle.rate(tau_cmd, z[:, 5])
+    out[:, 6] = imu.rate(z[:, 0], z[:, 6])
+    return out
 
 
 def _coupled(setup: Setup, design: dict) -> Result:
@@ -313,6 +319,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
     sigma_theta = np.hypot(hw["theta_noise"], np.deg2rad(setup.noise_theta_deg))
     differenced = (hw["encoder_resolution"] > 0) | (setup.noise_y > 0)
     delay = hw["delay_steps"].astype(int)
+    lags = _lags(hw)
     commands = np.zeros((steps, 2, n))
     z = np.column_stack([x, np.zeros(n), np.zeros(n), x[:, 0]])  # + applied F, tau; IMU state
     y_prev = quantise(x[:, 2], hw["encoder_resolution"])
@@ -333,7 +340,8 @@ def _coupled(setup: Setup, design: dict) -> Result:
         z[:, 4] = direct(u_cmd, z[:, 4], hw["cart_lag"], hold)
         z[:, 5] = direct(tau_cmd, z[:, 5], hw["ankle_lag"], hold, hw["ankle_rate_max"])
         f = partial(_with_hardware, plant=plant, hw=hw, commands=(u_cmd, tau_cmd),
-                    push=_push_torque(setup, robot, k * p.Ts), disturbance=setup.disturbance)
+                    push=_push_torque(setup, robot, k * p.Ts), disturbance=setup.disturbance,
+                    lags=lags)
         dt = (hold / SUBSTEPS)[:, None]
         z_new, peak_tau = z, np.abs(z[:, 5])
         for _ in range(SUBSTEPS):

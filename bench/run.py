@@ -11,6 +11,7 @@ import argparse
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,8 @@ def peak_rss_mib(cmd: list[str]) -> float:
 
 
 def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
-    """The same coupled runs, each integrated on its own with solve_ivp between samples."""
+    """The same coupled runs (ideal hardware: the controller sees the state, its commands act
+    at once), each integrated on its own with solve_ivp between samples."""
     from scipy.integrate import solve_ivp
 
     from sim.controllers import python_controller
@@ -49,8 +51,9 @@ def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
         ctrl = python_controller(setup.generated)
         x = np.array([np.deg2rad(2.0 + 0.001 * i), 0.0, p.m * p.y_m / p.M, 0.0])
         for _ in range(int(round(setup.duration / p.Ts))):
-            u, *_ = ctrl.step(x[0], x[2], x[3])
-            sol = solve_ivp(lambda _t, s: plant.coupled(s[None, :], np.array([u]))[0],  # noqa: B023
+            u, _, _, _, tau = ctrl.step(x[0], x[2], x[3])
+            sol = solve_ivp(lambda _t, s: plant.coupled(s[None, :], np.array([u]),  # noqa: B023
+                                                        np.array([tau]))[0],  # noqa: B023
                             (0.0, p.Ts), x, rtol=1e-8, atol=1e-10)
             x = sol.y[:, -1]
             if abs(x[0]) > np.deg2rad(30.0):
@@ -76,15 +79,19 @@ def main() -> None:
     ap.add_argument("--rss-runs", type=int, nargs="*", default=[2000, 10000],
                     help="sweep sizes whose peak RSS is measured (one process each)")
     ap.add_argument("--rss-only", action="store_true", help="only the sweeps' peak memory")
+    ap.add_argument("--sim-only", action="store_true", help="only the simulator's speed")
     args = ap.parse_args()
     sys.path.insert(0, str(REPO))
     if args.rss_only:
         _rss(args.rss_runs)
         return
-    from derive.params import load
-    from sim.simulate import Setup, simulate
-
     params = REPO / "params" / "scenario1.toml"
+    if not args.sim_only:
+        _commands(params, args.rss_runs)
+    _simulator(params, args.runs, args.ivp_runs)
+
+
+def _commands(params: Path, rss_runs: list[int]) -> None:
     for name in ("paper", "corrected", "ankle-assist"):
         design_cmd = [*BALANCE, 'design', '--params', str(params), '--design', name, '--json']
         print(f"balance design --design {name} (a new process, the committed program): "
@@ -93,23 +100,37 @@ def main() -> None:
           f"{wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
     print(f"balance report --check: {wall([*BALANCE, 'report', '--check']):.2f} s")
-    _rss(args.rss_runs)
-    setup = Setup(params=load(params), generated=REPO / "generated" / "paper" / "scenario1",
-                  plant="derived", loop="coupled", duration=10.0, runs=args.runs,
-                  theta0=np.deg2rad(2.0 + 0.001 * np.arange(args.runs)))
-    start = time.perf_counter()
-    simulate(setup)
-    vec = time.perf_counter() - start
-    print(f"vectorised: {args.runs} coupled 10 s runs in {vec:.2f} s")
-    standing = Setup(params=load(params), generated=REPO / "generated" / "ankle-assist" / "scenario1",
-                     duration=10.0, runs=args.runs)
-    start = time.perf_counter()
-    simulate(standing)
-    print(f"vectorised, ankle-assist (no run falls): {args.runs} coupled 10 s runs in "
-          f"{time.perf_counter() - start:.2f} s")
-    per_run = one_by_one_solve_ivp(setup, args.ivp_runs)
-    print(f"solve_ivp one by one: {per_run:.3f} s per run (mean of {args.ivp_runs}; runs stop when "
-          f"they fall), {per_run * args.runs:.1f} s for {args.runs}; ratio {per_run * args.runs / vec:.1f}x")
+    _rss(rss_runs)
+
+
+def _simulator(params: Path, runs: int, ivp_runs: int) -> None:
+    from derive.params import load
+    from sim.hardware import Hardware
+    from sim.simulate import Setup, simulate
+
+    ankle = REPO / "generated" / "ankle-assist" / "scenario1"
+    simulate(Setup(params=load(params), generated=ankle, duration=0.1, runs=2))  # warm up
+    standing = Setup(params=load(params), generated=ankle, duration=10.0, runs=runs)
+    print(f"vectorised, ankle-assist, default hardware: {runs} coupled 10 s runs in "
+          f"{_median_wall(lambda: simulate(standing)):.2f} s (median of 3)")
+    ideal = replace(standing, hardware=Hardware.ideal(),
+                    theta0=np.deg2rad(2.0 + 0.001 * np.arange(runs)))
+    vec = _median_wall(lambda: simulate(ideal))
+    print(f"vectorised, ankle-assist, ideal hardware: {runs} coupled 10 s runs in "
+          f"{vec:.2f} s (median of 3)")
+    per_run = one_by_one_solve_ivp(ideal, ivp_runs)
+    print(f"solve_ivp one by one, the same runs: {per_run:.3f} s per run (mean of "
+          f"{ivp_runs}), {per_run * runs:.1f} s for {runs}; ratio "
+          f"{per_run * runs / vec:.0f}x")
+
+
+def _median_wall(run) -> float:  # noqa: ANN001
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
 
 
 if __name__ == "__main__":

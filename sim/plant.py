@@ -30,13 +30,18 @@ class Plant:
         """M11, M12, M21, M22, f1, f2 (a term of the robot alone may be a number)."""
         return self._dynamics(x[:, 0], x[:, 1], x[:, 2], x[:, 3], u, tau)
 
-    def coupled(self, x: np.ndarray, u: np.ndarray, tau: np.ndarray | float = 0.0) -> np.ndarray:
-        """The real closed loop: M(q) q_dd = f(q, q_dot, u, tau) for both coordinates."""
+    def coupled(self, x: np.ndarray, u: np.ndarray, tau: np.ndarray | float = 0.0,
+                out: np.ndarray | None = None) -> np.ndarray:
+        """The real closed loop: M(q) q_dd = f(q, q_dot, u, tau) for both coordinates; `out`
+        (n, 4 or more) receives d/dt of the four states in its first columns."""
         M11, M12, M21, M22, f1, f2 = self.terms(x, u, tau)
         det = M11 * M22 - M12 * M21
-        theta_dd = (M22 * f1 - M12 * f2) / det
-        y_dd = (M11 * f2 - M21 * f1) / det
-        return np.column_stack([x[:, 1], theta_dd, x[:, 3], y_dd])
+        out = np.empty((x.shape[0], 4)) if out is None else out
+        out[:, 0] = x[:, 1]
+        out[:, 1] = (M22 * f1 - M12 * f2) / det
+        out[:, 2] = x[:, 3]
+        out[:, 3] = (M11 * f2 - M21 * f1) / det
+        return out
 
     def cascade(self, x: np.ndarray, u: np.ndarray, y_ref: np.ndarray,
                 tau: np.ndarray | float = 0.0) -> np.ndarray:
@@ -65,9 +70,10 @@ class Plant:
         return np.broadcast_to(T + V, (len(x),))
 
 
-def rk4(f, x: np.ndarray, dt: float) -> np.ndarray:  # noqa: ANN001
+def rk4(f, x: np.ndarray, dt: float | np.ndarray) -> np.ndarray:  # noqa: ANN001
+    half = 0.5 * dt
     k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
+    k2 = f(x + half * k1)
+    k3 = f(x + half * k2)
     k4 = f(x + dt * k3)
     return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

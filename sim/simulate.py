@@ -297,7 +297,7 @@ def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
     cart, ankle, imu = lags
     force = z[:, 4] - coulomb(z[:, 3], hw["cart_coulomb"]) + disturbance
     out = np.empty_like(z)
-    out[:, :4] = plant.coupled(z[:, :4], force, z[:, 5] + push)
+    plant.coupled(z[:, :4], force, z[:, 5] + push, out=out)
     out[:, 4] = cart.rate(u_cmd, z[:, 4])
     out[:, 5] = ankle.rate(tau_cmd, z[:, 5])
     out[:, 6] = imu.rate(z[:, 0], z[:, 6])

@@ -11,7 +11,7 @@ from pathlib import Path
 from balance.codegen_commands import add_target
 from balance.progress import progress_printer
 from codegen.generate import generated_folder
-from codegen.paths import BUILD_DIR, shipped_params
+from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
 from derive.errors import UsageError
 from derive.params import check_scalar
 from derive.program import DESIGNS
@@ -269,7 +269,9 @@ def cmd_hil(args: argparse.Namespace) -> int:
     setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
                   duration=args.duration, theta0_deg=args.theta0)
     folder = setup.generated.name
-    result = hil(setup, BUILD_DIR / args.design / folder / "hil" / args.target, args.target)
+    board = BOARD_FILE if BOARD_FILE.exists() else None  # the flight image `make flash` writes
+    result = hil(setup, BUILD_DIR / args.design / folder / "hil" / args.target, args.target,
+                 board)
     _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
            "theta0_deg": args.theta0, **result}, args.json)
     return 0

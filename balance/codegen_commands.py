@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from codegen.generate import generated_folder
+from codegen.outputs import generated_folder
 from codegen.paths import BOARD_FILE, BUILD_DIR, GENERATED_DIR, shipped_params
 
 
@@ -42,7 +42,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_firmware(args: argparse.Namespace) -> int:
     from codegen.firmware import DEFAULT_TARGET, board_file, build, tool
-    from codegen.generate import folder as output_folder
+    from codegen.paths import folder as output_folder
     from derive.params import load
 
     design = args.design or "paper"

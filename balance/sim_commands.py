@@ -10,7 +10,7 @@ from pathlib import Path
 
 from balance.codegen_commands import add_target
 from balance.progress import progress_printer
-from codegen.generate import generated_folder
+from codegen.outputs import generated_folder
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
 from derive.errors import UsageError
 from derive.params import check_scalar

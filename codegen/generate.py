@@ -23,7 +23,7 @@ from types import ModuleType
 import jinja2
 
 from codegen.kernels import block_function
-from codegen.paths import GENERATED_DIR, PARAMS_DIR, REPO
+from codegen.paths import GENERATED_DIR, REPO, folder  # noqa: F401 (gen.folder in the tests)
 from codegen.printers import BOOL, C99, PYTHON, REAL, float32_text, print_function
 from derive import program
 from derive.controller import (
@@ -215,22 +215,6 @@ def write_tree(root: Path, files: dict[str, str]) -> None:
         path = root / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
-
-
-def folder(stem: str, design_name: str) -> Path:
-    """Where a design's output goes, relative to the output root."""
-    return Path(design_name) / stem
-
-
-def generated_folder(params: Path, design: str = "paper", out: Path | None = None) -> Path:
-    """The generated controller of a parameter file and design: the committed one for a file
-    in params/, else generated into `out` (a new temporary folder by default)."""
-    p = load(params)
-    committed = GENERATED_DIR / folder(p.stem, design)
-    if params.resolve().parent == PARAMS_DIR.resolve() and committed.exists():
-        return committed
-    out = out or Path(tempfile.mkdtemp(prefix="balance-gen-"))
-    return generate([params], out, (design,))[0]
 
 
 def generate(param_files: list[Path], out: Path, designs: tuple[str, ...] = DESIGNS,

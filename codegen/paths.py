@@ -13,3 +13,9 @@ BOARD_FILE = REPO / "board" / "hal_board.c"  # the user's HAL; never generated o
 
 def shipped_params() -> list[Path]:
     return sorted(PARAMS_DIR.glob("*.toml"))
+
+
+def folder(stem: str, design_name: str) -> Path:
+    """Where a design's output goes, relative to the output root."""
+    return Path(design_name) / stem
+

@@ -23,11 +23,21 @@ tau = -k1_a*theta), not a kick of -k2*K_e*X1.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 
-import sympy as sp
-
 from derive.design import Design
+
+
+class _Sympy:
+    """sympy, imported on first use: the I/O contract below needs none of it, so the
+    simulator and `balance design` import this module without paying for sympy."""
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(importlib.import_module("sympy"), name)
+
+
+sp = _Sympy()
 
 MRAC_STATE = ("x_m1", "x_m2", "k_x1", "k_x2", "k_r")
 RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
@@ -91,10 +101,22 @@ def _f(x: float) -> sp.Float:
     return sp.Float(x, 17)
 
 
-S = {name: sp.Symbol(name, real=True) for name in
-     ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref", "v_applied", "X1",
-      "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "adapting", "u_c_saturated",
-      *(f"d_{k}" for k in GAINS))}
+_SYMBOLS = ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref",
+            "v_applied", "X1", "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "adapting",
+            "u_c_saturated", *(f"d_{k}" for k in GAINS))
+
+
+class _Symbols(dict):
+    """The controller's real symbols by name, made when first asked for."""
+
+    def __missing__(self, name: str) -> object:
+        if name not in _SYMBOLS:
+            raise KeyError(name)
+        self[name] = sp.Symbol(name, real=True)
+        return self[name]
+
+
+S = _Symbols()
 
 
 def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:

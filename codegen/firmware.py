@@ -17,7 +17,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from derive.errors import ToolchainMissing, ToolFailure, UserError
+from derive.errors import ToolFailure, UserError, require_tool
 
 
 @dataclass(frozen=True)
@@ -72,11 +72,7 @@ class Image:
 
 
 def tool(name: str) -> str:
-    path = shutil.which(f"arm-none-eabi-{name}")
-    if path is None:
-        raise ToolchainMissing(f"arm-none-eabi-{name} not found: install gcc-arm-none-eabi and "
-                               "libnewlib-arm-none-eabi (make setup does)")
-    return path
+    return require_tool(f"arm-none-eabi-{name}", "gcc-arm-none-eabi and libnewlib-arm-none-eabi")
 
 
 def _run(cmd: list[str]) -> str:

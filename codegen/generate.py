@@ -41,7 +41,7 @@ from derive.controller import (
     state_names,
 )
 from derive.design import Design, design
-from derive.errors import ToolchainMissing, ToolFailure, UserError
+from derive.errors import ToolFailure, UserError, require_tool
 from derive.params import Params, load
 from derive.program import DESIGNS
 
@@ -257,11 +257,7 @@ class CompileError(ToolFailure):
 
 
 def host_compiler() -> str:
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        raise ToolchainMissing("gcc not found: install the Debian package gcc; generation "
-                               "compiles the C before it writes anything")
-    return gcc
+    return require_tool("gcc", "gcc", "generation compiles the C before it writes anything")
 
 
 def compile_check(c_dir: Path) -> None:

@@ -14,7 +14,7 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
-from derive.errors import ToolchainMissing, ToolFailure
+from derive.errors import ToolFailure, require_tool
 
 ADVISORY = frozenset({
     "1.2", "2.3", "2.4", "2.5", "2.6", "2.7", "4.2", "5.9", "8.7", "8.9", "8.11", "8.13",
@@ -32,11 +32,7 @@ _RULE = re.compile(r"\[misra-c2012-(\d+\.\d+)\]")
 
 
 def cppcheck() -> str:
-    path = shutil.which("cppcheck")
-    if path is None:
-        raise ToolchainMissing("cppcheck not found: install the Debian package cppcheck "
-                               "(make setup does)")
-    return path
+    return require_tool("cppcheck", "cppcheck")
 
 
 def violations(c_dir: Path) -> Counter[str]:

@@ -24,5 +24,15 @@ class ToolchainMissing(BalanceError):
     exit_code = 3
 
 
+def require_tool(name: str, packages: str, why: str = "make setup does") -> str:
+    """The path of a program on PATH, or ToolchainMissing naming the Debian packages."""
+    import shutil
+
+    path = shutil.which(name)
+    if path is None:
+        raise ToolchainMissing(f"{name} not found: install the Debian package {packages} ({why})")
+    return path
+
+
 class ToolFailure(BalanceError):
     """A tool ran and failed: the generated C does not compile, the target image faulted."""

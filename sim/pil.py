@@ -4,7 +4,6 @@ same C built for the host."""
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -21,7 +20,7 @@ from codegen.firmware import (
     target,
 )
 from derive.controller import OUTPUT_NAMES, OUTPUTS
-from derive.errors import ToolchainMissing, ToolFailure
+from derive.errors import ToolFailure, require_tool
 from sim.controllers import CController, python_controller
 from sim.sil import VALUES, input_sequence, run
 
@@ -37,11 +36,7 @@ class PilFailure(ToolFailure):
 
 
 def qemu() -> str:
-    path = shutil.which("qemu-system-arm")
-    if path is None:
-        raise ToolchainMissing("qemu-system-arm not found: install the Debian package "
-                               "qemu-system-arm (make setup does)")
-    return path
+    return require_tool("qemu-system-arm", "qemu-system-arm")
 
 
 def qemu_command(image: Image, extra: list[str]) -> list[str]:

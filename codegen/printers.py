@@ -194,8 +194,6 @@ def _select(g: Graph, x: int, y: int) -> int | None:
         negated = g.nodes[second.args[0]]
         if negated.op == "not" and negated.args[0] == first.args[0]:
             return g.add(Node("select", (first.args[0], first.args[1], second.args[1])))
-        if g.nodes[first.args[0]].op == "not" and g.nodes[first.args[0]].args[0] == second.args[0]:
-            return g.add(Node("select", (second.args[0], second.args[1], first.args[1])))
     return None
 
 

@@ -105,11 +105,6 @@ class Lag:
         return rate
 
 
-def lag_rate(command: np.ndarray, applied: np.ndarray, lag: np.ndarray,
-             rate_max: np.ndarray | float = np.inf) -> np.ndarray:
-    """d(applied)/dt of a first-order lag, slew-limited; 0 where the lag is 0 (applied directly)."""
-    return Lag(lag, rate_max).rate(command, applied)
-
 
 def direct(command: np.ndarray, applied: np.ndarray, lag: np.ndarray, hold: np.ndarray,
            rate_max: np.ndarray | float = np.inf) -> np.ndarray:

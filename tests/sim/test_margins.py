@@ -5,7 +5,7 @@ import sys
 import numpy as np
 
 from derive.params import load
-from sim.hardware import KEYS, Hardware, lag_rate, quantise
+from sim.hardware import KEYS, Hardware, Lag, quantise
 from sim.margins import SEARCH, margins
 from sim.simulate import Setup, simulate, summary
 
@@ -65,7 +65,7 @@ def test_delay_holds_the_command_back_by_whole_samples():
 def test_sensor_models():
     assert np.allclose(quantise(np.array([0.10004, 0.10006]), np.array([1e-4, 1e-4])), [0.1, 0.1001])
     assert quantise(np.array([0.123456]), np.array([0.0]))[0] == 0.123456
-    rate = lag_rate(np.array([1.0, 1.0]), np.array([0.0, 0.0]), np.array([0.02, 0.0]), 10.0)
+    rate = Lag(np.array([0.02, 0.0]), 10.0).rate(np.array([1.0, 1.0]), np.array([0.0, 0.0]))
     assert list(rate) == [10.0, 0.0]  # 1/0.02 = 50 N m/s, slew-limited to 10; no lag: direct
 
 

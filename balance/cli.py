@@ -11,7 +11,7 @@ from pathlib import Path
 
 from balance import codegen_commands, sim_commands
 from derive.errors import BalanceError
-from derive.program import DESIGNS
+from derive.program import DEFAULT_DESIGN, DESIGNS
 
 MODELS = ("paper", "derived")
 
@@ -45,7 +45,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     from derive.design import LEGACY_MODEL, design_json
     from derive.params import load
 
-    name = args.design or LEGACY_MODEL[args.model or "paper"]
+    name = args.design or (LEGACY_MODEL[args.model] if args.model else DEFAULT_DESIGN)
     result = design_json(load(args.params), name)
     if args.json:
         _print_json(result)
@@ -61,6 +61,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     from balance import report
     from balance.progress import progress_printer
 
+    if not args.check:
+        from balance.codegen_commands import checked_out_dir
+
+        checked_out_dir(report.REPO / args.out, "--out", args.out)
     files = report.build(args.long, progress_printer(), args.out)
     if args.check:
         diff = report.check(files)
@@ -112,7 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _add(sub, "design", cmd_design, "controller design numbers for one parameter file")
     p.add_argument("--params", required=True, type=Path)
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--design", choices=DESIGNS, help="paper (default), corrected, ankle-assist")
+    group.add_argument("--design", choices=DESIGNS,
+                       help=f"{DEFAULT_DESIGN} (default), paper, corrected")
     group.add_argument("--model", choices=MODELS,
                        help="older spelling: paper = --design paper, derived = --design corrected")
     p.add_argument("--json", action="store_true")

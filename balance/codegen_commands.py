@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from codegen.outputs import generated_folder
 from codegen.paths import BOARD_FILE, BUILD_DIR, GENERATED_DIR, shipped_params
+from derive.errors import UsageError
 
 
 def _param_files(args: argparse.Namespace) -> list[Path]:
@@ -41,26 +43,53 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_firmware(args: argparse.Namespace) -> int:
-    from codegen.firmware import DEFAULT_TARGET, board_file, build, tool
-    from codegen.paths import folder as output_folder
-    from derive.params import load
+    from codegen.firmware import DEFAULT_TARGET, board_status, build, init_board, tool
 
-    design = args.design or "paper"
+    if args.init_board:
+        print(f"wrote the starting point of your board file to {init_board(args.init_board)}: "
+              "fill in its FILL IN parts")
+        return 0
     tool("gcc")
-    board, written = board_file(args.board)
-    if written:
-        print(f"wrote the starting point of your board file to {board}: fill in its FILL IN parts",
-              file=sys.stderr)
+    board = args.board
+    state = board_status(board)
+    if state == "missing":
+        raise UsageError(f"--board {board}: no such board file; `balance firmware --init-board "
+                         f"{board}` writes the starting point")
+    if state != "filled in":
+        print(f"warning: {board} is {state}: this image reads no sensor and drives nothing "
+              "(balance flash refuses it)", file=sys.stderr)
+    out_root = checked_out_dir(args.out or BUILD_DIR, "--out")
     for path in _param_files(args):
-        rel = output_folder(load(path).stem, design)
-        folder = generated_folder(path, design) if args.params else GENERATED_DIR / rel
-        out = (args.out or BUILD_DIR) / design / rel.name
+        folder = generated_folder(path, args.design)
+        out = out_root / args.design / folder.name
         if args.target != DEFAULT_TARGET:
             out = out / args.target
         image = build(folder, out, "flight", args.target, board=board)
         print(f"{image.elf}: text {image.text} data {image.data} bss {image.bss} "
               f"(+ {image.bin.name}, {image.hex.name})")
     return 0
+
+
+def checked_out_dir(path: Path, option: str, shown: Path | None = None) -> Path:
+    """An output folder that exists or can be made, else one line and exit 2 (checked before
+    any work, so a long run never ends in a traceback at its last step)."""
+    shown = shown or path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {shown}: cannot write there ({exc.strerror})") from None
+    if not path.is_dir() or not os.access(path, os.W_OK):
+        raise UsageError(f"{option} {shown}: cannot write there (not a writable folder)")
+    return path
+
+
+def add_design(p: argparse.ArgumentParser) -> None:
+    """--design, defaulting to the design that holds the derived robot."""
+    from derive.program import DEFAULT_DESIGN, DESIGNS
+
+    others = ", ".join(d for d in DESIGNS if d != DEFAULT_DESIGN)
+    p.add_argument("--design", choices=DESIGNS, default=DEFAULT_DESIGN,
+                   help=f"{DEFAULT_DESIGN} (default: the design that holds the derived robot), {others}")
 
 
 def add_target(p: argparse.ArgumentParser) -> None:
@@ -86,9 +115,11 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
 
     p = add(sub, "firmware", cmd_firmware, "cross-compile the flight image for the actuator board")
     p.add_argument("--params", type=Path, nargs="+", action="extend")
-    p.add_argument("--design", choices=DESIGNS, help="paper (default), corrected, ankle-assist")
+    add_design(p)
     p.add_argument("--out", type=Path, help="build folder (default build/)")
     p.add_argument("--board", type=Path, default=BOARD_FILE,
-                   help="your board file (HAL); written from the starting point if missing "
-                        "(default board/hal_board.c)")
+                   help="your board file, the HAL (default board/hal_board.c)")
+    p.add_argument("--init-board", type=Path, metavar="FILE",
+                   help="write the starting point of a board file to FILE (never over an existing "
+                        "file) and stop")
     add_target(p)

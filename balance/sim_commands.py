@@ -8,7 +8,7 @@ import json
 import math
 from pathlib import Path
 
-from balance.codegen_commands import add_target
+from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
 from codegen.outputs import generated_folder
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
@@ -114,6 +114,8 @@ def _hardware_json(setup) -> dict[str, object]:  # noqa: ANN001
 def cmd_simulate(args: argparse.Namespace) -> int:
     from sim.simulate import series, simulate, summary
 
+    if args.plot:
+        checked_out_dir(args.plot, "--plot")
     setup = _setup(args)
     result = simulate(setup)
     out = {"params": str(args.params), "design": args.design, "plant": args.plant,
@@ -132,6 +134,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_figures(args: argparse.Namespace) -> int:
     _check_options(args)
+    checked_out_dir(args.out, "--out")
     from derive.params import load
     from sim.figures import plot_run
     from sim.simulate import CASCADE_DESIGNS, LOOPS, PLANTS, Setup, simulate
@@ -170,6 +173,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     _check_options(args)
     if args.out.suffix.lower() != ".gif":
         raise UsageError(f"--out {args.out}: the animation is a GIF (name it .gif)")
+    checked_out_dir(args.out.parent, "--out", args.out)
     p = load(args.params)
     setup = Setup(params=p, generated=generated_folder(args.params, args.design), plant=args.plant,
                   duration=args.duration, theta0_deg=args.theta0)
@@ -281,7 +285,7 @@ def _add_sim_options(p: argparse.ArgumentParser) -> None:
     from sim.simulate import LOOPS, PLANTS
 
     p.add_argument("--params", type=Path, required=True)
-    p.add_argument("--design", choices=DESIGNS, default="paper")
+    add_design(p)
     p.add_argument("--plant", choices=PLANTS, default="derived")
     p.add_argument("--loop", choices=LOOPS, default="coupled")
     p.add_argument("--duration", type=float, default=10.0, help="s")
@@ -301,7 +305,7 @@ def _add_sim_options(p: argparse.ArgumentParser) -> None:
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "sil", cmd_sil, "run the generated C (host) and Python on one 10 s input sequence")
     p.add_argument("--params", type=Path, required=True)
-    p.add_argument("--design", choices=DESIGNS, default="paper")
+    add_design(p)
     p.add_argument("--double", action="store_true", help="compare the double build of the C")
     p.add_argument("--json", action="store_true")
 
@@ -314,7 +318,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "figures", cmd_figures, "PNGs of every scenario, both loops, both plants")
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--duration", type=float, default=10.0)
-    p.add_argument("--design", choices=DESIGNS, default="paper")
+    add_design(p)
     p.add_argument("--compare", action="store_true",
                    help="also one figure per scenario with paper, corrected and ankle-assist "
                         "on the derived plant (coupled)")
@@ -324,14 +328,14 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "pil", cmd_pil, "run the controller on a target processor under QEMU vs the "
             "host build")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
-    p.add_argument("--design", choices=DESIGNS, default="paper")
+    add_design(p)
     add_target(p)
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "hil", cmd_hil, "close the loop with the flight image under QEMU: the "
             "simulated robot (derived plant, [hardware]) in lockstep with the board")
     p.add_argument("--params", type=Path, required=True)
-    p.add_argument("--design", choices=DESIGNS, default="ankle-assist")
+    add_design(p)
     add_target(p)
     p.add_argument("--duration", type=float, default=10.0, help="s")
     p.add_argument("--theta0", type=float, default=2.0, help="initial tilt, degrees (default 2)")
@@ -347,7 +351,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "margins", cmd_margins,
             "per [hardware] key, the worst value at which a design still stands (bisection)")
     p.add_argument("--params", type=Path, required=True)
-    p.add_argument("--design", choices=DESIGNS, default="paper")
+    add_design(p)
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "noise-study", cmd_noise_study,
@@ -364,7 +368,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "animate", cmd_animate,
             "GIF of a run in the frontal plane: leg, body, cart on its rail, ankle torque")
     p.add_argument("--params", type=Path, required=True)
-    p.add_argument("--design", choices=DESIGNS, default="ankle-assist")
+    add_design(p)
     p.add_argument("--plant", choices=["paper", "derived"], default="derived")
     p.add_argument("--duration", type=float, default=10.0)
     p.add_argument("--theta0", type=float, default=2.0)

@@ -93,17 +93,32 @@ BOARD_START = FIRMWARE_SRC / "hal_board.c"            # the starting point of a 
 BOARD_SIM = FIRMWARE_SRC / "hal_sim.c"                # the HIL board file: the robot on the host
 
 
-def board_file(path: Path) -> tuple[Path, bool]:
-    """The user's board file at `path`, written from the starting point where none exists
-    (never overwritten). Returns (path, whether it was just written)."""
+FILL_IN = "FILL IN"  # the starting point marks every part a board file must write
+
+
+def init_board(path: Path) -> Path:
+    """The starting point of a board file, written to `path` (never over an existing file)."""
     if path.exists():
-        return path, False
+        raise UserError(f"--init-board {path}: exists; the board file is yours and is never "
+                        "written over")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(BOARD_START, path)
     except OSError as exc:
-        raise UserError(f"{path}: cannot write the board file ({exc.strerror})") from None
-    return path, True
+        raise UserError(f"--init-board {path}: cannot write ({exc.strerror})") from None
+    return path
+
+
+def board_status(path: Path) -> str:
+    """'missing', 'the unedited starting point', 'not filled in (N FILL IN parts left)' or
+    'filled in'."""
+    if not path.is_file():
+        return "missing"
+    text = path.read_bytes()
+    if text == BOARD_START.read_bytes():
+        return "the unedited starting point"
+    left = text.decode(errors="replace").count(FILL_IN)
+    return f"not filled in ({left} {FILL_IN} parts left)" if left else "filled in"
 
 
 def target(name: str) -> Target:

@@ -2,15 +2,13 @@
 <out>/<design>/<stem>/{c,python}/ and design.json, all or nothing.
 
 Every file's banner names what produced it: the parameter file's hash and the producer
-hash (producer_hash), over the design program's text, the templates and the code that
+hash (codegen/provenance.py), over the design program's text, the templates and the code that
 prints them, with comments and docstrings left out, so a file changes only when its
 output does."""
 
 from __future__ import annotations
 
-import ast
 import difflib
-import hashlib
 import json
 import os
 import shutil
@@ -25,6 +23,7 @@ import jinja2
 from codegen.kernels import block_function
 from codegen.paths import GENERATED_DIR, REPO, folder  # noqa: F401 (gen.folder in the tests)
 from codegen.printers import BOOL, C99, PYTHON, REAL, float32_text, print_function
+from codegen.provenance import PROGRAM_DIR, TEMPLATES, check_owner, producer_hash, record
 from derive import program
 from derive.controller import (
     BLOCK_OUTPUTS,
@@ -44,8 +43,8 @@ from derive.design import Design, design
 from derive.errors import ToolFailure, UserError, require_tool
 from derive.params import Params, load
 from derive.program import DESIGNS
+from derive.safety import OVERRUN_SHIFT, SUPERVISOR_STATUS, safety_constants
 
-TEMPLATES = Path(__file__).parent / "templates"
 # Physically possible sensor readings (anything else is a fault): the leg cannot pass
 # horizontal, the encoder cannot read beyond the rail by more than 2 cm, the cart
 # cannot move at 10 m/s.
@@ -54,8 +53,6 @@ RAIL_MARGIN = 0.02
 Y_DOT_VALID = 10.0
 FILES = {"c/balance.h": "balance.h.jinja", "c/balance.c": "balance.c.jinja",
          "python/balance_controller.py": "balance_controller.py.jinja"}
-PROGRAM_DIR = "program"
-PRODUCERS = ("codegen/kernels.py", "codegen/printers.py")  # the printer: sympy -> CasADi -> text
 
 
 @dataclass(frozen=True)
@@ -109,29 +106,6 @@ def _literal(x: float) -> str:
     return repr(float(x))
 
 
-def _code_text(path: Path) -> str:
-    """A module's code without comments and docstrings (what it does, not what it says)."""
-    tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
-            body[0] = ast.Pass()
-    return ast.dump(tree)
-
-
-def producer_hash(program_source: str) -> str:
-    """sha256 over the design program's text, the templates and the printer's code. What else
-    shapes a file (the blocks of derive/controller.py, the parameters) shows in its content,
-    which `balance check` compares in full."""
-    digest = hashlib.sha256(program_source.encode())
-    for tpl in sorted(TEMPLATES.glob("*.jinja")):
-        digest.update(tpl.read_bytes())
-    for rel in PRODUCERS:
-        digest.update(_code_text(REPO / rel).encode())
-    return digest.hexdigest()
-
-
 def io_context(d: Design) -> dict[str, object]:
     """The I/O contract of derive/controller.py, as the templates need it."""
     safe = {"y_ref": _literal(d["y_eq"])}
@@ -143,6 +117,23 @@ def io_context(d: Design) -> dict[str, object]:
         "status": [{"name": n, "hex": f"0x{v:02X}", "flag": flag, "what": w}
                    for n, v, flag, w in STATUS],
     }
+
+
+SAFETY_UNITS = {"rad": "rad", "m": "m", "nm": "N m", "samples": "samples", "ms": "ms"}
+
+
+def safety_context(p: Params) -> dict[str, object]:
+    """derive/safety.py's fall and arming criteria and the supervisor's status bits, as
+    balance.h defines them for the firmware."""
+    defines = []
+    for key, value in safety_constants(p).items():
+        unit = SAFETY_UNITS[key.rsplit("_", 1)[1]]
+        text = f"{value}u" if isinstance(value, int) else float32_text(float(value)) + "f"
+        defines.append({"name": key.upper(), "text": text, "unit": unit})
+    return {"safety": defines,
+            "supervisor_status": [{"name": n, "hex": f"0x{v:05X}", "what": w}
+                                  for n, v, w in SUPERVISOR_STATUS],
+            "overrun_shift": OVERRUN_SHIFT}
 
 
 def context(d: Design, producer: str) -> dict[str, object]:
@@ -168,7 +159,7 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
         "theta_valid": _literal(THETA_VALID), "y_valid_min": _literal(p.y_min - RAIL_MARGIN),
         "y_valid_max": _literal(p.y_max + RAIL_MARGIN), "y_dot_valid": _literal(Y_DOT_VALID),
-        "control_hz": round(1.0 / p.Ts),
+        "control_hz": round(1.0 / p.Ts), **safety_context(p),
     }
 
 
@@ -201,11 +192,14 @@ def render(p: Params, design_name: str, programs: Programs) -> dict[str, str]:
     """Every generated file of one parameter file and design, relative path -> text."""
     d = design(p, design_name, programs.modules)
     source = programs.sources[f"{program.design_module(design_name)}.py"]
-    ctx = context(d, producer_hash(source))
+    producer = producer_hash(source)
+    ctx = context(d, producer)
     env = environment()
     files = {rel: env.get_template(tpl).render(**ctx) for rel, tpl in FILES.items()}
     files["design.json"] = json.dumps(d.to_json() | {"params": Path(p.path).name, "io": io_json(),
-                                                     "operations_per_step": ctx["operations"]},
+                                                     "operations_per_step": ctx["operations"],
+                                                     "safety": safety_constants(p),
+                                                     "provenance": record(p, producer)},
                                       indent=2) + "\n"
     return files
 
@@ -230,6 +224,9 @@ def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = 
     balance check); otherwise from the committed generated/program/. Either way they are
     written with the controllers."""
     host_compiler()  # before any work: generation compiles the C before it writes anything
+    for p in loaded:
+        for name in designs:
+            check_owner(out / folder(p.stem, name), p)
     programs = Programs.derive() if derive else Programs.committed()
     rendered = {folder(p.stem, name): render(p, name, programs) for p in loaded for name in designs}
     try:

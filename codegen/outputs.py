@@ -1,25 +1,19 @@
-"""A parameter file's generated controller: the committed one, or one generated on demand.
+"""A parameter file's generated controller: generated/<design>/<stem>/, checked fresh.
 
-Light to import (no sympy, no CasADi): the code generator loads only when a parameter file
-outside params/ needs it, so `balance design`, `simulate` and the rest start quickly."""
+Light to import (no sympy, no CasADi). Every command that uses a generated controller
+finds it here; a folder that was never generated, or was generated from another version of
+the file or of the derivation program, templates and printer, is refused with one line
+naming the command that fixes it (codegen/provenance.py). Nothing is generated on demand.
+"""
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
-from codegen.paths import GENERATED_DIR, PARAMS_DIR, folder
-from derive.params import load
+from codegen.paths import GENERATED_DIR
+from codegen.provenance import fresh_folder
 
 
-def generated_folder(params: Path, design: str = "paper", out: Path | None = None) -> Path:
-    """The committed controller for a file in params/, else generated into `out` (a new
-    temporary folder by default)."""
-    p = load(params)
-    committed = GENERATED_DIR / folder(p.stem, design)
-    if params.resolve().parent == PARAMS_DIR.resolve() and committed.exists():
-        return committed
-    from codegen.generate import generate
-
-    out = out or Path(tempfile.mkdtemp(prefix="balance-gen-"))
-    return generate([params], out, (design,))[0]
+def generated_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
+    """The controller `balance generate --params params --design design` wrote, if still fresh."""
+    return fresh_folder(params, design, root)

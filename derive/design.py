@@ -20,7 +20,13 @@ from derive.program import DESIGNS, evaluator
 
 SHARED_GROUPS = ("first_subsystem", "tilt_loop", "mrac", "linearisation")  # d[name] looks here
 
-LOOP_TOLERANCE = 1e-9
+# A tilt-loop design (paper, corrected) is refused as near singular where the algebraic
+# loop X1 = theta - lam*v, v = -K x_hat has |1 - lam*(k1 + k2*K_e)| < LOOP_MARGIN (its
+# output then amplifies the tilt by more than 20 times the state feedback alone), or where a
+# gain of K (v per rad of X1, per rad/s of X2) exceeds GAIN_BOUND: with alpha ~ 18 1/s^2,
+# 1 mrad of X1 then asks for more than 0.5 m of cart, over three times the whole travel.
+LOOP_MARGIN = 0.05
+GAIN_BOUND = 1.0e4
 MODEL_OF = {"paper": "paper", "corrected": "derived", "ankle-assist": "derived"}
 LEGACY_MODEL = {"paper": "paper", "derived": "corrected"}  # `balance design --model`
 
@@ -201,15 +207,29 @@ def _check(p: Params, name: str, groups: dict[str, dict[str, float]]) -> None:
     values = {k: v for group in SHARED_GROUPS for k, v in groups.get(group, {}).items()}
     if abs(values["b12"]) < 1e-12:
         raise ParamError(p.path, "robot.y_m", "Eq. 12 loses its input (b = 0): uncontrollable")
-    for loop in ("loop_c", "loop_d"):
-        if name != "ankle-assist" and abs(values[loop]) < LOOP_TOLERANCE:
-            raise ParamError(p.path, "design.poles",
-                             f"the algebraic loop X1 = theta - lam*v, v = -K x_hat is singular "
-                             f"(1 - lam*(k1 + k2*K_e) = {values[loop]:.3g})")
+    if name != "ankle-assist":
+        _check_tilt_loop(p, values)
     if not (p.y_min <= values["y_eq"] <= p.y_max):
         raise ParamError(p.path, "limits.y_max",
                          f"the equilibrium y_eq = {values['y_eq']:.4f} m is outside the travel "
                          f"[{p.y_min}, {p.y_max}]")
+
+
+def _check_tilt_loop(p: Params, values: dict[str, float]) -> None:
+    """LOOP_MARGIN and GAIN_BOUND, on the continuous and the discrete design."""
+    for loop in ("loop_c", "loop_d"):
+        if abs(values[loop]) < LOOP_MARGIN:
+            raise ParamError(p.path, "design.poles",
+                             f"near singular: the algebraic loop X1 = theta - lam*v, v = -K x_hat "
+                             f"has |1 - lam*(k1 + k2*K_e)| = {abs(values[loop]):.3g}, below "
+                             f"{LOOP_MARGIN} (derive/design.py LOOP_MARGIN)")
+    gains = {k: values[k] for k in ("k1", "k2", "k1_d", "k2_d") if k in values}
+    big = {k: v for k, v in gains.items() if not abs(v) <= GAIN_BOUND}
+    if big:
+        shown = ", ".join(f"{k} = {v:.4g}" for k, v in big.items())
+        raise ParamError(p.path, "design.poles",
+                         f"near singular: {shown} beyond {GAIN_BOUND:g} (derive/design.py "
+                         f"GAIN_BOUND; Eq. 11's b = {values['b12']:.3g}: the cart barely moves the leg)")
 
 
 def design_json(p: Params, name: str) -> dict[str, object]:

@@ -113,6 +113,18 @@ class Params:
         return Params(**fields)
 
 
+CONTROLLER_TABLES = tuple(t for t in SCHEMA if t != "hardware")  # [hardware] is the simulated loop's
+
+
+def values(p: Params) -> dict[str, object]:
+    """Every key of a loaded file as `table.key` -> value (lists for tuples), defaults filled in."""
+    def plain(v: object) -> object:
+        return [plain(x) for x in v] if isinstance(v, tuple) else v
+
+    return {f"{table}.{key}": plain(getattr(p, _field(f"{table}.{key}")))
+            for table, keys in SCHEMA.items() for key in keys}
+
+
 def load(path: str | Path) -> Params:
     path = Path(path)
     try:

@@ -15,6 +15,7 @@ from types import ModuleType
 
 MODELS = ("paper", "derived")
 DESIGNS = ("paper", "corrected", "ankle-assist")
+DEFAULT_DESIGN = "ankle-assist"  # the design that holds the derived robot (balance report)
 INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", "T_s",
                "q11", "q12", "q22", "omega_m", "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot",
                "cop_margin")

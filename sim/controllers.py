@@ -8,13 +8,14 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import importlib.util
-import shutil
+import os
 import subprocess
 import tempfile
 from pathlib import Path
 from types import ModuleType
 
 from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
+from derive.errors import ToolFailure, require_tool
 
 HOST_CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
                "-Wconversion", "-O2", "-fPIC", "-shared", "-ffp-contract=off"]
@@ -44,11 +45,14 @@ def build_shared(generated: Path, double: bool = False, out_dir: Path | None = N
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"libbalance-{tag}{'-double' if double else ''}.so"
     if not lib.exists():
-        gcc = shutil.which("gcc") or "cc"
+        gcc = require_tool("gcc", "gcc", "the simulator compiles the generated C for the host")
         flags = [*HOST_CFLAGS, *(["-DBALANCE_DOUBLE"] if double else [])]
-        tmp = lib.with_suffix(".tmp")
-        subprocess.run([gcc, *flags, "-I", str(c_dir), str(c_dir / "balance.c"), "-o", str(tmp),
-                        "-lm"], check=True, capture_output=True, text=True)
+        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
+        run = subprocess.run([gcc, *flags, "-I", str(c_dir), str(c_dir / "balance.c"), "-o",
+                              str(tmp), "-lm"], capture_output=True, text=True)
+        if run.returncode != 0:
+            first = (run.stderr.strip().splitlines() or ["no output"])[0]
+            raise ToolFailure(f"{c_dir / 'balance.c'}: the host build failed: {first}")
         tmp.replace(lib)
     return lib
 

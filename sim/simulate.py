@@ -5,8 +5,9 @@ Loops: `cascade`, as the paper simulated it (the pendulum sees the cart exactly 
 reference the first subsystem produces; the MRAC drives the real cart after it; the
 cart never acts back), and `coupled`, the real closed loop (the actual cart drives the
 pendulum and the ankle torque, where the design has one, acts on the leg). A run has
-fallen when |theta| > 30 degrees, the cart leaves its travel or the ankle torque asks
-for a centre of pressure outside the simulated robot's sole ((M+m) g half_width);
+fallen by derive/safety.py's one definition, which the firmware's supervisor shares:
+|theta| > 30 degrees, the cart outside its travel, or the ankle torque at the simulated
+robot's tipping limit ((M+m) g half_width) for longer than TIP_TIME_S;
 a fallen coupled run is frozen there (and the loop stops once every run has fallen), a
 cascade run goes on (its pendulum does not depend on the cart) so X1 can be read to the
 end. The cascade is the paper's
@@ -25,12 +26,14 @@ import numpy as np
 
 from derive.controller import OUTPUT_NAMES, STATUS_BIT
 from derive.params import Params
+from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, TIP_TIME_S, samples
 from sim.controllers import CController, python_controller
 from sim.hardware import Hardware, Lag, coulomb, direct, quantise
 from sim.plant import ROBOT_KEYS, Plant, rk4
 
-FALL_DEG = 30.0  # a run has fallen past this tilt
-FALL_THETA = np.deg2rad(FALL_DEG)
+FALL_DEG = FALL_THETA_DEG
+FALL_THETA = FALL_THETA_RAD
+TIP_TOLERANCE = 1e-6  # relative: a torque clamped exactly at the limit counts as at it
 SUBSTEPS = 2  # RK4 steps per sample: bench/convergence.py, max theta error <= 2.2e-9 rad (ideal)
 LOOPS = ("cascade", "coupled")
 PLANTS = ("paper", "derived")
@@ -193,6 +196,7 @@ class _Recorder:
         self.fell = np.zeros(n, dtype=bool)
         self.t_fall = np.full(n, np.nan)
         self.reason: list[str | None] = [None] * n
+        self.tipping = np.zeros(n, dtype=int)  # samples in a row at the tipping limit
 
     def sample(self, k: int, x: np.ndarray, out: dict[str, np.ndarray], ctrl) -> None:  # noqa: ANN001
         self.data["theta"][k], self.data["y"][k] = x[:, 0], x[:, 2]
@@ -201,11 +205,12 @@ class _Recorder:
         self.gains[k] = _gains(ctrl)
 
     def judge(self, k: int, x: np.ndarray, p: Params, tau: np.ndarray, sole: np.ndarray) -> None:
-        """A fall: |theta| past FALL_THETA, the cart off its travel, or the ankle torque
-        asking for a centre of pressure outside the simulated robot's sole."""
+        """A fall (derive/safety.py): |theta| past FALL_THETA, the cart off its travel, or
+        the ankle torque at the simulated robot's tipping limit for longer than TIP_TIME_S."""
         over_theta = np.abs(x[:, 0]) > FALL_THETA
         over_cart = (x[:, 2] < p.y_min) | (x[:, 2] > p.y_max) | ~np.isfinite(x).all(axis=1)
-        over_sole = np.abs(tau) > sole * (1 + 1e-6)
+        self.tipping = np.where(np.abs(tau) >= sole * (1 - TIP_TOLERANCE), self.tipping + 1, 0)
+        over_sole = self.tipping > samples(TIP_TIME_S, p.Ts)
         newly = (over_theta | over_cart | over_sole) & ~self.fell
         for i in np.flatnonzero(newly):
             self.reason[i] = ("theta" if over_theta[i] else "cart_travel" if over_cart[i]

@@ -34,15 +34,18 @@ def test_missing_toolchain_is_exit_3_naming_the_package(command, package, tmp_pa
     assert not (tmp_path / "hal_board.c").exists()  # nothing written before the toolchain check
 
 
-def test_firmware_writes_the_board_file_once(tmp_path):
+def test_only_init_board_writes_a_board_file(tmp_path):
     board = tmp_path / "board" / "hal_board.c"
-    args = ("firmware", "--params", str(PARAMS[0]), "--design", "ankle-assist", "--board", str(board),
-            "--out", str(tmp_path / "build"))
-    first = _balance(*args)
-    assert first.returncode == 0 and "starting point" in first.stderr and board.exists()
-    board.write_text(board.read_text() + "/* my board */\n")
-    second = _balance(*args)
-    assert second.returncode == 0 and "starting point" not in second.stderr
+    build = ("firmware", "--params", str(PARAMS[0]), "--board", str(board), "--out", str(tmp_path / "b"))
+    assert "--init-board" in _one_line(_balance(*build), 2) and not board.exists()
+    written = _balance("firmware", "--init-board", str(board))
+    assert written.returncode == 0 and "starting point" in written.stdout and board.exists()
+    assert "exists" in _one_line(_balance("firmware", "--init-board", str(board)), 2)
+    stub = _balance(*build)
+    assert stub.returncode == 0 and "unedited starting point" in stub.stderr
+    board.write_text(board.read_text().replace("FILL IN", "done") + "/* my board */\n")
+    mine = _balance(*build)
+    assert mine.returncode == 0 and mine.stderr == ""
     assert board.read_text().endswith("/* my board */\n")
 
 

@@ -21,8 +21,16 @@ BAD = [
     (("sweep", "--params", str(PARAMS[0]), "--report", "--runs", "5000"), "at most"),
     (("recoverable", "--params", str(PARAMS[0]), "--largest", "0"), "--largest"),
     (("noise-study", "--duration", "0"), "--duration"),
-    (("simulate", "--params", str(PARAMS[0]), "--loop", "cascade", "--noise-theta", "0.1"),
-     "noise-free"),
+    (("simulate", "--params", str(PARAMS[0]), "--design", "paper", "--loop", "cascade",
+      "--noise-theta", "0.1"), "noise-free"),
+    ((*SIM, "--plot", "/proc/nope"), "--plot /proc/nope: cannot write"),
+    ((*SIM, "--plot", "/dev/null"), "--plot /dev/null: cannot write"),
+    (("firmware", "--params", str(PARAMS[0]), "--out", "/proc/nope"), "--out /proc/nope: cannot write"),
+    (("figures", "--out", "/proc/nope"), "--out /proc/nope: cannot write"),
+    (("animate", "--params", str(PARAMS[0]), "--duration", "0.1", "--out", "/proc/nope/a.gif"),
+     "--out /proc/nope/a.gif: cannot write"),
+    (("report", "--out", "/proc/nope"), "--out /proc/nope: cannot write"),
+    (("generate", "--params", str(PARAMS[0]), "--out", "/proc/nope"), "/proc/nope: cannot write"),
 ]
 
 

@@ -50,6 +50,8 @@ def cmd_firmware(args: argparse.Namespace) -> int:
               "fill in its FILL IN parts")
         return 0
     tool("gcc")
+    out_root = checked_out_dir(args.out or BUILD_DIR, "--out")
+    folders = [generated_folder(path, args.design) for path in _param_files(args)]
     board = args.board
     state = board_status(board)
     if state == "missing":
@@ -58,9 +60,7 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     if state != "filled in":
         print(f"warning: {board} is {state}: this image reads no sensor and drives nothing "
               "(balance flash refuses it)", file=sys.stderr)
-    out_root = checked_out_dir(args.out or BUILD_DIR, "--out")
-    for path in _param_files(args):
-        folder = generated_folder(path, args.design)
+    for folder in folders:
         out = out_root / args.design / folder.name
         if args.target != DEFAULT_TARGET:
             out = out / args.target

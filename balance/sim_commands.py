@@ -266,16 +266,23 @@ def cmd_pil(args: argparse.Namespace) -> int:
 
 def cmd_hil(args: argparse.Namespace) -> int:
     from derive.params import load
-    from sim.hil import hil
+    from derive.safety import ARM_THETA_DEG
+    from sim.hil import Fault, hil
     from sim.simulate import Setup
 
     _check_options(args)
+    faults = tuple(Fault.parse(text) for text in args.fault or [])
+    if not abs(args.theta0) < ARM_THETA_DEG:
+        raise UsageError(f"--theta0 {args.theta0}: the board arms only below {ARM_THETA_DEG} "
+                         "degrees (derive/safety.py), where the robot is held until it does")
+    for f in faults:
+        if f.t >= args.duration:
+            raise UsageError(f"--fault {f.kind}@{f.t}: T must be inside the run (--duration {args.duration})")
     setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
                   duration=args.duration, theta0_deg=args.theta0)
-    folder = setup.generated.name
-    board = BOARD_FILE if BOARD_FILE.exists() else None  # the flight image `make flash` writes
-    result = hil(setup, BUILD_DIR / args.design / folder / "hil" / args.target, args.target,
-                 board)
+    board = args.board if args.board is not None else (BOARD_FILE if BOARD_FILE.exists() else None)
+    result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target,
+                 args.target, board, faults)
     _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
            "theta0_deg": args.theta0, **result}, args.json)
     return 0
@@ -339,6 +346,10 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     add_target(p)
     p.add_argument("--duration", type=float, default=10.0, help="s")
     p.add_argument("--theta0", type=float, default=2.0, help="initial tilt, degrees (default 2)")
+    p.add_argument("--fault", action="append", metavar="KIND@T",
+                   help="inject a fault at T s (repeatable): lost, nan, stuck, encoder, late, push")
+    p.add_argument("--board", type=Path,
+                   help="the flight image's board file (default board/hal_board.c where it exists)")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "recoverable", cmd_recoverable,

@@ -2,7 +2,8 @@
 
 Three images, each source compiled to its own object file and linked with the target's
 linker script:
-- flight: start-up, main.c's SysTick loop, balance.o and the user's board file (the HAL);
+- flight: start-up, main.c's SysTick loop, the supervisor (arming, fall cut-off, sensor
+  faults), balance.o and the user's board file (the HAL);
 - hil: the same objects and script with the simulation board file hal_sim.c instead;
 - pil: start-up, balance.o and pil_main.c (semihosting file I/O, no HAL).
 Outputs ELF, .bin and .hex into the build folder.
@@ -139,8 +140,9 @@ def linker_script(t: Target, out: Path) -> Path:
 
 def _sources(generated: Path, image: str, board: Path) -> list[Path]:
     c = generated / "c" / "balance.c"
-    return {"flight": [FIRMWARE_SRC / "startup.c", FIRMWARE_SRC / "main.c", c, board],
-            "hil": [FIRMWARE_SRC / "startup.c", FIRMWARE_SRC / "main.c", c, BOARD_SIM],
+    loop = [FIRMWARE_SRC / "startup.c", FIRMWARE_SRC / "main.c", FIRMWARE_SRC / "supervisor.c", c]
+    return {"flight": [*loop, board],
+            "hil": [*loop, BOARD_SIM],
             "pil": [FIRMWARE_SRC / "startup.c", c, FIRMWARE_SRC / "pil_main.c"]}[image]
 
 

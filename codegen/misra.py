@@ -28,25 +28,76 @@ DEVIATIONS = {
     "8.7": "balance_init has external linkage because the firmware calls it from main.c; "
            "cppcheck sees one translation unit at a time",
 }
-_RULE = re.compile(r"\[misra-c2012-(\d+\.\d+)\]")
+# The firmware sources (codegen/firmware_src/), checked per image as they link together.
+# Every rule they still report, and why; the one required rule is in the PIL test image only.
+FIRMWARE_DEVIATIONS = {
+    "21.6": "pil_main.c (the PIL test image, never flown) reads and writes its recorded "
+            "inputs and outputs through newlib's semihosted stdio",
+    "11.4": "the Cortex-M registers (SysTick, IWDG), the linker's section bounds and the "
+            "semihosting parameter blocks are reached through their addresses",
+    "19.2": "supervisor.c compares two floats bit for bit (the stuck-IMU test) through a union",
+    "2.5": "balance.h defines the interface constants for every caller; each image uses some",
+    "8.7": "balance_init has external linkage because the firmware calls it from the supervisor; "
+           "cppcheck reports it for the images that do not",
+}
+FIRMWARE_IMAGES = {
+    "flight": ("startup.c", "main.c", "supervisor.c", "hal_board.c"),
+    "hil": ("startup.c", "main.c", "supervisor.c", "hal_sim.c"),
+    "pil": ("startup.c", "pil_main.c"),
+}
+_RULE = re.compile(r"^(\S+?):\d+:\d+: .*\[misra-c2012-(\d+\.\d+)\]", re.M)
+# cppcheck's own findings that mean a file was not analysed (the addon then reports nothing)
+_NOT_ANALYSED = re.compile(r"\[(syntaxError|internalAstError|cppcheckError|internalError|"
+                           r"preprocessorErrorDirective|unknownMacro)\]|Bailing out|addon.*failed|"
+                           r"failed.*addon", re.I)
+# A translation unit with a known required violation (15.6, a brace-less if), checked with
+# every file: when its report is missing, the addon did not run.
+CANARY = ("misra_canary.c", "int misra_canary(int x);\nint misra_canary(int x)\n{\n"
+          "    int y = 0;\n    if (x > 1) y = 2;\n    return y;\n}\n")
 
 
 def cppcheck() -> str:
     return require_tool("cppcheck", "cppcheck")
 
 
+def check_files(files: list[Path], headers: list[Path]) -> Counter[str]:
+    """Rule -> number of reports over `files` (checked together, with `headers` beside them).
+    A file cppcheck could not parse, or an addon that did not run, is a ToolFailure."""
+    with tempfile.TemporaryDirectory(prefix="balance-misra-") as tmp:
+        for path in [*files, *headers]:
+            shutil.copyfile(path, Path(tmp) / path.name)
+        (Path(tmp) / CANARY[0]).write_text(CANARY[1])
+        names = [path.name for path in files if path.suffix == ".c"] or [files[0].name]
+        run = subprocess.run([cppcheck(), "--addon=misra", "--std=c99", "--quiet",
+                              "--error-exitcode=0", *names, CANARY[0]],
+                             cwd=tmp, capture_output=True, text=True)
+    where = ", ".join(path.name for path in files)
+    broken = _NOT_ANALYSED.search(run.stderr)
+    if run.returncode != 0 or broken:
+        raise ToolFailure(f"cppcheck could not analyse {where}: {(broken or run).group(0) if broken else run.stderr.strip()[:300]}")
+    found = _RULE.findall(run.stderr)
+    if (CANARY[0], "15.6") not in found:
+        raise ToolFailure(f"cppcheck's misra addon did not run on {where} (its canary reported "
+                          "nothing)")
+    return Counter(rule for name, rule in found if name != CANARY[0])
+
+
 def violations(c_dir: Path) -> Counter[str]:
     """Rule -> number of reports, for balance.c and balance.h of one generated c/ folder."""
-    with tempfile.TemporaryDirectory(prefix="balance-misra-") as tmp:
-        for name in ("balance.c", "balance.h"):
-            shutil.copyfile(c_dir / name, Path(tmp) / name)
-        run = subprocess.run([cppcheck(), "--addon=misra", "--std=c99", "--quiet",
-                              "--error-exitcode=0", "balance.c", "balance.h"],
-                             cwd=tmp, capture_output=True, text=True)
-    broken = re.search(r"Bailing out|addon.*failed|failed.*addon", run.stderr, re.I)
-    if run.returncode != 0 or broken:
-        raise ToolFailure(f"cppcheck on {c_dir}: {run.stderr.strip()[:300]}")
-    return Counter(_RULE.findall(run.stderr))
+    return check_files([c_dir / "balance.c", c_dir / "balance.h"], [])
+
+
+def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Counter[str]]:
+    """Per image, rule -> reports over the firmware sources that image links (the generated
+    balance.h beside them); `board` replaces the shipped starting point in the flight image."""
+    from codegen.firmware import FIRMWARE_SRC
+
+    headers = [c_dir / "balance.h", FIRMWARE_SRC / "hal.h", FIRMWARE_SRC / "supervisor.h"]
+    out = {}
+    for image, names in FIRMWARE_IMAGES.items():
+        files = [board if (board and name == "hal_board.c") else FIRMWARE_SRC / name for name in names]
+        out[image] = check_files(files, headers)
+    return out
 
 
 def category(rule: str) -> str:

@@ -12,29 +12,35 @@ and the [hardware] models) advances one sample per exchange, in lockstep.
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import math
 import os
 import select
 import struct
 import subprocess
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
 from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
-from derive.errors import ToolFailure
+from derive.errors import ToolFailure, UsageError
+from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
 from sim.pil import qemu_command
 from sim.simulate import Setup, simulate, summary
 
-# The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order, then the
-# commands main.c hands the HAL (u_c, tau) and the status word, all 32-bit little-endian.
-SENSOR_FIELDS = INPUT_NAMES
+# The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order and the
+# host's fault flags; the commands main.c hands the HAL (u_c, tau) and the status word, all
+# 32-bit little-endian.
+SENSOR_FIELDS = (*INPUT_NAMES, "flags")
 ACTUATOR_FIELDS = ("u_c", "tau", "status")
 _CODES = {name: "f" if kind == "real" else "I" for name, kind, *_ in OUTPUTS}
-SENSOR_FRAME = struct.Struct("<" + "f" * len(SENSOR_FIELDS))
+SENSOR_FRAME = struct.Struct("<" + "f" * len(INPUT_NAMES) + "I")
+FRAME_LOST, FRAME_LATE = 0x1, 0x2  # hal_sim.c
+ARMING_LIMIT = 4  # times the arming samples: a board that has not armed by then never will
 ACTUATOR_FRAME = struct.Struct("<" + "".join(_CODES[name] for name in ACTUATOR_FIELDS))
 REPLY_TIMEOUT_S = 20.0
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
@@ -44,11 +50,51 @@ class HilFailure(ToolFailure):
     """The image under QEMU stopped answering or ended with an error."""
 
 
+@dataclass(frozen=True)
+class Fault:
+    """One fault `balance hil --fault KIND@T` injects at t = T s (FAULTS says what each does)."""
+
+    kind: str
+    t: float
+
+    @classmethod
+    def parse(cls, text: str) -> Fault:
+        kind, sep, when = text.partition("@")
+        if not sep or kind not in FAULTS:
+            raise UsageError(f"--fault {text}: expected KIND@T with KIND in {', '.join(FAULTS)}")
+        try:
+            t = float(when)
+        except ValueError:
+            raise UsageError(f"--fault {text}: {when!r} is not a time in s") from None
+        if not (math.isfinite(t) and t >= 0.0):
+            raise UsageError(f"--fault {text}: T must be a time in s, at least 0")
+        return cls(kind, t)
+
+
+LOST_FRAMES = 3            # lost: this many sensor frames in a row
+ENCODER_JUMP_M = 0.03      # encoder: the count jumps by this much and stays off
+PUSH = (0.3, 30.0)         # push: s, N on the body at hip height (the robot falls)
+FAULTS = {
+    "lost": f"{LOST_FRAMES} sensor frames in a row are not read (hal_read_sensors is false)",
+    "nan": "one sample's tilt is NaN",
+    "stuck": "the IMU sticks: the tilt stays at its value at T",
+    "encoder": f"the cart encoder jumps by {ENCODER_JUMP_M} m and stays off",
+    "late": "one sensor frame arrives after the next tick (the tick overruns)",
+    "push": f"a push of {PUSH[1]} N on the body for {PUSH[0]} s: the robot falls",
+}
+AFTER_FALL_S = 0.3  # a fallen run with faults goes on this long: what the board did
+
+
 class HilLink:
     """The image under QEMU as a controller of one run: step() sends a sensor frame and
-    returns the outputs the actuator frame carries (the others do not leave the board: NaN)."""
+    returns the outputs the actuator frame carries (the others do not leave the board: NaN).
 
-    def __init__(self, image: Image, workdir: Path, count_instructions: bool = True) -> None:
+    Before the first sample the robot is held still on its initial state, as on a stand,
+    and the same frame is sent until the board arms; the first armed sample is the run's
+    sample 0. Faults (sensor-side) are applied to the frames from their time on."""
+
+    def __init__(self, image: Image, workdir: Path, count_instructions: bool = True,
+                 faults: tuple[Fault, ...] = (), Ts: float = 0.01, arm_samples: int = 1) -> None:
         self.workdir = workdir
         for name in ("hil_in", "hil_out"):
             os.mkfifo(workdir / name)
@@ -61,11 +107,50 @@ class HilLink:
         self.proc = subprocess.Popen(qemu_command(image, extra), cwd=workdir,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.steps = 0
+        self.faults, self.Ts, self.arm_samples = faults, Ts, arm_samples
+        self.arming_samples = 0
+        self.stuck_theta: float | None = None
+        self.record: dict[str, list] = {"u_c": [], "tau": [], "status": []}
+
+    def _frame(self, k: int, theta: float, y: float, y_dot: float) -> tuple[float, ...]:
+        flags = 0
+        for f in self.faults:
+            k0 = int(round(f.t / self.Ts))
+            if f.kind == "lost" and k0 <= k < k0 + LOST_FRAMES:
+                flags |= FRAME_LOST
+            elif f.kind == "late" and k == k0:
+                flags |= FRAME_LATE
+            elif f.kind == "nan" and k == k0:
+                theta = math.nan
+            elif f.kind == "stuck" and k >= k0:
+                self.stuck_theta = theta if self.stuck_theta is None else self.stuck_theta
+                theta = self.stuck_theta
+            elif f.kind == "encoder" and k >= k0:
+                y += ENCODER_JUMP_M
+        return theta, y, y_dot, flags
+
+    def _exchange(self, frame: tuple[float, ...]) -> dict[str, float]:
+        os.write(self.tx, SENSOR_FRAME.pack(*frame))
+        return dict(zip(ACTUATOR_FIELDS, ACTUATOR_FRAME.unpack(self._read(ACTUATOR_FRAME.size)),
+                        strict=True))
+
+    def _arm(self, frame: tuple[float, ...]) -> dict[str, float]:
+        """Hold the robot still and repeat the first frame until the board arms."""
+        disarmed = SUPERVISOR_BIT["DISARMED"]
+        for _ in range(ARMING_LIMIT * self.arm_samples):
+            reply = self._exchange(frame)
+            if not int(reply["status"]) & disarmed:
+                return reply
+            self.arming_samples += 1
+        raise HilFailure(f"the board did not arm within {ARMING_LIMIT * self.arm_samples} samples "
+                         f"held at theta = {frame[0]:.4g} rad, y = {frame[1]:.4g} m (status "
+                         f"{', '.join(decode(int(reply['status'])))})")
 
     def step(self, *inputs):  # noqa: ANN002, ANN201
-        os.write(self.tx, SENSOR_FRAME.pack(*(float(x[0]) for x in inputs)))
-        reply = dict(zip(ACTUATOR_FIELDS, ACTUATOR_FRAME.unpack(self._read(ACTUATOR_FRAME.size)),
-                         strict=True))
+        frame = self._frame(self.steps, *(float(x[0]) for x in inputs))
+        reply = self._arm(frame) if self.steps == 0 else self._exchange(frame)
+        for name in self.record:
+            self.record[name].append(reply[name])
         self.steps += 1
         return tuple(np.array([float(reply.get(name, np.nan))]) for name in OUTPUT_NAMES)
 
@@ -133,18 +218,63 @@ def object_comparison(flight: Image, hil: Image) -> dict[str, list[str]]:
             == (hil.elf.parent / "linker.ld").read_text()}
 
 
-def hil(setup: Setup, build_dir: Path | None = None, target_name: str = DEFAULT_TARGET,
-        board: Path | None = None) -> dict[str, object]:
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def fault_outcome(fault: Fault, record: dict[str, list], Ts: float, fell: bool) -> dict[str, object]:
+    """What the board did from a fault's time on: its status bits, whether and how fast both
+    commands went to zero, whether it cut off, and whether it recovered (drives again at the
+    end, not cut off)."""
+    k0 = int(round(fault.t / Ts))
+    status = [int(x) for x in record["status"][k0:]]
+    u_c, tau = np.asarray(record["u_c"][k0:]), np.asarray(record["tau"][k0:])
+    zero = np.flatnonzero((u_c == 0.0) & (tau == 0.0))
+    cut_at = np.flatnonzero([bool(w & SUPERVISOR_BIT["CUT_OFF"]) for w in status])
+    bits = 0
+    for word in status:
+        bits |= word & ~(0xFF << OVERRUN_SHIFT)
+    cut = SUPERVISOR_BIT["CUT_OFF"]
+    cut_off = bool(status) and bool(status[-1] & cut)
+    return {"fault": fault.kind, "t": fault.t, "what": FAULTS[fault.kind],
+            "status_bits": decode(bits), "actuators_zero": bool(zero.size),
+            "samples_to_safe": int(zero[0]) if zero.size else None,
+            "t_cut_off": round((k0 + int(cut_at[0])) * Ts, 9) if cut_at.size else None,
+            "cut_off": cut_off, "overruns": overruns(status[-1]) if status else 0,
+            "recovered": bool(status) and not cut_off and not fell
+            and bool(u_c[-1] != 0.0 or tau[-1] != 0.0),
+            "fell": fell}
+
+
+def _safety_record(record: dict[str, list]) -> dict[str, int]:
+    """The board never commands NaN, and commands nothing once cut off."""
+    u_c, tau = np.asarray(record["u_c"]), np.asarray(record["tau"])
+    cut = np.array([bool(int(x) & SUPERVISOR_BIT["CUT_OFF"]) for x in record["status"]], dtype=bool)
+    after = np.maximum.accumulate(cut) if cut.size else cut
+    return {"nan_commands": int(np.sum(~np.isfinite(u_c)) + np.sum(~np.isfinite(tau))),
+            "nonzero_commands_after_cut_off": int(np.sum(after & ((u_c != 0.0) | (tau != 0.0))))}
+
+
+def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
+        board: Path | None = None, faults: tuple[Fault, ...] = ()) -> dict[str, object]:
     """One coupled run of `setup` with the HIL image as the controller, and the same run
-    with the host build of the C (balance simulate --controller c) to compare against."""
+    with the host build of the C (balance simulate --controller c) to compare against, up to
+    the first sensor fault. A push is applied to the plant; the other faults to the frames."""
     from codegen.firmware import BOARD_START
 
-    build_dir = build_dir or Path(tempfile.mkdtemp(prefix="balance-hil-"))
+    pushes = [f for f in faults if f.kind == "push"]
+    if pushes:
+        setup = replace(setup, pushes=np.array([[pushes[0].t, *PUSH]]))
+    if faults:
+        setup = replace(setup, after_fall=AFTER_FALL_S)
     flight = build(setup.generated, build_dir / "flight", "flight", target_name,
                    board or BOARD_START)
     image = build(setup.generated, build_dir / "hil", "hil", target_name)
+    arm = int(safety_constants(setup.params)["arm_samples"])
+    sensor_faults = tuple(f for f in faults if f.kind != "push")
     with tempfile.TemporaryDirectory(prefix="balance-hil-run-") as tmp:
-        link = HilLink(image, Path(tmp))
+        link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
+                       Ts=setup.params.Ts, arm_samples=arm)
         start = time.perf_counter()
         try:
             result = simulate(replace(setup, runs=1, external=link))
@@ -155,17 +285,26 @@ def hil(setup: Setup, build_dir: Path | None = None, target_name: str = DEFAULT_
     if status != 0:
         raise HilFailure(f"{image.elf.name}: QEMU exit status {status} after {link.steps} steps")
     host = simulate(replace(setup, runs=1, controller="c"))
-    n = min(len(result.theta), len(host.theta))
+    Ts = setup.params.Ts
+    ends = [int(round(f.t / Ts)) for f in sensor_faults]  # the host sees no sensor fault
+    ends += [int(round(t / Ts)) for t in (host.t_fall[0], result.t_fall[0]) if not np.isnan(t)]
+    n = min(len(result.theta), len(host.theta), link.steps, *ends)
     apart = np.flatnonzero(result.theta[:n, 0] != host.theta[:n, 0])
     s = summary(result, 0, setup.theta0_deg)
+    last = int(link.record["status"][-1]) if link.steps else 0
     return {
         "fell": s["fell"], "t_fall": s["t_fall"], "fall_reason": s["fall_reason"],
         "theta_final": s["theta_final"], "settling_time": s["settling_time"],
-        "steps": link.steps,
-        "max_abs_diff_vs_sim": float(np.abs(result.theta[:n, 0] - host.theta[:n, 0]).max()),
+        "steps": link.steps, "arming_samples": link.arming_samples,
+        "status_final": decode(last), "overruns": overruns(last),
+        **_safety_record(link.record),
+        "faults": [fault_outcome(f, link.record, setup.params.Ts, s["fell"]) for f in faults],
+        "compared_samples": n,
+        "max_abs_diff_vs_sim": float(np.abs(result.theta[:n, 0] - host.theta[:n, 0]).max()) if n else 0.0,
         "sim_t_fall": None if np.isnan(host.t_fall[0]) else float(host.t_fall[0]),
         "first_differing_sample": _first_difference(apart, result, host),
-        "instructions_per_step": executed / max(link.steps, 1),
+        "instructions_per_step": executed / max(link.steps, 1) if not faults else None,
         "elf": str(image.elf), "flight_elf": str(flight.elf), "target": target_name,
+        "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
         "wall_s": wall, **object_comparison(flight, image),
     }

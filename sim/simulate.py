@@ -61,6 +61,7 @@ class Setup:
     hardware: Hardware | None = None  # None: the parameter file's [hardware] (or its defaults)
     run_seeds: np.ndarray | None = None  # per-run noise streams (default: the run's index)
     external: object | None = None  # a controller outside this process (sim/hil.py), one run
+    after_fall: float = 0.0  # s a fallen coupled run goes on (HIL faults: what the board did)
 
 
 @dataclass
@@ -354,10 +355,10 @@ def _coupled(setup: Setup, design: dict) -> Result:
             peak_tau = np.maximum(peak_tau, np.abs(z_new[:, 5]))
         z = np.where(alive[:, None], z_new, z)
         rec.judge(k, z, p, np.where(alive, peak_tau, 0.0), sole)
-        alive &= ~rec.fell
+        alive &= ~rec.fell | ((k + 1) * p.Ts < rec.t_fall + setup.after_fall - 1e-9)
         if not alive.any():
             break
-    return rec.result(p.Ts, design["lambda"])
+    return rec.result(p.Ts, design["lambda"], hold_fallen=setup.after_fall <= 0)
 
 
 def _push_torque(setup: Setup, robot: dict[str, np.ndarray], t: float) -> np.ndarray | float:

@@ -1,16 +1,25 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design; compiled with the generated c/balance.c. */
-/* The board interface the control loop needs. hal_board.c implements it. */
+/* The board interface the control loop needs. hal_board.c implements it for the robot;
+ * hal_sim.c for `balance hil`. Units and signs are those of balance_input_t (balance.h):
+ * theta in rad, positive toward the cart's side; y in m from B along the rail; y_dot in
+ * m/s; u_c in N along +y; tau in N m about the ankle along +theta. */
 #ifndef BALANCE_HAL_H
 #define BALANCE_HAL_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
-void hal_init(uint32_t control_hz);     /* clocks, IMU, encoder, motor driver, SysTick at control_hz */
-float hal_imu_tilt_rad(void);           /* theta: stance-leg tilt from vertical */
-float hal_cart_position_m(void);        /* y: cart position along the rail */
-float hal_cart_velocity_m_s(void);      /* y_dot */
-void hal_motor_force_n(float u_c);      /* cart force command */
-void hal_ankle_torque_nm(float tau);    /* ankle servo torque command (0 without an ankle loop) */
-void hal_report(uint32_t status);       /* status bits of balance_step (LED, log) */
+#include "balance.h"
+
+/* Clocks, IMU, encoder and motor drivers with both outputs off, SysTick at control_hz,
+ * and the independent watchdog (timeout BALANCE_WATCHDOG_MS), in that order. */
+void hal_init(uint32_t control_hz);
+/* theta, y and y_dot of this tick, read in that order; false when a sensor gave no fresh
+ * value this tick (the frame is lost: *in is not used). */
+bool hal_read_sensors(balance_input_t *in);
+void hal_motor_force_n(float u_c);      /* cart force command; 0 drives nothing */
+void hal_ankle_torque_nm(float tau);    /* ankle servo torque command; 0 drives nothing */
+void hal_watchdog_kick(void);           /* once per tick, after the commands */
+void hal_report(uint32_t status);       /* the status word of the tick (LED, log, telemetry) */
 
 #endif

@@ -1,10 +1,13 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design. */
 /* The simulation board file of `balance hil`: the same HAL as hal_board.c, with the robot
- * on the host. Each tick, the first sensor read blocks for one sensor frame {theta, y,
- * y_dot} (float32) from the host file hil_in; hal_report, the last call of the tick, answers
- * with the actuator frame {u_c, tau, status} (float32, float32, uint32) on hil_out. Both
- * are named pipes the host opened, reached through semihosting (SYS_OPEN, SYS_READ,
- * SYS_WRITE). When the host closes hil_in the run ends (SYS_EXIT, status 0). */
+ * on the host. Each tick, hal_read_sensors blocks for one sensor frame {theta, y, y_dot,
+ * flags} (float32 x 3, uint32) from the host file hil_in; hal_report, the last call of the
+ * tick, answers with the actuator frame {u_c, tau, status} (float32, float32, uint32) on
+ * hil_out. Both are named pipes the host opened, reached through semihosting (SYS_OPEN,
+ * SYS_READ, SYS_WRITE). When the host closes hil_in the run ends (SYS_EXIT, status 0).
+ * The host injects faults through the flags (sim/hil.py): FRAME_LOST makes the read fail,
+ * FRAME_LATE holds it until SysTick has wrapped (the tick overruns). A tick that reports
+ * without having kicked the watchdog ends the run with an error. */
 #include <stdbool.h>
 #include <stdint.h>
 #include <string.h>
@@ -28,17 +31,17 @@
 #define ADP_STOPPED_APPLICATION_EXIT 0x20026u
 #define ADP_STOPPED_RUN_TIME_ERROR 0x20023u
 
-static int32_t semihost(uint32_t op, void *args)
+static int32_t semihost(uint32_t op, uint32_t args)
 {
     register uint32_t r0 __asm("r0") = op;
-    register void *r1 __asm("r1") = args;
+    register uint32_t r1 __asm("r1") = args;
     __asm volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
     return (int32_t)r0;
 }
 
 static void stop(uint32_t reason)
 {
-    (void)semihost(SYS_EXIT, (void *)reason);
+    (void)semihost(SYS_EXIT, reason);
     for (;;) {
     }
 }
@@ -46,19 +49,34 @@ static void stop(uint32_t reason)
 static int32_t open_file(const char *name, uint32_t mode)
 {
     uint32_t args[3] = {(uint32_t)name, mode, (uint32_t)strlen(name)};
-    int32_t handle = semihost(SYS_OPEN, args);
+    int32_t handle = semihost(SYS_OPEN, (uint32_t)args);
     if (handle < 0) {
         stop(ADP_STOPPED_RUN_TIME_ERROR);
     }
     return handle;
 }
 
+#define FRAME_LOST 0x1u
+#define FRAME_LATE 0x2u
+#define SYST_COUNTFLAG 0x10000u
+
 static int32_t sensors_in;
 static int32_t actuators_out;
-static float frame_in[3];
-static bool fresh;
-static float u_c_out;
-static float tau_out;
+typedef struct {
+    float theta;
+    float y;
+    float y_dot;
+    uint32_t flags;
+} sensor_frame_t;
+typedef struct {
+    float u_c;
+    float tau;
+    uint32_t status;
+} actuator_frame_t;
+
+static sensor_frame_t frame_in;
+static actuator_frame_t frame_out;
+static bool kicked;
 
 void hal_init(uint32_t control_hz)
 {
@@ -70,32 +88,47 @@ void hal_init(uint32_t control_hz)
 }
 
 /* SYS_READ returns the number of bytes it could not read: anything short is the end. */
-static void read_frame(void)
+static uint32_t read_frame(void)
 {
-    if (!fresh) {
-        uint32_t args[3] = {(uint32_t)sensors_in, (uint32_t)frame_in, sizeof frame_in};
-        if (semihost(SYS_READ, args) != 0) {
-            stop(ADP_STOPPED_APPLICATION_EXIT);
-        }
-        fresh = true;
+    uint32_t args[3] = {(uint32_t)sensors_in, (uint32_t)&frame_in, sizeof frame_in};
+    if (semihost(SYS_READ, (uint32_t)args) != 0) {
+        stop(ADP_STOPPED_APPLICATION_EXIT);
+    }
+    return frame_in.flags;
+}
+
+static void wait_for_systick_wrap(void)
+{
+    (void)SYST_CSR; /* reading clears COUNTFLAG */
+    while ((SYST_CSR & SYST_COUNTFLAG) == 0u) {
     }
 }
 
-float hal_imu_tilt_rad(void) { read_frame(); return frame_in[0]; }
-float hal_cart_position_m(void) { read_frame(); return frame_in[1]; }
-float hal_cart_velocity_m_s(void) { read_frame(); return frame_in[2]; }
-void hal_motor_force_n(float u_c) { u_c_out = u_c; }
-void hal_ankle_torque_nm(float tau) { tau_out = tau; }
+bool hal_read_sensors(balance_input_t *in)
+{
+    uint32_t flags = read_frame();
+    if ((flags & FRAME_LATE) != 0u) {
+        wait_for_systick_wrap();
+    }
+    in->theta = frame_in.theta;
+    in->y = frame_in.y;
+    in->y_dot = frame_in.y_dot;
+    return (flags & FRAME_LOST) == 0u;
+}
+
+void hal_motor_force_n(float u_c) { frame_out.u_c = u_c; }
+void hal_ankle_torque_nm(float tau) { frame_out.tau = tau; }
+void hal_watchdog_kick(void) { kicked = true; }
 
 void hal_report(uint32_t status)
 {
-    uint8_t frame[12];
-    memcpy(&frame[0], &u_c_out, 4u);
-    memcpy(&frame[4], &tau_out, 4u);
-    memcpy(&frame[8], &status, 4u);
-    uint32_t args[3] = {(uint32_t)actuators_out, (uint32_t)frame, sizeof frame};
-    if (semihost(SYS_WRITE, args) != 0) {
+    if (!kicked) {
         stop(ADP_STOPPED_RUN_TIME_ERROR);
     }
-    fresh = false;
+    kicked = false;
+    frame_out.status = status;
+    uint32_t args[3] = {(uint32_t)actuators_out, (uint32_t)&frame_out, sizeof frame_out};
+    if (semihost(SYS_WRITE, (uint32_t)args) != 0) {
+        stop(ADP_STOPPED_RUN_TIME_ERROR);
+    }
 }

@@ -6,13 +6,9 @@
 
 #include "balance.h"
 
-int main(void)
+/* 0 after at least one step, 3 for an empty input. */
+static int run(FILE *in, FILE *out)
 {
-    FILE *in = fopen("pil_in.bin", "rb");
-    FILE *out = fopen("pil_out.bin", "wb");
-    if (in == NULL || out == NULL) {
-        return 2;
-    }
     static balance_state_t state;
     balance_init(&state);
     balance_input_t x;
@@ -20,10 +16,25 @@ int main(void)
     while (fread(&x, sizeof x, 1u, in) == 1u) {
         balance_output_t y;
         balance_step(&state, &x, &y);
-        fwrite(&y, sizeof y, 1u, out); /* decoded field by field from derive/controller.py */
+        (void)fwrite(&y, sizeof y, 1u, out); /* decoded field by field from derive/controller.py */
         steps++;
     }
-    fclose(in);
-    fclose(out);
-    return steps > 0u ? 0 : 3;
+    return (steps > 0u) ? 0 : 3;
+}
+
+int main(void)
+{
+    FILE *in = fopen("pil_in.bin", "rb");
+    FILE *out = fopen("pil_out.bin", "wb");
+    int status = 2;
+    if ((in != NULL) && (out != NULL)) {
+        status = run(in, out);
+    }
+    if (in != NULL) {
+        (void)fclose(in);
+    }
+    if (out != NULL) {
+        (void)fclose(out);
+    }
+    return status;
 }

@@ -3,7 +3,12 @@
  * then main(). */
 #include <stdint.h>
 
-extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+extern uint32_t _sidata;
+extern uint32_t _sdata;
+extern uint32_t _edata;
+extern uint32_t _sbss;
+extern uint32_t _ebss;
+extern uint32_t _estack;
 extern int main(void);
 void Reset_Handler(void);
 void Default_Handler(void);
@@ -15,17 +20,29 @@ void BusFault_Handler(void) __attribute__((weak, alias("HardFault_Handler")));
 void UsageFault_Handler(void) __attribute__((weak, alias("HardFault_Handler")));
 #ifdef BALANCE_SEMIHOSTING
 extern void initialise_monitor_handles(void);
-extern void exit(int status) __attribute__((noreturn));
 #endif
+#define SYS_EXIT 0x18u
+#define ADP_STOPPED_APPLICATION_EXIT 0x20026u
+#define ADP_STOPPED_RUN_TIME_ERROR 0x20023u
 
 #define SCB_CPACR (*(volatile uint32_t *)0xE000ED88u)
 
 __attribute__((section(".isr_vector"), used))
-void (*const vector_table[16])(void) = {
+static void (*const vector_table[16])(void) = {
     (void (*)(void))(&_estack), Reset_Handler, NMI_Handler, HardFault_Handler,
     MemManage_Handler, BusFault_Handler, UsageFault_Handler, 0, 0, 0, 0,
     Default_Handler, Default_Handler, 0, Default_Handler, SysTick_Handler,
 };
+
+#ifdef BALANCE_SEMIHOSTING
+/* SYS_EXIT: the semihosted run ends (QEMU's status 0 for an application exit, else 1). */
+static void semihost_exit(uint32_t code)
+{
+    register uint32_t reason __asm("r0") = SYS_EXIT;
+    register uint32_t value __asm("r1") = code;
+    __asm volatile("bkpt 0xAB" : : "r"(reason), "r"(value) : "memory");
+}
+#endif
 
 void Reset_Handler(void)
 {
@@ -33,16 +50,22 @@ void Reset_Handler(void)
     SCB_CPACR |= (0xFu << 20); /* CP10, CP11 full access: before any float instruction */
     __asm volatile("dsb\n\tisb" ::: "memory");
 #endif
-    uint32_t *src = &_sidata;
-    for (uint32_t *dst = &_sdata; dst < &_edata;) {
-        *dst++ = *src++;
+    /* The linker's section bounds, compared as addresses (they are not one C object). */
+    const uint32_t *src = &_sidata;
+    uint32_t *dst = &_sdata;
+    while ((uintptr_t)dst < (uintptr_t)&_edata) {
+        *dst = *src;
+        dst++;
+        src++;
     }
-    for (uint32_t *dst = &_sbss; dst < &_ebss;) {
-        *dst++ = 0u;
+    dst = &_sbss;
+    while ((uintptr_t)dst < (uintptr_t)&_ebss) {
+        *dst = 0u;
+        dst++;
     }
 #ifdef BALANCE_SEMIHOSTING
     initialise_monitor_handles();
-    exit(main()); /* the semihosted run ends with main's status */
+    semihost_exit((main() == 0) ? ADP_STOPPED_APPLICATION_EXIT : ADP_STOPPED_RUN_TIME_ERROR);
 #else
     (void)main();
 #endif
@@ -54,9 +77,7 @@ void Reset_Handler(void)
 void HardFault_Handler(void)
 {
 #ifdef BALANCE_SEMIHOSTING
-    register uint32_t reason __asm("r0") = 0x18u;      /* SYS_EXIT */
-    register uint32_t code __asm("r1") = 0x20023u;     /* ADP_Stopped_RunTimeErrorUnknown */
-    __asm volatile("bkpt 0xAB" : : "r"(reason), "r"(code) : "memory");
+    semihost_exit(ADP_STOPPED_RUN_TIME_ERROR);
 #endif
     for (;;) {
     }

@@ -5,7 +5,7 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 BALANCE := $(VENV)/bin/balance
-DEB_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck clang
+DEB_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck clang openocd
 PARAMS ?= params/scenario1.toml
 DESIGN ?= ankle-assist
 
@@ -21,7 +21,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $@
 
-# Debian's cross compiler, newlib and QEMU, installed only when missing.
+# Debian's cross compiler, newlib, QEMU, cppcheck, clang and openocd, installed only when missing.
 toolchain:
 	@missing=""; \
 	for pkg in $(DEB_PACKAGES); do dpkg -s $$pkg >/dev/null 2>&1 || missing="$$missing $$pkg"; done; \
@@ -43,13 +43,13 @@ demo: setup
 	$(BALANCE) sil --params $(PARAMS) --json
 	@for plant in paper derived; do for loop in cascade coupled; do \
 	  echo "== simulate $(STEM), paper design: $$plant plant, $$loop loop"; \
-	  $(BALANCE) simulate --params $(PARAMS) --plant $$plant --loop $$loop --plot figures; \
+	  $(BALANCE) simulate --params $(PARAMS) --design paper --plant $$plant --loop $$loop --plot figures; \
 	done; done
 	@for design in corrected ankle-assist; do \
 	  echo "== simulate $(STEM), $$design design: derived plant, coupled loop"; \
 	  $(BALANCE) simulate --params $(PARAMS) --design $$design --plot figures; \
 	done
-	$(BALANCE) figures --out figures --design ankle-assist --compare
+	$(BALANCE) figures --out figures --compare
 	$(BALANCE) sweep --params $(PARAMS) --design ankle-assist --report --runs 50
 	$(BALANCE) margins --params $(PARAMS) --design ankle-assist
 	@for design in paper ankle-assist; do \
@@ -58,16 +58,12 @@ demo: setup
 	  $(BALANCE) hil --params $(PARAMS) --design $$design --json; \
 	done
 
-# Flash the flight image to an STM32F405 board on an ST-Link (openocd, or st-flash).
-# DESIGN=ankle-assist by default (the one that holds the derived robot); DESIGN=paper works too.
+# Prove the controller (balance flash: fresh, board file, simulate, margins, HIL), then
+# program and verify the flight image with openocd over an ST-Link. DESIGN=ankle-assist by
+# default; BOARD=board/hal_board.c (yours: `balance firmware --init-board` writes its start).
+BOARD ?= board/hal_board.c
 flash: setup
-	$(BALANCE) firmware --params $(PARAMS) --design $(DESIGN)
-	@if command -v openocd >/dev/null; then \
-	  openocd -f interface/stlink.cfg -f target/stm32f4x.cfg \
-	    -c "program build/$(DESIGN)/$(STEM)/balance.elf verify reset exit"; \
-	elif command -v st-flash >/dev/null; then \
-	  st-flash --reset write build/$(DESIGN)/$(STEM)/balance.bin 0x08000000; \
-	else echo "install openocd or stlink-tools (apt-get install openocd)"; exit 2; fi
+	$(BALANCE) flash --params $(PARAMS) --design $(DESIGN) --board $(BOARD)
 
 test: setup
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench

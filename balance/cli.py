@@ -9,7 +9,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from balance import codegen_commands, sim_commands
+from balance import codegen_commands, flash, sim_commands
 from derive.errors import BalanceError
 from derive.program import DEFAULT_DESIGN, DESIGNS
 
@@ -133,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     codegen_commands.register(sub, _add)
     sim_commands.register(sub, _add)
+    flash.register(sub, _add)
     return parser
 
 

@@ -18,7 +18,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from derive.errors import ToolFailure, UserError, require_tool
+from derive.errors import ToolchainMissing, ToolFailure, UserError, require_tool
 
 
 @dataclass(frozen=True)
@@ -32,22 +32,25 @@ class Target:
     systick_hz: int          # the emulated part's SysTick clock (the HIL board file's tick)
     usual_clock_hz: int      # a usual core clock of such a part (the README's target table)
     part: str
+    openocd: str             # openocd's target script for such a part (balance flash)
 
 
 _K = 1024
 TARGETS = {
     "cortex-m4f": Target(("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"),
                          "netduinoplus2", (0x08000000, 1024 * _K), (0x20000000, 128 * _K),
-                         168_000_000, 168_000_000, "STM32F405 (netduinoplus2)"),
+                         168_000_000, 168_000_000, "STM32F405 (netduinoplus2)", "target/stm32f4x.cfg"),
     "cortex-m7": Target(("-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-sp-d16", "-mfloat-abi=hard"),
                         "mps2-an500", (0x00000000, 4096 * _K), (0x20000000, 4096 * _K),
-                        25_000_000, 216_000_000, "Cortex-M7 (MPS2 AN500; an STM32F7 runs 216 MHz)"),
+                        25_000_000, 216_000_000, "Cortex-M7 (MPS2 AN500; an STM32F7 runs 216 MHz)",
+                        "target/stm32f7x.cfg"),
     "cortex-m3": Target(("-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft"),
                         "mps2-an385", (0x00000000, 4096 * _K), (0x20000000, 4096 * _K),
-                        25_000_000, 72_000_000, "Cortex-M3 (MPS2 AN385; an STM32F103 runs 72 MHz)"),
+                        25_000_000, 72_000_000, "Cortex-M3 (MPS2 AN385; an STM32F103 runs 72 MHz)",
+                        "target/stm32f1x.cfg"),
     "cortex-m0": Target(("-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft"),
                         "microbit", (0x00000000, 256 * _K), (0x20000000, 16 * _K),
-                        16_000_000, 16_000_000, "nRF51822 (micro:bit)"),
+                        16_000_000, 16_000_000, "nRF51822 (micro:bit)", "target/nrf51.cfg"),
 }
 DEFAULT_TARGET = "cortex-m4f"
 IMAGES = ("flight", "hil", "pil")
@@ -228,3 +231,27 @@ def code_bytes(functions: dict[str, tuple[int, int]]) -> int:
 def double_precision_routines(elf: Path) -> list[str]:
     names = _run([tool("nm"), str(elf)])
     return sorted(set(re.findall(r"__aeabi_d\w+", names)))
+
+
+PROBE = "interface/stlink.cfg"  # an ST-Link (the netduinoplus2's and most STM32 boards' probe)
+_NO_PROBE = re.compile(r"open failed|no device found|unable to (open|find)|LIBUSB_ERROR|"
+                       r"could not find|No ST-Link", re.I)
+
+
+class NoProbe(ToolchainMissing):
+    """openocd found no probe to program through (nothing was written to any board)."""
+
+
+def program(elf: Path, target_name: str = DEFAULT_TARGET) -> str:
+    """Program and verify the image with openocd over the probe; openocd's last line."""
+    openocd = require_tool("openocd", "openocd", "balance flash programs the board with it")
+    run = subprocess.run([openocd, "-f", PROBE, "-f", target(target_name).openocd, "-c",
+                          f"program {elf} verify reset exit"], capture_output=True, text=True)
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    if run.returncode != 0:
+        if _NO_PROBE.search(run.stderr):
+            raise NoProbe(f"no probe attached: openocd ({PROBE}) found no ST-Link; nothing was "
+                          "programmed")
+        errors = [line for line in lines if line.startswith("Error")] or lines or ["no output"]
+        raise ToolFailure(f"openocd failed: {errors[0]}")
+    return lines[-1] if lines else "programmed"

@@ -74,7 +74,8 @@ def check_files(files: list[Path], headers: list[Path]) -> Counter[str]:
     where = ", ".join(path.name for path in files)
     broken = _NOT_ANALYSED.search(run.stderr)
     if run.returncode != 0 or broken:
-        raise ToolFailure(f"cppcheck could not analyse {where}: {(broken or run).group(0) if broken else run.stderr.strip()[:300]}")
+        why = broken.group(0) if broken else run.stderr.strip()[:300]
+        raise ToolFailure(f"cppcheck could not analyse {where}: {why}")
     found = _RULE.findall(run.stderr)
     if (CANARY[0], "15.6") not in found:
         raise ToolFailure(f"cppcheck's misra addon did not run on {where} (its canary reported "

@@ -87,3 +87,40 @@ def margins(setup: Setup, progress=None) -> dict[str, object]:  # noqa: ANN001
     values = {k: (SEARCH[k][0] if k in at_bound else bracket[k][0]) for k in KEYS}
     return out | {"margins": values, "at_search_bound": at_bound,
                   "falls_at": {k: bracket[k][1] for k in open_keys}}
+
+
+# What `balance flash` asks of each margin before it programs a board: the worst value a
+# design still stands at must be at least this far beyond the key's value in the file.
+# ("plus", n): n more; ("times", f): f times (larger is worse) or 1/f times (smaller is worse).
+GATE = {
+    "delay_steps": ("plus", 2),       # two more samples: a bus retry or a late IMU read
+    "cart_lag": ("times", 2.0),       # motor and belt: the lag doubles over temperature and wear
+    "ankle_lag": ("times", 2.0),      # servo: the same
+    "cart_coulomb": ("times", 2.0),   # rail friction doubles with dirt and a dry belt
+    "ankle_rate_max": ("times", 2.0),  # a servo at low battery slews half as fast
+    "theta_noise": ("times", 3.0),    # an IMU on a vibrating body: three times the bench noise
+    "theta_bias": ("times", 2.0),     # mounting after a knock, gyro bias with temperature
+    "theta_lag": ("times", 2.0),      # a stronger filter chosen against vibration
+    "encoder_resolution": ("times", 4.0),  # a coarser encoder or a slipping belt
+}
+
+
+def gate_required(key: str, default: float) -> float:
+    """The margin `balance flash` requires of a key whose value in the file is `default`."""
+    how, amount = GATE[key]
+    if how == "plus":
+        return default + amount
+    return default * amount if SEARCH[key][1] == "larger" else default / amount
+
+
+def gate_shortfalls(result: dict[str, object]) -> list[str]:
+    """Every key whose margin falls short of GATE, as `key margin < required` (empty: passes)."""
+    if not result["stands_at_defaults"]:
+        return ["falls at the file's [hardware] values"]
+    short = []
+    for key, margin in result["margins"].items():
+        need = gate_required(key, result["defaults"][key])
+        worse_larger = result["worse_when"][key] == "larger"
+        if (margin < need) if worse_larger else (margin > need):
+            short.append(f"{key} {margin:.4g} {'<' if worse_larger else '>'} {need:.4g}")
+    return short

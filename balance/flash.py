@@ -1,0 +1,182 @@
+"""`balance flash`: the gate a controller passes before the probe programs it.
+
+1 fresh      the generated controller is the parameter file's and today's (codegen/provenance.py)
+2 board      the board file exists and is filled in (no FILL IN left)
+3 simulate   it stands on the file's [hardware] from 2 degrees and from 80 % of its
+             recoverable tilt
+4 margins    every [hardware] margin at least its GATE factor beyond the file's value
+             (sim/margins.py)
+5 hil        the flight image's objects stand under QEMU in HIL; the sha256 of the image to
+             program and of the one that ran
+6 flash      openocd programs and verifies that image (skipped with --dry-run)
+
+Each step prints one line. A failed step refuses the design (exit 2). --force skips steps
+3-5, and says so; steps 1 and 2 always run: a stale controller or an empty board file is
+never what anyone means to flash.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from codegen.paths import BUILD_DIR
+from derive.errors import UserError
+
+STEPS = ("fresh", "board", "simulate", "margins", "hil", "flash")
+FORCE_SKIPS = ("simulate", "margins", "hil")
+START_DEG = 2.0
+RECOVERABLE_SHARE = 0.8
+DURATION_S = 10.0
+
+
+class GateRefused(UserError):
+    """A gate step failed: the design is not flashed."""
+
+
+@dataclass
+class Gate:
+    params: Path
+    design: str
+    target: str
+    board: Path
+    say: Callable[[str], None] = print
+    generated: Path | None = None
+    flight_elf: Path | None = None
+
+    def line(self, step: str, text: str) -> None:
+        self.say(f"[{STEPS.index(step) + 1}/{len(STEPS)}] {step}: {text}")
+
+    def refuse(self, step: str, text: str) -> None:
+        raise GateRefused(f"refused at step {STEPS.index(step) + 1} ({step}): {text}")
+
+    def setup(self, theta0_deg: float = START_DEG):  # noqa: ANN201
+        from derive.params import load
+        from sim.simulate import Setup
+
+        return Setup(params=load(self.params), generated=self.generated, duration=DURATION_S,
+                     theta0_deg=theta0_deg)
+
+    def fresh(self) -> None:
+        from codegen.outputs import generated_folder
+        from codegen.provenance import committed_producer
+
+        self.generated = generated_folder(self.params, self.design)
+        self.line("fresh", f"{self.generated.relative_to(self.generated.parents[1])} was generated "
+                           f"from {self.params} as it is, by producer "
+                           f"{committed_producer(self.design)[:16]}")
+
+    def board_file(self) -> None:
+        from codegen.firmware import board_status
+
+        state = board_status(self.board)
+        if state == "missing":
+            self.refuse("board", f"{self.board}: no such board file (`balance firmware "
+                                 f"--init-board {self.board}` writes the starting point)")
+        if state != "filled in":
+            self.refuse("board", f"{self.board} is {state}: fill it in (README, Put it on your robot)")
+        self.line("board", f"{self.board} is filled in")
+
+    def simulate(self) -> None:
+        from sim.simulate import simulate, summary
+        from sim.sweep import recoverable_tilt
+
+        recoverable = recoverable_tilt(self.setup())["recoverable_tilt_deg"]
+        starts = (START_DEG, RECOVERABLE_SHARE * recoverable)
+        for theta0 in starts:
+            s = summary(simulate(self.setup(theta0)), 0, theta0)
+            if s["fell"]:
+                self.refuse("simulate", f"falls from {theta0:.3g} degrees at t = {s['t_fall']:.3g} s "
+                                        f"({s['fall_reason']}), derived plant, coupled loop, the "
+                                        f"file's [hardware]")
+        self.line("simulate", f"stands {DURATION_S:g} s from {starts[0]:g} degrees and from "
+                              f"{starts[1]:.3g} degrees ({RECOVERABLE_SHARE:.0%} of the recoverable "
+                              f"{recoverable:.3g}), the file's [hardware]")
+
+    def margins(self) -> None:
+        from sim.margins import gate_required, gate_shortfalls, margins
+
+        result = margins(self.setup())
+        short = gate_shortfalls(result)
+        if short:
+            self.refuse("margins", "short of the gate's factors (sim/margins.py GATE): "
+                        + ", ".join(short))
+        self.line("margins", f"all {len(result['margins'])} [hardware] keys at least their factor "
+                             "beyond the file's values (delay_steps "
+                             f"{result['margins']['delay_steps']:g} >= "
+                             f"{gate_required('delay_steps', result['defaults']['delay_steps']):g}, ...)")
+
+    def hil(self) -> None:
+        from sim.hil import hil
+
+        out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target
+        r = hil(self.setup(), out, self.target, self.board)
+        if r["fell"] or r["nonzero_commands_after_cut_off"] or r["nan_commands"]:
+            self.refuse("hil", f"the image falls under QEMU at t = {r['t_fall']} s ({r['fall_reason']}; "
+                               f"board status {', '.join(r['status_final']) or 'none'})")
+        self.flight_elf = Path(r["flight_elf"])
+        self.line("hil", f"stands {DURATION_S:g} s from {START_DEG:g} degrees under QEMU "
+                         f"({self.target}, armed after {r['arming_samples'] + 1} samples); image "
+                         f"to program sha256 {r['sha256']['flight_bin'][:16]}, image that ran "
+                         f"sha256 {r['sha256']['hil_bin'][:16]} (the same objects, with "
+                         "hal_sim.c for the board file)")
+
+    def build_only(self) -> None:
+        from codegen.firmware import build
+
+        out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target / "flight"
+        self.flight_elf = build(self.generated, out, "flight", self.target, self.board).elf
+
+    def flash(self, dry_run: bool) -> None:
+        from codegen.firmware import program
+
+        image = self.flight_elf.with_suffix(".bin")
+        digest = hashlib.sha256(image.read_bytes()).hexdigest()
+        if dry_run:
+            self.line("flash", f"--dry-run: would program {self.flight_elf} (sha256 {digest[:16]})")
+            return
+        self.line("flash", f"programmed and verified {self.flight_elf} (sha256 {digest[:16]}): "
+                           f"{program(self.flight_elf, self.target)}")
+
+
+def run(gate: Gate, dry_run: bool = False, force: bool = False) -> None:
+    """The gate's steps in order; GateRefused at the first that fails."""
+    gate.fresh()
+    gate.board_file()
+    if force:
+        for step in FORCE_SKIPS:
+            gate.line(step, "SKIPPED (--force)")
+        gate.build_only()
+    else:
+        gate.simulate()
+        gate.margins()
+        gate.hil()
+    gate.flash(dry_run)
+
+
+def cmd_flash(args: argparse.Namespace) -> int:
+    from codegen.firmware import tool
+
+    tool("gcc")
+    run(Gate(args.params, args.design, args.target, args.board), args.dry_run, args.force)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
+    from balance.codegen_commands import add_design, add_target
+    from codegen.paths import BOARD_FILE
+
+    p = add(sub, "flash", cmd_flash, "prove a controller (fresh, board file, simulate, margins, "
+            "HIL), then program and verify it with openocd")
+    p.add_argument("--params", type=Path, required=True)
+    add_design(p)
+    add_target(p)
+    p.add_argument("--board", type=Path, default=BOARD_FILE,
+                   help="your board file (default board/hal_board.c)")
+    p.add_argument("--dry-run", action="store_true", help="run the gate, stop before the probe")
+    p.add_argument("--force", action="store_true",
+                   help=f"skip the proving steps ({', '.join(FORCE_SKIPS)}); fresh and board always run")
+

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.paths import BUILD_DIR
+from codegen.provenance import repo_relative
 from derive.errors import UserError
 
 STEPS = ("fresh", "board", "simulate", "margins", "hil", "flash")
@@ -74,11 +75,12 @@ class Gate:
 
         state = board_status(self.board)
         if state == "missing":
-            self.refuse("board", f"{self.board}: no such board file (`balance firmware "
+            self.refuse("board", f"{repo_relative(self.board)}: no such board file (`balance firmware "
                                  f"--init-board {self.board}` writes the starting point)")
         if state != "filled in":
-            self.refuse("board", f"{self.board} is {state}: fill it in (README, Put it on your robot)")
-        self.line("board", f"{self.board} is filled in")
+            self.refuse("board", f"{repo_relative(self.board)} is {state}: fill it in (README, "
+                                 "Put it on your robot)")
+        self.line("board", f"{repo_relative(self.board)} is filled in")
 
     def simulate(self) -> None:
         from sim.simulate import simulate, summary
@@ -136,10 +138,12 @@ class Gate:
         image = self.flight_elf.with_suffix(".bin")
         digest = hashlib.sha256(image.read_bytes()).hexdigest()
         if dry_run:
-            self.line("flash", f"--dry-run: would program {self.flight_elf} (sha256 {digest[:16]})")
+            self.line("flash", f"--dry-run: would program {repo_relative(self.flight_elf)} "
+                               f"(sha256 {digest[:16]})")
             return
-        self.line("flash", f"programmed and verified {self.flight_elf} (sha256 {digest[:16]}): "
-                           f"{program(self.flight_elf, self.target)}")
+        said = program(self.flight_elf, self.target)
+        self.line("flash", f"programmed and verified {repo_relative(self.flight_elf)} "
+                           f"(sha256 {digest[:16]}): {said}")
 
 
 def run(gate: Gate, dry_run: bool = False, force: bool = False) -> None:

@@ -240,8 +240,8 @@ def margins_table(progress: Callable[[str], None]) -> str:
     return _table(["key", "default", "worse when", *DESIGNS], rows)
 
 
-def _robustness_setups() -> dict[str, tuple[Path, str]]:
-    cop = Path(tempfile.mkdtemp(prefix="balance-report-")) / "scenario1-cop1.toml"
+def _robustness_setups(tmp: Path) -> dict[str, tuple[Path, str]]:
+    cop = tmp / "scenario1-cop1.toml"
     text = shipped_params()[0].read_text()
     cop.write_text(re.sub(r"cop_margin = 0\.8", "cop_margin = 1.0", text))
     return {"ankle-assist": (shipped_params()[0], "ankle-assist"),
@@ -255,11 +255,11 @@ def robustness_table(progress: Callable[[str], None]) -> str:
     from sim.sweep import KINDS, robustness
 
     columns = {}
-    for label, (path, design) in _robustness_setups().items():
-        progress(f"report: robustness, {label}")
-        p = load(path)
-        with tempfile.TemporaryDirectory(prefix="balance-report-gen-") as tmp:
-            folder = generate_params([p], Path(tmp), (design,))[0]
+    with tempfile.TemporaryDirectory(prefix="balance-report-gen-") as tmp:
+        for label, (path, design) in _robustness_setups(Path(tmp)).items():
+            progress(f"report: robustness, {label}")
+            p = load(path)
+            folder = generate_params([p], Path(tmp) / label.replace(" ", ""), (design,))[0]
             columns[label] = robustness(Setup(params=p, generated=folder),
                                         ROBUSTNESS_RUNS[label], seed=0)["kinds"]
     rows = []

@@ -88,7 +88,7 @@ def check_owner(out: Path, p: Params) -> None:
     except (OSError, json.JSONDecodeError, AttributeError):
         return
     if owner and owner != params_path(Path(p.path)):
-        raise UserError(f"{_rel(out)}/ belongs to {owner}; {p.path} has the same name: rename it "
+        raise UserError(f"{repo_relative(out)}/ belongs to {owner}; {p.path} has the same name: rename it "
                         f"(the folder is named after the file)")
 
 
@@ -103,7 +103,7 @@ def changed_keys(recorded: dict[str, object], now: dict[str, object]) -> list[st
             for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
 
 
-def _rel(path: Path) -> str:
+def repo_relative(path: Path) -> str:
     try:
         return str(path.resolve().relative_to(REPO))
     except ValueError:
@@ -122,27 +122,27 @@ def fresh_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
     fix = fix_command(params, design)
     manifest = out / "design.json"
     if not manifest.exists():
-        raise StaleController(f"{_rel(out)}/: never generated for {params} ({design} design); "
+        raise StaleController(f"{repo_relative(out)}/: never generated for {params} ({design} design); "
                               f"run `{fix}`")
     try:
         recorded = json.loads(manifest.read_text()).get("provenance")
     except (OSError, json.JSONDecodeError) as exc:
-        raise StaleController(f"{_rel(manifest)}: unreadable ({exc}); run `{fix}`") from None
+        raise StaleController(f"{repo_relative(manifest)}: unreadable ({exc}); run `{fix}`") from None
     if not isinstance(recorded, dict):
-        raise StaleController(f"{_rel(manifest)}: records no provenance (made by an older "
+        raise StaleController(f"{repo_relative(manifest)}: records no provenance (made by an older "
                               f"toolchain); run `{fix}`")
     owner = recorded.get("params_path")
     if owner and owner != params_path(params):
-        raise StaleController(f"{_rel(out)}/ was generated for {owner}, not for {params}: "
+        raise StaleController(f"{repo_relative(out)}/ was generated for {owner}, not for {params}: "
                               f"give your file another name and run `balance generate --params "
                               f"<it> --design {design}`")
     changed = changed_keys(recorded.get("values", {}), values(p))
     if changed:
-        raise StaleController(f"{_rel(out)}/ is stale for {params}: {', '.join(changed)}; "
+        raise StaleController(f"{repo_relative(out)}/ is stale for {params}: {', '.join(changed)}; "
                               f"run `{fix}`")
     producer = committed_producer(design)
     if recorded.get("producer") != producer:
         raise StaleController(
-            f"{_rel(out)}/ is stale for {params}: made by producer {str(recorded.get('producer'))[:16]}, "
+            f"{repo_relative(out)}/ is stale for {params}: made by producer {str(recorded.get('producer'))[:16]}, "
             f"the derivation program, templates and printer are now {producer[:16]}; run `{fix}`")
     return out

@@ -10,13 +10,14 @@ import hashlib
 import importlib.util
 import os
 import subprocess
-import tempfile
 from pathlib import Path
 from types import ModuleType
 
+from codegen.paths import BUILD_DIR
 from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, require_tool
 
+HOST_BUILD_DIR = BUILD_DIR / "host"  # host builds of the generated C, by content hash
 HOST_CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
                "-Wconversion", "-O2", "-fPIC", "-shared", "-ffp-contract=off"]
 
@@ -41,7 +42,7 @@ def build_shared(generated: Path, double: bool = False, out_dir: Path | None = N
     c_dir = generated / "c"
     source = (c_dir / "balance.c").read_bytes() + (c_dir / "balance.h").read_bytes()
     tag = hashlib.sha256(source + bytes([double])).hexdigest()[:16]
-    out_dir = out_dir or Path(tempfile.gettempdir()) / "uxa90-balance-host"
+    out_dir = out_dir or HOST_BUILD_DIR
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"libbalance-{tag}{'-double' if double else ''}.so"
     if not lib.exists():

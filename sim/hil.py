@@ -82,7 +82,7 @@ FAULTS = {
     "late": "one sensor frame arrives after the next tick (the tick overruns)",
     "push": f"a push of {PUSH[1]} N on the body for {PUSH[0]} s: the robot falls",
 }
-AFTER_FALL_S = 0.3  # a fallen run with faults goes on this long: what the board did
+AFTER_FALL_S = 0.3  # a fallen run goes on this long: what the board did after the fall
 
 
 class HilLink:
@@ -109,6 +109,7 @@ class HilLink:
         self.steps = 0
         self.faults, self.Ts, self.arm_samples = faults, Ts, arm_samples
         self.arming_samples = 0
+        self.disarmed_commands = 0.0  # the largest |u_c| + |tau| the board sent before arming
         self.stuck_theta: float | None = None
         self.record: dict[str, list] = {"u_c": [], "tau": [], "status": []}
 
@@ -142,6 +143,8 @@ class HilLink:
             if not int(reply["status"]) & disarmed:
                 return reply
             self.arming_samples += 1
+            self.disarmed_commands = max(self.disarmed_commands,
+                                         abs(reply["u_c"]) + abs(reply["tau"]))
         raise HilFailure(f"the board did not arm within {ARMING_LIMIT * self.arm_samples} samples "
                          f"held at theta = {frame[0]:.4g} rad, y = {frame[1]:.4g} m (status "
                          f"{', '.join(decode(int(reply['status'])))})")
@@ -259,14 +262,14 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         board: Path | None = None, faults: tuple[Fault, ...] = ()) -> dict[str, object]:
     """One coupled run of `setup` with the HIL image as the controller, and the same run
     with the host build of the C (balance simulate --controller c) to compare against, up to
-    the first sensor fault. A push is applied to the plant; the other faults to the frames."""
+    the first sensor fault or the fall. A push is applied to the plant; the other faults to
+    the frames. A fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off."""
     from codegen.firmware import BOARD_START
 
     pushes = [f for f in faults if f.kind == "push"]
     if pushes:
         setup = replace(setup, pushes=np.array([[pushes[0].t, *PUSH]]))
-    if faults:
-        setup = replace(setup, after_fall=AFTER_FALL_S)
+    setup = replace(setup, after_fall=AFTER_FALL_S)
     flight = build(setup.generated, build_dir / "flight", "flight", target_name,
                    board or BOARD_START)
     image = build(setup.generated, build_dir / "hil", "hil", target_name)
@@ -296,6 +299,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         "fell": s["fell"], "t_fall": s["t_fall"], "fall_reason": s["fall_reason"],
         "theta_final": s["theta_final"], "settling_time": s["settling_time"],
         "steps": link.steps, "arming_samples": link.arming_samples,
+        "max_command_before_arming": link.disarmed_commands,
         "status_final": decode(last), "overruns": overruns(last),
         **_safety_record(link.record),
         "faults": [fault_outcome(f, link.record, setup.params.Ts, s["fell"]) for f in faults],

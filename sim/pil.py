@@ -77,9 +77,8 @@ def instructions_per_step(image: Image, inputs: np.ndarray, workdir: Path) -> fl
     return executed / len(inputs)
 
 
-def pil(generated: Path, y_eq: float, build_dir: Path | None = None,
+def pil(generated: Path, y_eq: float, build_dir: Path,
         duration: float = 10.0, target_name: str = DEFAULT_TARGET) -> dict[str, object]:
-    build_dir = build_dir or Path(tempfile.mkdtemp(prefix="balance-pil-"))
     image = build(generated, build_dir, "pil", target_name)
     flight = build(generated, build_dir / "flight", "flight", target_name)
     inputs = input_sequence(y_eq, duration)

@@ -84,6 +84,30 @@ def test_singular_algebraic_loop_is_an_error():
     assert info.value.key == "design.poles" and "singular" in str(info.value)
 
 
+def test_a_near_singular_loop_is_refused_below_the_margin():
+    """|1 - lam*(k1 + k2*K_e)| a little under LOOP_MARGIN is refused; the shipped paper
+    scenario 4 (0.066) is not."""
+    from derive.design import LOOP_MARGIN, design
+
+    p = load(PARAMS[0])
+    d0 = design(p, "paper")
+    k1, k2 = d0.K
+    s_o = -((1.0 - 0.9 * LOOP_MARGIN) / d0["lam"] - k1) / k2
+    with pytest.raises(ParamError) as info:
+        design(p.replace(observer_pole=s_o), "paper")
+    assert info.value.key == "design.poles" and "LOOP_MARGIN" in str(info.value)
+    assert abs(design(load(PARAMS[3]), "paper")["loop_d"]) > LOOP_MARGIN
+
+
+def test_gains_beyond_the_bound_are_refused_at_the_design_stage(tmp_path):
+    """The corrected design at h = 14.96 mm: Eq. 11's b nearly vanishes and K reaches 1.1e4."""
+    path = _variant(tmp_path, "h = 0.0 ", "h = 0.01496 ")
+    run = subprocess.run([sys.executable, "-m", "balance", "design", "--params", str(path),
+                          "--design", "corrected"], capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert "design.poles: near singular" in run.stderr and "GAIN_BOUND" in run.stderr
+
+
 def test_slow_observer_is_a_warning(tmp_path):
     path = _variant(tmp_path, "observer_pole = -10.0", "observer_pole = -2.0")
     with warnings.catch_warnings(record=True) as caught:

@@ -1,0 +1,79 @@
+"""balance flash: the gate before the probe, step by step, and its refusals."""
+
+import pytest
+
+from codegen.firmware import BOARD_START, FILL_IN
+from sim.margins import GATE, gate_required, gate_shortfalls
+
+from ..conftest import PARAMS
+from .test_cli import _balance, _one_line
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    """The starting point with every FILL IN part marked done (it still drives nothing)."""
+    path = tmp_path_factory.mktemp("board") / "hal_board.c"
+    path.write_text(BOARD_START.read_text().replace(FILL_IN, "done"))
+    return path
+
+
+def _flash(*args):
+    return _balance("flash", "--params", str(PARAMS[0]), *args)
+
+
+def test_ankle_assist_passes_the_gate_with_a_filled_in_board(board):
+    run = _flash("--board", str(board), "--dry-run")
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.strip().splitlines()
+    assert [line.split(":")[0] for line in lines] == [
+        "[1/6] fresh", "[2/6] board", "[3/6] simulate", "[4/6] margins", "[5/6] hil", "[6/6] flash"]
+    hil, flash = lines[4], lines[5]
+    assert "image to program sha256" in hil and "image that ran sha256" in hil
+    programmed = hil.split("image to program sha256 ")[1][:16]
+    assert f"sha256 {programmed}" in flash and "--dry-run" in flash
+
+
+def test_paper_is_refused_at_the_simulation(board):
+    run = _balance("flash", "--params", str(PARAMS[0]), "--design", "paper", "--board", str(board),
+                   "--dry-run")
+    line = _one_line(run, 2)
+    assert "refused at step 3 (simulate): falls from 2 degrees" in line
+    assert len(run.stdout.strip().splitlines()) == 2  # fresh and board passed, nothing after
+
+
+def test_the_unedited_starting_point_and_a_missing_board_file_are_refused(tmp_path):
+    stub = tmp_path / "stub.c"
+    stub.write_bytes(BOARD_START.read_bytes())
+    assert "refused at step 2 (board)" in _one_line(_flash("--board", str(stub), "--dry-run"), 2)
+    stub.write_text(stub.read_text().replace(FILL_IN, "done", 1))
+    assert "FILL IN parts left" in _one_line(_flash("--board", str(stub), "--dry-run"), 2)
+    typo = tmp_path / "typo.c"
+    assert "--init-board" in _one_line(_flash("--board", str(typo), "--dry-run"), 2)
+    assert not typo.exists()
+
+
+def test_force_says_which_steps_it_skipped(board):
+    run = _balance("flash", "--params", str(PARAMS[0]), "--design", "paper", "--board", str(board),
+                   "--dry-run", "--force")
+    assert run.returncode == 0, run.stderr
+    skipped = [line for line in run.stdout.splitlines() if "SKIPPED (--force)" in line]
+    assert [line.split(":")[0] for line in skipped] == ["[3/6] simulate", "[4/6] margins", "[5/6] hil"]
+
+
+def test_no_probe_is_exit_3(board):
+    """openocd is installed by make; this machine has no ST-Link."""
+    line = _one_line(_flash("--board", str(board), "--force"), 3)
+    assert "no probe attached" in line
+
+
+def test_the_margin_gate_fails_a_key_short_of_its_factor():
+    defaults = {k: 1.0 for k in GATE}
+    worse = {k: ("smaller" if k == "ankle_rate_max" else "larger") for k in GATE}
+    margins = {k: 10.0 for k in GATE} | {"ankle_rate_max": 0.1}
+    result = {"stands_at_defaults": True, "defaults": defaults, "worse_when": worse, "margins": margins}
+    assert gate_shortfalls(result) == []
+    assert gate_required("delay_steps", 1.0) == 3.0 and gate_required("ankle_rate_max", 50.0) == 25.0
+    short = gate_shortfalls(result | {"margins": margins | {"cart_lag": 1.5, "ankle_rate_max": 0.9}})
+    assert short == ["cart_lag 1.5 < 2", "ankle_rate_max 0.9 > 0.5"]
+    assert gate_shortfalls(result | {"stands_at_defaults": False}) == [
+        "falls at the file's [hardware] values"]

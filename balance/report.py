@@ -217,6 +217,125 @@ def misra_table(progress: Callable[[str], None]) -> str:
     return _table(["rule", "category", "reports", "reason"], rows)
 
 
+def firmware_misra_table(progress: Callable[[str], None]) -> str:
+    """The firmware sources per image (ankle-assist's balance.h beside them)."""
+    from codegen import misra
+
+    progress("report: MISRA, the firmware images")
+    found = misra.firmware_violations(_folder("ankle-assist", "scenario1") / "c")
+    rules = sorted(set().union(*found.values()), key=lambda r: [int(x) for x in r.split(".")])
+    rows = [[f"Rule {rule}", misra.category(rule), *(found[image].get(rule, 0) for image in found),
+             misra.FIRMWARE_DEVIATIONS.get(rule, "NO DEVIATION RECORD")] for rule in rules]
+    rows.append(["mandatory and required rules", "-",
+                 *(sum(misra.required(found[image]).values()) for image in found), "-"])
+    return _table(["rule", "category", *(f"{image} image" for image in found), "reason"], rows)
+
+
+def safety_table() -> str:
+    from derive import safety
+    from derive.params import load
+
+    p = load(shipped_params()[0])
+    return _table(["constant (balance.h BALANCE_...)", "scenario 1"],
+                  [[key.upper(), value] for key, value in safety.safety_constants(p).items()], 4)
+
+
+REPORT_DIR = Path("build") / "report"  # scratch files the report's commands read (gitignored)
+
+
+def _report_board() -> Path:
+    """A board file with every FILL IN marked done (it drives nothing): the gate's step 2."""
+    from codegen.firmware import BOARD_START, FILL_IN
+
+    path = REPO / REPORT_DIR / "hal_board.c"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(BOARD_START.read_text().replace(FILL_IN, "marked done for the report"))
+    return path
+
+
+def _run_cli(*argv: str) -> tuple[int, str, str]:
+    import contextlib
+    import io
+
+    from balance.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+def gate_text(progress: Callable[[str], None]) -> str:
+    """`balance flash --dry-run` for ankle-assist and paper, scenario 1."""
+    board = str(_report_board().relative_to(REPO))
+    parts = []
+    for design in ("ankle-assist", "paper"):
+        progress(f"report: the pre-flash gate, {design}")
+        argv = ("flash", "--params", "params/scenario1.toml", "--design", design, "--board", board,
+                "--dry-run")
+        code, out, err = _run_cli(*argv)
+        parts.append(f"$ balance {' '.join(argv)}\n{out}{err}(exit {code})\n")
+    return "```\n" + "\n".join(parts) + "```\n"
+
+
+def fault_table(progress: Callable[[str], None]) -> str:
+    """`balance hil --fault KIND@2 --duration 4`, ankle-assist, scenario 1, one run per fault."""
+    from derive.params import load
+    from sim.hil import FAULTS, Fault, hil
+    from sim.simulate import Setup
+
+    rows = []
+    for kind in FAULTS:
+        progress(f"report: HIL fault {kind}")
+        setup = Setup(params=load(shipped_params()[0]), generated=_folder("ankle-assist", "scenario1"),
+                      duration=4.0)
+        with tempfile.TemporaryDirectory(prefix="balance-report-fault-") as tmp:
+            r = hil(setup, Path(tmp), faults=(Fault(kind, 2.0),))
+        f = r["faults"][0]
+        outcome = ("recovered, stands" if f["recovered"] else
+                   f"cut off at {_fmt(f['t_cut_off'])} s" if f["cut_off"] else "?")
+        if r["fell"]:
+            outcome += f"; the robot falls at {_fmt(r['t_fall'])} s ({r['fall_reason']})"
+        rows.append([kind, f["what"], ", ".join(f["status_bits"]) or "-", f["samples_to_safe"],
+                     outcome, r["nan_commands"], r["nonzero_commands_after_cut_off"]])
+    return _table(["fault at 2 s", "what", "status bits from then on",
+                   "samples to zero commands", "outcome", "NaN commands",
+                   "non-zero commands after the cut-off"], rows)
+
+
+def refusals_table(progress: Callable[[str], None]) -> str:
+    """What the toolchain refuses, and the one line it prints (each command run here)."""
+    progress("report: refusals")
+    scratch = REPO / REPORT_DIR
+    scratch.mkdir(parents=True, exist_ok=True)
+    text = (REPO / "params" / "scenario1.toml").read_text()
+    (scratch / "mybot.toml").write_text(text)
+    (scratch / "scenario1.toml").write_text(text.replace("m = 4.1 ", "m = 3.0 "))
+    (scratch / "nearly.toml").write_text(text.replace("h = 0.0 ", "h = 0.01496 "))
+    stub = scratch / "stub_board.c"
+    from codegen.firmware import BOARD_START
+
+    stub.write_bytes(BOARD_START.read_bytes())
+    r = str(REPORT_DIR)
+    cases = [
+        ("a controller never generated", ("simulate", "--params", f"{r}/mybot.toml")),
+        ("a file named like a shipped one", ("firmware", "--params", f"{r}/scenario1.toml")),
+        ("a near-singular design", ("design", "--params", f"{r}/nearly.toml", "--design", "corrected")),
+        ("the unedited board file", ("flash", "--params", "params/scenario1.toml", "--board",
+                                     f"{r}/stub_board.c", "--dry-run")),
+        ("a board file that does not exist", ("flash", "--params", "params/scenario1.toml",
+                                              "--board", f"{r}/typo.c", "--dry-run")),
+        ("an unwritable output folder", ("simulate", "--params", "params/scenario1.toml",
+                                         "--plot", "/proc/nope")),
+        ("a bad fault", ("hil", "--params", "params/scenario1.toml", "--fault", "smoke@1")),
+    ]
+    rows = []
+    for what, argv in cases:
+        code, _, err = _run_cli(*argv)
+        rows.append([what, f"`balance {' '.join(argv)}`", code, err.strip().splitlines()[-1]])
+    return _table(["refused", "command", "exit", "the line it prints"], rows)
+
+
 def margins_table(progress: Callable[[str], None]) -> str:
     from derive.params import load
     from sim.hardware import KEYS
@@ -355,6 +474,11 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
                                         [r[1:] for r in loop_rows if r[0] == "scenario1"]),
         "code": code_table(progress),
         "misra": misra_table(progress),
+        "misra-firmware": firmware_misra_table(progress),
+        "safety": safety_table(),
+        "gate": gate_text(progress),
+        "faults": fault_table(progress),
+        "refusals": refusals_table(progress),
         "targets": target_table(progress),
         "hil": hil_table(progress),
         "margins": margins_table(progress),
@@ -381,6 +505,12 @@ TITLES = {
     "hil": "Hardware in the loop: the flight image under QEMU balancing the simulated robot "
            "(`balance hil`)",
     "misra": "MISRA C:2012, cppcheck's misra addon on the generated C: the deviation record",
+    "misra-firmware": "MISRA C:2012 on the firmware sources (codegen/firmware_src/), per image",
+    "safety": "The supervisor's fall, arming and fault criteria (derive/safety.py, in balance.h)",
+    "gate": "The pre-flash gate (`balance flash --dry-run`), scenario 1",
+    "faults": "Faults injected in HIL (`balance hil --fault KIND@2 --duration 4`), ankle-assist, "
+              "scenario 1",
+    "refusals": "Refusals: one line, exit 2",
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
     "robustness": "Robustness (`balance sweep --report`)",
     "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",

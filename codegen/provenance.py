@@ -142,7 +142,8 @@ def fresh_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
                               f"run `{fix}`")
     producer = committed_producer(design)
     if recorded.get("producer") != producer:
+        made_by = str(recorded.get("producer"))[:16]
         raise StaleController(
-            f"{repo_relative(out)}/ is stale for {params}: made by producer {str(recorded.get('producer'))[:16]}, "
-            f"the derivation program, templates and printer are now {producer[:16]}; run `{fix}`")
+            f"{repo_relative(out)}/ is stale for {params}: made by producer {made_by}, the "
+            f"derivation program, templates and printer are now {producer[:16]}; run `{fix}`")
     return out

@@ -249,6 +249,13 @@ def fault_outcome(fault: Fault, record: dict[str, list], Ts: float, fell: bool) 
             "fell": fell}
 
 
+def _controller_steps(record: dict[str, list]) -> int:
+    """The samples the board ran balance_step on: every one up to and including the cut-off
+    (the supervisor decides after the step), none after it."""
+    cut = [bool(int(x) & SUPERVISOR_BIT["CUT_OFF"]) for x in record["status"]]
+    return cut.index(True) + 1 if True in cut else len(cut)
+
+
 def _safety_record(record: dict[str, list]) -> dict[str, int]:
     """The board never commands NaN, and commands nothing once cut off."""
     u_c, tau = np.asarray(record["u_c"]), np.asarray(record["tau"])
@@ -307,7 +314,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         "max_abs_diff_vs_sim": float(np.abs(result.theta[:n, 0] - host.theta[:n, 0]).max()) if n else 0.0,
         "sim_t_fall": None if np.isnan(host.t_fall[0]) else float(host.t_fall[0]),
         "first_differing_sample": _first_difference(apart, result, host),
-        "instructions_per_step": executed / max(link.steps, 1) if not faults else None,
+        "instructions_per_step": executed / max(_controller_steps(link.record), 1) if not faults else None,
         "elf": str(image.elf), "flight_elf": str(flight.elf), "target": target_name,
         "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
         "wall_s": wall, **object_comparison(flight, image),

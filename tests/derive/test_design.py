@@ -1,12 +1,12 @@
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from derive.design import design
-from derive.params import load
+from derive.params import ParamError, load
 
 from ..conftest import PARAMS
 
@@ -23,7 +23,11 @@ def _design(draw: dict, model: str):
     p = base.replace(L=draw["L"], m=draw["m"], M=draw["M"], y_m=draw["y_m"], b=draw["b"],
                      poles=(draw["mu1"], draw["mu2"]), observer_pole=draw["s_o"], Ts=draw["Ts"],
                      y_max=10.0)
-    return design(p, model)
+    try:
+        return design(p, model)
+    except ParamError as exc:  # refused as near singular (derive/design.py): not a design
+        assume("near singular" not in str(exc))
+        raise
 
 
 def _eq12(d):

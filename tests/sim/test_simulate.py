@@ -64,17 +64,20 @@ def test_cascade_regulates_x1_when_the_cart_is_unconstrained(tmp_path):
     wide = tmp_path / "wide.toml"
     text = PARAMS[0].read_text().replace("y_min = 0.0 ", "y_min = -5.0 ")
     wide.write_text(text.replace("y_max = 0.15", "y_max = 5.0").replace("F_max = 20.0", "F_max = 2000.0"))
-    out = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(wide),
-                          "--plant", "paper", "--loop", "cascade", "--json"],
-                         capture_output=True, text=True, cwd=REPO, check=True)
-    s = json.loads(out.stdout)
+    generated = tmp_path / "generated"
+    subprocess.run([sys.executable, "-m", "balance", "generate", "--params", str(wide), "--design",
+                    "paper", "--out", str(generated)], capture_output=True, text=True, cwd=REPO,
+                   check=True)
+    s = summary(simulate(Setup(params=load(wide), generated=generated / "paper" / "wide",
+                               plant="paper", loop="cascade", hardware=Hardware.ideal())))
     assert s["fell"] is False and abs(s["X1_final"]) < 1e-6 and s["settling_time"] is not None
     assert s["y_range"][0] < 0.0  # Eq. 18's negative DC gain sends the real cart the other way
 
 
 def test_simulate_json_keys():
     out = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
-                          "--plant", "paper", "--loop", "cascade", "--duration", "0.5", "--json",
+                          "--design", "paper", "--plant", "paper", "--loop", "cascade",
+                          "--duration", "0.5", "--json",
                           "--series"], capture_output=True, text=True, cwd=REPO, check=True)
     s = json.loads(out.stdout)
     for key in ("fell", "t_fall", "settling_time", "max_abs_theta", "theta_final", "X1_final",

@@ -3,6 +3,7 @@ import pytest
 
 from codegen.generate import generate_params
 from derive.params import load
+from derive.safety import TIP_TIME_S, samples
 from sim.hardware import Hardware
 from sim.noise_study import Study, noise_study
 from sim.simulate import Setup, simulate
@@ -62,15 +63,17 @@ def test_recoverable_tilt_of_every_design(design_name, loop, expected):
 
 
 def test_foot_tipping_is_reported(tmp_path):
-    """A clamp at the whole sole (cop_margin = 1) on a robot 20 % lighter than designed: the
-    first sample's tau = -K_a1 * 2 degrees = 2.19 N m exceeds its sole's 1.92 N m."""
+    """A clamp at the whole sole (cop_margin = 1) on a robot 30 % lighter than designed: the
+    first samples' tau = -K_a1 * 2 degrees = 2.19 N m exceeds its sole's 1.68 N m for longer
+    than TIP_TIME_S (derive/safety.py), so the foot tips. 20 % lighter, it is back inside the
+    sole within TIP_TIME_S on ideal hardware (on the default hardware it tips at 0.1 s)."""
     p = load(PARAMS[0]).replace(cop_margin=1.0)
     folder = generate_params([p], tmp_path, ("ankle-assist",))[0]
     result = simulate(Setup(params=p, generated=folder, runs=2, duration=1.0,
-                            robot={"m": np.array([0.8, 1.0]) * p.m, "M": np.array([0.8, 1.0]) * p.M},
+                            robot={"m": np.array([0.7, 1.0]) * p.m, "M": np.array([0.7, 1.0]) * p.M},
                             hardware=Hardware.ideal()))
     assert result.fall_reason == ["foot_tipping", None]
-    assert result.t_fall[0] == pytest.approx(0.01)
+    assert result.t_fall[0] == pytest.approx(0.01 * (samples(TIP_TIME_S, p.Ts) + 1))
 
 
 def test_robustness_floor_of_the_ankle_design():

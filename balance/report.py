@@ -254,15 +254,13 @@ def _report_board() -> Path:
 
 
 def _run_cli(*argv: str) -> tuple[int, str, str]:
-    import contextlib
-    import io
+    """`balance ARGV` as a user runs it, from the repository."""
+    import subprocess
+    import sys
 
-    from balance.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
+    done = subprocess.run([sys.executable, "-m", "balance", *argv], capture_output=True,
+                          text=True, cwd=REPO)
+    return done.returncode, done.stdout, done.stderr
 
 
 def gate_text(progress: Callable[[str], None]) -> str:

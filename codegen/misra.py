@@ -37,8 +37,8 @@ FIRMWARE_DEVIATIONS = {
             "semihosting parameter blocks are reached through their addresses",
     "19.2": "supervisor.c compares two floats bit for bit (the stuck-IMU test) through a union",
     "2.5": "balance.h defines the interface constants for every caller; each image uses some",
-    "8.7": "balance_init has external linkage because the firmware calls it from the supervisor; "
-           "cppcheck reports it for the images that do not",
+    "8.7": "HardFault_Handler keeps external linkage: the weak MemManage, BusFault and "
+           "UsageFault handlers alias it by name",
 }
 FIRMWARE_IMAGES = {
     "flight": ("startup.c", "main.c", "supervisor.c", "hal_board.c"),

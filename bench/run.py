@@ -100,7 +100,30 @@ def _commands(params: Path, rss_runs: list[int]) -> None:
           f"{wall([*BALANCE, 'generate', '--out', '/tmp/bench-gen']):.2f} s")
     print(f"balance check: {wall([*BALANCE, 'check']):.2f} s")
     print(f"balance report --check: {wall([*BALANCE, 'report', '--check']):.2f} s")
+    _staleness(params)
     _rss(rss_runs)
+
+
+def _staleness(params: Path) -> None:
+    """The check every command makes before it uses a controller, in process and as a refusal."""
+    from codegen.provenance import committed_producer, fresh_folder
+    from derive.program import DESIGNS
+
+    times = []
+    for _ in range(3):
+        committed_producer.cache_clear()
+        start = time.perf_counter()
+        for path in sorted((REPO / "params").glob("*.toml")):
+            for name in DESIGNS:
+                fresh_folder(path, name)
+        times.append((time.perf_counter() - start) / 12)
+    print(f"staleness check (codegen/provenance.py), one controller, producer hash included: "
+          f"{1000 * float(np.median(times)):.1f} ms (median of 3 over the 12 shipped)")
+    start = time.perf_counter()
+    subprocess.run([*BALANCE, "simulate", "--params", "/nonexistent/mybot.toml"], cwd=REPO,
+                   capture_output=True)
+    print(f"balance simulate refusing a file that does not exist (a new process): "
+          f"{time.perf_counter() - start:.2f} s")
 
 
 def _simulator(params: Path, runs: int, ivp_runs: int) -> None:

@@ -59,3 +59,33 @@ def test_bad_parameter_file_is_exit_2(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(PARAMS[0].read_text().replace("L = 0.42", "L = -0.42"))
     assert "robot.L" in _one_line(_balance("design", "--params", str(bad)), 2)
+
+
+def test_every_command_defaults_to_the_design_that_stands():
+    from balance.cli import build_parser
+
+    parser = build_parser()
+    commands = {"design": [], "simulate": [], "sweep": [], "recoverable": [], "margins": [],
+                "sil": [], "pil": [], "hil": [], "firmware": [], "figures": ["--out", "x"],
+                "animate": ["--out", "x.gif"], "flash": [], "noise-study": []}
+    for command, extra in commands.items():
+        needs = [] if command in ("pil", "noise-study", "figures", "firmware") else ["--params", "p"]
+        args = parser.parse_args([command, *needs, *extra])
+        assert (args.design or "ankle-assist") == "ankle-assist", command
+    makefile = (REPO / "Makefile").read_text()
+    assert "DESIGN ?= ankle-assist" in makefile and "$(BALANCE) flash" in makefile
+
+
+def test_a_host_build_failure_is_one_error_not_a_traceback(tmp_path, monkeypatch):
+    from derive.errors import ToolchainMissing, ToolFailure
+    from sim import controllers
+
+    c_dir = tmp_path / "broken" / "c"
+    c_dir.mkdir(parents=True)
+    (c_dir / "balance.h").write_text("/* nothing */\n")
+    (c_dir / "balance.c").write_text("int balance_step(void) { return x; }\n")
+    with pytest.raises(ToolFailure, match="the host build failed"):
+        controllers.build_shared(tmp_path / "broken", out_dir=tmp_path / "out")
+    monkeypatch.setenv("PATH", "/nonexistent")
+    with pytest.raises(ToolchainMissing, match="gcc"):
+        controllers.build_shared(tmp_path / "broken", out_dir=tmp_path / "out")

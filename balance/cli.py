@@ -68,12 +68,15 @@ def cmd_report(args: argparse.Namespace) -> int:
     files = report.build(args.long, progress_printer(), args.out)
     if args.check:
         diff = report.check(files)
-        if diff:
+        problems = report.check_figures(files, progress_printer(), args.out)
+        if diff or problems:
             sys.stdout.write(diff)
+            for line in problems:
+                print(line)
             print("balance report: README.md or docs/ differs from what the commands print; "
                   "run `balance report`", file=sys.stderr)
             return 1
-        print("README.md and docs/ match what the commands print")
+        print("README.md, docs/ and the figures they show match what the commands print")
         return 0
     report.write(files, report.REPO)
     for rel in files:

@@ -392,13 +392,30 @@ def robustness_table(progress: Callable[[str], None]) -> str:
     return _table(header, rows)
 
 
-def _noise_inputs_hash() -> str:
-    """What the long noise study depends on: the generated controller, the plant, the sim."""
+# What the long noise study runs, and so what its stored numbers depend on: the controller
+# it generates (the committed program, the code generator, the templates), the plant and the
+# simulator modules it calls. Its parameter file and the [hardware] defaults are hashed as
+# values.
+NOISE_INPUT_FILES = (
+    "generated/program/design_ankle_assist.py", "generated/program/plant_derived.py",
+    "codegen/generate.py", "codegen/kernels.py", "codegen/printers.py", "codegen/provenance.py",
+    "derive/controller.py", "derive/design.py", "derive/program.py", "derive/safety.py",
+    "sim/simulate.py", "sim/plant.py", "sim/hardware.py", "sim/controllers.py",
+    "sim/noise_study.py")
+
+
+def _noise_inputs_hash(repo: Path = REPO) -> str:
+    """sha256 over exactly what the noise study's numbers depend on (NOISE_INPUT_FILES, the
+    templates, params/scenario1.toml and the parameter schema's defaults)."""
+    from derive.params import REQUIRED, SCHEMA
+
     digest = hashlib.sha256()
-    folder = _folder("ankle-assist", "scenario1")
-    for path in [folder / "python" / "balance_controller.py", GENERATED_DIR / "program" /
-                 "plant_derived.py", *sorted((REPO / "sim").glob("*.py"))]:
-        digest.update(path.read_bytes())
+    for rel in (*NOISE_INPUT_FILES, *sorted(str(p.relative_to(repo)) for p in
+                                             (repo / "codegen" / "templates").glob("*.jinja"))):
+        digest.update(rel.encode() + b"\0" + (repo / rel).read_bytes())
+    digest.update((repo / "params" / "scenario1.toml").read_bytes())
+    digest.update(json.dumps(SCHEMA, sort_keys=True,
+                             default=lambda x: "required" if x is REQUIRED else repr(x)).encode())
     return digest.hexdigest()
 
 
@@ -439,13 +456,13 @@ def noise_table(record: dict[str, object]) -> str:
                    "fell", "theta rms about its mean (rad)", "window"], rows) + note
 
 
-def figures(progress: Callable[[str], None], docs: Path = DOCS) -> list[Path]:
-    """The figures the README and docs/results.md show (binary: not part of --check)."""
+def figures(progress: Callable[[str], None], docs: Path = DOCS, out: Path | None = None) -> list[Path]:
+    """The figures the README and docs/results.md show, into docs/figures (or `out`)."""
     from derive.params import load
     from sim.figures import animate, paper_figure, plot_comparison
     from sim.simulate import Setup, simulate
 
-    out = REPO / docs / "figures"
+    out = out or REPO / docs / "figures"
     written = []
     for path in shipped_params():
         progress(f"report: the paper's figures, {path.stem}")
@@ -543,6 +560,31 @@ def write(files: dict[str, str], root: Path) -> None:
             path.write_text(text)
         except OSError as exc:
             raise UserError(f"{path}: cannot write ({exc.strerror})") from None
+
+
+IMAGE_LINK = re.compile(r"!\[[^\]]*\]\(([^)\s]+\.(?:png|gif|svg))\)")
+
+
+def check_figures(files: dict[str, str], progress: Callable[[str], None], docs: Path = DOCS) -> list[str]:
+    """Every image README.md and docs/ link: it exists, and its bytes are what the report
+    writes now (rendered into a temporary folder; matplotlib's output is byte-stable for one
+    version). One line per image that is missing or differs."""
+    linked = set()
+    for rel, text in files.items():
+        base = (REPO / rel).parent
+        linked |= {(base / link).resolve() for link in IMAGE_LINK.findall(text)}
+    problems = []
+    with tempfile.TemporaryDirectory(prefix="balance-report-figures-") as tmp:
+        fresh = {path.name: path for path in figures(progress, docs, Path(tmp))}
+        for path in sorted(linked):
+            shown = path.relative_to(REPO) if path.is_relative_to(REPO) else path
+            if not path.exists():
+                problems.append(f"{shown}: linked but missing")
+            elif path.name not in fresh:
+                problems.append(f"{shown}: linked but not written by balance report")
+            elif path.read_bytes() != fresh[path.name].read_bytes():
+                problems.append(f"{shown}: differs from what balance report draws now")
+    return problems
 
 
 def check(files: dict[str, str]) -> str:

@@ -21,3 +21,45 @@ def test_markers_are_filled_and_kept():
 def test_numbers_print_at_a_fixed_precision():
     assert report._fmt(0.123456) == "0.123" and report._fmt([1583.07, 331.5]) == "[1583, 332]"
     assert report._fmt(None) == "-" and report._fmt(True) == "yes" and report._fmt(7) == "7"
+
+
+def test_a_linked_figure_that_is_missing_or_redrawn_differently_fails_the_check(tmp_path, monkeypatch):
+    from balance import report
+
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / "same.png").write_bytes(b"drawn")
+    (fresh / "changed.png").write_bytes(b"drawn now")
+    monkeypatch.setattr(report, "figures", lambda progress, docs, out: sorted(fresh.iterdir()))
+    committed = report.REPO / "build" / "report-figures-test"
+    committed.mkdir(parents=True, exist_ok=True)
+    (committed / "same.png").write_bytes(b"drawn")
+    (committed / "changed.png").write_bytes(b"drawn before")
+    text = "".join(f"![x](build/report-figures-test/{name}.png)\n" for name in ("same", "changed", "gone"))
+    problems = report.check_figures({"README.md": text}, lambda _: None)
+    assert problems == ["build/report-figures-test/changed.png: differs from what balance report draws now",
+                        "build/report-figures-test/gone.png: linked but missing"]
+
+
+def test_the_noise_record_hashes_what_its_numbers_depend_on_and_nothing_else(tmp_path, monkeypatch):
+    import shutil
+
+    from balance import report
+    from derive import params
+
+    repo = tmp_path / "repo"
+    for rel in (*report.NOISE_INPUT_FILES, "params/scenario1.toml", "sim/hil.py", "sim/figures.py"):
+        (repo / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(report.REPO / rel, repo / rel)
+    shutil.copytree(report.REPO / "codegen" / "templates", repo / "codegen" / "templates")
+    before = report._noise_inputs_hash(repo)
+    assert before == report._noise_inputs_hash(report.REPO)
+    (repo / "sim" / "hil.py").write_text("# a change the noise study does not run\n")
+    (repo / "sim" / "figures.py").write_text("")
+    assert report._noise_inputs_hash(repo) == before
+    hardware = {**params.SCHEMA["hardware"], "theta_noise": 2e-3}
+    monkeypatch.setitem(params.SCHEMA, "hardware", hardware)
+    assert report._noise_inputs_hash(repo) != before
+    monkeypatch.undo()
+    (repo / "sim" / "plant.py").write_text((repo / "sim" / "plant.py").read_text() + "\n")
+    assert report._noise_inputs_hash(repo) != before

@@ -151,7 +151,7 @@ def _field(key: str) -> str:
 def _flatten(path: Path, raw: dict) -> dict[str, object]:
     for table in raw:
         if table not in SCHEMA:
-            raise ParamError(path, table, "unknown table")
+            raise ParamError(path, table, "unknown table" + _did_you_mean(table, SCHEMA))
     values: dict[str, object] = {}
     for table, keys in SCHEMA.items():
         given = raw.get(table, {})
@@ -159,7 +159,7 @@ def _flatten(path: Path, raw: dict) -> dict[str, object]:
             raise ParamError(path, table, "must be a table")
         for key in given:
             if key not in keys:
-                raise ParamError(path, f"{table}.{key}", "unknown key")
+                raise ParamError(path, f"{table}.{key}", "unknown key" + _did_you_mean(key, keys))
         for key, default in keys.items():
             if key in given:
                 values[f"{table}.{key}"] = given[key]
@@ -168,6 +168,13 @@ def _flatten(path: Path, raw: dict) -> dict[str, object]:
             else:
                 values[f"{table}.{key}"] = default
     return values
+
+
+def _did_you_mean(name: str, known: dict[str, object]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
+    return f" (did you mean {close[0]}?)" if close else f" (known: {', '.join(known)})"
 
 
 def _number(path: Path, key: str, value: object) -> float:

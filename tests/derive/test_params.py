@@ -171,3 +171,12 @@ def test_hardware_defaults_are_the_same_for_every_file(tmp_path):
     path.write_text(GOOD + "\n[hardware]\ndelay_steps = 3\ntheta_bias = -0.01\n")
     p = load(path)
     assert p.delay_steps == 3 and p.theta_bias == -0.01 and p.cart_lag == SCHEMA["hardware"]["cart_lag"]
+
+
+def test_an_unknown_key_suggests_the_nearest_known_one(tmp_path):
+    path = _variant(tmp_path, "m = 4.1 ", "mm = 4.1 ")
+    with pytest.raises(ParamError, match=r"robot\.mm: unknown key \(did you mean m\?\)"):
+        load(path)
+    path = _variant(tmp_path, "[robot]", "[robo]")
+    with pytest.raises(ParamError, match=r"robo: unknown table \(did you mean robot\?\)"):
+        load(path)

@@ -112,21 +112,46 @@ CLOSED_LOOP_HEADER = ["scenario", "design", "plant", "loop", "hardware", "10 s f
                       "settling (s)", "steady theta (rad)", "max abs tau (N m)", "cart range (m)"]
 
 
-def closed_loop_rows(progress: Callable[[str], None]) -> list[list[object]]:
+def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object], dict]]:
+    """(scenario, design, plant, loop, hardware) and the run's summary, for every case."""
     from derive.params import load
     from sim.hardware import Hardware
     from sim.simulate import Setup, simulate, summary
 
-    rows = []
+    runs = []
     for path in shipped_params():
         progress(f"report: closed loop, {path.stem}")
         for design, plant, loop in _closed_loop_cases():
             hw = Hardware.ideal() if loop == "cascade" else None
             s = summary(simulate(Setup(params=load(path), generated=_folder(design, path.stem),
                                        plant=plant, loop=loop, hardware=hw)))
-            outcome = f"falls at {s['t_fall']:.2f} s ({s['fall_reason']})" if s["fell"] else "stands"
-            rows.append([path.stem, design, plant, loop, "ideal" if hw else "default", outcome,
-                         s["settling_time"], s["theta_steady"], s["max_abs_tau"], s["y_range"]])
+            runs.append(([path.stem, design, plant, loop, "ideal" if hw else "default"], s))
+    return runs
+
+
+def closed_loop_rows(runs: list[tuple[list[object], dict]]) -> list[list[object]]:
+    rows = []
+    for case, s in runs:
+        outcome = f"falls at {s['t_fall']:.2f} s ({s['fall_reason']})" if s["fell"] else "stands"
+        rows.append([*case, outcome, s["settling_time"], s["theta_steady"], s["max_abs_tau"],
+                     s["y_range"]])
+    return rows
+
+
+EFFORT_HEADER = ["scenario", "design", "plant", "loop", "hardware",
+                 "tau rms (N m)", "tau peak (N m)", "tau sign changes/s", "tau rate rms (N m/s)",
+                 "u_c rms (N)", "u_c peak (N)", "u_c sign changes/s", "u_c rate rms (N/s)"]
+
+
+def effort_rows(runs: list[tuple[list[object], dict]]) -> list[list[object]]:
+    """The standing runs' actuator effort over the second half of the run (sim/simulate.py)."""
+    rows = []
+    for case, s in runs:
+        e = s["effort"]
+        if e is None:
+            continue
+        rows.append([*case, *(e[a][k] for a in ("tau", "u_c")
+                              for k in ("rms", "peak", "sign_changes_per_s", "rate_rms"))])
     return rows
 
 
@@ -479,7 +504,8 @@ def figures(progress: Callable[[str], None], docs: Path = DOCS, out: Path | None
 
 def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dict[str, str]:
     """The text files, relative to the repository -> their text."""
-    loop_rows = closed_loop_rows(progress)
+    loop_runs = closed_loop_runs(progress)
+    loop_rows = closed_loop_rows(loop_runs)
     tables = {
         "hardware": hardware_table(),
         "audit": audit_table(),
@@ -487,6 +513,7 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
         "closed-loop": _table(CLOSED_LOOP_HEADER, loop_rows),
         "closed-loop-scenario1": _table(CLOSED_LOOP_HEADER[1:],
                                         [r[1:] for r in loop_rows if r[0] == "scenario1"]),
+        "effort": _table(EFFORT_HEADER, effort_rows(loop_runs)),
         "code": code_table(progress),
         "misra": misra_table(progress),
         "misra-firmware": firmware_misra_table(progress),
@@ -515,6 +542,8 @@ TITLES = {
     "closed-loop": "Closed loop (`balance simulate`; default hardware in the coupled loop, "
                    "the paper's ideal construction in the cascade)",
     "closed-loop-scenario1": "Closed loop, scenario 1",
+    "effort": "Actuator effort of the standing runs, over the second half of the run "
+              "(`balance simulate --json`, `effort`)",
     "code": "Generated code, scenario 1 (`balance pil`, `balance sil`)",
     "targets": "Target processors, ankle-assist, scenario 1 (`balance pil --target`)",
     "hil": "Hardware in the loop: the flight image under QEMU balancing the simulated robot "

@@ -392,6 +392,30 @@ def settling_time(t: np.ndarray, theta: np.ndarray, band: float, steady: float =
     return 0.0 if idx.size == 0 else float(t[idx[-1] + 1])
 
 
+EFFORT_FROM = 0.5  # the steady state for actuator effort: the run's second half (as the noise study)
+ACTUATORS = {"u_c": "N", "tau": "N m"}
+
+
+def effort(result: Result, run: int = 0) -> dict[str, object] | None:
+    """Each actuator's command over the steady state (the run's second half): rms, mean,
+    peak |.|, sign changes per second and the rms of its rate of change. None for a run
+    that fell (its records stop at the fall)."""
+    if result.fell[run]:
+        return None
+    Ts = float(result.t[1] - result.t[0])
+    start = int(len(result.t) * EFFORT_FROM)
+    window = (len(result.t) - start) * Ts
+    out: dict[str, object] = {"window_s": [float(result.t[start]), float(result.t[-1] + Ts)]}
+    for name, unit in ACTUATORS.items():
+        x = getattr(result, name)[start:, run]
+        sign = np.sign(x)
+        out[name] = {"unit": unit, "rms": float(np.sqrt(np.mean(x**2))), "mean": float(np.mean(x)),
+                     "peak": float(np.max(np.abs(x))),
+                     "sign_changes_per_s": float(np.sum(sign[1:] * sign[:-1] < 0) / window),
+                     "rate_rms": float(np.sqrt(np.mean((np.diff(x) / Ts) ** 2)))}
+    return out
+
+
 def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, object]:
     theta = result.theta[:, run]
     steady, band = steady_state(result.t, theta, np.deg2rad(theta0_deg or 2.0))
@@ -412,6 +436,7 @@ def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, 
         "max_abs_gain": float(np.max(np.abs(result.gains[sl, run]))),
         "max_abs_tau": float(np.max(np.abs(result.tau[sl, run]))),
         "final_gains": [float(g) for g in result.gains[sl, run][-1]],
+        "effort": effort(result, run),
     }
 
 

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim.simulate import Setup, settling_time, simulate, steady_state
+from sim.simulate import Setup, effort, settling_time, simulate, steady_state
 
 SPREAD = {"m": 0.10, "M": 0.10, "b": 0.20, "y_m": 0.10}  # relative, uniform
 NOISE = {"noise_theta_deg": 0.05, "noise_y": 1e-4}        # 1 sigma, y_dot from the noisy y
@@ -57,6 +57,10 @@ def _fall_reasons(result) -> dict[str, int]:  # noqa: ANN001
             for r in ("theta", "cart_travel", "foot_tipping")}
 
 
+# The steady-state actuator effort (sim/simulate.py effort) the sweep reports, over its
+# standing runs: key -> (actuator, figure).
+STEADY_EFFORT = {"tau_rms": ("tau", "rms"), "tau_sign_changes_per_s": ("tau", "sign_changes_per_s"),
+                 "u_c_rms": ("u_c", "rms"), "u_c_sign_changes_per_s": ("u_c", "sign_changes_per_s")}
 CHUNK = 2000  # runs per vectorised batch: memory stays flat however many runs are asked for
 
 
@@ -69,6 +73,7 @@ def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, ob
     of (seed, c), each run its noise from its global index. Memory is one chunk's working set
     plus 25 bytes a run for the exact percentiles (settling, travel, force and standing)."""
     ok, settle, travel, force = [], [], [], []
+    steady: dict[str, list[np.ndarray]] = {key: [] for key in STEADY_EFFORT}
     reasons = dict.fromkeys(("theta", "cart_travel", "foot_tipping"), 0)
     for index, (start, n) in enumerate(_chunks(runs)):
         if progress:
@@ -82,6 +87,9 @@ def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, ob
                                dtype=float))
         travel.append(np.abs(result.y - result.y[0]).max(axis=0))
         force.append(np.abs(result.u_c).max(axis=0))
+        efforts = [effort(result, i) for i in np.flatnonzero(stood)]
+        for key, (actuator, figure) in STEADY_EFFORT.items():
+            steady[key].append(np.array([e[actuator][figure] for e in efforts], dtype=float))
         for why, count in _fall_reasons(result).items():
             reasons[why] += count
         del result
@@ -91,6 +99,7 @@ def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, ob
             "settling_time": _pct(np.concatenate(settle)),
             "peak_cart_travel": _pct(np.concatenate(travel)),
             "peak_force": _pct(np.concatenate(force)), "fall_reasons": reasons,
+            "steady_effort": {key: _pct(np.concatenate(v)) for key, v in steady.items()},
             "chunk": CHUNK}
 
 
@@ -127,6 +136,8 @@ def robustness(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
                         "theta_final_within_1mrad": float(np.mean(final < 1e-3)) if ok.any() else 0.0,
                         "peak_abs_tau": _pct(np.abs(result.tau).max(axis=0)),
                         "peak_abs_u": _pct(np.abs(result.u_c).max(axis=0)),
+                        "steady_tau_rms": _pct([effort(result, i)["tau"]["rms"]
+                                                for i in np.flatnonzero(ok)]),
                         "fall_reasons": _fall_reasons(result)}
     return {"runs_per_kind": runs, "theta0_deg": setup.theta0_deg, "duration": setup.duration,
             "push": PUSH, "noise": NOISE, "jitter_s": JITTER, "kinds": report}

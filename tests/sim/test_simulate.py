@@ -101,3 +101,32 @@ def test_closed_loop_with_the_c_controller(design_name):
     py = simulate(Setup(**setup, controller="python", hardware=Hardware.ideal()))
     alive = slice(0, int(round((summary(py)["t_fall"] or 3.0) / 0.01)) - 1)
     assert np.abs(c.theta[alive] - py.theta[alive]).max() < TOLERANCE_C_VS_PYTHON[design_name]
+
+
+def test_effort_counts_sign_changes_and_rates_over_the_second_half():
+    from sim.simulate import Result, effort
+
+    t = np.arange(100) * 0.01
+    tau = np.where(np.arange(100) % 2 == 0, 1.0, -1.0)[:, None]  # flips every sample
+    u_c = np.full((100, 1), 2.0)
+    zeros = np.zeros((100, 1))
+    r = Result(t, zeros, zeros, zeros, u_c, zeros, zeros, zeros.astype(np.uint32),
+               np.array([False]), np.array([np.nan]), [None], np.zeros((100, 1, 3)), tau)
+    e = effort(r)
+    assert e["window_s"] == [0.5, 1.0]
+    assert e["tau"]["rms"] == 1.0 and e["tau"]["peak"] == 1.0 and e["tau"]["mean"] == 0.0
+    assert e["tau"]["sign_changes_per_s"] == pytest.approx(49 / 0.5)
+    assert e["tau"]["rate_rms"] == pytest.approx(200.0)
+    assert e["u_c"]["sign_changes_per_s"] == 0.0 and e["u_c"]["rate_rms"] == 0.0
+    r.fell[0] = True
+    assert effort(r) is None
+
+
+def test_the_ankle_design_chatters_on_the_default_hardware_and_not_on_ideal():
+    """Reported as found (the torque noise the hardware issue asks to remove)."""
+    folder = REPO / "generated" / "ankle-assist" / "scenario1"
+    noisy = summary(simulate(Setup(params=load(PARAMS[0]), generated=folder)))["effort"]["tau"]
+    ideal = summary(simulate(Setup(params=load(PARAMS[0]), generated=folder,
+                                   hardware=Hardware.ideal())))["effort"]["tau"]
+    assert noisy["rms"] > 100 * ideal["rms"] and noisy["sign_changes_per_s"] > 20
+    assert ideal["sign_changes_per_s"] < 1

@@ -100,6 +100,31 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see --help)\n")
 
 
+# Help for the options many commands share, given where a command states none of its own.
+COMMON_HELP = {
+    "--params": "parameter file (TOML): one of params/ or your own",
+    "--json": "print JSON instead of `key: value` lines",
+    "--plant": "the simulated robot: derived (Euler-Lagrange, default) or paper (Eq. 3 + 8 as printed)",
+    "--loop": "coupled (the real closed loop, default) or cascade (the paper's Eq. 12 construction)",
+    "--controller": "python (the generated module, default) or c (the generated C through ctypes)",
+    "--runs": "number of simulated runs (default %(default)s)",
+    "--seed": "random seed: the same seed gives the same runs (default %(default)s)",
+    "--duration": "run length, s (default %(default)s)",
+    "--theta0": "initial tilt, degrees (default %(default)s)",
+    "--model": "derived (Euler-Lagrange, default) or paper (as printed)",
+    "--design": "design (default %(default)s)",
+    "--out": "where to write (default %(default)s)",
+}
+
+
+def _fill_help(parser: argparse.ArgumentParser) -> None:
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for command in sub.choices.values():
+        for action in command._actions:
+            if action.option_strings and action.help is None:
+                action.help = COMMON_HELP.get(action.option_strings[0])
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="balance",
@@ -137,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     codegen_commands.register(sub, _add)
     sim_commands.register(sub, _add)
     flash.register(sub, _add)
+    _fill_help(parser)
     return parser
 
 

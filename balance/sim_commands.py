@@ -196,8 +196,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         result = robustness(setup, args.runs, args.seed)
     else:
         result = sweep(setup, args.runs, args.seed, progress=progress_printer())
+    if args.report and not args.json:
+        _robustness_lines(result)
+        return 0
     _emit({**result, "hardware": _hardware_json(setup)}, args.json)
     return 0
+
+
+def _robustness_lines(result: dict[str, object]) -> None:
+    """sweep --report as a table (the JSON has everything)."""
+    print(f"{result['runs_per_kind']} runs per kind, {result['duration']} s from "
+          f"{result['theta0_deg']} degrees")
+    print(f"{'trouble':>18}  {'stands':>6}  {'falls (why)':<34}  steady tau rms p50 (N m)")
+    for name, r in result["kinds"].items():
+        falls = ", ".join(f"{n} {why}" for why, n in r["fall_reasons"].items() if n) or "-"
+        tau = r["steady_tau_rms"]["p50"]
+        print(f"{name:>18}  {r['success_rate']:>6.0%}  {falls:<34}  "
+              f"{'-' if tau is None else f'{tau:.3g}'}")
 
 
 def cmd_recoverable(args: argparse.Namespace) -> int:
@@ -323,7 +338,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--plot", type=Path, help="write a PNG of the run into this folder")
 
     p = add(sub, "figures", cmd_figures, "PNGs of every scenario, both loops, both plants")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
     p.add_argument("--duration", type=float, default=10.0)
     add_design(p)
     p.add_argument("--compare", action="store_true",
@@ -383,7 +398,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--plant", choices=["paper", "derived"], default="derived")
     p.add_argument("--duration", type=float, default=10.0)
     p.add_argument("--theta0", type=float, default=2.0)
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True, help="the GIF to write (name it .gif)")
 
     p = add(sub, "sweep", cmd_sweep, "Monte-Carlo runs around a parameter file (vectorised)")
     _add_sim_options(p)

@@ -216,7 +216,7 @@ class _Recorder:
         for i in np.flatnonzero(newly):
             self.reason[i] = ("theta" if over_theta[i] else "cart_travel" if over_cart[i]
                               else "foot_tipping")
-        self.t_fall[newly] = (k + 1) * p.Ts
+        self.t_fall[newly] = round((k + 1) * p.Ts, 9)  # to the sample, not 0.6900000000000001
         self.fell |= newly
 
     def result(self, Ts: float, lam: float, hold_fallen: bool = True) -> Result:
@@ -427,7 +427,7 @@ def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, 
     return {
         "fell": bool(result.fell[run]), "t_fall": t_fall, "fall_reason": result.fall_reason[run],
         "settling_time": None if result.fell[run] else settling_time(result.t, theta, band, steady),
-        "settling_band_rad": float(band),
+        "settling_band_rad": None if result.fell[run] else float(band),
         "theta_steady": None if result.fell[run] else steady,
         "max_abs_theta": float(np.max(np.abs(theta[sl]))), "theta_final": float(theta[sl][-1]),
         "X1_final": float(result.X1[sl, run][-1]),

@@ -89,3 +89,25 @@ def test_a_host_build_failure_is_one_error_not_a_traceback(tmp_path, monkeypatch
     monkeypatch.setenv("PATH", "/nonexistent")
     with pytest.raises(ToolchainMissing, match="gcc"):
         controllers.build_shared(tmp_path / "broken", out_dir=tmp_path / "out")
+
+
+def test_sweep_report_prints_a_table_one_line_per_kind():
+    from sim.sweep import KINDS
+
+    run = _balance("sweep", "--params", str(PARAMS[0]), "--report", "--runs", "2", "--duration", "1")
+    assert run.returncode == 0, run.stderr
+    lines = run.stdout.strip().splitlines()
+    assert len(lines) == 2 + len(KINDS) and max(map(len, lines)) < 100
+    assert [line[:18].strip() for line in lines[2:]] == list(KINDS)
+
+
+def test_every_option_of_every_command_says_what_it_is():
+    import argparse
+
+    from balance.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    silent = [f"{name} {a.option_strings[0]}" for name, command in sub.choices.items()
+              for a in command._actions if a.option_strings and not a.help]
+    assert silent == []

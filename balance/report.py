@@ -101,11 +101,15 @@ def design_table() -> str:
                    "y_eq (m)"], rows, 4)
 
 
-def _closed_loop_cases() -> list[tuple[str, str, str]]:
+def _closed_loop_cases() -> list[tuple[str, str, str, bool]]:
+    """(design, plant, loop, ideal hardware): the cascade on ideal hardware as the paper ran
+    it, the coupled loop on the default hardware, and the ankle design on ideal hardware too
+    (what its effort would be without the hardware's noise, delay and lags)."""
     from sim.simulate import CASCADE_DESIGNS, LOOPS, PLANTS
 
-    return [(d, plant, loop) for d in DESIGNS for plant in PLANTS for loop in LOOPS
-            if loop == "coupled" or d in CASCADE_DESIGNS]
+    cases = [(d, plant, loop, loop == "cascade") for d in DESIGNS for plant in PLANTS
+             for loop in LOOPS if loop == "coupled" or d in CASCADE_DESIGNS]
+    return [*cases, ("ankle-assist", "derived", "coupled", True)]
 
 
 CLOSED_LOOP_HEADER = ["scenario", "design", "plant", "loop", "hardware", "10 s from 2 degrees",
@@ -121,8 +125,8 @@ def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object]
     runs = []
     for path in shipped_params():
         progress(f"report: closed loop, {path.stem}")
-        for design, plant, loop in _closed_loop_cases():
-            hw = Hardware.ideal() if loop == "cascade" else None
+        for design, plant, loop, ideal in _closed_loop_cases():
+            hw = Hardware.ideal() if ideal else None
             s = summary(simulate(Setup(params=load(path), generated=_folder(design, path.stem),
                                        plant=plant, loop=loop, hardware=hw)))
             runs.append(([path.stem, design, plant, loop, "ideal" if hw else "default"], s))

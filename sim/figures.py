@@ -13,6 +13,7 @@ from derive.params import Params
 from sim.simulate import FALL_DEG, Result, Setup
 
 THETA_AXIS_DEG = 1.2 * FALL_DEG  # the tilt axis never leaves the physical range
+GIF_DPI = 100  # 6.4 in: 640 px wide
 
 
 def _pyplot():  # noqa: ANN202
@@ -47,33 +48,75 @@ def _physical_tilt(ax, theta_deg: np.ndarray) -> None:  # noqa: ANN001
     ax.set_ylim(*(np.array([-1, 1]) * min(THETA_AXIS_DEG, max(2.5, 1.2 * np.abs(theta_deg).max()))))
 
 
+def _limits(setup: Setup) -> dict[str, float]:
+    """The design's actuator bounds and the foot's tipping limit, from design.json."""
+    import json
+
+    d = json.loads((setup.generated / "design.json").read_text())
+    p = setup.params
+    ankle = d.get("ankle") or {}
+    return {"F_max": p.F_max, "tau_max": float(ankle.get("tau_max", 0.0)),
+            "tip": float(d["safety"]["fall_tip_tau_nm"]) if "safety" in d else 0.0,
+            "lambda": float(d.get("lambda", 0.0))}
+
+
+def _bounds(ax, values: tuple[float, ...], label: str, style: str = ":", color: str = "grey") -> None:  # noqa: ANN001
+    for i, v in enumerate(values):
+        ax.axhline(v, ls=style, color=color, lw=0.8, label=label if i == 0 else None)
+
+
 def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0,
              design: str = "paper") -> Path:
+    """theta in degrees with the fall threshold; X1 where it differs from theta (lambda != 0);
+    the cart with its rail ends; u_c with +-F_max; tau with its clamp and the tipping limit."""
     plt = _pyplot()
     sl, t = _alive(result, run), result.t
-    fig, axes = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
-    axes[0].plot(t[sl], np.rad2deg(result.X1[sl, run]))
-    axes[0].set_ylabel("X1 (deg)")
-    _physical_tilt(axes[0], np.rad2deg(result.X1[sl, run]))
-    axes[1].plot(t[sl], result.y[sl, run] * 100, label="cart y")
-    axes[1].plot(t[sl], result.y_ref[sl, run] * 100, "--", label="reference y_ref")
-    for y in (setup.params.y_min, setup.params.y_max):
-        axes[1].axhline(y * 100, color="grey", lw=0.5)
-    axes[1].set_ylabel("cart position (cm)")
-    axes[1].legend(loc="best", fontsize=8)
-    axes[2].plot(t[sl], result.u_c[sl, run])
-    axes[2].set_ylabel("u_c (N)")
-    axes[3].plot(t[sl], np.rad2deg(result.theta[sl, run]))
-    _physical_tilt(axes[3], np.rad2deg(result.theta[sl, run]))
-    axes[3].set_ylabel("theta (deg)")
-    axes[3].set_xlabel("time (s)")
-    axes[3].set_xlim(0, t[-1])
-    fig.suptitle(f"{setup.params.stem}, {design} design: {setup.loop} loop on the "
+    lim, p = _limits(setup), setup.params
+    show_x1 = lim["lambda"] != 0.0
+    fig, axes = plt.subplots(5 if show_x1 else 4, 1, figsize=(7.5, 10.5 if show_x1 else 9.0),
+                             sharex=True)
+    ax = iter(axes)
+    a = next(ax)
+    a.plot(t[sl], np.rad2deg(result.theta[sl, run]), label="theta")
+    _physical_tilt(a, np.rad2deg(result.theta[sl, run]))
+    shown = a.get_ylim()[1] >= FALL_DEG
+    _bounds(a, (FALL_DEG, -FALL_DEG), f"fall: |theta| > {FALL_DEG:g} deg{'' if shown else ' (off scale)'}",
+            "--", "tab:red")
+    a.set_ylim(*a.get_ylim())
+    a.set_ylabel("theta (deg)")
+    a.legend(loc="upper right", fontsize=8)
+    if show_x1:
+        a = next(ax)
+        a.plot(t[sl], np.rad2deg(result.X1[sl, run]))
+        a.set_ylabel("X1 = theta - lam v (deg)")
+        _physical_tilt(a, np.rad2deg(result.X1[sl, run]))
+    a = next(ax)
+    a.plot(t[sl], result.y[sl, run] * 100, label="cart y")
+    a.plot(t[sl], result.y_ref[sl, run] * 100, "--", label="reference y_ref")
+    _bounds(a, (p.y_min * 100, p.y_max * 100), "rail ends", "-")
+    a.set_ylabel("cart position (cm)")
+    a.legend(loc="upper right", fontsize=8)
+    a = next(ax)
+    a.plot(t[sl], result.u_c[sl, run])
+    _bounds(a, (lim["F_max"], -lim["F_max"]), f"+-F_max = {lim['F_max']:g} N")
+    a.set_ylabel("u_c (N)")
+    a.legend(loc="upper right", fontsize=8)
+    a = next(ax)
+    a.plot(t[sl], result.tau[sl, run])
+    if lim["tau_max"] > 0:
+        _bounds(a, (lim["tau_max"], -lim["tau_max"]), f"clamp +-{lim['tau_max']:.3g} N m")
+    if lim["tip"] > 0:
+        _bounds(a, (lim["tip"], -lim["tip"]), f"tipping +-{lim['tip']:.3g} N m", "--", "tab:red")
+    a.set_ylabel("ankle tau (N m)")
+    a.set_xlabel("time (s)")
+    a.set_xlim(0, t[-1])
+    a.legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"{p.stem}, {design} design: {setup.loop} loop on the "
                  f"{setup.plant} plant, {_outcome(result, run)}")
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
+    for a in axes:
+        a.grid(True, alpha=0.3)
     fig.tight_layout()
-    return _save(fig, out_dir / f"{design}-{setup.params.stem}-{setup.plant}-{setup.loop}.png")
+    return _save(fig, out_dir / f"{design}-{p.stem}-{setup.plant}-{setup.loop}.png")
 
 
 def plot_paper_figure(reproduction: Result, derived: Result, params: Params, out_dir: Path) -> Path:
@@ -87,15 +130,16 @@ def plot_paper_figure(reproduction: Result, derived: Result, params: Params, out
             (reproduction, "reproduction: cascade on Eq. 9, no rail or force limits"),
             (derived, "derived plant, coupled loop, shipped limits, default hardware"))):
         sl, t = _alive(r), r.t
-        axes[0, col].plot(t[sl], r.X1[sl, 0], label="X1")
-        axes[0, col].plot(t[sl], r.theta[sl, 0], "--", label="theta")
-        axes[0, col].set_ylabel("X1, theta (rad)")
-        axes[0, col].set_ylim(-np.deg2rad(THETA_AXIS_DEG), np.deg2rad(THETA_AXIS_DEG))
+        axes[0, col].plot(t[sl], np.rad2deg(r.X1[sl, 0]), label="X1")
+        axes[0, col].plot(t[sl], np.rad2deg(r.theta[sl, 0]), "--", label="theta")
+        axes[0, col].set_ylabel("X1, theta (deg)")
+        axes[0, col].set_ylim(-THETA_AXIS_DEG, THETA_AXIS_DEG)
         axes[0, col].legend(loc="best", fontsize=8)
         axes[0, col].set_title(f"{title}\n{_outcome(r)}", fontsize=9)
-        axes[1, col].plot(t[sl], r.y[sl, 0], label="cart y")
-        axes[1, col].plot(t[sl], r.y_ref[sl, 0], "--", label="desired y_ref")
-        axes[1, col].set_ylabel("cart position (m)")
+        axes[1, col].plot(t[sl], r.y[sl, 0] * 100, label="cart y")
+        axes[1, col].plot(t[sl], r.y_ref[sl, 0] * 100, "--", label="desired y_ref")
+        _bounds(axes[1, col], (params.y_min * 100, params.y_max * 100), "shipped rail ends", "-")
+        axes[1, col].set_ylabel("cart position (cm)")
         axes[1, col].legend(loc="best", fontsize=8)
         axes[2, col].plot(t[sl], r.u_c[sl, 0])
         axes[2, col].set_ylabel("u_c (N)")
@@ -106,7 +150,10 @@ def plot_paper_figure(reproduction: Result, derived: Result, params: Params, out
     figs = {"scenario1": "6-7", "scenario2": "8-9", "scenario3": "10-11", "scenario4": "12-13"}
     fig.suptitle(f"Reproduction of the paper's Figs. {figs.get(params.stem, '6-13')} "
                  f"({params.stem}, y_m = {params.y_m} m), paper design")
-    fig.tight_layout()
+    fig.text(0.01, 0.005, "Left: the reproduction stands with the real cart off its rail: Eq. 18 "
+             "as printed has DC gain -b/M, so the MRAC drives the cart to the other side of its "
+             "reference; with no rail the cascade never notices.", fontsize=8)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
     return _save(fig, out_dir / f"paper-figs-{params.stem}.png")
 
 
@@ -176,13 +223,15 @@ def animate(result: Result, params: Params, path: Path, title: str, every: int =
     plt = _pyplot()
     sl = _alive(result)
     frames = list(range(0, sl.stop, every)) + [sl.stop - 1]
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    fig, ax = plt.subplots(figsize=(6.4, 6.4))
     reach = params.L + params.h + params.y_max
     ax.set_xlim(-reach * 0.8, reach * 0.8)
     ax.set_ylim(-0.08, reach * 1.05)
     ax.set_aspect("equal")
     ax.axhline(0.0, color="k", lw=1)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel("x, toward the cart's side (m)")
+    ax.set_ylabel("z, up (m)")
     leg, = ax.plot([], [], "k-", lw=3)
     rail, = ax.plot([], [], "-", color="grey", lw=2)
     arm, = ax.plot([], [], "k-", lw=1)
@@ -210,6 +259,6 @@ def animate(result: Result, params: Params, path: Path, title: str, every: int =
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=round(1.0 / (every * params.Ts))), dpi=60)
+    anim.save(path, writer=PillowWriter(fps=round(1.0 / (every * params.Ts))), dpi=GIF_DPI)
     plt.close(fig)
     return path

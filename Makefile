@@ -57,6 +57,13 @@ demo: setup
 	  $(BALANCE) pil --params $(PARAMS) --design $$design --json; \
 	  $(BALANCE) hil --params $(PARAMS) --design $$design --json; \
 	done
+	$(BALANCE) hil --params $(PARAMS) --duration 4 --fault push@2
+	@mkdir -p build && sed 's/FILL IN/demo: marked filled in, drives nothing/' \
+	  codegen/firmware_src/hal_board.c > build/demo_board.c
+	@for design in ankle-assist paper; do \
+	  echo "== the pre-flash gate, $$design design (--dry-run; build/demo_board.c drives nothing)"; \
+	  $(BALANCE) flash --params $(PARAMS) --design $$design --board build/demo_board.c --dry-run || true; \
+	done
 
 # Prove the controller (balance flash: fresh, board file, simulate, margins, HIL), then
 # program and verify the flight image with openocd over an ST-Link. DESIGN=ankle-assist by

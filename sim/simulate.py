@@ -79,6 +79,7 @@ class Result:
     fall_reason: list[str | None]
     gains: np.ndarray | None = None
     tau: np.ndarray | None = None
+    several_roots: np.ndarray | None = None  # cascade: (steps, runs), Eq. 12 had several roots
 
 
 def _robot(setup: Setup) -> dict[str, np.ndarray]:
@@ -129,17 +130,21 @@ def _gains(ctrl) -> np.ndarray:  # noqa: ANN001
 
 PROBE_STEP = 1e-3           # rad, the secant's step
 PROBE_OFFSETS = (0.0, -0.2, 0.2)  # rad, where the secant looks for y_ref's unsaturated branch
+ROOT_TOLERANCE = 1e-9  # rad: a candidate whose residual is below this solves Eq. 12
 
 
-def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits):  # noqa: ANN001, ANN202
+def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_last):  # noqa: ANN001, ANN202
     """Both controller kinds offer state()/set_state(), so the probes can be undone.
 
     Eq. 12's Y = X1 + lam*v holds at the same instant the controller acts, as in the
     paper's continuous simulation: solve theta = X1 + beta*(y_ref(theta) - y_eq) for theta.
     y_ref is affine in theta until it saturates at y_min or y_max. The candidates are the
     affine branch's root (from a secant over two probes that did not saturate) and the two
-    saturated roots; each is probed, and the one that solves the equation is taken. The
-    probes run on a saved copy of the controller state."""
+    saturated roots; each is probed. Where more than one solves the equation, the root
+    continuous with the last sample is taken: the affine one while it solves, else the one
+    nearest theta_last; where none solves, the smallest residual. Returns theta, the
+    controller's outputs and, per run, whether more than one root solved. The probes run on
+    a saved copy of the controller state."""
     saved = ctrl.state()
     saturated_bit = STATUS_BIT["Y_REF_SATURATED"]
 
@@ -156,10 +161,15 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits):  # noq
         root = (X1 + beta * (p0 - slope * (X1 + offset) - y_eq)) / (1.0 - beta * slope)
         affine = np.where(np.isnan(affine) & ~sat0 & ~sat1, root, affine)
     candidates.append(np.where(np.isnan(affine), X1, affine))
-    residuals = [np.abs(c - X1 - beta * (probe(c)[0] - y_eq)) for c in candidates]
-    theta = np.choose(np.argmin(np.vstack(residuals), axis=0), candidates)
+    residuals = np.vstack([np.abs(c - X1 - beta * (probe(c)[0] - y_eq)) for c in candidates])
+    solves = residuals <= ROOT_TOLERANCE
+    distance = np.abs(np.vstack(candidates) - theta_last)
+    distance[-1] = -1.0  # the affine root first, while it solves
+    pick = np.where(solves.any(axis=0), np.argmin(np.where(solves, distance, np.inf), axis=0),
+                    np.argmin(residuals, axis=0))
+    theta = np.choose(pick, candidates)
     ctrl.set_state(saved)
-    return theta, ctrl.step(theta, y_meas, y_dot_meas)
+    return theta, ctrl.step(theta, y_meas, y_dot_meas), solves.sum(axis=0) > 1
 
 
 def simulate(setup: Setup) -> Result:
@@ -268,14 +278,16 @@ def _cascade(setup: Setup, design: dict) -> Result:
     rec = _Recorder(steps, n)
     sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
     y_ref_prev = x[:, 2].copy()
+    several = np.zeros((steps, n), dtype=bool)  # samples where Eq. 12 had more than one root
     for k in range(steps):
         y_meas, y_dot_meas = x[:, 2], x[:, 3]
         if k == 0:
             out = ctrl.step(x[:, 0], y_meas, y_dot_meas)
         else:
             X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
-            theta_now, out = _simultaneous_step(ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas,
-                                                (p.y_min, p.y_max))
+            theta_now, out, several[k] = _simultaneous_step(
+                ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas, (p.y_min, p.y_max),
+                rec.data["theta"][k - 1])
             x[:, 0] = theta_now
         out = _named(out)
         rec.sample(k, x, out, ctrl)
@@ -287,7 +299,9 @@ def _cascade(setup: Setup, design: dict) -> Result:
         for _ in range(SUBSTEPS):
             x = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x, dt)  # noqa: B023
         rec.judge(k, x, p, tau, sole)
-    return rec.result(p.Ts, design["lambda"], hold_fallen=False)
+    result = rec.result(p.Ts, design["lambda"], hold_fallen=False)
+    result.several_roots = several
+    return result
 
 
 def _lags(hw: dict[str, np.ndarray]) -> tuple[Lag, Lag, Lag]:
@@ -437,7 +451,16 @@ def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, 
         "max_abs_tau": float(np.max(np.abs(result.tau[sl, run]))),
         "final_gains": [float(g) for g in result.gains[sl, run][-1]],
         "effort": effort(result, run),
+        **_roots(result, run),
     }
+
+
+def _roots(result: Result, run: int) -> dict[str, object]:
+    """The cascade's samples where Eq. 12 had more than one root (the continuous one taken)."""
+    if result.several_roots is None:
+        return {}
+    at = result.t[np.flatnonzero(result.several_roots[:, run])]
+    return {"several_roots": {"samples": int(at.size), "first_t": [round(float(t), 9) for t in at[:5]]}}
 
 
 def series(result: Result, run: int = 0) -> dict[str, list[float]]:

@@ -130,3 +130,25 @@ def test_the_ankle_design_chatters_on_the_default_hardware_and_not_on_ideal():
                                    hardware=Hardware.ideal())))["effort"]["tau"]
     assert noisy["rms"] > 100 * ideal["rms"] and noisy["sign_changes_per_s"] > 20
     assert ideal["sign_changes_per_s"] < 1
+
+
+@pytest.mark.parametrize("theta0", [2.0, 1.0, 0.5])
+def test_the_cascade_takes_the_continuous_root_on_a_wide_rail(tmp_path, theta0):
+    """Scenario 1 with the rail widened to [-1, 1] m and F_max 1000 N never saturates, so it
+    must be the no-limits reproduction's run exactly, though a saturated root also solves
+    Eq. 12 at every sample there (reported in several_roots)."""
+    from codegen.generate import generate_params
+    from sim.figures import UNLIMITED
+
+    p = load(PARAMS[0])
+    runs = {}
+    for name, q in (("wide", p.replace(y_min=-1.0, y_max=1.0, F_max=1000.0)),
+                    ("free", p.replace(**UNLIMITED))):
+        folder = generate_params([q], tmp_path / name, ("paper",))[0]
+        runs[name] = simulate(Setup(params=q, generated=folder, plant="paper", loop="cascade",
+                                    hardware=Hardware.ideal(), theta0_deg=theta0))
+    wide, free = runs["wide"], runs["free"]
+    assert np.array_equal(wide.theta, free.theta) and np.array_equal(wide.y, free.y)
+    s = summary(wide, 0, theta0)
+    assert not s["fell"] and abs(s["X1_final"]) < 1e-15
+    assert s["several_roots"]["samples"] == len(wide.t) - 1

@@ -60,8 +60,17 @@ def test_force_says_which_steps_it_skipped(board):
     assert [line.split(":")[0] for line in skipped] == ["[3/6] simulate", "[4/6] margins", "[5/6] hil"]
 
 
+def _st_link_attached() -> bool:
+    import shutil
+    import subprocess
+
+    lsusb = shutil.which("lsusb")
+    return bool(lsusb) and "0483:37" in subprocess.run([lsusb], capture_output=True, text=True).stdout
+
+
+@pytest.mark.skipif(_st_link_attached(), reason="an ST-Link is attached: this test would program it")
 def test_no_probe_is_exit_3(board):
-    """openocd is installed by make; this machine has no ST-Link."""
+    """openocd is installed by make; without an ST-Link nothing is programmed."""
     line = _one_line(_flash("--board", str(board), "--force"), 3)
     assert "no probe attached" in line
 

@@ -38,7 +38,7 @@ from sim.simulate import Setup, simulate, summary
 SENSOR_FIELDS = (*INPUT_NAMES, "flags")
 ACTUATOR_FIELDS = ("u_c", "tau", "status")
 _CODES = {name: "f" if kind == "real" else "I" for name, kind, *_ in OUTPUTS}
-SENSOR_FRAME = struct.Struct("<" + "f" * len(INPUT_NAMES) + "I")
+SENSOR_FRAME = struct.Struct("<" + "".join("I" if name == "flags" else "f" for name in SENSOR_FIELDS))
 FRAME_LOST, FRAME_LATE = 0x1, 0x2  # hal_sim.c
 ARMING_LIMIT = 4  # times the arming samples: a board that has not armed by then never will
 ACTUATOR_FRAME = struct.Struct("<" + "".join(_CODES[name] for name in ACTUATOR_FIELDS))

@@ -72,9 +72,10 @@ BOARD ?= board/hal_board.c
 flash: setup
 	$(BALANCE) flash --params $(PARAMS) --design $(DESIGN) --board $(BOARD)
 
+# PYTHONHASHSEED: every set and dict of symbols iterates in the same order on every run.
 test: setup
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench
-	$(VENV)/bin/pytest
+	PYTHONHASHSEED=0 $(VENV)/bin/pytest
 	$(BALANCE) report --check
 
 lint: venv

@@ -227,14 +227,15 @@ def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = 
     for p in loaded:
         for name in designs:
             check_owner(out / folder(p.stem, name), p)
-    programs = Programs.derive() if derive else Programs.committed()
-    rendered = {folder(p.stem, name): render(p, name, programs) for p in loaded for name in designs}
-    try:
+    try:  # before any symbolic work: an output folder that cannot be written is refused at once
         out.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
     except OSError as exc:
         raise UserError(f"{out}: cannot write there ({exc.strerror})") from None
     try:
+        programs = Programs.derive() if derive else Programs.committed()
+        rendered = {folder(p.stem, name): render(p, name, programs) for p in loaded
+                    for name in designs}
         write_tree(staging / "new" / PROGRAM_DIR, programs.sources)
         for rel, files in rendered.items():
             write_tree(staging / "new" / rel, files)

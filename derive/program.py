@@ -283,14 +283,28 @@ def _design_source(design: str) -> str:
     return header + f"INPUTS = {INPUT_NAMES!r}\n\n\n" + "\n".join(body) + "\n"
 
 
+DERIVATION_SEED = 0  # sympy's generator, for the random evaluation points of its factoring
+
+
 def sources() -> dict[str, str]:
-    """The program files, relative to generated/program/ -> text (the symbolic work)."""
-    files = {"__init__.py": f'{BANNER}\n"""The derived design programs and plants."""\n'}
-    for design in DESIGNS:
-        files[f"{design_module(design)}.py"] = _design_source(design)
-    for model in MODELS:
-        files[f"{plant_module(model)}.py"] = f"{BANNER}\n" + _plant_source(model)
-    return files
+    """The program files, relative to generated/program/ -> text (the symbolic work).
+
+    trigsimp factors with Wang's algorithm, which draws random evaluation points from
+    sympy's own generator: with it seeded, the derivation takes the same path, and the same
+    time, on every run (an unlucky draw once took minutes instead of 15 s)."""
+    import sympy.core.random as sympy_random
+
+    state = sympy_random.rng.getstate()
+    sympy_random.seed(DERIVATION_SEED)
+    try:
+        files = {"__init__.py": f'{BANNER}\n"""The derived design programs and plants."""\n'}
+        for design in DESIGNS:
+            files[f"{design_module(design)}.py"] = _design_source(design)
+        for model in MODELS:
+            files[f"{plant_module(model)}.py"] = f"{BANNER}\n" + _plant_source(model)
+        return files
+    finally:
+        sympy_random.rng.setstate(state)
 
 
 def execute(source: str, name: str) -> ModuleType:

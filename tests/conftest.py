@@ -21,3 +21,14 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 @pytest.fixture(scope="session")
 def update_golden(request: pytest.FixtureRequest) -> bool:
     return bool(request.config.getoption("--update-golden"))
+
+
+@pytest.fixture(autouse=True)
+def repeatable_sympy():
+    """sympy's generator (the random points of its factoring) seeded per test, as
+    derive/program.py seeds it for generate and check: every test takes the same path."""
+    import sympy.core.random as sympy_random
+
+    from derive.program import DERIVATION_SEED
+
+    sympy_random.seed(DERIVATION_SEED)

@@ -170,8 +170,16 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"warning: {message}", file=sys.stderr)
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM unwinds like an exception, so staging and temporary folders are removed."""
+    raise SystemExit(128 + signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """The one place a BalanceError becomes one line on stderr and its exit code."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate)
     warnings.showwarning = _show_warning
     args = build_parser().parse_args(argv)
     try:

@@ -111,3 +111,22 @@ def test_every_option_of_every_command_says_what_it_is():
     silent = [f"{name} {a.option_strings[0]}" for name, command in sub.choices.items()
               for a in command._actions if a.option_strings and not a.help]
     assert silent == []
+
+
+def test_a_terminated_command_leaves_no_temporary_folder(tmp_path):
+    """SIGTERM mid-derivation (balance check works in a temporary folder): exit 143, nothing left."""
+    import signal
+    import time
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "balance", "check", "--params", str(PARAMS[0]),
+                             "--design", "paper"], cwd=REPO, env={**os.environ, "TMPDIR": str(tmp)},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 30
+    while not any(tmp.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert any(tmp.iterdir()), "balance check made no temporary folder"
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    assert list(tmp.iterdir()) == []

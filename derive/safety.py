@@ -51,8 +51,6 @@ SUPERVISOR_STATUS = (
 )
 OVERRUN_SHIFT = 24
 SUPERVISOR_BIT = {name: value for name, value, _ in SUPERVISOR_STATUS}
-CUT_OFF_CAUSES = ("FALL_TILT", "FALL_CART", "FALL_TIP", "FAULT_SENSOR", "FAULT_IMU_STUCK",
-                  "FAULT_ENCODER_JUMP")
 
 
 def samples(seconds: float, Ts: float) -> int:

@@ -10,8 +10,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from balance import codegen_commands, flash, sim_commands
+from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.errors import BalanceError
-from derive.program import DEFAULT_DESIGN, DESIGNS
 
 MODELS = ("paper", "derived")
 

@@ -17,7 +17,7 @@ def _param_files(args: argparse.Namespace) -> list[Path]:
 
 
 def _designs(args: argparse.Namespace) -> tuple[str, ...]:
-    from derive.program import DESIGNS
+    from derive.designs import DESIGNS
 
     return (args.design,) if args.design else DESIGNS
 
@@ -85,7 +85,7 @@ def checked_out_dir(path: Path, option: str, shown: Path | None = None) -> Path:
 
 def add_design(p: argparse.ArgumentParser) -> None:
     """--design, defaulting to the design that holds the derived robot."""
-    from derive.program import DEFAULT_DESIGN, DESIGNS
+    from derive.designs import DEFAULT_DESIGN, DESIGNS
 
     others = ", ".join(d for d in DESIGNS if d != DEFAULT_DESIGN)
     p.add_argument("--design", choices=DESIGNS, default=DEFAULT_DESIGN,
@@ -102,7 +102,7 @@ def add_target(p: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
-    from derive.program import DESIGNS
+    from derive.designs import DESIGNS
     p = add(sub, "generate", cmd_generate, "emit the controller as C and Python into generated/")
     p.add_argument("--params", type=Path, nargs="+", action="extend",
                    help="parameter files (default: every file in params/)")

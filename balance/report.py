@@ -24,8 +24,8 @@ import numpy as np
 
 from codegen.generate import generate_params
 from codegen.paths import GENERATED_DIR, REPO, shipped_params
+from derive.designs import DESIGNS
 from derive.errors import UserError
-from derive.program import DESIGNS
 
 DOCS = Path("docs")  # relative to the repository unless given absolute (--out)
 README = "README.md"

@@ -107,7 +107,7 @@ def _commands(params: Path, rss_runs: list[int]) -> None:
 def _staleness(params: Path) -> None:
     """The check every command makes before it uses a controller, in process and as a refusal."""
     from codegen.provenance import committed_producer, fresh_folder
-    from derive.program import DESIGNS
+    from derive.designs import DESIGNS
 
     times = []
     for _ in range(3):

@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from types import ModuleType
 
@@ -25,7 +26,7 @@ from codegen.paths import GENERATED_DIR, REPO, folder  # noqa: F401 (gen.folder 
 from codegen.printers import BOOL, C99, PYTHON, REAL, float32_text, print_function
 from codegen.provenance import PROGRAM_DIR, TEMPLATES, check_owner, producer_hash, record
 from derive import program
-from derive.controller import (
+from derive.contract import (
     BLOCK_OUTPUTS,
     FLAGS,
     INPUTS,
@@ -33,16 +34,13 @@ from derive.controller import (
     RESTART_ON_FAULT,
     STATUS,
     VALUE_OUTPUTS,
-    Block,
-    blocks,
-    initial_state,
     io_json,
-    state_names,
 )
+from derive.controller import Block, blocks, initial_state, state_names
 from derive.design import Design, design
+from derive.designs import DESIGNS
 from derive.errors import ToolFailure, UserError, require_tool
 from derive.params import Params, load
-from derive.program import DESIGNS
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_STATUS, safety_constants
 
 # Physically possible sensor readings (anything else is a fault): the leg cannot pass
@@ -66,6 +64,7 @@ class PrintedBlock:
     functions: frozenset[str]
 
 
+@cache
 def environment(templates: Path = TEMPLATES) -> jinja2.Environment:
     """Values reach the templates as Python literals; `c` prints one as a C real (both builds)
     and `f32` as a float32 literal."""
@@ -108,7 +107,7 @@ def _literal(x: float) -> str:
 
 def io_context(d: Design) -> dict[str, object]:
     """The I/O contract of derive/controller.py, as the templates need it."""
-    safe = {"y_ref": _literal(d["y_eq"])}
+    safe = {"y_ref": _literal(d.first.y_eq)}
     return {
         "inputs": [{"name": n, "unit": u, "what": w} for n, u, w in INPUTS],
         "outputs": [{"name": n, "real": k == "real", "unit": u, "what": w,
@@ -152,10 +151,10 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "real_locals": sorted(n for n, k in kinds.items() if k == REAL),
         "bool_locals": sorted(n for n, k in kinds.items() if k == BOOL),
         "functions": sorted(set().union(*(block.functions for block in printed))),
-        "blocks": printed, "tau_max": _literal(d.ankle_loop["tau_max"]) if d.ankle else _literal(0.0),
+        "blocks": printed, "tau_max": _literal(d.ankle_loop.tau_max if d.ankle_loop else 0.0),
         "initial": [(k, _literal(v)) for k, v in initial_state(d).items()],
         "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
-        "Ts": _literal(p.Ts), "y_eq": _literal(d["y_eq"]), "y_min": _literal(p.y_min),
+        "Ts": _literal(p.Ts), "y_eq": _literal(d.first.y_eq), "y_min": _literal(p.y_min),
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
         "theta_valid": _literal(THETA_VALID), "y_valid_min": _literal(p.y_min - RAIL_MARGIN),
         "y_valid_max": _literal(p.y_max + RAIL_MARGIN), "y_dot_valid": _literal(Y_DOT_VALID),
@@ -191,7 +190,7 @@ class Programs:
 def render(p: Params, design_name: str, programs: Programs) -> dict[str, str]:
     """Every generated file of one parameter file and design, relative path -> text."""
     d = design(p, design_name, programs.modules)
-    source = programs.sources[f"{program.design_module(design_name)}.py"]
+    source = programs.sources[f"{d.spec.module}.py"]
     producer = producer_hash(source)
     ctx = context(d, producer)
     env = environment()
@@ -239,7 +238,7 @@ def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = 
         write_tree(staging / "new" / PROGRAM_DIR, programs.sources)
         for rel, files in rendered.items():
             write_tree(staging / "new" / rel, files)
-            compile_check(staging / "new" / rel / "c")
+        compile_check(*(staging / "new" / rel / "c" for rel in rendered))
         _swap_in(staging, out, [Path(PROGRAM_DIR), *rendered])
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -258,15 +257,21 @@ def host_compiler() -> str:
     return require_tool("gcc", "gcc", "generation compiles the C before it writes anything")
 
 
-def compile_check(c_dir: Path) -> None:
-    """The generation stage that proves the C compiles strictly (float and double builds)."""
+def compile_check(*c_dirs: Path) -> None:
+    """The generation stage that proves the C compiles strictly (float and double builds),
+    every folder's two builds at once."""
     gcc = host_compiler()
-    for extra in ([], ["-DBALANCE_DOUBLE"]):
-        run = subprocess.run([gcc, *STRICT_CFLAGS, *extra, "-fsyntax-only", str(c_dir / "balance.c")],
-                             capture_output=True, text=True)
-        if run.returncode != 0:
-            first = (run.stderr.strip().splitlines() or ["?"])[0]
-            raise CompileError(f"{c_dir / 'balance.c'}: does not compile: {first}")
+    runs = [(c_dir, subprocess.Popen([gcc, *STRICT_CFLAGS, *extra, "-fsyntax-only",
+                                      str(c_dir / "balance.c")],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+            for c_dir in c_dirs for extra in ([], ["-DBALANCE_DOUBLE"])]
+    failed = None
+    for c_dir, run in runs:
+        _, stderr = run.communicate()
+        if run.returncode != 0 and failed is None:
+            failed = f"{c_dir / 'balance.c'}: does not compile: {(stderr.strip().splitlines() or ['?'])[0]}"
+    if failed:
+        raise CompileError(failed)
 
 
 def _swap_in(staging: Path, out: Path, folders: list[Path]) -> None:

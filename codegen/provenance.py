@@ -53,9 +53,9 @@ def producer_hash(program_source: str) -> str:
 
 
 def design_module_file(design: str) -> str:
-    from derive.program import design_module
+    from derive.designs import spec
 
-    return f"{design_module(design)}.py"
+    return f"{spec(design).module}.py"
 
 
 @cache

@@ -13,6 +13,7 @@ Two loops on the derived model with the ankle torque tau (derive/lagrange.py):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import sympy as sp
 
@@ -37,6 +38,7 @@ class AnkleSubsystem:
     J0: sp.Expr
 
 
+@cache
 def ankle_subsystem(model: MechanicalModel) -> AnkleSubsystem:
     at_rest = MechanicalModel(model.name, model.mass, model.forcing.subs(tau, 0))
     y_eq = equilibrium(at_rest)

@@ -5,6 +5,7 @@ backstepping transformation of Eq. 10-12, applied to either model.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import sympy as sp
 
@@ -93,6 +94,7 @@ def transform(c: sp.Expr, alpha: sp.Expr, gamma: sp.Expr, beta: sp.Expr) -> tupl
     return sp.simplify(lam_value), sp.simplify(a_value), sp.simplify(b_value)
 
 
+@cache
 def first_subsystem(model: MechanicalModel, paper_simplification: bool) -> FirstSubsystem:
     """The first subsystem for a model: via Eq. 5 (paper) or the linearisation at y_eq."""
     y_eq = equilibrium(model)

@@ -23,55 +23,18 @@ tau = -k1_a*theta), not a kick of -k2*K_e*X1.
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 
+import sympy as sp
+
+from derive.contract import GAINS, INPUT_NAMES
 from derive.design import Design
-
-
-class _Sympy:
-    """sympy, imported on first use: the I/O contract below needs none of it, so the
-    simulator and `balance design` import this module without paying for sympy."""
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(importlib.import_module("sympy"), name)
-
-
-sp = _Sympy()
-
-MRAC_STATE = ("x_m1", "x_m2", "k_x1", "k_x2", "k_r")
-RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
-# The controller's I/O contract, defined once: balance.h, balance.c, the Python module, the
-# ctypes structs, the PIL decoder, design.json and the tests are all built from it.
-INPUTS = (("theta", "rad", "stance-leg tilt from the vertical, + toward the cart's side"),
-          ("y", "m", "cart position from B"),
-          ("y_dot", "m/s", "cart velocity"))
-# balance_output_t in order (tau after status, so the older fields keep their offsets)
-OUTPUTS = (("u_c", "real", "N", "cart force command"),
-           ("y_ref", "real", "m", "cart reference"),
-           ("v", "real", "-", "virtual control of Eq. 10"),
-           ("status", "uint32", "bits", "BALANCE_STATUS_* below"),
-           ("tau", "real", "N m", "ankle torque command (0 without an ankle loop)"))
-# status bits: name, value, the block flag that raises it (None: raised by balance_step itself)
-STATUS = (("INPUT_NONFINITE", 0x01, None, "NaN or Inf in an input: u_c = 0, state held"),
-          ("INPUT_RANGE", 0x02, None, "input outside its physical range: as above"),
-          ("Y_REF_SATURATED", 0x04, "y_ref_saturated", "y_ref clipped to [y_min, y_max]"),
-          ("U_C_SATURATED", 0x08, "u_c_saturated", "u_c clipped to +-F_max"),
-          ("STATE_RESET", 0x10, None, "internal state went non-finite and was reset"),
-          ("TAU_SATURATED", 0x20, "tau_saturated", "ankle torque clipped to +-BALANCE_TAU_MAX_NM"))
-INPUT_NAMES = tuple(name for name, *_ in INPUTS)
-OUTPUT_NAMES = tuple(name for name, *_ in OUTPUTS)
-VALUE_OUTPUTS = tuple(name for name, kind, *_ in OUTPUTS if kind == "real")
-STATUS_BIT = {name: value for name, value, *_ in STATUS}
-FLAGS = tuple(flag for *_, flag, _ in STATUS if flag)
-BLOCK_OUTPUTS = (*VALUE_OUTPUTS, *FLAGS)  # what the blocks must compute
-GAINS = ("k_x1", "k_x2", "k_r")
+from derive.designs.spec import MRAC_STATE
 
 
 def state_names(d: Design) -> tuple[str, ...]:
-    """The fields of balance_state_t, in order: eta (observer), xi (ankle-assist), the MRAC,
-    and started (0 until the observer has taken its first valid sample)."""
-    return ("eta", "xi", *MRAC_STATE, "started") if d.ankle else ("eta", *MRAC_STATE, "started")
+    """The fields of balance_state_t, in order (the design's spec, derive/designs/)."""
+    return d.spec.state
 
 
 @dataclass(frozen=True)
@@ -127,24 +90,17 @@ def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
             ("y_ref_saturated", sp.Or(S["y_ref_raw"] < _f(p.y_min), S["y_ref_raw"] > _f(p.y_max))))
 
 
-def io_json() -> dict[str, object]:
-    """The contract as design.json records it."""
-    return {"inputs": [{"name": n, "unit": u, "what": w} for n, u, w in INPUTS],
-            "outputs": [{"name": n, "type": k, "unit": u, "what": w} for n, k, u, w in OUTPUTS],
-            "status": [{"name": f"BALANCE_STATUS_{n}", "value": v, "what": w}
-                       for n, v, _, w in STATUS]}
-
-
 def initial_state(d: Design) -> dict[str, float]:
     """At rest on the equilibrium; the adaptive gains start at the matching values of Eq. 23."""
-    state = {"eta": 0.0, "started": 0.0, "xi": 0.0, "x_m1": d["y_eq"], "x_m2": 0.0,
-             "k_x1": d["Kx1"], "k_x2": d["Kx2"], "k_r": d["Kr"]}
+    K_x, K_r = d.mrac.K_x, d.mrac.K_r
+    state = {"eta": 0.0, "started": 0.0, "xi": 0.0, "x_m1": d.first.y_eq, "x_m2": 0.0,
+             "k_x1": K_x[0], "k_x2": K_x[1], "k_r": K_r}
     return {name: state[name] for name in state_names(d)}
 
 
 def blocks(d: Design) -> list[Block]:
-    first = _ankle_blocks(d) if d.ankle else _backstepping_blocks(d)
-    return [*first, *_mrac_blocks(d)]
+    """The design's loop (its spec's kind picks the builder), then the MRAC of the cart."""
+    return [*LOOP_BLOCKS[d.spec.loop.kind](d), *_mrac_blocks(d)]
 
 
 def _observer_start(start: float) -> Block:
@@ -155,48 +111,49 @@ def _observer_start(start: float) -> Block:
 
 
 def _backstepping_blocks(d: Design) -> list[Block]:
-    k1, k2, K_e = d["k1_d"], d["k2_d"], d["K_e_d"]
+    f, t = d.first, d.tilt_loop
+    k1, k2, K_e = t.k1_d, t.k2_d, t.K_e_d
     feedback = k1 + k2 * K_e
-    loop = 1.0 - d["lam"] * feedback
+    loop = 1.0 - f.lam * feedback
     return [
-        _observer_start(d["eta_start_d"]),
+        _observer_start(t.eta_start_d),
         Block("11, 16", "state feedback v = -K x_hat with X1 = theta - lam*v solved for v", (
             ("v", (-_f(feedback) * S["theta"] - _f(k2) * S["eta_0"]) / _f(loop)),
             ("tau", sp.Integer(0)),
             ("tau_saturated", sp.false),
         )),
         Block("7, 10", "cart reference from v = alpha*(y - y_eq), saturated to the travel", (
-            *_cart_reference(d, _f(d["y_eq"]) + S["v"] / _f(d["alpha"])),
-            ("v_applied", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
+            *_cart_reference(d, _f(f.y_eq) + S["v"] / _f(f.alpha)),
+            ("v_applied", _f(f.alpha) * (S["y_ref"] - _f(f.y_eq))),
         )),
         Block("13-15", "minimum-order observer update (Ogata, no measurement derivative)", (
-            ("X1", S["theta"] - _f(d["lam"]) * S["v_applied"]),
-            ("eta_next", _f(d["obs_x2"]) * (S["eta_0"] + _f(K_e) * S["X1"])
-             + _f(d["obs_x1"]) * S["X1"] + _f(d["obs_v"]) * S["v_applied"]),
+            ("X1", S["theta"] - _f(f.lam) * S["v_applied"]),
+            ("eta_next", _f(t.obs_x2) * (S["eta_0"] + _f(K_e) * S["X1"])
+             + _f(t.obs_x1) * S["X1"] + _f(t.obs_v) * S["v_applied"]),
         )),
     ]
 
 
 def _ankle_blocks(d: Design) -> list[Block]:
-    p, a = d.params, d.ankle_loop
-    tau_max = a["tau_max"]
-    xi_lo, xi_hi = p.y_min - d["y_eq"], p.y_max - d["y_eq"]
+    p, a, f = d.params, d.ankle_loop, d.first
+    tau_max = a.tau_max
+    xi_lo, xi_hi = p.y_min - f.y_eq, p.y_max - f.y_eq
     return [
-        _observer_start(a["eta_start_d"]),
+        _observer_start(a.eta_start_d),
         Block("12, 16 (ankle)", "ankle torque tau = -K_a [theta, theta_dot_hat], inside the sole", (
-            ("tau_raw", -_f(a["k1_d"]) * S["theta"]
-             - _f(a["k2_d"]) * (S["eta_0"] + _f(a["K_e_d"]) * S["theta"])),
+            ("tau_raw", -_f(a.k1_d) * S["theta"]
+             - _f(a.k2_d) * (S["eta_0"] + _f(a.K_e_d) * S["theta"])),
             ("tau", _clamp(S["tau_raw"], -tau_max, tau_max)),
             ("tau_saturated", sp.Abs(S["tau_raw"]) > _f(tau_max)),
         )),
         Block("13-15 (ankle)", "minimum-order observer of theta_dot (Ogata)", (
-            ("eta_next", _f(a["obs_x2"]) * (S["eta_0"] + _f(a["K_e_d"]) * S["theta"])
-             + _f(a["obs_x1"]) * S["theta"] + _f(a["obs_v"]) * S["tau"]),
+            ("eta_next", _f(a.obs_x2) * (S["eta_0"] + _f(a.K_e_d) * S["theta"])
+             + _f(a.obs_x1) * S["theta"] + _f(a.obs_v) * S["tau"]),
         )),
         Block("7", "static balance: xi integrates the ankle torque into y_ref = y_eq + xi", (
-            *_cart_reference(d, _f(d["y_eq"]) + S["xi"]),
-            ("v", _f(d["alpha"]) * (S["y_ref"] - _f(d["y_eq"]))),
-            ("xi_next", _clamp(S["xi"] + _f(p.Ts * a["k_b"]) * S["tau"], xi_lo, xi_hi)),
+            *_cart_reference(d, _f(f.y_eq) + S["xi"]),
+            ("v", _f(f.alpha) * (S["y_ref"] - _f(f.y_eq))),
+            ("xi_next", _clamp(S["xi"] + _f(p.Ts * a.k_b) * S["tau"], xi_lo, xi_hi)),
         )),
     ]
 
@@ -206,7 +163,8 @@ def _mrac_blocks(d: Design) -> list[Block]:
     r, Ts = S["y_ref"], _f(p.Ts)
     Phi_m, Gamma_m = d.Phi_m, d.Gamma_m
     g11, g12, g22 = p.Gamma_x[0][0], p.Gamma_x[0][1], p.Gamma_x[1][1]
-    ePB = (_f(d["P12"]) * (S["y"] - S["x_m1"]) + _f(d["P22"]) * (S["y_dot"] - S["x_m2"])) / _f(p.M)
+    (_, P12), (_, P22) = d.mrac.P
+    ePB = (_f(P12) * (S["y"] - S["x_m1"]) + _f(P22) * (S["y_dot"] - S["x_m2"])) / _f(p.M)
     increments = {  # Eq. 37 integrated over one sample
         "k_x1": -Ts * (_f(g11) * S["y"] + _f(g12) * S["y_dot"]) * S["ePB"],
         "k_x2": -Ts * (_f(g12) * S["y"] + _f(g22) * S["y_dot"]) * S["ePB"],
@@ -229,6 +187,9 @@ def _mrac_blocks(d: Design) -> list[Block]:
              + _f(Gamma_m[1, 0]) * r),
         )),
     ]
+
+
+LOOP_BLOCKS = {"cart-tilt": _backstepping_blocks, "ankle": _ankle_blocks}  # by the spec's loop
 
 
 def _adaptation(d: Design, increments: dict[str, sp.Expr]) -> list[tuple[str, sp.Expr]]:

@@ -14,6 +14,7 @@ along +theta); the flat sole bounds it through the centre of pressure.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import sympy as sp
 
@@ -51,6 +52,10 @@ class MechanicalModel:
     kinetic: sp.Expr | None = None
     potential: sp.Expr | None = None
 
+    def __post_init__(self) -> None:  # immutable, so a model can key the derivation's caches
+        object.__setattr__(self, "mass", sp.ImmutableMatrix(self.mass))
+        object.__setattr__(self, "forcing", sp.ImmutableMatrix(self.forcing))
+
     def accelerations(self) -> sp.Matrix:
         return sp.simplify(self.mass.LUsolve(self.forcing))
 
@@ -68,14 +73,26 @@ def positions() -> tuple[sp.Matrix, sp.Matrix]:
     return r_C, r_A
 
 
+def pythagoras(expr: sp.Expr, angle: sp.Expr) -> sp.Expr:
+    """expr expanded with every even power of sin(angle) written in cos(angle): the one
+    identity the energies and the equations of motion need (sin^2 + cos^2 = 1)."""
+    def even_sine(e: sp.Basic) -> bool:
+        return e.is_Pow and e.base == sp.sin(angle) and e.exp.is_even
+
+    expanded = sp.expand(expr)
+    return sp.expand(expanded.replace(even_sine, lambda e: (1 - sp.cos(angle)**2)**(e.exp // 2)))
+
+
+@cache
 def energies() -> tuple[sp.Expr, sp.Expr]:
     r_C, r_A = positions()
     v_C, v_A = r_C.diff(t), r_A.diff(t)
     kinetic = (m * v_C.dot(v_C) + M * v_A.dot(v_A) + I_c * theta_f.diff(t) ** 2) / 2
     potential = m * g * r_C[1] + M * g * r_A[1]
-    return sp.simplify(kinetic), sp.simplify(potential)
+    return pythagoras(kinetic, theta_f), sp.expand(potential)
 
 
+@cache
 def derived_model(ankle: bool = False) -> MechanicalModel:
     """Euler-Lagrange: d/dt(dT/dq_dot) - dT/dq + dV/dq = Q_q (Q_theta = tau with the ankle)."""
     kinetic, potential = energies()
@@ -84,13 +101,40 @@ def derived_model(ankle: bool = False) -> MechanicalModel:
     rows = []
     for q, force in generalised_forces.items():
         lhs = lagrangian.diff(q.diff(t)).diff(t) - lagrangian.diff(q)
-        rows.append(to_plain(sp.expand(lhs - force)))
+        rows.append(pythagoras(to_plain(lhs - force), theta))
     qdd = [theta_dd, y_dd]
-    mass = sp.Matrix(2, 2, lambda i, j: sp.simplify(rows[i].coeff(qdd[j])))
-    forcing = sp.Matrix([sp.simplify(-(rows[i] - mass[i, 0] * theta_dd - mass[i, 1] * y_dd))
+    mass = sp.Matrix(2, 2, lambda i, j: sp.factor_terms(rows[i].coeff(qdd[j])))
+    forcing = sp.Matrix([sp.factor_terms(sp.expand(-(rows[i] - mass[i, 0] * theta_dd
+                                                       - mass[i, 1] * y_dd)))
                          for i in range(2)])
     name = "derived-ankle" if ankle else "derived"
     return MechanicalModel(name, mass, forcing, to_plain(kinetic), to_plain(potential))
+
+
+@cache
+def linearised(model: MechanicalModel, y_eq: sp.Expr, det: sp.Symbol
+               ) -> tuple[sp.Expr, sp.Matrix, sp.Matrix, sp.Matrix]:
+    """det M, A, B (u_c) and B_tau of x_dot = f(x) about the equilibrium theta = 0,
+    y = y_eq, at rest, each entry over the symbol `det` that stands for det M there.
+
+    With M(q) q_dd = F, d(M^-1 F) = M^-1 dF - M^-1 dM M^-1 F, and F = 0 at the equilibrium,
+    so only M and the derivatives of F are evaluated there: no trigonometry is left, and
+    M^-1 = adj(M) / det M puts every entry over the same denominator."""
+    x = [theta, theta_d, y, y_d]
+    at_eq = {theta: 0, theta_d: 0, y_d: 0, u_c: 0, tau: 0, y: y_eq}
+    residual = model.forcing.subs(at_eq).applyfunc(sp.cancel)
+    if residual != sp.zeros(2, 1):
+        raise ValueError(f"{model.name}: y_eq is not an equilibrium (F = {list(residual)})")
+    mass = model.mass.subs(at_eq)
+    jac = model.forcing.jacobian(sp.Matrix([*x, u_c, tau])).subs(at_eq)
+    acc = (mass.adjugate() * jac).applyfunc(lambda e: sp.factor(sp.cancel(e)) / det)
+    A = sp.zeros(4, 4)
+    A[0, 1] = A[2, 3] = 1
+    for i, row in ((1, 0), (3, 1)):
+        A[i, :] = acc[row, :4]
+    B = sp.Matrix([0, acc[0, 4], 0, acc[1, 4]])
+    B_tau = sp.Matrix([0, acc[0, 5], 0, acc[1, 5]])
+    return sp.factor(sp.cancel(mass.det())), A, B, B_tau
 
 
 def state_space(model: MechanicalModel) -> tuple[sp.Matrix, sp.Matrix]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import sympy as sp
 
 from derive.symbols import M, b
@@ -14,16 +16,17 @@ B_cart = sp.Matrix([0, 1 / M])
 Lambda = sp.Integer(1)
 
 # Eq. 18 as printed: A_m = [[0, 1], [-1, -b/M]], B_m = [0, -b/M]
-A_m_paper = sp.Matrix([[0, 1], [-1, -b / M]])
-B_m_paper = sp.Matrix([0, -b / M])
+A_m_paper = sp.ImmutableMatrix([[0, 1], [-1, -b / M]])
+B_m_paper = sp.ImmutableMatrix([0, -b / M])
 
 # The toolchain's own designs: the same kind of model with unit DC gain, so the cart
 # follows y_ref (Eq. 18 as printed sends it to -b/M times its reference).
 omega_m, zeta_m = sp.symbols("omega_m zeta_m", positive=True)
-A_m_own = sp.Matrix([[0, 1], [-omega_m**2, -2 * zeta_m * omega_m]])
-B_m_own = sp.Matrix([0, omega_m**2])
+A_m_own = sp.ImmutableMatrix([[0, 1], [-omega_m**2, -2 * zeta_m * omega_m]])
+B_m_own = sp.ImmutableMatrix([0, omega_m**2])
 
 
+@cache
 def matching_gains(A_m: sp.Matrix, B_m: sp.Matrix) -> tuple[sp.Matrix, sp.Expr]:
     """Eq. 23: A + B Lambda K_x^T = A_m and B Lambda K_r = B_m, solved for K_x, K_r."""
     kx = sp.symbols("k_x1 k_x2")
@@ -37,6 +40,7 @@ def matching_gains(A_m: sp.Matrix, B_m: sp.Matrix) -> tuple[sp.Matrix, sp.Expr]:
     return sp.Matrix([s[kx[0]], s[kx[1]]]), s[kr]
 
 
+@cache
 def lyapunov(A_m: sp.Matrix) -> sp.Matrix:
     """Eq. 31: P A_m + A_m^T P = -Q for a symmetric P."""
     p11, p12, p22 = sp.symbols("p11 p12 p22")

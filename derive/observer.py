@@ -7,6 +7,8 @@ x_a = X1 (computed from the measured theta), x_b = X2 (estimated).
 
 from __future__ import annotations
 
+from functools import cache
+
 import sympy as sp
 
 from derive.symbols import Ts, mu1, mu2, s_o
@@ -19,6 +21,7 @@ A12 = sp.Matrix([[0, 1], [-a, 0]])  # Eq. 12
 B12 = sp.Matrix([0, b])             # Eq. 12 (Eq. 13 prints B_b = 1; Eq. 12 has b)
 
 
+@cache
 def continuous_gains() -> tuple[sp.Matrix, sp.Expr]:
     """K places eig(A - B K) at mu1, mu2; K_e places the observer error pole at s_o (Eq. 14)."""
     k1, k2, s = sp.symbols("k1 k2 s")
@@ -30,14 +33,16 @@ def continuous_gains() -> tuple[sp.Matrix, sp.Expr]:
     return sp.Matrix([[sol[k1], sol[k2]]]), K_e
 
 
+@cache
 def discretisation() -> tuple[sp.Matrix, sp.Matrix]:
     """Zero-order hold of Eq. 12 at T_s: Phi = exp(A T_s), Gamma = A^-1 (Phi - I) B."""
     A_w = A12.subs(a, -omega**2)
     Phi = (A_w * Ts).exp().applyfunc(lambda e: sp.simplify(e.rewrite(sp.cosh)))
     Gamma = sp.simplify(A_w.inv() * (Phi - sp.eye(2)) * B12)
-    return Phi, Gamma
+    return sp.ImmutableMatrix(Phi), sp.ImmutableMatrix(Gamma)
 
 
+@cache
 def discrete_gains(Phi: sp.Matrix, Gamma: sp.Matrix) -> tuple[sp.Matrix, sp.Expr]:
     """Direct discrete design: eig(Phi - Gamma K_d) = exp(mu_i T_s), observer pole exp(s_o T_s)."""
     z1, z2, z_o = sp.exp(mu1 * Ts), sp.exp(mu2 * Ts), sp.exp(s_o * Ts)
@@ -51,6 +56,7 @@ def discrete_gains(Phi: sp.Matrix, Gamma: sp.Matrix) -> tuple[sp.Matrix, sp.Expr
 k1, k2, K_e = sp.symbols("k1 k2 K_e", real=True)
 
 
+@cache
 def algebraic_loop() -> tuple[sp.Expr, sp.Expr]:
     """Eq. 16 with X1 = theta - lam*v and X2_hat = eta + K_e*X1, solved for v.
 
@@ -66,6 +72,7 @@ def algebraic_loop() -> tuple[sp.Expr, sp.Expr]:
     return sp.factor(solution[0]), denominator
 
 
+@cache
 def observer_start() -> sp.Expr:
     """c0 in eta = c0*theta at the first valid sample, so that X2_hat = eta + K_e*X1 is zero.
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
+from functools import cache
 from types import ModuleType
 
+from derive.designs import REGISTRY, DesignSpec
+
 MODELS = ("paper", "derived")
-DESIGNS = ("paper", "corrected", "ankle-assist")
-DEFAULT_DESIGN = "ankle-assist"  # the design that holds the derived robot (balance report)
 INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", "T_s",
                "q11", "q12", "q22", "omega_m", "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot",
                "cop_margin")
@@ -28,9 +29,10 @@ GROUPS = ("first_subsystem", "tilt_loop", "mrac", "ankle_loop", "linearisation")
 Line = tuple[str, str, object]  # (group, name in the program, sympy expression)
 
 
-def _lines(design: str) -> list[Line]:
-    """The program of one design: paper (published model, Eq. 18 as printed), corrected
-    (the same method on the derived model) or ankle-assist (derived model with tau)."""
+def _lines(design: DesignSpec) -> list[Line]:
+    """The program of one design, as its spec (derive/designs/) says: the model and its
+    simplification, the first subsystem's pole placement, the reference model and, with an
+    ankle loop, the ankle's; then the linearisation of the full model."""
     import sympy as sp
 
     from derive import mrac, observer
@@ -38,8 +40,8 @@ def _lines(design: str) -> list[Line]:
     from derive.lagrange import derived_model
     from derive.published import published_model
 
-    mech = published_model() if design == "paper" else derived_model()
-    fs = first_subsystem(mech, paper_simplification=(design == "paper"))
+    mech = published_model() if design.model == "paper" else derived_model()
+    fs = first_subsystem(mech, paper_simplification=design.paper_simplification)
     a, b12, lam, omega = observer.a, observer.b, observer.lam, observer.omega
     lines: list[Line] = [("first_subsystem", name, expr) for name, expr in (
         ("y_eq", fs.y_eq), ("delta", fs.delta), ("alpha", fs.alpha), ("beta", fs.beta),
@@ -58,7 +60,7 @@ def _lines(design: str) -> list[Line]:
     discrete = {k1: sp.Symbol("k1_d"), k2: sp.Symbol("k2_d"), ke: sp.Symbol("K_e_d")}
     add("tilt_loop", "loop_d", loop.subs(discrete, simultaneous=True))
     add("tilt_loop", "eta_start_d", observer.observer_start().subs(discrete, simultaneous=True))
-    A_m, B_m = ((mrac.A_m_paper, mrac.B_m_paper) if design == "paper"
+    A_m, B_m = ((mrac.A_m_paper, mrac.B_m_paper) if design.reference_model == "paper"
                 else (mrac.A_m_own, mrac.B_m_own))
     K_x, K_r = mrac.matching_gains(A_m, B_m)
     P = mrac.lyapunov(A_m)
@@ -66,7 +68,7 @@ def _lines(design: str) -> list[Line]:
                        ("P12", P[0, 1]), ("P22", P[1, 1]), ("Am10", A_m[1, 0]),
                        ("Am11", A_m[1, 1]), ("Bm1", B_m[1])):
         add("mrac", name, expr)
-    if design == "ankle-assist":
+    if design.loop.kind == "ankle":
         lines += _ankle_lines()
     else:
         lines += _linearisation(mech, fs.y_eq, with_tau=False)
@@ -94,15 +96,32 @@ def _pole_placement(add: Callable[[str, object], None], suffix: str,
         put(name, Phi[i, j])
     put("Gamma_a", Gamma[0])
     put("Gamma_b", Gamma[1])
-    K_d, K_e_d = observer.discrete_gains(Phi, Gamma)
-    put("k1_d", K_d[0])
-    put("k2_d", K_d[1])
-    put("K_e_d", K_e_d)
-    P_aa, P_ab, P_ba, P_bb, G_a, G_b, Ked = (sp.Symbol(n + suffix) for n in (
-        "Phi_aa", "Phi_ab", "Phi_ba", "Phi_bb", "Gamma_a", "Gamma_b", "K_e_d"))
+    names = {sp.Symbol(n): sp.Symbol(n + suffix) for n in ZOH_NAMES}
+    K_d, K_e_d = _discrete_gains_of_names()
+    put("k1_d", K_d[0].subs(names, simultaneous=True))
+    put("k2_d", K_d[1].subs(names, simultaneous=True))
+    put("K_e_d", K_e_d.subs(names, simultaneous=True))
+    P_aa, P_ab, P_ba, P_bb, G_a, G_b, Ked = (sp.Symbol(n + suffix) for n in (*ZOH_NAMES, "K_e_d"))
     add("obs_x2" + suffix, P_bb - Ked * P_ab)   # coefficients of observer.observer_update
     add("obs_x1" + suffix, P_ba - Ked * P_aa)
     add("obs_v" + suffix, G_b - Ked * G_a)
+
+
+ZOH_NAMES = ("Phi_aa", "Phi_ab", "Phi_ba", "Phi_bb", "Gamma_a", "Gamma_b")
+
+
+@cache
+def _discrete_gains_of_names() -> tuple[object, object]:
+    """The direct discrete gains written in the names of the zero-order hold's entries,
+    which the program has already computed: far smaller than in omega and T_s."""
+    import sympy as sp
+
+    from derive import observer
+
+    P_aa, P_ab, P_ba, P_bb, G_a, G_b = (sp.Symbol(n) for n in ZOH_NAMES)
+    K_d, K_e_d = observer.discrete_gains(sp.ImmutableMatrix([[P_aa, P_ab], [P_ba, P_bb]]),
+                                         sp.ImmutableMatrix([G_a, G_b]))
+    return sp.ImmutableMatrix([sp.factor(k) for k in K_d]), K_e_d
 
 
 ANKLE_SUFFIX = "_a"  # the ankle loop's names in the program; its group drops the suffix
@@ -139,28 +158,26 @@ def _linearisation(mech: object, y_eq: object, with_tau: bool) -> list[Line]:
     """A (4x4), B (u_c) and, with the ankle, B_tau of the full model about its equilibrium."""
     import sympy as sp
 
-    from derive.lagrange import state_space
-    from derive.symbols import tau, theta, theta_d, u_c, y, y_d
+    from derive.lagrange import linearised
 
-    x, f = state_space(mech)
-    at_eq = {theta: 0, theta_d: 0, y_d: 0, u_c: 0, tau: 0, y: y_eq}
-    A_lin = f.jacobian(x).subs(at_eq)
-    B_lin = f.diff(u_c).subs(at_eq)
-    lines: list[Line] = []
+    det_M, A, B, B_tau = linearised(mech, y_eq, sp.Symbol("det_M"))
+    lines: list[Line] = [("linearisation", "det_M", det_M)]
     for i in range(4):
-        for j in range(4):
-            lines.append(("linearisation", f"A{i}{j}", sp.simplify(A_lin[i, j])))
-        lines.append(("linearisation", f"B{i}", sp.simplify(B_lin[i])))
+        lines += [("linearisation", f"A{i}{j}", A[i, j]) for j in range(4)]
+        lines.append(("linearisation", f"B{i}", B[i]))
         if with_tau:
-            lines.append(("linearisation", f"Bt{i}", sp.simplify(f.diff(tau).subs(at_eq)[i])))
+            lines.append(("linearisation", f"Bt{i}", B_tau[i]))
     return lines
+
+
+RESULT_NAMES = {"b12": "b"}  # b is the friction in the program; its group names Eq. 11's b
 
 
 def result_key(group: str, name: str) -> str:
     """A program name as its group returns it: the ankle loop's k1_a is ankle_loop['k1']."""
     if group == "ankle_loop" and name.endswith(ANKLE_SUFFIX):
         return name[: -len(ANKLE_SUFFIX)]
-    return name
+    return RESULT_NAMES.get(name, name)
 
 
 ROBOT_INPUTS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
@@ -258,20 +275,16 @@ def _cse_lines(pairs: list, prefix: str, printer: object) -> list[tuple[object, 
             + [(name, printer.doprint(e)) for (name, _), e in zip(pairs, reduced, strict=True)])
 
 
-def design_module(design: str) -> str:
-    return f"design_{_identifier(design)}"
-
-
 def plant_module(model: str) -> str:
     return f"plant_{model}"
 
 
-def _design_source(design: str) -> str:
+def _design_source(design: DesignSpec) -> str:
     import sympy as sp
 
     args = ", ".join(INPUT_NAMES)
     body = [f"def evaluate(*, {args}):",
-            f'    """Every number of the {design} design, in named groups (derive/program.py)."""']
+            f'    """Every number of the {design.name} design, in named groups (derive/program.py)."""']
     groups: dict[str, list[str]] = {}
     for group, name, expr in _lines(design):
         body.append(f"    {name} = {sp.pycode(expr, fully_qualified_modules=True)}")
@@ -279,7 +292,7 @@ def _design_source(design: str) -> str:
     body.append("    return {")
     body += [f"        '{group}': {{{', '.join(items)}}}," for group, items in groups.items()]
     body.append("    }")
-    header = f'{BANNER}\n"""The design program of the {design} design."""\n\nimport math\n\n'
+    header = f'{BANNER}\n"""The design program of the {design.name} design."""\n\nimport math\n\n'
     return header + f"INPUTS = {INPUT_NAMES!r}\n\n\n" + "\n".join(body) + "\n"
 
 
@@ -298,8 +311,8 @@ def sources() -> dict[str, str]:
     sympy_random.seed(DERIVATION_SEED)
     try:
         files = {"__init__.py": f'{BANNER}\n"""The derived design programs and plants."""\n'}
-        for design in DESIGNS:
-            files[f"{design_module(design)}.py"] = _design_source(design)
+        for design in REGISTRY.values():
+            files[f"{design.module}.py"] = _design_source(design)
         for model in MODELS:
             files[f"{plant_module(model)}.py"] = f"{BANNER}\n" + _plant_source(model)
         return files
@@ -328,13 +341,6 @@ def plant(model: str, programs: dict[str, ModuleType] | None = None) -> Callable
     return getattr(module, name)
 
 
-def evaluator(design: str, programs: dict[str, ModuleType] | None = None
+def evaluator(design: DesignSpec, programs: dict[str, ModuleType] | None = None
               ) -> Callable[..., dict[str, dict[str, float]]]:
-    if design not in DESIGNS:
-        raise ValueError(f"unknown design {design!r}; expected one of {DESIGNS}")
-    name = design_module(design)
-    return (programs[name] if programs else committed(name)).evaluate
-
-
-def _identifier(design: str) -> str:
-    return design.replace("-", "_")
+    return (programs[design.module] if programs else committed(design.module)).evaluate

@@ -6,6 +6,8 @@ derive/lagrange.py and derive/audit.py compares the two.
 
 from __future__ import annotations
 
+from functools import cache
+
 import sympy as sp
 
 from derive.lagrange import MechanicalModel
@@ -49,6 +51,7 @@ eq11_b = 1 + L**2 / delta * (M + m)
 eq13_B_b = sp.Integer(1)
 
 
+@cache
 def published_model() -> MechanicalModel:
     """Eq. 3 with Eq. 8, written in mass-matrix form (Eq. 3 keeps y_dd on its right side)."""
     mass = sp.Matrix([[eq3_denominator, -M * L], [0, M]])
@@ -58,6 +61,7 @@ def published_model() -> MechanicalModel:
 
 
 
+@cache
 def eq9_model() -> MechanicalModel:
     """Eq. 9 (Eq. 6 with Eq. 8) in mass-matrix form: the paper's plant for the simulator."""
     coupling = sp.expand(eq6_theta_dd).coeff(y_dd)

@@ -77,7 +77,7 @@ def safety_constants(p) -> dict[str, float | int]:  # noqa: ANN001 (derive.param
 
 def decode(status: int) -> list[str]:
     """The names of the supervisor's and the controller's bits set in a status word."""
-    from derive.controller import STATUS
+    from derive.contract import STATUS
 
     names = [name for name, value, *_ in STATUS if status & value]
     return names + [name for name, value, _ in SUPERVISOR_STATUS if status & value]

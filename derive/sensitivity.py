@@ -15,29 +15,31 @@ from __future__ import annotations
 
 import numpy as np
 
+from derive.groups import HeldLoop
+
 GRID = 4000
 
 
-def _loop_matrices(v: dict[str, float], lam: float) -> tuple[np.ndarray, ...]:
+def _loop_matrices(v: HeldLoop, lam: float) -> tuple[np.ndarray, ...]:
     """(A, B, C, D) of d -> theta_m; state [X1, X2, eta]; `v` is a loop's group of the design
     program (tilt_loop or ankle_loop)."""
-    Phi = np.array([[v["Phi_aa"], v["Phi_ab"]], [v["Phi_ba"], v["Phi_bb"]]])
-    Gam = np.array([v["Gamma_a"], v["Gamma_b"]])
-    k1, k2, Ke = v["k1_d"], v["k2_d"], v["K_e_d"]
+    Phi = np.array([[v.Phi_aa, v.Phi_ab], [v.Phi_ba, v.Phi_bb]])
+    Gam = np.array([v.Gamma_a, v.Gamma_b])
+    k1, k2, Ke = v.k1_d, v.k2_d, v.K_e_d
     loop = 1.0 - lam * (k1 + k2 * Ke)
     a_theta, a_eta = -(k1 + k2 * Ke) / loop, -k2 / loop   # v = a_theta*theta_m + a_eta*eta
     # theta_m = (X1 + lam*a_eta*eta + d) / (1 - lam*a_theta), as rows over [X1, X2, eta, d]
     theta_m = np.array([1.0, 0.0, lam * a_eta, 1.0]) / (1.0 - lam * a_theta)
     u = a_theta * theta_m + np.array([0.0, 0.0, a_eta, 0.0])
     X1_m = theta_m - lam * u
-    eta_next = (v["obs_x2"] * (np.array([0.0, 0.0, 1.0, 0.0]) + Ke * X1_m)
-                + v["obs_x1"] * X1_m + v["obs_v"] * u)
+    eta_next = (v.obs_x2 * (np.array([0.0, 0.0, 1.0, 0.0]) + Ke * X1_m)
+                + v.obs_x1 * X1_m + v.obs_v * u)
     plant_next = np.column_stack([Phi, np.zeros((2, 2))]) + np.outer(Gam, u)
     M = np.vstack([plant_next, eta_next])
     return M[:, :3], M[:, 3:], theta_m[None, :3], theta_m[None, 3:]
 
 
-def peak(v: dict[str, float], Ts: float, lam: float) -> float:
+def peak(v: HeldLoop, Ts: float, lam: float) -> float:
     """max over the unit circle of |S(e^{j w Ts})|; inf if the loop is not stable."""
     A, B, C, D = _loop_matrices(v, lam)
     if np.abs(np.linalg.eigvals(A)).max() >= 1.0:

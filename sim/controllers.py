@@ -14,7 +14,7 @@ from pathlib import Path
 from types import ModuleType
 
 from codegen.paths import BUILD_DIR
-from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
+from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, require_tool
 
 HOST_BUILD_DIR = BUILD_DIR / "host"  # host builds of the generated C, by content hash

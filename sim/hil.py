@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
-from derive.controller import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
+from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, UsageError
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
 from sim.pil import qemu_command

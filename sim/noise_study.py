@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.designs import DEFAULT_DESIGN
 from derive.params import Params
 from sim.simulate import Setup, simulate, summary
 
@@ -27,7 +28,7 @@ GAIN_NAMES = ("k_x1", "k_x2", "k_r")
 @dataclass(frozen=True)
 class Study:
     params: Params
-    design: str = "ankle-assist"
+    design: str = DEFAULT_DESIGN
     duration: float = 600.0
     noise_theta_deg: float = 0.05
     noise_y: float = 1e-4

@@ -19,7 +19,7 @@ from codegen.firmware import (
     double_precision_routines,
     target,
 )
-from derive.controller import OUTPUT_NAMES, OUTPUTS
+from derive.contract import OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, require_tool
 from sim.controllers import CController, python_controller
 from sim.sil import VALUES, input_sequence, run

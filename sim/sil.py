@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.controller import OUTPUT_NAMES, VALUE_OUTPUTS
+from derive.contract import OUTPUT_NAMES, VALUE_OUTPUTS
 from sim.controllers import CController, python_controller
 
 

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.controller import OUTPUT_NAMES, STATUS_BIT
+from derive.contract import OUTPUT_NAMES, STATUS_BIT
+from derive.designs import REGISTRY
 from derive.params import Params
 from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, TIP_TIME_S, samples
 from sim.controllers import CController, python_controller
@@ -37,7 +38,7 @@ TIP_TOLERANCE = 1e-6  # relative: a torque clamped exactly at the limit counts a
 SUBSTEPS = 2  # RK4 steps per sample: bench/convergence.py, max theta error <= 2.2e-9 rad (ideal)
 LOOPS = ("cascade", "coupled")
 PLANTS = ("paper", "derived")
-CASCADE_DESIGNS = ("paper", "corrected")  # the cascade is Eq. 12's construction
+CASCADE_DESIGNS = tuple(n for n, s in REGISTRY.items() if s.cascade)  # Eq. 12's construction
 
 
 @dataclass
@@ -176,8 +177,8 @@ def simulate(setup: Setup) -> Result:
     design = json.loads((setup.generated / "design.json").read_text())
     if setup.loop == "cascade":
         if design["design"] not in CASCADE_DESIGNS:
-            raise ValueError("the cascade loop is the paper's Eq. 12 construction; the ankle-assist "
-                             "design runs --loop coupled")
+            raise ValueError(f"the cascade loop is the paper's Eq. 12 construction; the "
+                             f"{design['design']} design runs --loop coupled")
         if setup.noise_theta_deg > 0 or setup.noise_y > 0:
             raise ValueError("the cascade is the paper's noise-free construction; sensor noise "
                              "runs in --loop coupled")

@@ -26,9 +26,9 @@ def evaluate(*, L, m, M, y_m, b, g, I_c, h, mu1, mu2, s_o, T_s, q11, q12, q22, o
     Phi_bb = math.cosh(T_s*omega)
     Gamma_a = b12*(math.cosh(T_s*omega) - 1)/omega**2
     Gamma_b = b12*math.sinh(T_s*omega)/omega
-    k1_d = omega**2*(-(math.exp(T_s*mu1) + math.exp(T_s*mu2))*math.cosh(T_s*omega) + math.exp(T_s*mu1)*math.exp(T_s*mu2) + math.sinh(T_s*omega)**2 + math.cosh(T_s*omega)**2)/(b12*math.sinh(T_s*omega)**2 - b12*math.cosh(T_s*omega)**2 + 2*b12*math.cosh(T_s*omega) - b12) + (-omega*math.cosh(T_s*omega) + omega)*(-omega*(math.exp(T_s*mu1) + math.exp(T_s*mu2))*math.sinh(T_s*omega) + 2*omega*math.sinh(T_s*omega)*math.cosh(T_s*omega))/(b12*math.sinh(T_s*omega)**3 - b12*math.sinh(T_s*omega)*math.cosh(T_s*omega)**2 + 2*b12*math.sinh(T_s*omega)*math.cosh(T_s*omega) - b12*math.sinh(T_s*omega))
-    k2_d = omega**2*(-(math.exp(T_s*mu1) + math.exp(T_s*mu2))*math.sinh(T_s*omega)/omega + 2*math.sinh(T_s*omega)*math.cosh(T_s*omega)/omega)/(b12*math.sinh(T_s*omega)**2 - b12*math.cosh(T_s*omega)**2 + 2*b12*math.cosh(T_s*omega) - b12) + (-omega*math.cosh(T_s*omega) + omega)*(-(math.exp(T_s*mu1) + math.exp(T_s*mu2))*math.cosh(T_s*omega) + math.exp(T_s*mu1)*math.exp(T_s*mu2) + math.sinh(T_s*omega)**2 + math.cosh(T_s*omega)**2)/(b12*math.sinh(T_s*omega)**3 - b12*math.sinh(T_s*omega)*math.cosh(T_s*omega)**2 + 2*b12*math.sinh(T_s*omega)*math.cosh(T_s*omega) - b12*math.sinh(T_s*omega))
-    K_e_d = omega*(-math.exp(T_s*s_o) + math.cosh(T_s*omega))/math.sinh(T_s*omega)
+    k1_d = (Gamma_a*Phi_aa*Phi_ba + Gamma_a*Phi_ba*Phi_bb - Gamma_a*Phi_ba*math.exp(T_s*mu1) - Gamma_a*Phi_ba*math.exp(T_s*mu2) - Gamma_b*Phi_aa**2 + Gamma_b*Phi_aa*math.exp(T_s*mu1) + Gamma_b*Phi_aa*math.exp(T_s*mu2) - Gamma_b*Phi_ab*Phi_ba - Gamma_b*math.exp(T_s*mu1)*math.exp(T_s*mu2))/(Gamma_a**2*Phi_ba - Gamma_a*Gamma_b*Phi_aa + Gamma_a*Gamma_b*Phi_bb - Gamma_b**2*Phi_ab)
+    k2_d = (Gamma_a*Phi_ab*Phi_ba + Gamma_a*Phi_bb**2 - Gamma_a*Phi_bb*math.exp(T_s*mu1) - Gamma_a*Phi_bb*math.exp(T_s*mu2) + Gamma_a*math.exp(T_s*mu1)*math.exp(T_s*mu2) - Gamma_b*Phi_aa*Phi_ab - Gamma_b*Phi_ab*Phi_bb + Gamma_b*Phi_ab*math.exp(T_s*mu1) + Gamma_b*Phi_ab*math.exp(T_s*mu2))/(Gamma_a**2*Phi_ba - Gamma_a*Gamma_b*Phi_aa + Gamma_a*Gamma_b*Phi_bb - Gamma_b**2*Phi_ab)
+    K_e_d = (Phi_bb - math.exp(T_s*s_o))/Phi_ab
     obs_x2 = -K_e_d*Phi_ab + Phi_bb
     obs_x1 = -K_e_d*Phi_aa + Phi_ba
     obs_v = -Gamma_a*K_e_d + Gamma_b
@@ -44,29 +44,30 @@ def evaluate(*, L, m, M, y_m, b, g, I_c, h, mu1, mu2, s_o, T_s, q11, q12, q22, o
     Am10 = -omega_m**2
     Am11 = -2*omega_m*zeta_m
     Bm1 = omega_m**2
+    det_M = I_c*M + L**2*M*m + M*m*y_m**2 + m**2*y_m**2
     A00 = 0
     A01 = 1
     A02 = 0
     A03 = 0
     B0 = 0
-    A10 = L*M*g*m/(M*(I_c + L**2*m + m*y_m**2) + m**2*y_m**2)
+    A10 = L*M*g*m/det_M
     A11 = 0
-    A12 = M**2*g/(M*(I_c + L**2*m + m*y_m**2) + m**2*y_m**2)
-    A13 = M*b*(L + h)/(M*(I_c + L**2*m + m*y_m**2) + m**2*y_m**2)
-    B1 = -M*(L + h)/(M*(I_c + L**2*m + m*y_m**2) + m**2*y_m**2)
+    A12 = M**2*g/det_M
+    A13 = M*b*(L + h)/det_M
+    B1 = -M*(L + h)/det_M
     A20 = 0
     A21 = 0
     A22 = 0
     A23 = 1
     B2 = 0
-    A30 = g*(I_c*M - L*M*h*m + M*m*y_m**2 + m**2*y_m**2)/(I_c*M + L**2*M*m + M*m*y_m**2 + m**2*y_m**2)
+    A30 = -g*(-I_c*M + L*M*h*m - M*m*y_m**2 - m**2*y_m**2)/det_M
     A31 = 0
-    A32 = M**2*g*(-L - h)/(I_c*M + L**2*M*m + M*m*y_m**2 + m**2*y_m**2)
-    A33 = b*(-I_c*M - L**2*M**2 - L**2*M*m - 2*L*M**2*h - M**2*h**2 - M*m*y_m**2 - m**2*y_m**2)/(M*(I_c*M + L**2*M*m + M*m*y_m**2 + m**2*y_m**2))
-    B3 = (I_c*M + L**2*M**2 + L**2*M*m + 2*L*M**2*h + M**2*h**2 + M*m*y_m**2 + m**2*y_m**2)/(M*(I_c*M + L**2*M*m + M*m*y_m**2 + m**2*y_m**2))
+    A32 = -M**2*g*(L + h)/det_M
+    A33 = -b*(I_c*M + L**2*M**2 + L**2*M*m + 2*L*M**2*h + M**2*h**2 + M*m*y_m**2 + m**2*y_m**2)/(M*det_M)
+    B3 = (I_c*M + L**2*M**2 + L**2*M*m + 2*L*M**2*h + M**2*h**2 + M*m*y_m**2 + m**2*y_m**2)/(M*det_M)
     return {
-        'first_subsystem': {'y_eq': y_eq, 'delta': delta, 'alpha': alpha, 'beta': beta, 'c': c, 'lam': lam, 'a': a, 'b12': b12, 'omega': omega},
+        'first_subsystem': {'y_eq': y_eq, 'delta': delta, 'alpha': alpha, 'beta': beta, 'c': c, 'lam': lam, 'a': a, 'b': b12, 'omega': omega},
         'tilt_loop': {'k1': k1, 'k2': k2, 'K_e': K_e, 'Phi_aa': Phi_aa, 'Phi_ab': Phi_ab, 'Phi_ba': Phi_ba, 'Phi_bb': Phi_bb, 'Gamma_a': Gamma_a, 'Gamma_b': Gamma_b, 'k1_d': k1_d, 'k2_d': k2_d, 'K_e_d': K_e_d, 'obs_x2': obs_x2, 'obs_x1': obs_x1, 'obs_v': obs_v, 'loop_c': loop_c, 'loop_d': loop_d, 'eta_start_d': eta_start_d},
         'mrac': {'Kx1': Kx1, 'Kx2': Kx2, 'Kr': Kr, 'P11': P11, 'P12': P12, 'P22': P22, 'Am10': Am10, 'Am11': Am11, 'Bm1': Bm1},
-        'linearisation': {'A00': A00, 'A01': A01, 'A02': A02, 'A03': A03, 'B0': B0, 'A10': A10, 'A11': A11, 'A12': A12, 'A13': A13, 'B1': B1, 'A20': A20, 'A21': A21, 'A22': A22, 'A23': A23, 'B2': B2, 'A30': A30, 'A31': A31, 'A32': A32, 'A33': A33, 'B3': B3},
+        'linearisation': {'det_M': det_M, 'A00': A00, 'A01': A01, 'A02': A02, 'A03': A03, 'B0': B0, 'A10': A10, 'A11': A11, 'A12': A12, 'A13': A13, 'B1': B1, 'A20': A20, 'A21': A21, 'A22': A22, 'A23': A23, 'B2': B2, 'A30': A30, 'A31': A31, 'A32': A32, 'A33': A33, 'B3': B3},
     }

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from derive.controller import STATUS_BIT as BIT
+from derive.contract import STATUS_BIT as BIT
 from derive.design import Design
 
 
@@ -24,13 +24,13 @@ class ReferenceController:
         self.eta = 0.0
         self.started = False
         self.xi = 0.0
-        self.x_m = np.array([d["y_eq"], 0.0])
-        self.k = np.array([d["Kx1"], d["Kx2"], d["Kr"]])
+        self.x_m = np.array([d.first.y_eq, 0.0])
+        self.k = np.array([d.mrac.K_x[0], d.mrac.K_x[1], d.mrac.K_r])
 
     def _backstepping(self, theta: float) -> tuple[float, float, float, int]:
         d, p = self.d, self.p
-        k1, k2 = d.K_d
-        Ke, lam, alpha, y_eq = d["K_e_d"], d["lam"], d["alpha"], d["y_eq"]
+        k1, k2 = d.tilt_loop.K_d
+        Ke, lam, alpha, y_eq = d.tilt_loop.K_e_d, d.first.lam, d.first.alpha, d.first.y_eq
         if not self.started:  # X2_hat = 0: v = -k1*X1 with X1 = theta - lam*v
             self.eta = -Ke * theta / (1.0 - lam * k1)
         # v = -k1*X1 - k2*(eta + Ke*X1), X1 = theta - lam*v
@@ -39,29 +39,29 @@ class ReferenceController:
         y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
         v_applied = alpha * (y_ref - y_eq)
         X1 = theta - lam * v_applied
-        self.eta = self._observer(X1, v_applied, Ke, self.d.groups["tilt_loop"])
+        self.eta = self._observer(X1, v_applied, Ke, self.d.tilt_loop)
         return y_ref, v, 0.0, BIT["Y_REF_SATURATED"] if y_ref != y_ref_raw else 0
 
     def _observer(self, x_a: float, u: float, Ke: float, v: dict) -> float:
         X2_hat = self.eta + Ke * x_a
-        return ((v["Phi_bb"] - Ke * v["Phi_ab"]) * X2_hat
-                + (v["Phi_ba"] - Ke * v["Phi_aa"]) * x_a
-                + (v["Gamma_b"] - Ke * v["Gamma_a"]) * u)
+        return ((v.Phi_bb - Ke * v.Phi_ab) * X2_hat
+                + (v.Phi_ba - Ke * v.Phi_aa) * x_a
+                + (v.Gamma_b - Ke * v.Gamma_a) * u)
 
     def _ankle(self, theta: float) -> tuple[float, float, float, int]:
         d, p, a = self.d, self.p, self.d.ankle_loop
-        Ke = a["K_e_d"]
+        Ke = a.K_e_d
         if not self.started:
             self.eta = -Ke * theta
-        tau_raw = -a["k1_d"] * theta - a["k2_d"] * (self.eta + Ke * theta)
-        tau = _clip(tau_raw, -a["tau_max"], a["tau_max"])
+        tau_raw = -a.k1_d * theta - a.k2_d * (self.eta + Ke * theta)
+        tau = _clip(tau_raw, -a.tau_max, a.tau_max)
         self.eta = self._observer(theta, tau, Ke, a)
-        y_ref_raw = d["y_eq"] + self.xi
+        y_ref_raw = d.first.y_eq + self.xi
         y_ref = _clip(y_ref_raw, p.y_min, p.y_max)
-        self.xi = _clip(self.xi + p.Ts * a["k_b"] * tau, p.y_min - d["y_eq"], p.y_max - d["y_eq"])
+        self.xi = _clip(self.xi + p.Ts * a.k_b * tau, p.y_min - d.first.y_eq, p.y_max - d.first.y_eq)
         status = ((BIT["Y_REF_SATURATED"] if y_ref != y_ref_raw else 0)
                   | (BIT["TAU_SATURATED"] if tau != tau_raw else 0))
-        return y_ref, d["alpha"] * (y_ref - d["y_eq"]), tau, status
+        return y_ref, d.first.alpha * (y_ref - d.first.y_eq), tau, status
 
     def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
         d, p = self.d, self.p
@@ -75,7 +75,7 @@ class ReferenceController:
         u_c = _clip(u_raw, -p.F_max, p.F_max)
         saturated = abs(u_raw) > p.F_max
         e = X - self.x_m
-        ePB = e @ np.array(d.P) @ np.array([0.0, 1.0 / p.M])
+        ePB = e @ np.array(d.mrac.P) @ np.array([0.0, 1.0 / p.M])
         gamma = np.zeros((3, 3))
         gamma[:2, :2], gamma[2, 2] = np.array(p.Gamma_x), p.Gamma_r
         step = -p.Ts * gamma @ regressor * ePB
@@ -92,7 +92,7 @@ class ReferenceController:
         if not p.projection:
             return self.k + step
         bound, eps = np.array(p.gain_bounds), p.projection_epsilon
-        centre = np.array([self.d["Kx1"], self.d["Kx2"], self.d["Kr"]])
+        centre = np.array([self.d.mrac.K_x[0], self.d.mrac.K_x[1], self.d.mrac.K_r])
         offset = self.k - centre
         f = ((1 + eps) * offset**2 - bound**2) / (eps * bound**2)
         outward = (f > 0) & (step * offset > 0)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from derive.design import design
+from derive.designs import DESIGNS
 from derive.params import load
-from derive.program import DESIGNS
 from sim.controllers import CController, load_python_module, python_controller
 
 from ..conftest import PARAMS, REPO
@@ -45,8 +45,8 @@ def _first_command(design_name: str, theta: float) -> float:
     d = design(load(PARAMS[0]), design_name)
     if d.ankle:
         a = d.ankle_loop
-        return float(np.clip(-a["k1_d"] * theta, -a["tau_max"], a["tau_max"]))
-    return -d["k1_d"] * theta / (1.0 - d["lam"] * d["k1_d"])
+        return float(np.clip(-a.k1_d * theta, -a.tau_max, a.tau_max))
+    return -d.tilt_loop.k1_d * theta / (1.0 - d.first.lam * d.tilt_loop.k1_d)
 
 
 @pytest.mark.parametrize("design_name", DESIGNS)
@@ -73,7 +73,7 @@ def test_fault_stops_the_force_holds_the_state_and_restarts_the_observer(design_
 def test_first_sample_has_zero_estimated_rate(design_name, theta0_deg):
     """From rest, the first command is -k1*X1 (ankle: tau = -K_a1*theta, clamped)."""
     theta = math.radians(theta0_deg)
-    y_eq = design(load(PARAMS[0]), design_name)["y_eq"]
+    y_eq = design(load(PARAMS[0]), design_name).first.y_eq
     for ctrl in _controllers(design_name):
         out = ctrl.step(theta, y_eq, 0.0)
         command = out[4] if design_name == "ankle-assist" else out[2]
@@ -83,5 +83,5 @@ def test_first_sample_has_zero_estimated_rate(design_name, theta0_deg):
 def test_one_degree_start_of_the_ankle_design_is_not_saturated():
     d = design(load(PARAMS[0]), "ankle-assist")
     for ctrl in _controllers("ankle-assist"):
-        out = ctrl.step(math.radians(1.0), d["y_eq"], 0.0)
-        assert not out[3] & 0x20 and abs(out[4]) < d.ankle_loop["tau_max"]
+        out = ctrl.step(math.radians(1.0), d.first.y_eq, 0.0)
+        assert not out[3] & 0x20 and abs(out[4]) < d.ankle_loop.tau_max

@@ -10,8 +10,8 @@ import pytest
 
 from codegen import generate as gen
 from derive.design import design
+from derive.designs import DESIGNS, spec
 from derive.params import load
-from derive.program import DESIGNS
 from sim.controllers import CController, python_controller
 from sim.sil import VALUES, run
 
@@ -25,7 +25,6 @@ FIXTURE = Path(__file__).parent / "fixture.toml"
 # steps, seeds 1-2, the four scenarios): at most 1.1e-5 for corrected and ankle-assist; up to
 # 1.2e-3 for paper, whose plain Eq. 37 law (no projection, no freezing while u_c saturates)
 # lets the adaptive gains amplify rounding (scenario 2, seed 2).
-FLOAT_RTOL = {"paper": 2e-3, "corrected": 5e-5, "ankle-assist": 5e-5}
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +53,7 @@ def test_committed_generated_has_no_drift():
 @pytest.mark.parametrize("name", DESIGNS)
 def test_back_to_back_python_c_numpy(generated, path, seed, name):
     d = design(load(path), name)
-    inputs = _random_inputs(d["y_eq"], seed).astype(np.float32).astype(np.float64)
+    inputs = _random_inputs(d.first.y_eq, seed).astype(np.float32).astype(np.float64)
     folder = generated / gen.folder(path.stem, name)
     ref = run(ReferenceController(d), inputs)
     py = run(python_controller(folder), inputs)
@@ -63,7 +62,7 @@ def test_back_to_back_python_c_numpy(generated, path, seed, name):
     np.testing.assert_allclose(py, ref, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(c64, py, rtol=1e-12, atol=1e-12)
     scale = np.maximum(np.abs(py[:, VALUES]).max(axis=0), 1e-9)
-    assert np.all(np.abs(c32[:, VALUES] - py[:, VALUES]).max(axis=0) <= FLOAT_RTOL[name] * scale)
+    assert np.all(np.abs(c32[:, VALUES] - py[:, VALUES]).max(axis=0) <= spec(name).float_rtol * scale)
     assert np.mean(c32[:, 3] != py[:, 3]) < 0.01  # saturation flags may flip right at a bound
 
 
@@ -100,16 +99,13 @@ def test_failed_generation_leaves_output_untouched(tmp_path, monkeypatch):
     out = tmp_path / "out"
     gen.generate(PARAMS, out)
     before = gen.tree_text(out)
-    calls = {"n": 0}
     real = gen.compile_check
 
-    def fail_on_third(c_dir):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise gen.CompileError("injected compiler failure")
-        real(c_dir)
+    def fail_after_compiling(*c_dirs):
+        real(*c_dirs)  # every folder is staged and compiles; the stage still fails
+        raise gen.CompileError("injected compiler failure")
 
-    monkeypatch.setattr(gen, "compile_check", fail_on_third)
+    monkeypatch.setattr(gen, "compile_check", fail_after_compiling)
     changed = tmp_path / "changed.toml"
     changed.write_text(PARAMS[0].read_text().replace("b = 4.0", "b = 5.0"))
     with pytest.raises(gen.CompileError):
@@ -172,7 +168,7 @@ def test_adaptation_options_back_to_back(tmp_path, name, variant):
     p = load(PARAMS[0]).replace(**variant)
     folder = gen.generate_params([p], tmp_path, (name,))[0]
     d = design(p, name)
-    inputs = _random_inputs(d["y_eq"], 7, steps=2000)
+    inputs = _random_inputs(d.first.y_eq, 7, steps=2000)
     ref = run(ReferenceController(d), inputs)
     np.testing.assert_allclose(run(python_controller(folder), inputs), ref, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(run(CController(folder, double=True), inputs), ref, rtol=1e-11,
@@ -198,3 +194,13 @@ def test_comments_and_docstrings_in_derive_change_no_generated_file(tmp_path):
     run_ = subprocess.run([sys.executable, "-m", "balance", "check"], capture_output=True, text=True,
                           cwd=copy, env=env)
     assert run_.returncode == 0, run_.stdout[-2000:] + run_.stderr
+
+
+def test_compile_check_names_the_folder_that_fails(tmp_path):
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    for folder, text in ((good, "int balance_ok(void);\n"), (bad, "int f(void) { return 1.5; }\n")):
+        folder.mkdir()
+        (folder / "balance.c").write_text(text)
+    gen.compile_check(good)
+    with pytest.raises(gen.CompileError, match=r"bad/balance.c: does not compile"):
+        gen.compile_check(good, bad)

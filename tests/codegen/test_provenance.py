@@ -11,8 +11,8 @@ import pytest
 from codegen import provenance
 from codegen.generate import generate
 from codegen.provenance import StaleController, fresh_folder
+from derive.designs import DESIGNS
 from derive.params import SCHEMA
-from derive.program import DESIGNS
 
 from ..balance.test_cli import _balance, _one_line
 from ..conftest import PARAMS, REPO

@@ -66,7 +66,7 @@ def test_linearisation_matches_an_independent_derivation(robot):
     p = load(PARAMS[0]).replace(**robot)
     d = design(p, "ankle-assist")
     A, B = d.linear()
-    Bt = np.array([[d[f"Bt{i}"]] for i in range(4)])
+    Bt = d.linearisation.B_tau.reshape(4, 1)
     np.testing.assert_allclose(A, A_ind, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(B, B_ind, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(Bt, Bt_ind, rtol=1e-10, atol=1e-12)

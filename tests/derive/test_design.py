@@ -31,8 +31,8 @@ def _design(draw: dict, model: str):
 
 
 def _eq12(d):
-    A = np.array([[0.0, 1.0], [-d["a"], 0.0]])
-    B = np.array([[0.0], [d["b12"]]])
+    A = np.array([[0.0, 1.0], [-d.first.a, 0.0]])
+    B = np.array([[0.0], [d.first.b]])
     return A, B
 
 
@@ -41,10 +41,10 @@ def _eq12(d):
 def test_continuous_gains_place_the_poles(draw, model):
     d = _design(draw, model)
     A, B = _eq12(d)
-    eig = np.sort(np.linalg.eigvals(A - B @ np.array([d.K])).real)
+    eig = np.sort(np.linalg.eigvals(A - B @ np.array([d.tilt_loop.K])).real)
     assert eig == pytest.approx(sorted([draw["mu1"], draw["mu2"]]), rel=1e-4, abs=1e-4)
     K_acker = np.asarray(control.acker(A, B, [draw["mu1"], draw["mu2"]])).ravel()
-    assert pytest.approx(K_acker, rel=1e-6) == d.K
+    assert pytest.approx(K_acker, rel=1e-6) == d.tilt_loop.K
 
 
 @settings(max_examples=40, deadline=None)
@@ -53,14 +53,14 @@ def test_discrete_design_puts_poles_at_exp_mu_ts(draw, model):
     d = _design(draw, model)
     A, B = _eq12(d)
     Ts = draw["Ts"]
-    Phi = np.array([[d["Phi_aa"], d["Phi_ab"]], [d["Phi_ba"], d["Phi_bb"]]])
+    Phi = np.array([[d.tilt_loop.Phi_aa, d.tilt_loop.Phi_ab], [d.tilt_loop.Phi_ba, d.tilt_loop.Phi_bb]])
     assert Phi == pytest.approx(expm(A * Ts), rel=1e-9)
-    Gamma = np.array([[d["Gamma_a"]], [d["Gamma_b"]]])
+    Gamma = np.array([[d.tilt_loop.Gamma_a], [d.tilt_loop.Gamma_b]])
     sysd = control.c2d(control.ss(A, B, np.eye(2), np.zeros((2, 1))), Ts, method="zoh")
     assert Gamma.ravel() == pytest.approx(np.asarray(sysd.B).ravel(), rel=1e-6)
-    z = np.sort(np.linalg.eigvals(Phi - Gamma @ np.array([d.K_d])).real)
+    z = np.sort(np.linalg.eigvals(Phi - Gamma @ np.array([d.tilt_loop.K_d])).real)
     assert z == pytest.approx(np.sort(np.exp(np.array([draw["mu1"], draw["mu2"]]) * Ts)), abs=1e-6)
-    assert d["obs_x2"] == pytest.approx(np.exp(draw["s_o"] * Ts), rel=1e-9)
+    assert d.tilt_loop.obs_x2 == pytest.approx(np.exp(draw["s_o"] * Ts), rel=1e-9)
 
 
 @settings(max_examples=30, deadline=None)
@@ -68,7 +68,7 @@ def test_discrete_design_puts_poles_at_exp_mu_ts(draw, model):
 def test_lyapunov_p_solves_eq31(draw):
     d = _design(draw, "paper")
     Q = np.eye(2)
-    P = np.array(d.P)
+    P = np.array(d.mrac.P)
     assert pytest.approx(solve_continuous_lyapunov(d.A_m.T, -Q), rel=1e-9) == P
     assert np.all(np.linalg.eigvalsh(P) > 0)
 
@@ -78,9 +78,9 @@ def test_matching_conditions_hold():
     p = d.params
     A = np.array([[0.0, 1.0], [0.0, -p.b / p.M]])
     B = np.array([[0.0], [1.0 / p.M]])
-    Kx = np.array([[d["Kx1"], d["Kx2"]]])
+    Kx = np.array([[d.mrac.K_x[0], d.mrac.K_x[1]]])
     assert A + B @ Kx == pytest.approx(d.A_m)
-    assert (B * d["Kr"]) == pytest.approx(d.B_m)
+    assert (B * d.mrac.K_r) == pytest.approx(d.B_m)
 
 
 def test_paper_reference_model_has_negative_dc_gain():
@@ -116,21 +116,21 @@ def _ankle_design(draw: dict):
 def test_ankle_loop_places_its_poles(draw):
     """theta_dd = c*theta + b_tau*tau: place the poles, then check the eigenvalues."""
     d = _ankle_design(draw)
-    A = np.array([[0.0, 1.0], [d.ankle_loop["c"], 0.0]])
-    B = np.array([[0.0], [d.ankle_loop["b_tau"]]])
-    K = np.array([[d.ankle_loop["k1"], d.ankle_loop["k2"]]])
+    A = np.array([[0.0, 1.0], [d.ankle_loop.c, 0.0]])
+    B = np.array([[0.0], [d.ankle_loop.b_tau]])
+    K = np.array([[d.ankle_loop.k1, d.ankle_loop.k2]])
     assert np.sort(np.linalg.eigvals(A - B @ K).real) == pytest.approx(
         sorted([draw["mu_a1"], draw["mu_a2"]]), rel=1e-4, abs=1e-4)
     Ts = draw["Ts"]
     sysd = control.c2d(control.ss(A, B, np.eye(2), np.zeros((2, 1))), Ts, method="zoh")
     Phi, Gamma = np.asarray(sysd.A), np.asarray(sysd.B)
-    K_d = np.array([[d.ankle_loop["k1_d"], d.ankle_loop["k2_d"]]])
+    K_d = np.array([[d.ankle_loop.k1_d, d.ankle_loop.k2_d]])
     z = np.sort(np.linalg.eigvals(Phi - Gamma @ K_d).real)
     assert z == pytest.approx(np.sort(np.exp(np.array([draw["mu_a1"], draw["mu_a2"]]) * Ts)),
                               abs=1e-6)
-    assert d.ankle_loop["obs_x2"] == pytest.approx(np.exp(draw["s_a"] * Ts), rel=1e-9)
+    assert d.ankle_loop.obs_x2 == pytest.approx(np.exp(draw["s_a"] * Ts), rel=1e-9)
     p = d.params
-    assert d.ankle_loop["tau_max"] == pytest.approx(p.cop_margin * (p.m + p.M) * p.g * draw["half_width"])
+    assert d.ankle_loop.tau_max == pytest.approx(p.cop_margin * (p.m + p.M) * p.g * draw["half_width"])
 
 
 def _ankle_closed_loop(d) -> np.ndarray:
@@ -138,12 +138,12 @@ def _ankle_closed_loop(d) -> np.ndarray:
     feedback, the matched cart controller and xi_dot = k_b*tau."""
     A, B = d.linear()
     B_tau = np.array(d.ankle_json()["B_tau"])[:, None]
-    K_a = np.array([[d.ankle_loop["k1"], d.ankle_loop["k2"], 0.0, 0.0, 0.0]])
-    K_u = np.array([[0.0, 0.0, d["Kx1"], d["Kx2"], d["Kr"]]])  # r = y_eq + xi, y about y_eq
+    K_a = np.array([[d.ankle_loop.k1, d.ankle_loop.k2, 0.0, 0.0, 0.0]])
+    K_u = np.array([[0.0, 0.0, d.mrac.K_x[0], d.mrac.K_x[1], d.mrac.K_r]])  # r = y_eq + xi, y about y_eq
     A5 = np.zeros((5, 5))
     A5[:4, :4] = A
     A5[:4] += -B_tau @ K_a + B @ K_u
-    A5[4] = -d.ankle_loop["k_b"] * K_a[0]
+    A5[4] = -d.ankle_loop.k_b * K_a[0]
     return A5
 
 
@@ -159,13 +159,13 @@ def test_balance_gain_gives_the_balance_pole(path):
     """Quasi-static: with theta held by the ankle, tau = G*(y - y_eq) and tau_dot = p_b*tau."""
     d = design(load(path), "ankle-assist")
     A, B = d.linear()  # the full linearisation, not the subsystem the gain was derived from
-    B_tau, k1 = np.array(d.ankle_json()["B_tau"]), d.ankle_loop["k1"]
+    B_tau, k1 = np.array(d.ankle_json()["B_tau"]), d.ankle_loop.k1
     # at rest, theta_dd = y_dd = 0 for a cart offset dy = 1, tau = -k1*theta, u_c holding y
     rows = [1, 3]
     lhs = np.column_stack([A[rows, 0] - k1 * B_tau[rows], B[rows, 0]])
     theta, _ = np.linalg.solve(lhs, -A[rows, 2])
     G = -k1 * theta
-    assert G * d.ankle_loop["k_b"] == pytest.approx(d.params.ankle_balance_pole, rel=1e-9)
+    assert G * d.ankle_loop.k_b == pytest.approx(d.params.ankle_balance_pole, rel=1e-9)
 
 
 def test_corrected_reference_model_has_unit_dc_gain():
@@ -179,18 +179,18 @@ def test_sensitivity_peak_matches_python_control(name):
     """S = 1/(1 - P K) with P: v -> theta (Eq. 12 ZOH, theta = X1 + lam v), K: theta_m -> v.
     The ankle loop is the same construction with v = tau, X1 = theta and lam = 0."""
     d = design(load(PARAMS[0]), name)
-    v = d.ankle_loop if d.ankle else d.groups["tilt_loop"]
-    Ts, lam = d.params.Ts, 0.0 if d.ankle else d["lam"]
-    Phi = np.array([[v["Phi_aa"], v["Phi_ab"]], [v["Phi_ba"], v["Phi_bb"]]])
-    Gam = np.array([[v["Gamma_a"]], [v["Gamma_b"]]])
+    v = d.held_loop
+    Ts, lam = d.params.Ts, 0.0 if d.ankle else d.first.lam
+    Phi = np.array([[v.Phi_aa, v.Phi_ab], [v.Phi_ba, v.Phi_bb]])
+    Gam = np.array([[v.Gamma_a], [v.Gamma_b]])
     P = control.ss(Phi, Gam, [[1.0, 0.0]], [[lam]], Ts)
-    k1, k2, Ke = v["k1_d"], v["k2_d"], v["K_e_d"]
+    k1, k2, Ke = v.k1_d, v.k2_d, v.K_e_d
     loop = 1 - lam * (k1 + k2 * Ke)
     a_th, a_eta = -(k1 + k2 * Ke) / loop, -k2 / loop
     # eta+ = obs_x2 (eta + Ke X1m) + obs_x1 X1m + obs_v v, X1m = theta_m - lam v
     x1m_th, x1m_eta = 1 - lam * a_th, -lam * a_eta
-    A_k = v["obs_x2"] * (1 + Ke * x1m_eta) + v["obs_x1"] * x1m_eta + v["obs_v"] * a_eta
-    B_k = v["obs_x2"] * Ke * x1m_th + v["obs_x1"] * x1m_th + v["obs_v"] * a_th
+    A_k = v.obs_x2 * (1 + Ke * x1m_eta) + v.obs_x1 * x1m_eta + v.obs_v * a_eta
+    B_k = v.obs_x2 * Ke * x1m_th + v.obs_x1 * x1m_th + v.obs_v * a_th
     K = control.ss([[A_k]], [[B_k]], [[a_eta]], [[a_th]], Ts)
     S = control.feedback(control.ss([], [], [], [[1.0]], Ts), P * K, sign=1)
     w = np.linspace(1e-3, np.pi / Ts, 4000)

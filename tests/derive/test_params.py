@@ -77,8 +77,8 @@ def test_singular_algebraic_loop_is_an_error():
 
     p = load(PARAMS[0])
     d0 = design(p, "paper")
-    k1, k2 = d0.K
-    s_o = -(1.0 / d0["lam"] - k1) / k2
+    k1, k2 = d0.tilt_loop.K
+    s_o = -(1.0 / d0.first.lam - k1) / k2
     with pytest.raises(ParamError) as info:
         design(p.replace(observer_pole=s_o), "paper")
     assert info.value.key == "design.poles" and "singular" in str(info.value)
@@ -91,12 +91,12 @@ def test_a_near_singular_loop_is_refused_below_the_margin():
 
     p = load(PARAMS[0])
     d0 = design(p, "paper")
-    k1, k2 = d0.K
-    s_o = -((1.0 - 0.9 * LOOP_MARGIN) / d0["lam"] - k1) / k2
+    k1, k2 = d0.tilt_loop.K
+    s_o = -((1.0 - 0.9 * LOOP_MARGIN) / d0.first.lam - k1) / k2
     with pytest.raises(ParamError) as info:
         design(p.replace(observer_pole=s_o), "paper")
     assert info.value.key == "design.poles" and "LOOP_MARGIN" in str(info.value)
-    assert abs(design(load(PARAMS[3]), "paper")["loop_d"]) > LOOP_MARGIN
+    assert abs(design(load(PARAMS[3]), "paper").tilt_loop.loop_d) > LOOP_MARGIN
 
 
 def test_gains_beyond_the_bound_are_refused_at_the_design_stage(tmp_path):

@@ -28,7 +28,7 @@ def test_balance_h_carries_the_fall_and_arming_criteria_of_its_parameter_file():
 
 
 def test_status_bits_do_not_overlap_and_decode():
-    from derive.controller import STATUS
+    from derive.contract import STATUS
 
     values = [v for _, v, *_ in STATUS] + [v for _, v, _ in safety.SUPERVISOR_STATUS]
     assert len(set(values)) == len(values) and max(values) < 1 << safety.OVERRUN_SHIFT

@@ -44,7 +44,7 @@ def test_linearised_and_nonlinear_agree_for_small_tilts(name):
     d = design(p, "corrected")
     A, B = d.linear()
     plant = Plant(name, _robot(p) if name == "derived" else _robot(p, I_c=0.0, h=0.0))
-    y_eq = d["y_eq"]
+    y_eq = d.first.y_eq
     dx0 = np.array([1e-4, 0.0, 0.0, 0.0])
     x = (np.array([0.0, 0.0, y_eq, 0.0]) + dx0)[None, :]
     for _ in range(300):

@@ -1,0 +1,11 @@
+"""The paper's method on the Euler-Lagrange model linearised about its equilibrium, with a
+unit-DC-gain reference model and the robust adaptive law."""
+
+from derive.designs.spec import CART_TILT, DesignSpec
+
+SPEC = DesignSpec(
+    name="corrected", order=2, summary="the paper's method on the derived model",
+    model="derived", paper_simplification=False, ignored_robot_keys=(),
+    loop=CART_TILT, reference_model="own", adaptation="robust",
+    float_rtol=5e-5,
+)

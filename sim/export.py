@@ -1,0 +1,56 @@
+"""A design as python-control objects, for your own analysis (python-control is a dev
+dependency: `pip install control`):
+
+- `plant(d)`: the full model linearised about its equilibrium (derive/lagrange.py), continuous,
+  state [theta, theta_dot, y - y_eq, y_dot], inputs u_c and, with an ankle loop, tau;
+- `controller(d)`: the loop that holds theta as generated, discrete at T_s, unsaturated:
+  theta -> v (Eq. 16, cart-tilt designs) or theta -> tau (the ankle loop), state eta.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from derive.design import Design
+from derive.errors import ToolchainMissing
+
+STATE = ["theta", "theta_dot", "y", "y_dot"]
+
+
+def _control():  # noqa: ANN202
+    try:
+        import control
+    except ImportError:
+        raise ToolchainMissing("python-control is not installed: pip install control") from None
+    return control
+
+
+def plant(d: Design):  # noqa: ANN201
+    lin = d.linearisation
+    inputs = ["u_c"] if lin.B_tau is None else ["u_c", "tau"]
+    B = lin.B if lin.B_tau is None else np.column_stack([lin.B[:, 0], lin.B_tau])
+    return _control().ss(lin.A, B, np.eye(4), np.zeros((4, len(inputs))),
+                         inputs=inputs, outputs=STATE, states=STATE, name=f"{d.name} plant")
+
+
+def controller_matrices(d: Design) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of the held loop's compensator, theta -> command, state eta.
+
+    Eq. 16 with X1 = theta - lam*v solved for v: v = a_theta*theta + a_eta*eta; the
+    observer (Eq. 13-15) then sees X1 and v."""
+    loop = d.held_loop
+    lam = 0.0 if d.ankle else d.first.lam
+    k1, k2, Ke = loop.k1_d, loop.k2_d, loop.K_e_d
+    denominator = 1.0 - lam * (k1 + k2 * Ke)
+    a_theta, a_eta = -(k1 + k2 * Ke) / denominator, -k2 / denominator
+    X1_theta, X1_eta = 1.0 - lam * a_theta, -lam * a_eta   # X1 = X1_theta*theta + X1_eta*eta
+    A = loop.obs_x2 * (1.0 + Ke * X1_eta) + loop.obs_x1 * X1_eta + loop.obs_v * a_eta
+    B = (loop.obs_x2 * Ke + loop.obs_x1) * X1_theta + loop.obs_v * a_theta
+    return (np.array([[A]]), np.array([[B]]), np.array([[a_eta]]), np.array([[a_theta]]))
+
+
+def controller(d: Design):  # noqa: ANN201
+    output = "tau" if d.ankle else "v"
+    A, B, C, D = controller_matrices(d)
+    return _control().ss(A, B, C, D, d.params.Ts, inputs=["theta"], outputs=[output],
+                         states=["eta"], name=f"{d.name} {output} from theta")

@@ -74,12 +74,12 @@ flash: setup
 
 # PYTHONHASHSEED: every set and dict of symbols iterates in the same order on every run.
 test: setup
-	$(VENV)/bin/ruff check balance derive codegen sim tests bench
-	PYTHONHASHSEED=0 $(VENV)/bin/pytest
+	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples
+	PYTHONHASHSEED=0 $(VENV)/bin/pytest -n auto
 	$(BALANCE) report --check
 
 lint: venv
-	$(VENV)/bin/ruff check balance derive codegen sim tests bench
+	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples
 
 clean:
 	rm -rf build out .pytest_cache

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.designs import DEFAULT_DESIGN
 from derive.params import Params
 from sim.simulate import FALL_DEG, Result, Setup
 
@@ -66,7 +67,7 @@ def _bounds(ax, values: tuple[float, ...], label: str, style: str = ":", color: 
 
 
 def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0,
-             design: str = "paper") -> Path:
+             design: str = DEFAULT_DESIGN) -> Path:
     """theta in degrees with the fall threshold; X1 where it differs from theta (lambda != 0);
     the cart with its rail ends; u_c with +-F_max; tau with its clamp and the tipping limit."""
     plt = _pyplot()

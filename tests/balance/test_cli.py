@@ -34,6 +34,7 @@ def test_missing_toolchain_is_exit_3_naming_the_package(command, package, tmp_pa
     assert not (tmp_path / "hal_board.c").exists()  # nothing written before the toolchain check
 
 
+@pytest.mark.toolchain
 def test_only_init_board_writes_a_board_file(tmp_path):
     board = tmp_path / "board" / "hal_board.c"
     build = ("firmware", "--params", str(PARAMS[0]), "--board", str(board), "--out", str(tmp_path / "b"))

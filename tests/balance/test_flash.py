@@ -8,6 +8,8 @@ from sim.margins import GATE, gate_required, gate_shortfalls
 from ..conftest import PARAMS
 from .test_cli import _balance, _one_line
 
+pytestmark = pytest.mark.toolchain
+
 
 @pytest.fixture(scope="module")
 def board(tmp_path_factory):

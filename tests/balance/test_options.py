@@ -46,6 +46,7 @@ def test_unwritable_output_folder_is_one_line_exit_2(tmp_path):
     assert "cannot write" in line
 
 
+@pytest.mark.slow
 def test_animate_writes_a_gif_and_refuses_another_suffix(tmp_path):
     from PIL import Image
 

@@ -16,6 +16,7 @@ def test_sanitized_controller_survives_fuzzing(folder):
     assert fuzz(generated, y_eq, examples=60, seed=0) == 60
 
 
+@pytest.mark.slow
 def test_fuzzer_catches_a_missing_guard(tmp_path):
     """The harness can fail: with the input guard edited out, it reports the first bad step."""
     import shutil

@@ -42,6 +42,7 @@ def _random_inputs(y_eq: float, seed: int, steps: int = 5000) -> np.ndarray:
     return np.column_stack([theta, y, y_dot])
 
 
+@pytest.mark.slow
 def test_committed_generated_has_no_drift():
     run_ = subprocess.run([sys.executable, "-m", "balance", "check"], capture_output=True, text=True,
                           cwd=REPO)
@@ -95,6 +96,7 @@ def test_float_build_has_no_double_literal_or_call(generated):
     assert not re.search(r"(?<![\w(])\d+\.\d+(?![\w)])", body.split("void balance_init")[1])
 
 
+@pytest.mark.slow
 def test_failed_generation_leaves_output_untouched(tmp_path, monkeypatch):
     out = tmp_path / "out"
     gen.generate(PARAMS, out)
@@ -175,6 +177,7 @@ def test_adaptation_options_back_to_back(tmp_path, name, variant):
                                atol=1e-11)
 
 
+@pytest.mark.slow
 def test_comments_and_docstrings_in_derive_change_no_generated_file(tmp_path):
     """Banners hash what produced a file, not derive/'s text: a copy of the repository with a
     comment added to derive/lagrange.py and a docstring edited in derive/controller.py still

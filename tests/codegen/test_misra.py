@@ -8,6 +8,8 @@ from codegen import misra
 
 from ..conftest import REPO
 
+pytestmark = pytest.mark.toolchain
+
 C_DIRS = sorted((REPO / "generated").glob("*/*/c"))
 CLANG = ["clang", "-std=c99", "-Weverything", "-Wno-declaration-after-statement",
          "-Wno-padded", "-Werror", "-fsyntax-only"]

@@ -71,6 +71,7 @@ def test_another_producer_is_stale(robot):
         fresh_folder(path, "ankle-assist", root)
 
 
+@pytest.mark.slow
 def test_a_folder_never_generated_is_one_line(tmp_path):
     mine = tmp_path / "mybot.toml"
     shutil.copyfile(PARAMS[0], mine)
@@ -91,6 +92,8 @@ def test_a_file_named_like_a_shipped_one_is_not_given_its_controller(tmp_path):
     assert "belongs to params/scenario1.toml" in refused
 
 
+@pytest.mark.toolchain
+@pytest.mark.slow
 def test_no_command_leaves_a_temporary_folder(tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()

@@ -1,3 +1,4 @@
+import pytest
 import sympy as sp
 
 from derive.audit import audit, monomials
@@ -13,6 +14,7 @@ def test_published_model_agrees_with_its_own_printed_steps():
     assert [e.equation for e in entries if not e.agrees] == []
 
 
+@pytest.mark.slow
 def test_derived_model_differs_where_the_paper_signs_disagree():
     by_eq = {e.equation: e for e in audit(derived_model())}
     assert by_eq["7"].agrees

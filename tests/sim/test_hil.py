@@ -12,6 +12,8 @@ from sim.simulate import Setup
 
 from ..conftest import REPO
 
+pytestmark = pytest.mark.toolchain
+
 PARAMS = REPO / "params" / "scenario1.toml"
 
 

@@ -11,6 +11,8 @@ from sim.pil import PilFailure, _run_qemu, pil
 
 from ..conftest import REPO
 
+pytestmark = pytest.mark.toolchain
+
 GENERATED = REPO / "generated" / "paper" / "scenario1"
 # The instruction count is deterministic; the bounds are issue 12's goals (measured 156.1,
 # 236.5 and 262.5 on scenario 1, counting every routine balance_step calls). The PIL output against float64

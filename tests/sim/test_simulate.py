@@ -59,6 +59,7 @@ def test_published_controller_does_not_hold_the_robot_coupled(plant):
     assert s["fell"] is True and s["t_fall"] < 5.0
 
 
+@pytest.mark.slow
 def test_cascade_regulates_x1_when_the_cart_is_unconstrained(tmp_path):
     """The paper's own claim holds in its own cascade once saturation is out of the way."""
     wide = tmp_path / "wide.toml"
@@ -132,6 +133,7 @@ def test_the_ankle_design_chatters_on_the_default_hardware_and_not_on_ideal():
     assert ideal["sign_changes_per_s"] < 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("theta0", [2.0, 1.0, 0.5])
 def test_the_cascade_takes_the_continuous_root_on_a_wide_rail(tmp_path, theta0):
     """Scenario 1 with the rail widened to [-1, 1] m and F_max 1000 N never saturates, so it

@@ -76,6 +76,7 @@ def test_foot_tipping_is_reported(tmp_path):
     assert result.t_fall[0] == pytest.approx(0.01 * (samples(TIP_TIME_S, p.Ts) + 1))
 
 
+@pytest.mark.slow
 def test_robustness_floor_of_the_ankle_design():
     """Seeded: 8 runs per kind, 10 s from 2 degrees on the default hardware."""
     report = robustness(_setup(), runs=8, seed=3)

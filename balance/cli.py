@@ -42,7 +42,8 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    from derive.design import LEGACY_MODEL, design_json
+    from codegen.programs import design_json
+    from derive.design import LEGACY_MODEL
     from derive.params import load
 
     name = args.design or (LEGACY_MODEL[args.model] if args.model else DEFAULT_DESIGN)

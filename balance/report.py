@@ -86,7 +86,7 @@ def audit_table() -> str:
 
 
 def design_table() -> str:
-    from derive.design import design_json
+    from codegen.programs import design_json
     from derive.params import load
 
     rows = []
@@ -427,8 +427,10 @@ def robustness_table(progress: Callable[[str], None]) -> str:
 # values.
 NOISE_INPUT_FILES = (
     "generated/program/design_ankle_assist.py", "generated/program/plant_derived.py",
-    "codegen/generate.py", "codegen/kernels.py", "codegen/printers.py", "codegen/provenance.py",
-    "derive/controller.py", "derive/design.py", "derive/program.py", "derive/safety.py",
+    "codegen/generate.py", "codegen/kernels.py", "codegen/printers.py", "codegen/programs.py",
+    "codegen/provenance.py", "derive/contract.py", "derive/controller.py", "derive/design.py",
+    "derive/designs/ankle_assist.py", "derive/designs/spec.py", "derive/groups.py",
+    "derive/program.py", "derive/safety.py",
     "sim/simulate.py", "sim/plant.py", "sim/hardware.py", "sim/controllers.py",
     "sim/noise_study.py")
 

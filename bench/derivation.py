@@ -30,7 +30,7 @@ def main() -> None:
                         "generated/program/")
     args = parser.parse_args()
     if args.fresh:
-        from derive import program
+        from codegen import programs as program
 
         start = time.perf_counter()
         sources = program.sources()

@@ -21,11 +21,12 @@ from types import ModuleType
 
 import jinja2
 
+from codegen import programs as program
 from codegen.kernels import block_function
 from codegen.paths import GENERATED_DIR, REPO, folder  # noqa: F401 (gen.folder in the tests)
 from codegen.printers import BOOL, C99, PYTHON, REAL, float32_text, print_function
+from codegen.programs import design
 from codegen.provenance import PROGRAM_DIR, TEMPLATES, check_owner, producer_hash, record
-from derive import program
 from derive.contract import (
     BLOCK_OUTPUTS,
     FLAGS,
@@ -37,7 +38,7 @@ from derive.contract import (
     io_json,
 )
 from derive.controller import Block, blocks, initial_state, state_names
-from derive.design import Design, design
+from derive.design import Design
 from derive.designs import DESIGNS
 from derive.errors import ToolFailure, UserError, require_tool
 from derive.params import Params, load
@@ -164,7 +165,7 @@ def context(d: Design, producer: str) -> dict[str, object]:
 
 @dataclass(frozen=True)
 class Programs:
-    """The derived programs, fresh from derive/program.py: their text and their modules."""
+    """The derived programs (codegen/programs.py): their text and their modules."""
 
     sources: dict[str, str]
     modules: dict[str, ModuleType]

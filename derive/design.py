@@ -4,14 +4,12 @@ program evaluated into typed groups, plus checks."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
-from derive.designs import DesignSpec, spec
+from derive.designs import DesignSpec
 from derive.groups import AnkleLoop, FirstSubsystem, HeldLoop, Linearisation, Mrac, TiltLoop
 from derive.params import ParamError, Params
-from derive.program import evaluator
 
 # A tilt-loop design (paper, corrected) is refused as near singular where the algebraic
 # loop X1 = theta - lam*v, v = -K x_hat has |1 - lam*(k1 + k2*K_e)| < LOOP_MARGIN (its
@@ -164,12 +162,9 @@ def program_inputs(p: Params, s: DesignSpec) -> dict[str, float]:
             "cop_margin": p.cop_margin}
 
 
-def design(p: Params, name: str, programs: dict[str, ModuleType] | None = None) -> Design:
-    """The numbers of one design: the committed program (generated/program/) evaluated, or
-    `programs` fresh from derive/program.py (what `balance generate` renders with)."""
-    s = spec(name)
-    groups = {group: {k: float(v) for k, v in numbers.items()}
-              for group, numbers in evaluator(s, programs)(**program_inputs(p, s)).items()}
+def design_of(p: Params, s: DesignSpec, evaluated: dict[str, dict[str, object]]) -> Design:
+    """A Design from its evaluated program (codegen/programs.py design()), checked."""
+    groups = {group: {k: float(v) for k, v in numbers.items()} for group, numbers in evaluated.items()}
     _check(p, s, groups)
     mrac = Mrac.of(groups["mrac"])
     Phi_m, Gamma_m = zoh(mrac.A_m, mrac.B_m, p.Ts)
@@ -214,7 +209,4 @@ def _check_tilt_loop(p: Params, first: dict[str, float], loop: dict[str, float])
                          f"near singular: {shown} beyond {GAIN_BOUND:g} (derive/design.py "
                          f"GAIN_BOUND; Eq. 11's b = {first['b']:.3g}: the cart barely moves the leg)")
 
-
-def design_json(p: Params, name: str) -> dict[str, object]:
-    return design(p, name).to_json()
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import control
 
 from codegen.outputs import generated_folder
-from derive.design import design
+from codegen.programs import design
 from derive.designs import DEFAULT_DESIGN
 from derive.params import load
 from sim import export

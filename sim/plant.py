@@ -2,7 +2,7 @@
 
 `paper` is the published Eq. 9; `derived` the full nonlinear Euler-Lagrange model
 (I_c, h and every coupling term). Both are derived in derive/ and committed in
-generated/program/ (derive/program.py); they take
+generated/program/ (codegen/programs.py); they take
 the cart force u and the ankle torque tau (zero for the designs without an ankle loop).
 """
 
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from derive.program import plant
+from codegen.programs import plant
 
 ROBOT_KEYS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
 

@@ -26,9 +26,9 @@ def update_golden(request: pytest.FixtureRequest) -> bool:
 @pytest.fixture(autouse=True)
 def repeatable_sympy():
     """sympy's generator (the random points of its factoring) seeded per test, as
-    derive/program.py seeds it for generate and check: every test takes the same path."""
+    codegen/programs.py seeds it for generate and check: every test takes the same path."""
     import sympy.core.random as sympy_random
 
-    from derive.program import DERIVATION_SEED
+    from codegen.programs import DERIVATION_SEED
 
     sympy_random.seed(DERIVATION_SEED)

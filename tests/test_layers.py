@@ -1,5 +1,7 @@
-"""Imports flow one way: balance -> sim -> codegen -> derive. Read from every module's source,
-function-level imports included, so a cycle cannot hide inside a function."""
+"""Imports flow one way: balance -> sim -> codegen -> generated -> derive. Read from every
+module's source, function-level imports included, and dynamic loads too
+(importlib.import_module of a literal, an f-string's literal prefix or a module constant),
+so a cycle cannot hide inside a function or behind a loader."""
 
 import ast
 
@@ -7,25 +9,71 @@ import pytest
 
 from .conftest import REPO
 
-LAYERS = ("derive", "codegen", "sim", "balance")  # each may import only those before it
+LAYERS = ("derive", "generated", "codegen", "sim", "balance")  # each may import only those before it
 ALLOWED = {layer: set(LAYERS[: i + 1]) for i, layer in enumerate(LAYERS)}
+
+
+def _module_name(path) -> str:  # noqa: ANN001
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _constants(tree: ast.Module) -> dict[str, str]:
+    return {t.id: node.value.value for node in tree.body if isinstance(node, ast.Assign)
+            and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)
+            for t in node.targets if isinstance(t, ast.Name)}
+
+
+def _dynamic(node: ast.Call, constants: dict[str, str], own: str) -> str | None:
+    """The module (or package prefix) an importlib.import_module call loads, if it can be read."""
+    func = node.func
+    if not (isinstance(func, ast.Attribute) and func.attr == "import_module") or not node.args:
+        return None
+    arg = node.args[0]
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return arg.value
+    if isinstance(arg, ast.Name):
+        return constants.get(arg.id)
+    if isinstance(arg, ast.JoinedStr) and arg.values:
+        first = arg.values[0]
+        if isinstance(first, ast.Constant):
+            return first.value.rstrip(".") + ".*"
+        if isinstance(first, ast.FormattedValue) and isinstance(first.value, ast.Name):
+            name = first.value.id
+            prefix = own if name == "__name__" else constants.get(name)
+            return f"{prefix}.*" if prefix else None
+    return None
+
+
+def _imports(path, own: str | None = None) -> set[str]:  # noqa: ANN001
+    tree = ast.parse(path.read_text())
+    constants, own = _constants(tree), own or _module_name(path)
+    imported: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            imported.add(node.module)
+            imported.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            imported.update(a.name for a in node.names)
+        elif isinstance(node, ast.Call) and (target := _dynamic(node, constants, own)):
+            imported.add(target)
+    return imported
 
 
 def _modules() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for layer in LAYERS:
-        for path in sorted((REPO / layer).glob("*.py")):
-            name = f"{layer}.{path.stem}"
-            imported: set[str] = set()
-            for node in ast.walk(ast.parse(path.read_text())):
-                if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    imported.add(node.module)
-                    imported.update(f"{node.module}.{a.name}" for a in node.names)
-                elif isinstance(node, ast.Import):
-                    imported.update(a.name for a in node.names)
-            graph[name] = {m for m in imported if m.split(".")[0] in LAYERS}
+        for path in sorted((REPO / layer).rglob("*.py")):
+            graph[_module_name(path)] = {m for m in _imports(path) if m.split(".")[0] in LAYERS}
     known = set(graph)
-    return {name: {m for m in deps if m in known and m != name} for name, deps in graph.items()}
+
+    def resolved(m: str) -> set[str]:  # a dynamic load's prefix: every module under it
+        if m.endswith(".*"):
+            return {k for k in known if k.startswith(m[:-1])}
+        return {m} if m in known else set()
+
+    return {name: {r for m in deps for r in resolved(m) if r != name and not name.startswith(r + ".")}
+            for name, deps in graph.items()}
 
 
 GRAPH = _modules()
@@ -57,3 +105,19 @@ def test_no_import_cycle():
 
 def test_the_graph_is_read():
     assert "derive.params" in GRAPH["codegen.generate"] and "sim.simulate" in GRAPH["balance.sim_commands"]
+    assert "derive.designs.spec" in GRAPH["derive.designs.paper"]
+
+
+def test_dynamic_loads_are_read():
+    """The program loader's importlib load of generated.program is an edge of the graph,
+    and so is the registry's discovery of its own design files."""
+    assert "generated.program.design_paper" in GRAPH["codegen.programs"]
+    assert "derive.designs.paper" in GRAPH["derive.designs"]
+
+
+def test_a_loader_in_derive_would_be_caught(tmp_path):
+    source = 'import importlib\nPACKAGE = "generated.program"\n\ndef load(n):\n' \
+             '    return importlib.import_module(f"{PACKAGE}.{n}")\n'
+    path = tmp_path / "loader.py"
+    path.write_text(source)
+    assert "generated.program.*" in _imports(path, own="derive.loader")

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from derive.design import design
+from codegen.programs import design
 from derive.designs import DESIGNS
 from derive.params import load
 from sim.controllers import CController, load_python_module, python_controller

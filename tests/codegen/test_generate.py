@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from codegen import generate as gen
-from derive.design import design
+from codegen.programs import design
 from derive.designs import DESIGNS, spec
 from derive.params import load
 from sim.controllers import CController, python_controller

@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from derive.design import design
+from codegen.programs import design
 from derive.params import load
 
 from ..conftest import PARAMS, REPO

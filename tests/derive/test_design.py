@@ -5,7 +5,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from derive.design import design
+from codegen.programs import design
 from derive.params import ParamError, load
 
 from ..conftest import PARAMS

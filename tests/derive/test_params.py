@@ -73,7 +73,7 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, old, new, key, words):
 
 def test_singular_algebraic_loop_is_an_error():
     """Choose the observer pole that makes 1 - lam*(k1 + k2*K_e) vanish."""
-    from derive.design import design
+    from codegen.programs import design
 
     p = load(PARAMS[0])
     d0 = design(p, "paper")
@@ -87,7 +87,8 @@ def test_singular_algebraic_loop_is_an_error():
 def test_a_near_singular_loop_is_refused_below_the_margin():
     """|1 - lam*(k1 + k2*K_e)| a little under LOOP_MARGIN is refused; the shipped paper
     scenario 4 (0.066) is not."""
-    from derive.design import LOOP_MARGIN, design
+    from codegen.programs import design
+    from derive.design import LOOP_MARGIN
 
     p = load(PARAMS[0])
     d0 = design(p, "paper")

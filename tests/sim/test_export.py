@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from codegen.outputs import generated_folder
+from codegen.programs import design
 from derive.contract import STATUS_BIT
-from derive.design import design
 from derive.designs import DESIGNS
 from derive.params import load
 from sim import export

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from derive.design import design
+from codegen.programs import design
 from derive.params import load
 from sim.plant import ROBOT_KEYS, Plant, rk4
 

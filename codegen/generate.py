@@ -29,13 +29,16 @@ from codegen.programs import design
 from codegen.provenance import PROGRAM_DIR, TEMPLATES, check_owner, producer_hash, record
 from derive.contract import (
     BLOCK_OUTPUTS,
+    FAULT,
     FLAGS,
     INPUTS,
     OUTPUTS,
     RESTART_ON_FAULT,
     STATUS,
     VALUE_OUTPUTS,
+    input_limits,
     io_json,
+    safe_outputs,
 )
 from derive.controller import Block, blocks, initial_state, state_names
 from derive.design import Design
@@ -44,12 +47,6 @@ from derive.errors import ToolFailure, UserError, require_tool
 from derive.params import Params, load
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_STATUS, safety_constants
 
-# Physically possible sensor readings (anything else is a fault): the leg cannot pass
-# horizontal, the encoder cannot read beyond the rail by more than 2 cm, the cart
-# cannot move at 10 m/s.
-THETA_VALID = 1.5707963267948966
-RAIL_MARGIN = 0.02
-Y_DOT_VALID = 10.0
 FILES = {"c/balance.h": "balance.h.jinja", "c/balance.c": "balance.c.jinja",
          "python/balance_controller.py": "balance_controller.py.jinja"}
 
@@ -107,12 +104,17 @@ def _literal(x: float) -> str:
 
 
 def io_context(d: Design) -> dict[str, object]:
-    """The I/O contract of derive/controller.py, as the templates need it."""
-    safe = {"y_ref": _literal(d.first.y_eq)}
+    """The I/O contract and the fault rules of derive/contract.py, as the templates need them."""
+    p = d.params
+    safe = safe_outputs(d.first.y_eq)
+    limits = input_limits(p.y_min, p.y_max)
     return {
-        "inputs": [{"name": n, "unit": u, "what": w} for n, u, w in INPUTS],
+        "inputs": [{"name": n, "unit": u, "what": w, "lo": _literal(limits[n][0]),
+                    "hi": _literal(limits[n][1]), "symmetric": limits[n][0] == -limits[n][1]}
+                   for n, u, w in INPUTS],
         "outputs": [{"name": n, "real": k == "real", "unit": u, "what": w,
-                     "safe": safe.get(n, _literal(0.0))} for n, k, u, w in OUTPUTS],
+                     "safe": _literal(safe[n]) if n in safe else None} for n, k, u, w in OUTPUTS],
+        "faults": {name: {"what": f.when, "initial": f.state == "initial"} for name, f in FAULT.items()},
         "value_outputs": list(VALUE_OUTPUTS),
         "status": [{"name": n, "hex": f"0x{v:02X}", "flag": flag, "what": w}
                    for n, v, flag, w in STATUS],
@@ -157,8 +159,6 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
         "Ts": _literal(p.Ts), "y_eq": _literal(d.first.y_eq), "y_min": _literal(p.y_min),
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
-        "theta_valid": _literal(THETA_VALID), "y_valid_min": _literal(p.y_min - RAIL_MARGIN),
-        "y_valid_max": _literal(p.y_max + RAIL_MARGIN), "y_dot_valid": _literal(Y_DOT_VALID),
         "control_hz": round(1.0 / p.Ts), **safety_context(p),
     }
 

@@ -5,6 +5,8 @@ the simulator and the firmware code import it without the symbolic toolchain."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 INPUTS = (("theta", "rad", "stance-leg tilt from the vertical, + toward the cart's side"),
           ("y", "m", "cart position from B"),
           ("y_dot", "m/s", "cart velocity"))
@@ -21,7 +23,6 @@ STATUS = (("INPUT_NONFINITE", 0x01, None, "NaN or Inf in an input: u_c = 0, stat
           ("U_C_SATURATED", 0x08, "u_c_saturated", "u_c clipped to +-F_max"),
           ("STATE_RESET", 0x10, None, "internal state went non-finite and was reset"),
           ("TAU_SATURATED", 0x20, "tau_saturated", "ankle torque clipped to +-BALANCE_TAU_MAX_NM"))
-RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
 GAINS = ("k_x1", "k_x2", "k_r")      # the adaptive gains of Eq. 20, in the state
 
 INPUT_NAMES = tuple(name for name, *_ in INPUTS)
@@ -30,6 +31,43 @@ VALUE_OUTPUTS = tuple(name for name, kind, *_ in OUTPUTS if kind == "real")
 STATUS_BIT = {name: value for name, value, *_ in STATUS}
 FLAGS = tuple(flag for *_, flag, _ in STATUS if flag)
 BLOCK_OUTPUTS = (*VALUE_OUTPUTS, *FLAGS)  # what the blocks must compute
+
+
+# What balance_step does around the blocks, stated once: balance.c, the Python module and
+# the tests' reference controller all follow these tables.
+THETA_VALID = 1.5707963267948966  # rad: the leg cannot pass horizontal
+RAIL_MARGIN = 0.02                # m the encoder may read beyond either rail end
+Y_DOT_VALID = 10.0                # m/s the cart cannot reach
+RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
+
+
+def input_limits(y_min: float, y_max: float) -> dict[str, tuple[float, float]]:
+    """Physically possible readings, per input, as [lo, hi]; anything else is a fault."""
+    return {"theta": (-THETA_VALID, THETA_VALID), "y": (y_min - RAIL_MARGIN, y_max + RAIL_MARGIN),
+            "y_dot": (-Y_DOT_VALID, Y_DOT_VALID)}
+
+
+def safe_outputs(y_eq: float) -> dict[str, float]:
+    """What a fault outputs: no force, no torque, the cart asked to stay at the equilibrium."""
+    return {"u_c": 0.0, "y_ref": y_eq, "v": 0.0, "tau": 0.0}
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One way balance_step refuses to run, or to keep, the blocks' result; earlier rows
+    take precedence. `state` is "restart" (held, with RESTART_ON_FAULT set: the observer
+    starts again bumplessly from the next valid sample) or "initial" (balance_init). The
+    outputs are safe_outputs() with the status bit; "initial" keeps the blocks' flags."""
+
+    status: str
+    when: str
+    state: str
+
+
+FAULTS = (Fault("INPUT_NONFINITE", "an input is NaN or Inf", "restart"),
+          Fault("INPUT_RANGE", "an input is finite and outside input_limits()", "restart"),
+          Fault("STATE_RESET", "the inputs are valid and the next state is not finite", "initial"))
+FAULT = {f.status: f for f in FAULTS}
 
 
 def io_json() -> dict[str, object]:

@@ -1,11 +1,13 @@
 """A plain numpy implementation of the discrete controller, written from the Design numbers
 alone (Eq. 7, 11, 13-16, 18, 20, 37 and the ankle loop), for back-to-back tests of the
-generated code. Returns (u_c, y_ref, v, status, tau) like balance_step."""
+generated code. Returns (u_c, y_ref, v, status, tau) like balance_step; around the blocks it
+follows derive/contract.py's fault rules, as the generated code does."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from derive.contract import FAULT, INPUT_NAMES, RESTART_ON_FAULT, input_limits, safe_outputs
 from derive.contract import STATUS_BIT as BIT
 from derive.design import Design
 
@@ -63,10 +65,35 @@ class ReferenceController:
                   | (BIT["TAU_SATURATED"] if tau != tau_raw else 0))
         return y_ref, d.first.alpha * (y_ref - d.first.y_eq), tau, status
 
+    def _state(self) -> tuple:
+        return (self.eta, self.started, self.xi, self.x_m.copy(), self.k.copy())
+
+    def _faulted(self, status: int, flags: int = 0) -> tuple[float, float, float, int, float]:
+        """derive/contract.py FAULTS: the state restarted or re-initialised, safe outputs."""
+        if FAULT[status].state == "initial":
+            self.reset()
+        else:
+            for name, value in RESTART_ON_FAULT.items():
+                setattr(self, name, bool(value) if name == "started" else value)
+        safe = safe_outputs(self.d.first.y_eq)
+        return safe["u_c"], safe["y_ref"], safe["v"], flags | BIT[status], safe["tau"]
+
     def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
+        inputs = (theta, y, y_dot)
+        if not all(np.isfinite(inputs)):
+            return self._faulted("INPUT_NONFINITE")
+        limits = input_limits(self.p.y_min, self.p.y_max)
+        if not all(limits[n][0] <= x <= limits[n][1] for n, x in zip(INPUT_NAMES, inputs, strict=True)):
+            return self._faulted("INPUT_RANGE")
+        held = self._state()
+        out = self._valid_step(theta, y, y_dot)
+        if not all(np.all(np.isfinite(x)) for x in self._state()):
+            self.eta, self.started, self.xi, self.x_m, self.k = held
+            return self._faulted("STATE_RESET", out[3])
+        return out
+
+    def _valid_step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
         d, p = self.d, self.p
-        if not all(np.isfinite([theta, y, y_dot])) or abs(theta) > np.pi / 2:
-            raise ValueError("the reference controller is for valid inputs only")
         y_ref, v, tau, status = (self._ankle if d.ankle else self._backstepping)(theta)
         self.started = True
         X = np.array([y, y_dot])

@@ -85,3 +85,27 @@ def test_one_degree_start_of_the_ankle_design_is_not_saturated():
     for ctrl in _controllers("ankle-assist"):
         out = ctrl.step(math.radians(1.0), d.first.y_eq, 0.0)
         assert not out[3] & 0x20 and abs(out[4]) < d.ankle_loop.tau_max
+
+
+@pytest.mark.parametrize("design_name", DESIGNS)
+def test_the_reference_follows_the_same_fault_rules(design_name):
+    """derive/contract.py's fault rules, stated once: the reference controller (written from
+    them), the generated Python and the generated C agree through every kind of input fault."""
+    from .reference import ReferenceController
+
+    d = design(load(PARAMS[0]), design_name)
+    motion = _motion(120)
+    for k, (inputs, _) in zip(range(10, 120, 18), FAULTS, strict=False):
+        motion[k] = inputs
+    ref = ReferenceController(d)
+    runs = {"reference": [ref.step(*row) for row in motion]}
+    for ctrl in _controllers(design_name)[:2]:
+        ctrl.reset()
+        runs[type(ctrl).__name__] = [ctrl.step(*row) for row in motion]
+    statuses = {name: [int(r[3]) for r in rows] for name, rows in runs.items()}
+    assert len({tuple(s) for s in statuses.values()}) == 1, statuses
+    assert {s & 0x03 for s in statuses["reference"]} == {0, 0x01, 0x02}
+    values = {name: np.array([[r[0], r[1], r[2], r[4]] for r in rows]) for name, rows in runs.items()}
+    scale = np.abs(values["reference"]).max(axis=0) + 1e-12
+    for name in values:
+        assert np.all(np.abs(values[name] - values["reference"]).max(axis=0) <= 1e-3 * scale), name

@@ -5,7 +5,8 @@
 3 simulate   it stands on the file's [hardware] from 2 degrees and from 80 % of its
              recoverable tilt
 4 margins    every [hardware] margin at least its GATE factor beyond the file's value
-             (sim/margins.py)
+             (sim/margins.py), and the loop linearised at the file's [hardware] stable
+             (sim/linear.py)
 5 hil        the flight image's objects stand under QEMU in HIL; the sha256 of the image to
              program and of the one that ran
 6 flash      openocd programs and verifies that image (skipped with --dry-run)
@@ -99,9 +100,10 @@ class Gate:
                               f"{recoverable:.3g}), the file's [hardware]")
 
     def margins(self) -> None:
-        from sim.margins import gate_required, gate_shortfalls, margins
+        from sim.margins import gate_required, gate_shortfalls, linear, margins
 
         result = margins(self.setup())
+        result["linear"] = linear(self.setup())
         short = gate_shortfalls(result)
         if short:
             self.refuse("margins", "short of the gate's factors (sim/margins.py GATE): "
@@ -109,7 +111,9 @@ class Gate:
         self.line("margins", f"all {len(result['margins'])} [hardware] keys at least their factor "
                              "beyond the file's values (delay_steps "
                              f"{result['margins']['delay_steps']:g} >= "
-                             f"{gate_required('delay_steps', result['defaults']['delay_steps']):g}, ...)")
+                             f"{gate_required('delay_steps', result['defaults']['delay_steps']):g}, ...); "
+                             "the linearised loop is stable at them (slowest mode "
+                             f"{result['linear']['at_hardware']['slowest_mode_per_s']:.3g} 1/s)")
 
     def hil(self) -> None:
         from sim.hil import hil

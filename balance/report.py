@@ -113,13 +113,15 @@ def _closed_loop_cases() -> list[tuple[str, str, str, bool]]:
 
 
 CLOSED_LOOP_HEADER = ["scenario", "design", "plant", "loop", "hardware", "10 s from 2 degrees",
-                      "settling (s)", "steady theta (rad)", "max abs tau (N m)", "cart range (m)"]
+                      "linearised loop: slowest mode, gains held (1/s)", "settling (s)",
+                      "steady theta (rad)", "max abs tau (N m)", "cart range (m)"]
 
 
 def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object], dict]]:
     """(scenario, design, plant, loop, hardware) and the run's summary, for every case."""
     from derive.params import load
     from sim.hardware import Hardware
+    from sim.linear import analyse
     from sim.simulate import Setup, simulate, summary
 
     runs = []
@@ -127,8 +129,11 @@ def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object]
         progress(f"report: closed loop, {path.stem}")
         for design, plant, loop, ideal in _closed_loop_cases():
             hw = Hardware.ideal() if ideal else None
-            s = summary(simulate(Setup(params=load(path), generated=_folder(design, path.stem),
+            folder = _folder(design, path.stem)
+            s = summary(simulate(Setup(params=load(path), generated=folder,
                                        plant=plant, loop=loop, hardware=hw)))
+            if loop == "coupled" and plant == "derived":
+                s["linear"] = analyse(load(path), folder, hw)
             runs.append(([path.stem, design, plant, loop, "ideal" if hw else "default"], s))
     return runs
 
@@ -136,8 +141,14 @@ def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object]
 def closed_loop_rows(runs: list[tuple[list[object], dict]]) -> list[list[object]]:
     rows = []
     for case, s in runs:
-        outcome = f"falls at {s['t_fall']:.2f} s ({s['fall_reason']})" if s["fell"] else "stands"
-        rows.append([*case, outcome, s["settling_time"], s["theta_steady"], s["max_abs_tau"],
+        lin = s.get("linear")
+        if s["fell"]:
+            outcome = f"falls at {s['t_fall']:.2f} s ({s['fall_reason']})"
+        else:  # standing needs the linearised loop stable too (sim/linear.py)
+            outcome = "stands" if lin is None or lin["stable"] else "up for 10 s, linear loop unstable"
+        mode = "-" if lin is None else f"{_fmt(lin['slowest_mode_gains_held_per_s'])}" + (
+            "" if lin["stable"] else " (unstable)")
+        rows.append([*case, outcome, mode, s["settling_time"], s["theta_steady"], s["max_abs_tau"],
                      s["y_range"]])
     return rows
 
@@ -363,17 +374,18 @@ def refusals_table(progress: Callable[[str], None]) -> str:
     return _table(["refused", "command", "exit", "the line it prints"], rows)
 
 
-def margins_table(progress: Callable[[str], None]) -> str:
+def margins_table(progress: Callable[[str], None]) -> tuple[str, str]:
+    """The simulated margins, and the linear analysis beside them (`balance margins`)."""
     from derive.params import load
     from sim.hardware import KEYS
-    from sim.margins import margins
+    from sim.margins import linear, margins
     from sim.simulate import Setup
 
-    results = {}
+    results, analyses = {}, {}
     for design in DESIGNS:
         progress(f"report: margins, {design}")
-        results[design] = margins(Setup(params=load(shipped_params()[0]),
-                                        generated=_folder(design, "scenario1")))
+        setup = Setup(params=load(shipped_params()[0]), generated=_folder(design, "scenario1"))
+        results[design], analyses[design] = margins(setup), linear(setup)
     first = next(iter(results.values()))
     rows = []
     for key in KEYS:
@@ -383,7 +395,34 @@ def margins_table(progress: Callable[[str], None]) -> str:
             row.append("falls at the defaults" if value is None else
                        f"{_fmt(value)}{' (search bound)' if key in r['at_search_bound'] else ''}")
         rows.append(row)
-    return _table(["key", "default", "worse when", *DESIGNS], rows)
+    rows.append(["delay_steps, cart_coulomb = 0 (30 s runs)", 1, "larger",
+                 *(r["friction"]["delay_steps_at_zero_friction"] if "friction" in r
+                   else "falls at the defaults" for r in results.values())])
+    return _table(["key", "default", "worse when", *DESIGNS], rows), _linear_table(analyses)
+
+
+def _linear_table(analyses: dict[str, dict]) -> str:
+    """One row per design and hardware: the modes, each loop's margins, the MIMO disk margin."""
+    def loop(r: dict, name: str) -> str:
+        m = r["loops"].get(name)
+        if m is None:
+            return "-"
+        pm, dm = m["phase_margin_deg"], m["delay_margin_samples"]
+        shown = [_fmt(x) if x is not None else "-" for x in (pm, dm)]
+        return f"PM {shown[0]} deg, delay {shown[1]}, peak S {_fmt(m['peak_S'])}"
+
+    rows = []
+    for design, both in analyses.items():
+        for label, r in (("ideal", both["as_designed"]), ("[hardware]", both["at_hardware"])):
+            d = r["mimo_disk_margin"]
+            rows.append([design, label, "stable" if r["stable"] else "unstable",
+                         _fmt(r["slowest_mode_gains_held_per_s"]), _fmt(r["slowest_mode_per_s"]),
+                         loop(r, "u_c"), loop(r, "tau"), loop(r, "theta"),
+                         f"+-{_fmt(d['disk_gain_db'])} dB / +-{_fmt(d['disk_phase_deg'])} deg",
+                         r["delay_steps_stable_up_to"] if r["delay_steps_stable_up_to"] is not None else "-"])
+    return _table(["design", "hardware", "linear loop", "slowest mode, gains held (1/s)",
+                   "slowest mode (1/s)", "u_c loop", "tau loop", "theta loop", "MIMO disk margin",
+                   "stable up to delay_steps"], rows)
 
 
 def _robustness_setups(tmp: Path) -> dict[str, tuple[Path, str]]:
@@ -529,7 +568,7 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
         "refusals": refusals_table(progress),
         "targets": target_table(progress),
         "hil": hil_table(progress),
-        "margins": margins_table(progress),
+        **dict(zip(("margins", "linear-margins"), margins_table(progress), strict=True)),
         "robustness": robustness_table(progress),
         "noise": noise_table(noise_record(long, progress)),
     }
@@ -562,6 +601,8 @@ TITLES = {
               "scenario 1",
     "refusals": "Refusals: one line, exit 2",
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
+    "linear-margins": "The coupled loop linearised, scenario 1 (`balance margins`, sim/linear.py): "
+                      "as designed (ideal hardware) and at the file's `[hardware]`",
     "robustness": "Robustness (`balance sweep --report`)",
     "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",
 }

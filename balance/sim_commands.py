@@ -228,12 +228,12 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
 
 def cmd_margins(args: argparse.Namespace) -> int:
     from derive.params import load
-    from sim.margins import margins
+    from sim.margins import linear, margins
     from sim.simulate import Setup
 
     setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design))
     result = {"params": str(args.params), "design": args.design,
-              **margins(setup, progress=progress_printer())}
+              **margins(setup, progress=progress_printer()), "linear": linear(setup)}
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
@@ -244,7 +244,32 @@ def cmd_margins(args: argparse.Namespace) -> int:
         flag = " (search bound: survives all of it)" if key in result["at_search_bound"] else ""
         worse = result["worse_when"][key]
         print(f"  {key:>18}: {value}{flag}  [default {result['defaults'][key]}, {worse} is worse]")
+    if "friction" in result:
+        f = result["friction"]
+        print(f"  the delay margin with cart_coulomb = 0 (not {f['cart_coulomb']} N): "
+              f"{f['delay_steps_at_zero_friction']} samples; {f['note']}")
+    for label, r in (("as designed (ideal hardware)", result["linear"]["as_designed"]),
+                     ("at the file's [hardware]", result["linear"]["at_hardware"])):
+        _print_linear(label, r)
     return 0
+
+
+def _print_linear(label: str, r: dict) -> None:  # noqa: ANN001
+    print(f"linearised coupled loop, {label}: {'stable' if r['stable'] else 'UNSTABLE'}, slowest "
+          f"mode {r['slowest_mode_per_s']:.3g} 1/s ({r['slowest_mode_gains_held_per_s']:.3g} with the "
+          f"adaptive gains held); left out: {r['left_out']}")
+    for name, m in r["loops"].items():
+        low, high = m["gain_margin_db"]
+        gm = f"{low:.3g}" if low is not None else "-inf"
+        gm += f"/+{high:.3g}" if high is not None else "/+inf"
+        pm = f"{m['phase_margin_deg']:.3g}" if m["phase_margin_deg"] is not None else "-"
+        dm = f"{m['delay_margin_samples']:.3g}" if m["delay_margin_samples"] is not None else "-"
+        print(f"  {name:>5} ({m['where']}): gain margin {gm} dB, phase margin {pm} deg, delay "
+              f"margin {dm} samples, peak |S| {m['peak_S']:.3g}, |T| {m['peak_T']:.3g}, disk "
+              f"+-{m['disk_gain_db']:.3g} dB / +-{m['disk_phase_deg']:.3g} deg")
+    d = r["mimo_disk_margin"]
+    print(f"  MIMO disk margin ({d['where']}): +-{d['disk_gain_db']:.3g} dB / "
+          f"+-{d['disk_phase_deg']:.3g} deg; stable up to delay_steps = {r['delay_steps_stable_up_to']}")
 
 
 def cmd_noise_study(args: argparse.Namespace) -> int:

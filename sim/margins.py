@@ -86,7 +86,35 @@ def margins(setup: Setup, progress=None) -> dict[str, object]:  # noqa: ANN001
             bracket[key] = _narrowed(bracket[key], tried[key], [next(outcome) for _ in tried[key]])
     values = {k: (SEARCH[k][0] if k in at_bound else bracket[k][0]) for k in KEYS}
     return out | {"margins": values, "at_search_bound": at_bound,
-                  "falls_at": {k: bracket[k][1] for k in open_keys}}
+                  "falls_at": {k: bracket[k][1] for k in open_keys},
+                  "friction": {"cart_coulomb": defaults["cart_coulomb"],
+                               "delay_steps_at_zero_friction": delay_margin(setup, cart_coulomb=0.0),
+                               "note": FRICTION_NOTE}}
+
+
+SLOW_DURATION_S = 30.0  # a slow instability (+0.3 1/s at delay 3, friction 0) outlasts 10 s
+FRICTION_NOTE = ("near rest the smoothed Coulomb friction acts as a damper of cart_coulomb / "
+                 "CART_STICTION_SPEED (sim/hardware.py), so the simulated delay margin leans on it")
+
+
+def delay_margin(setup: Setup, **changes: float) -> int | None:
+    """The most whole samples of delay the design stands, with `changes` to the hardware;
+    None if it falls without any delay."""
+    base = (setup.hardware or Hardware.of(setup.params)).with_values(**changes)
+    bound = int(SEARCH["delay_steps"][0])
+    long = replace(setup, hardware=base, duration=max(setup.duration, SLOW_DURATION_S))
+    stood = _batch(long, [("delay_steps", float(d)) for d in range(bound + 1)])
+    if not stood[0]:
+        return None
+    return int(np.argmin(stood)) - 1 if not stood.all() else bound
+
+
+def linear(setup: Setup) -> dict[str, object]:
+    """sim/linear.py's analysis as designed (ideal hardware) and at the file's [hardware]."""
+    from sim.linear import analyse
+
+    return {"as_designed": analyse(setup.params, setup.generated, Hardware.ideal()),
+            "at_hardware": analyse(setup.params, setup.generated, setup.hardware)}
 
 
 # What `balance flash` asks of each margin before it programs a board: the worst value a
@@ -118,6 +146,10 @@ def gate_shortfalls(result: dict[str, object]) -> list[str]:
     if not result["stands_at_defaults"]:
         return ["falls at the file's [hardware] values"]
     short = []
+    at_hardware = result.get("linear", {}).get("at_hardware")
+    if at_hardware is not None and not at_hardware["stable"]:
+        short.append(f"the linearised loop is unstable at the file's [hardware] (slowest mode "
+                     f"{at_hardware['slowest_mode_per_s']:+.3g} 1/s)")
     for key, margin in result["margins"].items():
         need = gate_required(key, result["defaults"][key])
         worse_larger = result["worse_when"][key] == "larger"

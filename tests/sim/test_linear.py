@@ -1,0 +1,115 @@
+"""sim/linear.py: the linearised coupled loop, cross-checked against python-control on the
+same matrices and against the nonlinear simulator's delay margin."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import control
+import numpy as np
+import pytest
+
+from derive.params import load
+from sim import linear
+from sim.hardware import Hardware
+from sim.margins import gate_shortfalls
+from sim.simulate import Setup, simulate
+
+from ..conftest import PARAMS, REPO
+
+FOLDER = REPO / "generated" / "ankle-assist" / "scenario1"
+
+
+@pytest.fixture(scope="module")
+def loops():
+    p = load(PARAMS[0])
+    design = json.loads((FOLDER / "design.json").read_text())
+    controller = linear.controller_matrices(FOLDER, design["y_eq"])
+    return p, linear.open_loops(design, Hardware.of(p), controller, p.Ts)
+
+
+@pytest.fixture(scope="module")
+def analysis():
+    return linear.analyse(load(PARAMS[0]), FOLDER)
+
+
+@pytest.mark.parametrize("channel", [0, 1], ids=["u_c", "tau"])
+def test_single_loop_margins_match_python_control(loops, analysis, channel):
+    p, systems = loops
+    L = linear._single(systems["commands"], channel)
+    ours = analysis["loops"][linear.COMMANDS[channel]]
+    omega = linear.frequencies(p.Ts)
+    sys_L = control.ss(L.A, L.B, L.C, L.D, p.Ts)
+    gm, pm, sm, wpc, wgc, wms = control.stability_margins(control.frd(sys_L, omega), returnall=True)
+    # every crossover python-control finds on the grid is one of ours, with its phase margin
+    for w in wgc:
+        nearest = min(ours["crossover_rad_s"], key=lambda x: abs(x - w))
+        assert nearest == pytest.approx(w, rel=2e-3)
+    assert min(pm, key=abs) == pytest.approx(ours["phase_margin_deg"], abs=0.05)
+    # python-control interpolates the FRD between grid points; ours is the grid's maximum
+    assert 1.0 / min(sm) == pytest.approx(ours["peak_S"], rel=1e-4)
+    dm, dgm, dpm = control.disk_margins(sys_L, omega)
+    assert dm == pytest.approx(ours["disk_alpha"], rel=1e-9)
+    assert (dgm, dpm) == pytest.approx((ours["disk_gain_db"], ours["disk_phase_deg"]), rel=1e-9)
+
+
+def test_mimo_disk_margin_matches_python_control(loops, analysis):
+    p, systems = loops
+    c = systems["commands"]
+    dm, dgm, dpm = control.disk_margins(control.ss(c.A, c.B, -c.C, -c.D, p.Ts), linear.frequencies(p.Ts))
+    ours = analysis["mimo_disk_margin"]
+    assert dm == pytest.approx(ours["disk_alpha"], rel=1e-6)
+    assert (dgm, dpm) == pytest.approx((ours["disk_gain_db"], ours["disk_phase_deg"]), rel=1e-6)
+
+
+def test_closed_loop_modes_match_python_control_feedback(loops, analysis):
+    """python-control closes the commands loop itself: its poles on the unit circle are the
+    hidden ones (the adaptive-gain directions nothing sees), and the slowest of the rest is ours."""
+    p, systems = loops
+    c = systems["commands"]
+    z = control.poles(control.feedback(control.ss(c.A, c.B, c.C, c.D, p.Ts), np.eye(2), sign=1))
+    on_circle = np.abs(np.abs(z) - 1.0) < 1e-9
+    assert on_circle.sum() == analysis["hidden_modes"]
+    rest = z[~on_circle & (np.abs(z) > 1e-12)]
+    assert np.log(np.abs(rest)).max() / p.Ts == pytest.approx(analysis["slowest_mode_per_s"], rel=1e-6)
+    assert analysis["stable"] and np.abs(rest).max() < 1.0
+
+
+def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction():
+    """Friction 0: the linear loop is stable at delay_steps = 2 and not at 3 (+0.3 1/s), and
+    30 s of the nonlinear simulation agree (a 10 s run outlasts the slow divergence)."""
+    p = load(PARAMS[0])
+    hw = Hardware.of(p).with_values(cart_coulomb=0.0)
+    limit = linear.analyse(p, FOLDER, hw)["delay_steps_stable_up_to"]
+    assert limit == 2
+    runs = Hardware(**{**hw.to_json(), "delay_steps": np.array([limit, limit + 1])})
+    result = simulate(replace(Setup(params=p, generated=FOLDER, duration=30.0), runs=2, hardware=runs,
+                              run_seeds=np.zeros(2, dtype=int)))
+    assert list(result.fell) == [False, True]
+
+
+def test_the_shipped_ankle_design_reproduces_the_independent_figures(analysis):
+    """The figures an independent python-control analysis of design.json found (issue 20)."""
+    u_c = analysis["loops"]["u_c"]
+    assert u_c["phase_margin_deg"] == pytest.approx(33.8, abs=0.1)
+    assert u_c["peak_S"] == pytest.approx(2.46, abs=0.01)
+    assert u_c["delay_margin_samples"] == pytest.approx(2.3, abs=0.05)
+    assert analysis["mimo_disk_margin"]["disk_gain_db"] == pytest.approx(3.0, abs=0.05)
+    assert analysis["mimo_disk_margin"]["disk_phase_deg"] == pytest.approx(19.6, abs=0.1)
+    assert analysis["loops"]["theta"]["peak_S"] == pytest.approx(1.89, abs=0.01)
+    assert analysis["slowest_mode_gains_held_per_s"] == pytest.approx(-0.91, abs=0.01)
+
+
+def test_the_gate_refuses_an_unstable_linear_loop():
+    result = {"stands_at_defaults": True, "margins": {}, "defaults": {}, "worse_when": {},
+              "linear": {"at_hardware": {"stable": False, "slowest_mode_per_s": 0.3}}}
+    assert gate_shortfalls(result) == ["the linearised loop is unstable at the file's [hardware] "
+                                       "(slowest mode +0.3 1/s)"]
+
+
+def test_the_cart_designs_are_unstable_linearly_on_scenario_1():
+    p = load(PARAMS[0])
+    for name in ("paper", "corrected"):
+        r = linear.analyse(p, REPO / "generated" / name / "scenario1")
+        assert not r["stable"] and r["slowest_mode_per_s"] > 1.0 and "tau" not in r["loops"]

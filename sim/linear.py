@@ -338,3 +338,26 @@ def _single(commands: System, i: int) -> System:
     other = 1 - i
     A = commands.A + commands.B[:, [other]] @ commands.C[[other], :]
     return System(A, commands.B[:, [i]], -commands.C[[i], :], np.zeros((1, 1)), commands.Ts)
+
+
+def noise_rms(params: Params, generated: Path, hw: Hardware | None = None) -> dict[str, float]:
+    """Steady rms of u_c and tau driven by the IMU's white noise alone (theta_noise, 1 sigma
+    per sample, added to the measured tilt), from the closed loop's discrete Lyapunov equation."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    hw = hw if hw is not None else Hardware.of(params)
+    design = json.loads((generated / "design.json").read_text())
+    controller = controller_matrices(generated, design["y_eq"])
+    c = open_loops(design, hw, controller, params.Ts)["commands"]
+    Ac, Bc, Cc, Dc = controller
+    n, n_c = c.A.shape[0], Ac.shape[0]
+    E_K = np.vstack([np.zeros((n - n_c, n_c)), np.eye(n_c)])
+    closed = c.A + c.B @ c.C
+    B_n = (E_K @ Bc[:, :1] + c.B @ Dc[:, :1]) * float(hw.theta_noise)
+    C_n, D_n = c.C, Dc[:, :1] * float(hw.theta_noise)
+    seen = _modes(c)
+    if not seen["stable"]:
+        return {"u_c": float("inf"), "tau": float("inf")}
+    P = solve_discrete_lyapunov(closed, B_n @ B_n.T)
+    var = np.diag(C_n @ P @ C_n.T + D_n @ D_n.T)
+    return {"u_c": float(np.sqrt(var[0])), "tau": float(np.sqrt(var[1]))}

@@ -425,6 +425,53 @@ def _linear_table(analyses: dict[str, dict]) -> str:
                    "stable up to delay_steps"], rows)
 
 
+TRADEOFF_POLES = (-5.0, -6.0, -8.0)             # 1/s, the ankle loop's double pole
+TRADEOFF_OBSERVER = (-10.0, -15.0, -20.0, -30.0, -40.0)  # 1/s, its observer pole
+TRADEOFF_SIMULATED_POLE = -6.0                  # the row also simulated (the shipped pole)
+
+
+def tradeoff_table(progress: Callable[[str], None]) -> str:
+    """The ankle loop's trade-off on scenario 1 at its [hardware]: IMU-noise torque, MIMO
+    disk margin and delay limit (linear, sim/linear.py) for each pole pair and observer pole,
+    each controller generated for real; the shipped pole's row also simulated."""
+    from codegen.generate import generate_params
+    from derive.designs import DEFAULT_DESIGN
+    from derive.params import load
+    from sim.hardware import Hardware
+    from sim.linear import analyse, noise_rms
+    from sim.simulate import Setup, simulate, summary
+    from sim.sweep import recoverable_tilt
+
+    base = load(shipped_params()[0])
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="balance-tradeoff-") as tmp:
+        for pole in TRADEOFF_POLES:
+            progress(f"report: the ankle trade-off, poles {pole:g}")
+            for s_a in TRADEOFF_OBSERVER:
+                p = base.replace(ankle_poles=(pole, pole), ankle_observer_pole=s_a)
+                folder = generate_params([p], Path(tmp) / f"{pole}{s_a}", (DEFAULT_DESIGN,))[0]
+                r = analyse(p, folder, Hardware.of(p).with_values(cart_coulomb=0.0))
+                d = r["mimo_disk_margin"]
+                shipped = (pole, pole) == tuple(base.ankle_poles) and s_a == base.ankle_observer_pole
+                row = [pole, s_a, "yes" if shipped else "",
+                       noise_rms(p, folder)["tau"],
+                       f"+-{_fmt(d['disk_gain_db'])} dB / +-{_fmt(d['disk_phase_deg'])} deg",
+                       r["delay_steps_stable_up_to"]]
+                if pole == TRADEOFF_SIMULATED_POLE:
+                    setup = Setup(params=p, generated=folder)
+                    e = summary(simulate(setup))["effort"]
+                    row += [e["tau"]["rms"] if e else "falls",
+                            e["tau"]["sign_changes_per_s"] if e else "-",
+                            recoverable_tilt(setup)["recoverable_tilt_deg"]]
+                else:
+                    row += ["", "", ""]
+                rows.append(row)
+    return _table(["ankle poles (1/s)", "observer pole (1/s)", "shipped",
+                   "tau from IMU noise, rms (N m, linear)", "MIMO disk margin",
+                   "stable up to delay_steps (friction 0)", "tau rms, simulated (N m)",
+                   "tau sign changes/s, simulated", "recoverable tilt (deg)"], rows)
+
+
 def _robustness_setups(tmp: Path) -> dict[str, tuple[Path, str]]:
     cop = tmp / "scenario1-cop1.toml"
     text = shipped_params()[0].read_text()
@@ -569,6 +616,7 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
         "targets": target_table(progress),
         "hil": hil_table(progress),
         **dict(zip(("margins", "linear-margins"), margins_table(progress), strict=True)),
+        "ankle-tradeoff": tradeoff_table(progress),
         "robustness": robustness_table(progress),
         "noise": noise_table(noise_record(long, progress)),
     }
@@ -603,6 +651,8 @@ TITLES = {
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
     "linear-margins": "The coupled loop linearised, scenario 1 (`balance margins`, sim/linear.py): "
                       "as designed (ideal hardware) and at the file's `[hardware]`",
+    "ankle-tradeoff": "The ankle loop's trade-off, scenario 1 at its `[hardware]` "
+                      "(bench/ankle_tradeoff.py prints the linear columns for any grid)",
     "robustness": "Robustness (`balance sweep --report`)",
     "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",
 }

@@ -29,24 +29,27 @@ def main() -> None:
                         help="1/s, the ankle loop's double pole")
     parser.add_argument("--observer", type=float, nargs="+", default=[-10.0, -15.0, -20.0, -30.0, -40.0],
                         help="1/s, the theta_dot observer's pole")
+    parser.add_argument("--omega-m", type=float, nargs="+", default=None,
+                        help="rad/s, the cart's reference model (default: the file's)")
     args = parser.parse_args()
     base = load(args.params)
-    print("pole  observer  tau noise rms (N m)  MIMO disk (dB, deg)  delay limit (friction 0)  "
+    omegas = args.omega_m or [base.omega_m]
+    print("omega_m  pole  observer  tau noise rms (N m)  MIMO disk (dB, deg)  delay limit (friction 0)  "
           "slowest mode, gains held (1/s)")
     with tempfile.TemporaryDirectory() as tmp:
-        for pole in args.poles:
-            for s_a in args.observer:
-                p = base.replace(ankle_poles=(pole, pole), ankle_observer_pole=s_a)
+        for omega_m, pole, s_a in ((w, q, o) for w in omegas for q in args.poles for o in args.observer):
+            if True:
+                p = base.replace(ankle_poles=(pole, pole), ankle_observer_pole=s_a, omega_m=omega_m)
                 try:
-                    folder = generate_params([p], Path(tmp) / f"{pole}_{s_a}", ("ankle-assist",))[0]
+                    folder = generate_params([p], Path(tmp) / f"{omega_m}_{pole}_{s_a}", ("ankle-assist",))[0]
                 except UserError as exc:
-                    print(f"{pole:5.1f} {s_a:8.1f}  refused: {exc}")
+                    print(f"{omega_m:7.1f} {pole:5.1f} {s_a:8.1f}  refused: {exc}")
                     continue
                 r = analyse(p, folder, Hardware.of(p).with_values(cart_coulomb=0.0))
                 noise = noise_rms(p, folder)["tau"]
                 d = r["mimo_disk_margin"]
                 disk = f"{d['disk_gain_db']:6.2f} {d['disk_phase_deg']:6.1f}"
-                print(f"{pole:5.1f} {s_a:8.1f}  {noise:19.3f}  {disk}  "
+                print(f"{omega_m:7.1f} {pole:5.1f} {s_a:8.1f}  {noise:19.3f}  {disk}  "
                       f"{r['delay_steps_stable_up_to']!s:>24}  {r['slowest_mode_gains_held_per_s']:8.3f}")
 
 

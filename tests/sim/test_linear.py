@@ -76,21 +76,34 @@ def test_closed_loop_modes_match_python_control_feedback(loops, analysis):
     assert analysis["stable"] and np.abs(rest).max() < 1.0
 
 
-def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction():
-    """Friction 0: the linear loop is stable at delay_steps = 2 and not at 3 (+0.3 1/s), and
-    30 s of the nonlinear simulation agree (a 10 s run outlasts the slow divergence)."""
-    p = load(PARAMS[0])
+@pytest.fixture(scope="module")
+def observer_40(tmp_path_factory):
+    """ankle-assist on scenario 1 as it shipped before the trade-off: observer pole -40 1/s."""
+    from codegen.generate import generate_params
+
+    p = load(PARAMS[0]).replace(ankle_observer_pole=-40.0)
+    return p, generate_params([p], tmp_path_factory.mktemp("observer-40"), ("ankle-assist",))[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("which", ["shipped", "observer -40"])
+def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction(which, observer_40):
+    """Friction 0: at the linear delay limit the simulator stands 30 s, one sample more and
+    it falls (a 10 s run outlasts the slow divergence: +0.3 1/s at -40 1/s and delay 3)."""
+    p, folder = (load(PARAMS[0]), FOLDER) if which == "shipped" else observer_40
     hw = Hardware.of(p).with_values(cart_coulomb=0.0)
-    limit = linear.analyse(p, FOLDER, hw)["delay_steps_stable_up_to"]
-    assert limit == 2
+    limit = linear.analyse(p, folder, hw)["delay_steps_stable_up_to"]
+    assert limit == (3 if which == "shipped" else 2)
     runs = Hardware(**{**hw.to_json(), "delay_steps": np.array([limit, limit + 1])})
-    result = simulate(replace(Setup(params=p, generated=FOLDER, duration=30.0), runs=2, hardware=runs,
+    result = simulate(replace(Setup(params=p, generated=folder, duration=30.0), runs=2, hardware=runs,
                               run_seeds=np.zeros(2, dtype=int)))
     assert list(result.fell) == [False, True]
 
 
-def test_the_shipped_ankle_design_reproduces_the_independent_figures(analysis):
-    """The figures an independent python-control analysis of design.json found (issue 20)."""
+def test_the_independent_figures_are_reproduced(observer_40):
+    """The figures an independent python-control analysis of design.json found for the
+    ankle-assist design as it shipped then (observer pole -40 1/s; issue 20)."""
+    analysis = linear.analyse(*observer_40)
     u_c = analysis["loops"]["u_c"]
     assert u_c["phase_margin_deg"] == pytest.approx(33.8, abs=0.1)
     assert u_c["peak_S"] == pytest.approx(2.46, abs=0.01)
@@ -113,3 +126,13 @@ def test_the_cart_designs_are_unstable_linearly_on_scenario_1():
     for name in ("paper", "corrected"):
         r = linear.analyse(p, REPO / "generated" / name / "scenario1")
         assert not r["stable"] and r["slowest_mode_per_s"] > 1.0 and "tau" not in r["loops"]
+
+
+def test_the_linear_noise_torque_is_what_the_simulator_commands():
+    """The IMU's noise through the linear loop against the nonlinear run's second half (500
+    samples: the rms is estimated to a few per cent)."""
+    from sim.simulate import effort
+
+    p = load(PARAMS[0])
+    simulated = effort(simulate(Setup(params=p, generated=FOLDER)))["tau"]["rms"]
+    assert simulated == pytest.approx(linear.noise_rms(p, FOLDER)["tau"], rel=0.08)

@@ -428,6 +428,7 @@ def _linear_table(analyses: dict[str, dict]) -> str:
 TRADEOFF_POLES = (-5.0, -6.0, -8.0)             # 1/s, the ankle loop's double pole
 TRADEOFF_OBSERVER = (-10.0, -15.0, -20.0, -30.0, -40.0)  # 1/s, its observer pole
 TRADEOFF_SIMULATED_POLE = -6.0                  # the row also simulated (the shipped pole)
+TRADEOFF_MASS_RUNS = 100                        # as the robustness table's "mass +-20%" row
 
 
 def tradeoff_table(progress: Callable[[str], None]) -> str:
@@ -440,7 +441,7 @@ def tradeoff_table(progress: Callable[[str], None]) -> str:
     from sim.hardware import Hardware
     from sim.linear import analyse, noise_rms
     from sim.simulate import Setup, simulate, summary
-    from sim.sweep import recoverable_tilt
+    from sim.sweep import recoverable_tilt, trouble
 
     base = load(shipped_params()[0])
     rows = []
@@ -459,17 +460,21 @@ def tradeoff_table(progress: Callable[[str], None]) -> str:
                        r["delay_steps_stable_up_to"]]
                 if pole == TRADEOFF_SIMULATED_POLE:
                     setup = Setup(params=p, generated=folder)
-                    e = summary(simulate(setup))["effort"]
+                    s = summary(simulate(setup))
+                    e = s["effort"]
+                    mass = simulate(trouble(setup, "mass +-20%", TRADEOFF_MASS_RUNS))
                     row += [e["tau"]["rms"] if e else "falls",
-                            e["tau"]["sign_changes_per_s"] if e else "-",
-                            recoverable_tilt(setup)["recoverable_tilt_deg"]]
+                            e["tau"]["sign_changes_per_s"] if e else "-", s["settling_time"],
+                            recoverable_tilt(setup)["recoverable_tilt_deg"],
+                            f"{np.mean(~mass.fell):.0%}"]
                 else:
-                    row += ["", "", ""]
+                    row += ["", "", "", "", ""]
                 rows.append(row)
     return _table(["ankle poles (1/s)", "observer pole (1/s)", "shipped",
                    "tau from IMU noise, rms (N m, linear)", "MIMO disk margin",
                    "stable up to delay_steps (friction 0)", "tau rms, simulated (N m)",
-                   "tau sign changes/s, simulated", "recoverable tilt (deg)"], rows)
+                   "tau sign changes/s, simulated", "settling from 2 degrees (s)",
+                   "recoverable tilt (deg)", f"mass +-20 % stands ({TRADEOFF_MASS_RUNS} runs)"], rows)
 
 
 def _robustness_setups(tmp: Path) -> dict[str, tuple[Path, str]]:
@@ -594,37 +599,60 @@ def figures(progress: Callable[[str], None], docs: Path = DOCS, out: Path | None
     return written
 
 
-def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dict[str, str]:
-    """The text files, relative to the repository -> their text."""
+def _closed_loop_tables(progress: Callable[[str], None]) -> dict[str, str]:
     loop_runs = closed_loop_runs(progress)
     loop_rows = closed_loop_rows(loop_runs)
-    tables = {
-        "hardware": hardware_table(),
-        "audit": audit_table(),
-        "design": design_table(),
-        "closed-loop": _table(CLOSED_LOOP_HEADER, loop_rows),
-        "closed-loop-scenario1": _table(CLOSED_LOOP_HEADER[1:],
-                                        [r[1:] for r in loop_rows if r[0] == "scenario1"]),
-        "effort": _table(EFFORT_HEADER, effort_rows(loop_runs)),
-        "code": code_table(progress),
-        "misra": misra_table(progress),
-        "misra-firmware": firmware_misra_table(progress),
-        "safety": safety_table(),
-        "gate": gate_text(progress),
-        "faults": fault_table(progress),
-        "refusals": refusals_table(progress),
-        "targets": target_table(progress),
-        "hil": hil_table(progress),
-        **dict(zip(("margins", "linear-margins"), margins_table(progress), strict=True)),
-        "ankle-tradeoff": tradeoff_table(progress),
-        "robustness": robustness_table(progress),
-        "noise": noise_table(noise_record(long, progress)),
-    }
+    return {"closed-loop": _table(CLOSED_LOOP_HEADER, loop_rows),
+            "closed-loop-scenario1": _table(CLOSED_LOOP_HEADER[1:],
+                                            [r[1:] for r in loop_rows if r[0] == "scenario1"]),
+            "effort": _table(EFFORT_HEADER, effort_rows(loop_runs))}
+
+
+def _derivation(progress: Callable[[str], None]) -> dict[str, str]:
     from derive.report import derivation_markdown
 
     progress("report: the derivation")
+    return {"derivation": derivation_markdown()}
+
+
+# The report's work in two groups of about equal time, one process each; a group's sections
+# run in order, so the two that share the report's scratch folder (gate, refusals) never overlap.
+GROUPS = (
+    (_closed_loop_tables, _derivation,
+     lambda pr: dict(zip(("margins", "linear-margins"), margins_table(pr), strict=True)),
+     lambda pr: {"robustness": robustness_table(pr)}, lambda pr: {"misra": misra_table(pr)},
+     lambda pr: {"misra-firmware": firmware_misra_table(pr)}),
+    (lambda pr: {"ankle-tradeoff": tradeoff_table(pr)}, lambda pr: {"gate": gate_text(pr)},
+     lambda pr: {"refusals": refusals_table(pr)}, lambda pr: {"hil": hil_table(pr)},
+     lambda pr: {"faults": fault_table(pr)}, lambda pr: {"targets": target_table(pr)},
+     lambda pr: {"code": code_table(pr)},
+     lambda pr: {"hardware": hardware_table(), "audit": audit_table(), "design": design_table(),
+                 "safety": safety_table()}),
+)
+ORDER = ("hardware", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
+         "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
+         "margins", "linear-margins", "ankle-tradeoff", "robustness", "noise")
+
+
+def _group(index: int) -> dict[str, str]:
+    from balance.progress import progress_printer
+
+    progress = progress_printer()
+    return {k: v for section in GROUPS[index] for k, v in section(progress).items()}
+
+
+def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dict[str, str]:
+    """The text files, relative to the repository -> their text. The long noise study runs
+    first, on its own; the rest in two processes (GROUPS)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    noise = noise_table(noise_record(long, progress))
+    with ProcessPoolExecutor(max_workers=len(GROUPS)) as pool:
+        parts = [future.result() for future in [pool.submit(_group, i) for i in range(len(GROUPS))]]
+    found = {k: v for part in parts for k, v in part.items()} | {"noise": noise}
+    tables = {name: found[name] for name in ORDER}
     return {str(docs / "results.md"): results_markdown(tables),
-            str(docs / "derivation.md"): derivation_markdown(),
+            str(docs / "derivation.md"): found["derivation"],
             README: readme_with(tables)}
 
 

@@ -30,7 +30,7 @@ SCHEMA: dict[str, dict[str, object]] = {
              "omega_m": 8.0, "zeta_m": 1.0, "projection": True, "gain_bounds": [60.0, 20.0, 60.0],
              "projection_epsilon": 0.1, "dead_zone": 0.0, "freeze_when_saturated": True},
     "foot": {"half_width": 0.04, "cop_margin": 0.8},
-    "ankle": {"poles": [-6.0, -6.0], "observer_pole": -20.0, "balance_pole": -0.5},
+    "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
     # The robot's hardware in the simulated loop (sim/hardware.py). The defaults are typical
     # of a small servo-driven humanoid, the same for every file; README states each reason.
     "hardware": {"delay_steps": 1, "cart_lag": 0.02, "ankle_lag": 0.02, "cart_coulomb": 0.5,
@@ -93,7 +93,7 @@ class Params:
     half_width: float = 0.04
     cop_margin: float = 0.8
     ankle_poles: tuple[float, float] = (-6.0, -6.0)
-    ankle_observer_pole: float = -20.0
+    ankle_observer_pole: float = -40.0
     ankle_balance_pole: float = -0.5
     delay_steps: int = SCHEMA["hardware"]["delay_steps"]  # type: ignore[assignment]
     cart_lag: float = SCHEMA["hardware"]["cart_lag"]  # type: ignore[assignment]

@@ -124,6 +124,11 @@ def _batch(setup: Setup, kind: dict, runs: int, rng: np.random.Generator) -> Set
     return replace(setup, **changes)
 
 
+def trouble(setup: Setup, name: str, runs: int, seed: int = 0) -> Setup:
+    """The batch of one kind of trouble (KINDS), drawn as robustness() draws its first kind."""
+    return _batch(setup, KINDS[name], runs, np.random.default_rng(seed))
+
+
 def robustness(setup: Setup, runs: int, seed: int = 0) -> dict[str, object]:
     """One batch of `runs` per kind of trouble, each from the setup's initial tilt."""
     rng = np.random.default_rng(seed)

@@ -1,7 +1,5 @@
 """The report's plumbing (the content is checked by `balance report --check` in make test)."""
 
-import pytest
-
 from balance import report
 
 from ..conftest import REPO
@@ -66,14 +64,3 @@ def test_the_noise_record_hashes_what_its_numbers_depend_on_and_nothing_else(tmp
     (repo / "sim" / "plant.py").write_text((repo / "sim" / "plant.py").read_text() + "\n")
     assert report._noise_inputs_hash(repo) != before
 
-
-@pytest.mark.slow
-def test_the_published_numbers_are_what_the_commands_print():
-    """`balance report --check` (what make test runs): README.md, docs/ and the figures match
-    what the commands print now. Run as a test so that it shares both cores with the rest."""
-    import subprocess
-    import sys
-
-    run = subprocess.run([sys.executable, "-m", "balance", "report", "--check"], cwd=REPO,
-                         capture_output=True, text=True)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]

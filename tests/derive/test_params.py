@@ -118,7 +118,7 @@ def test_slow_observer_is_a_warning(tmp_path):
 
 
 def test_slow_ankle_observer_is_a_warning(tmp_path):
-    path = _variant(tmp_path, "observer_pole = -20.0", "observer_pole = -3.0")
+    path = _variant(tmp_path, "observer_pole = -40.0", "observer_pole = -3.0")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         load(path)

@@ -77,33 +77,32 @@ def test_closed_loop_modes_match_python_control_feedback(loops, analysis):
 
 
 @pytest.fixture(scope="module")
-def observer_40(tmp_path_factory):
-    """ankle-assist on scenario 1 as it shipped before the trade-off: observer pole -40 1/s."""
+def observer_20(tmp_path_factory):
+    """ankle-assist on scenario 1 with the slower observer of the trade-off: -20 1/s."""
     from codegen.generate import generate_params
 
-    p = load(PARAMS[0]).replace(ankle_observer_pole=-40.0)
-    return p, generate_params([p], tmp_path_factory.mktemp("observer-40"), ("ankle-assist",))[0]
+    p = load(PARAMS[0]).replace(ankle_observer_pole=-20.0)
+    return p, generate_params([p], tmp_path_factory.mktemp("observer-20"), ("ankle-assist",))[0]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("which", ["shipped", "observer -40"])
-def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction(which, observer_40):
+@pytest.mark.parametrize("which, expected", [("shipped", 2), ("observer -20", 3)])
+def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction(which, expected,
+                                                                             observer_20):
     """Friction 0: at the linear delay limit the simulator stands 30 s, one sample more and
-    it falls (a 10 s run outlasts the slow divergence: +0.3 1/s at -40 1/s and delay 3)."""
-    p, folder = (load(PARAMS[0]), FOLDER) if which == "shipped" else observer_40
+    it falls (a 10 s run outlasts the slow divergence: +0.3 1/s for the shipped at delay 3)."""
+    p, folder = (load(PARAMS[0]), FOLDER) if which == "shipped" else observer_20
     hw = Hardware.of(p).with_values(cart_coulomb=0.0)
     limit = linear.analyse(p, folder, hw)["delay_steps_stable_up_to"]
-    assert limit == (3 if which == "shipped" else 2)
+    assert limit == expected
     runs = Hardware(**{**hw.to_json(), "delay_steps": np.array([limit, limit + 1])})
     result = simulate(replace(Setup(params=p, generated=folder, duration=30.0), runs=2, hardware=runs,
                               run_seeds=np.zeros(2, dtype=int)))
     assert list(result.fell) == [False, True]
 
 
-def test_the_independent_figures_are_reproduced(observer_40):
-    """The figures an independent python-control analysis of design.json found for the
-    ankle-assist design as it shipped then (observer pole -40 1/s; issue 20)."""
-    analysis = linear.analyse(*observer_40)
+def test_the_independent_figures_are_reproduced(analysis):
+    """The figures an independent python-control analysis of design.json found (issue 20)."""
     u_c = analysis["loops"]["u_c"]
     assert u_c["phase_margin_deg"] == pytest.approx(33.8, abs=0.1)
     assert u_c["peak_S"] == pytest.approx(2.46, abs=0.01)

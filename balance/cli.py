@@ -66,10 +66,13 @@ def cmd_report(args: argparse.Namespace) -> int:
         from balance.codegen_commands import checked_out_dir
 
         checked_out_dir(report.REPO / args.out, "--out", args.out)
-    files = report.build(args.long, progress_printer(), args.out)
     if args.check:
-        diff = report.check(files)
-        problems = report.check_figures(files, progress_printer(), args.out)
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="balance-report-figures-") as tmp:
+            files, drawn = report.build_with_figures(args.long, progress_printer(), args.out, Path(tmp))
+            diff = report.check(files)
+            problems = report.check_figures(files, progress_printer(), args.out, drawn)
         if diff or problems:
             sys.stdout.write(diff)
             for line in problems:
@@ -79,6 +82,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             return 1
         print("README.md, docs/ and the figures they show match what the commands print")
         return 0
+    files = report.build(args.long, progress_printer(), args.out)
     report.write(files, report.REPO)
     for rel in files:
         print(rel)

@@ -117,7 +117,8 @@ CLOSED_LOOP_HEADER = ["scenario", "design", "plant", "loop", "hardware", "10 s f
                       "steady theta (rad)", "max abs tau (N m)", "cart range (m)"]
 
 
-def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object], dict]]:
+def closed_loop_runs(progress: Callable[[str], None], paths: list[Path] | None = None
+                     ) -> list[tuple[list[object], dict]]:
     """(scenario, design, plant, loop, hardware) and the run's summary, for every case."""
     from derive.params import load
     from sim.hardware import Hardware
@@ -125,7 +126,7 @@ def closed_loop_runs(progress: Callable[[str], None]) -> list[tuple[list[object]
     from sim.simulate import Setup, simulate, summary
 
     runs = []
-    for path in shipped_params():
+    for path in shipped_params() if paths is None else paths:
         progress(f"report: closed loop, {path.stem}")
         for design, plant, loop, ideal in _closed_loop_cases():
             hw = Hardware.ideal() if ideal else None
@@ -599,8 +600,12 @@ def figures(progress: Callable[[str], None], docs: Path = DOCS, out: Path | None
     return written
 
 
-def _closed_loop_tables(progress: Callable[[str], None]) -> dict[str, str]:
-    loop_runs = closed_loop_runs(progress)
+def _closed_loop_tables(progress: Callable[[str], None], paths: list[Path]) -> dict[str, object]:
+    """The closed-loop runs of some scenarios (the groups split them; _group joins them)."""
+    return {"closed-loop-runs": closed_loop_runs(progress, paths)}
+
+
+def _loop_tables(loop_runs: list[tuple[list[object], dict]]) -> dict[str, str]:
     loop_rows = closed_loop_rows(loop_runs)
     return {"closed-loop": _table(CLOSED_LOOP_HEADER, loop_rows),
             "closed-loop-scenario1": _table(CLOSED_LOOP_HEADER[1:],
@@ -618,14 +623,15 @@ def _derivation(progress: Callable[[str], None]) -> dict[str, str]:
 # The report's work in two groups of about equal time, one process each; a group's sections
 # run in order, so the two that share the report's scratch folder (gate, refusals) never overlap.
 GROUPS = (
-    (_closed_loop_tables, _derivation,
+    (lambda pr: _closed_loop_tables(pr, shipped_params()[:2]), _derivation,
+     lambda pr: {"ankle-tradeoff": tradeoff_table(pr)},
+     lambda pr: {"robustness": robustness_table(pr)}),
+    (lambda pr: _closed_loop_tables(pr, shipped_params()[2:]),
      lambda pr: dict(zip(("margins", "linear-margins"), margins_table(pr), strict=True)),
-     lambda pr: {"robustness": robustness_table(pr)}, lambda pr: {"misra": misra_table(pr)},
-     lambda pr: {"misra-firmware": firmware_misra_table(pr)}),
-    (lambda pr: {"ankle-tradeoff": tradeoff_table(pr)}, lambda pr: {"gate": gate_text(pr)},
-     lambda pr: {"refusals": refusals_table(pr)}, lambda pr: {"hil": hil_table(pr)},
-     lambda pr: {"faults": fault_table(pr)}, lambda pr: {"targets": target_table(pr)},
-     lambda pr: {"code": code_table(pr)},
+     lambda pr: {"misra": misra_table(pr)}, lambda pr: {"misra-firmware": firmware_misra_table(pr)},
+     lambda pr: {"gate": gate_text(pr)}, lambda pr: {"refusals": refusals_table(pr)},
+     lambda pr: {"hil": hil_table(pr)}, lambda pr: {"faults": fault_table(pr)},
+     lambda pr: {"targets": target_table(pr)}, lambda pr: {"code": code_table(pr)},
      lambda pr: {"hardware": hardware_table(), "audit": audit_table(), "design": design_table(),
                  "safety": safety_table()}),
 )
@@ -634,26 +640,42 @@ ORDER = ("hardware", "audit", "design", "closed-loop", "closed-loop-scenario1", 
          "margins", "linear-margins", "ankle-tradeoff", "robustness", "noise")
 
 
-def _group(index: int) -> dict[str, str]:
+def _group(index: int) -> dict[str, object]:
     from balance.progress import progress_printer
 
     progress = progress_printer()
     return {k: v for section in GROUPS[index] for k, v in section(progress).items()}
 
 
+def _figures_job(docs: Path, out: Path) -> list[Path]:
+    from balance.progress import progress_printer
+
+    return figures(progress_printer(), docs, out)
+
+
 def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dict[str, str]:
-    """The text files, relative to the repository -> their text. The long noise study runs
-    first, on its own; the rest in two processes (GROUPS)."""
+    """The text files, relative to the repository -> their text."""
+    return build_with_figures(long, progress, docs)[0]
+
+
+def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path = DOCS,
+                       figures_into: Path | None = None) -> tuple[dict[str, str], dict[str, Path]]:
+    """build(), and with `figures_into` the figures drawn there too (what --check compares).
+    The long noise study runs first, on its own; the rest in two processes (GROUPS), the
+    figures as a third job for whichever finishes first."""
     from concurrent.futures import ProcessPoolExecutor
 
     noise = noise_table(noise_record(long, progress))
     with ProcessPoolExecutor(max_workers=len(GROUPS)) as pool:
-        parts = [future.result() for future in [pool.submit(_group, i) for i in range(len(GROUPS))]]
-    found = {k: v for part in parts for k, v in part.items()} | {"noise": noise}
+        jobs = [pool.submit(_group, i) for i in range(len(GROUPS))]
+        drawing = pool.submit(_figures_job, docs, figures_into) if figures_into else None
+        parts = [job.result() for job in jobs]
+        drawn = {path.name: path for path in drawing.result()} if drawing else {}
+    runs = [run for part in parts for run in part.pop("closed-loop-runs", [])]
+    found = {k: v for part in parts for k, v in part.items()} | {"noise": noise} | _loop_tables(runs)
     tables = {name: found[name] for name in ORDER}
-    return {str(docs / "results.md"): results_markdown(tables),
-            str(docs / "derivation.md"): found["derivation"],
-            README: readme_with(tables)}
+    return ({str(docs / "results.md"): results_markdown(tables),
+             str(docs / "derivation.md"): found["derivation"], README: readme_with(tables)}, drawn)
 
 
 TITLES = {
@@ -719,17 +741,18 @@ def write(files: dict[str, str], root: Path) -> None:
 IMAGE_LINK = re.compile(r"!\[[^\]]*\]\(([^)\s]+\.(?:png|gif|svg))\)")
 
 
-def check_figures(files: dict[str, str], progress: Callable[[str], None], docs: Path = DOCS) -> list[str]:
+def check_figures(files: dict[str, str], progress: Callable[[str], None], docs: Path = DOCS,
+                  drawn: dict[str, Path] | None = None) -> list[str]:
     """Every image README.md and docs/ link: it exists, and its bytes are what the report
-    writes now (rendered into a temporary folder; matplotlib's output is byte-stable for one
-    version). One line per image that is missing or differs."""
+    writes now (rendered into a temporary folder, or `drawn` already; matplotlib's output is
+    byte-stable for one version). One line per image that is missing or differs."""
     linked = set()
     for rel, text in files.items():
         base = (REPO / rel).parent
         linked |= {(base / link).resolve() for link in IMAGE_LINK.findall(text)}
     problems = []
     with tempfile.TemporaryDirectory(prefix="balance-report-figures-") as tmp:
-        fresh = {path.name: path for path in figures(progress, docs, Path(tmp))}
+        fresh = drawn or {path.name: path for path in figures(progress, docs, Path(tmp))}
         for path in sorted(linked):
             shown = path.relative_to(REPO) if path.is_relative_to(REPO) else path
             if not path.exists():

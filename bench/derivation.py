@@ -32,9 +32,10 @@ def main() -> None:
     if args.fresh:
         from codegen import programs as program
 
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         sources = program.sources()
-        print(f"program.sources(): {time.perf_counter() - start:.2f} s")
+        print(f"program.sources(): {time.perf_counter() - start:.2f} s wall, "
+              f"{time.process_time() - cpu:.2f} s CPU")
     else:
         folder = REPO / "generated" / "program"
         sources = {p.name: p.read_text() for p in sorted(folder.glob("*.py"))}

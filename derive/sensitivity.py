@@ -20,20 +20,29 @@ from derive.groups import HeldLoop
 GRID = 4000
 
 
+def compensator(v: HeldLoop, lam: float) -> tuple[float, float, float, float]:
+    """(A, B, C, D) of the loop's compensator, theta_m -> command (v or tau), state eta,
+    unsaturated: Eq. 16 with X1 = theta_m - lam*v solved for v = D*theta_m + C*eta, then
+    the observer of Eq. 13-15 on that X1 and v."""
+    k1, k2, Ke = v.k1_d, v.k2_d, v.K_e_d
+    loop = 1.0 - lam * (k1 + k2 * Ke)
+    D, C = -(k1 + k2 * Ke) / loop, -k2 / loop
+    X1_theta, X1_eta = 1.0 - lam * D, -lam * C          # X1 = X1_theta*theta_m + X1_eta*eta
+    A = v.obs_x2 * (1.0 + Ke * X1_eta) + v.obs_x1 * X1_eta + v.obs_v * C
+    B = (v.obs_x2 * Ke + v.obs_x1) * X1_theta + v.obs_v * D
+    return A, B, C, D
+
+
 def _loop_matrices(v: HeldLoop, lam: float) -> tuple[np.ndarray, ...]:
     """(A, B, C, D) of d -> theta_m; state [X1, X2, eta]; `v` is a loop's group of the design
     program (tilt_loop or ankle_loop)."""
     Phi = np.array([[v.Phi_aa, v.Phi_ab], [v.Phi_ba, v.Phi_bb]])
     Gam = np.array([v.Gamma_a, v.Gamma_b])
-    k1, k2, Ke = v.k1_d, v.k2_d, v.K_e_d
-    loop = 1.0 - lam * (k1 + k2 * Ke)
-    a_theta, a_eta = -(k1 + k2 * Ke) / loop, -k2 / loop   # v = a_theta*theta_m + a_eta*eta
-    # theta_m = (X1 + lam*a_eta*eta + d) / (1 - lam*a_theta), as rows over [X1, X2, eta, d]
-    theta_m = np.array([1.0, 0.0, lam * a_eta, 1.0]) / (1.0 - lam * a_theta)
-    u = a_theta * theta_m + np.array([0.0, 0.0, a_eta, 0.0])
-    X1_m = theta_m - lam * u
-    eta_next = (v.obs_x2 * (np.array([0.0, 0.0, 1.0, 0.0]) + Ke * X1_m)
-                + v.obs_x1 * X1_m + v.obs_v * u)
+    A_c, B_c, C_c, D_c = compensator(v, lam)
+    # theta_m = X1 + lam*u + d with u = C_c*eta + D_c*theta_m, as rows over [X1, X2, eta, d]
+    theta_m = np.array([1.0, 0.0, lam * C_c, 1.0]) / (1.0 - lam * D_c)
+    u = D_c * theta_m + np.array([0.0, 0.0, C_c, 0.0])
+    eta_next = B_c * theta_m + np.array([0.0, 0.0, A_c, 0.0])
     plant_next = np.column_stack([Phi, np.zeros((2, 2))]) + np.outer(Gam, u)
     M = np.vstack([plant_next, eta_next])
     return M[:, :3], M[:, 3:], theta_m[None, :3], theta_m[None, 3:]

@@ -13,6 +13,7 @@ import numpy as np
 
 from derive.design import Design
 from derive.errors import ToolchainMissing
+from derive.sensitivity import compensator
 
 STATE = ["theta", "theta_dot", "y", "y_dot"]
 
@@ -34,19 +35,10 @@ def plant(d: Design):  # noqa: ANN201
 
 
 def controller_matrices(d: Design) -> tuple[np.ndarray, ...]:
-    """(A, B, C, D) of the held loop's compensator, theta -> command, state eta.
-
-    Eq. 16 with X1 = theta - lam*v solved for v: v = a_theta*theta + a_eta*eta; the
-    observer (Eq. 13-15) then sees X1 and v."""
-    loop = d.held_loop
-    lam = 0.0 if d.ankle else d.first.lam
-    k1, k2, Ke = loop.k1_d, loop.k2_d, loop.K_e_d
-    denominator = 1.0 - lam * (k1 + k2 * Ke)
-    a_theta, a_eta = -(k1 + k2 * Ke) / denominator, -k2 / denominator
-    X1_theta, X1_eta = 1.0 - lam * a_theta, -lam * a_eta   # X1 = X1_theta*theta + X1_eta*eta
-    A = loop.obs_x2 * (1.0 + Ke * X1_eta) + loop.obs_x1 * X1_eta + loop.obs_v * a_eta
-    B = (loop.obs_x2 * Ke + loop.obs_x1) * X1_theta + loop.obs_v * a_theta
-    return (np.array([[A]]), np.array([[B]]), np.array([[a_eta]]), np.array([[a_theta]]))
+    """(A, B, C, D) of the held loop's compensator, theta -> command, state eta
+    (derive/sensitivity.py compensator)."""
+    A, B, C, D = compensator(d.held_loop, 0.0 if d.ankle else d.first.lam)
+    return np.array([[A]]), np.array([[B]]), np.array([[C]]), np.array([[D]])
 
 
 def controller(d: Design):  # noqa: ANN201

@@ -478,6 +478,21 @@ def tradeoff_table(progress: Callable[[str], None]) -> str:
                    "recoverable tilt (deg)", f"mass +-20 % stands ({TRADEOFF_MASS_RUNS} runs)"], rows)
 
 
+def push_table(progress: Callable[[str], None]) -> str:
+    """sim/sweep.py push_recovery per design, scenario 1 at its [hardware]."""
+    from derive.params import load
+    from sim.simulate import Setup
+    from sim.sweep import push_recovery
+
+    rows = []
+    for design in DESIGNS:
+        progress(f"report: push recovery, {design}")
+        r = push_recovery(Setup(params=load(shipped_params()[0]), generated=_folder(design, "scenario1")))
+        rows.append([design, *(("falls unpushed" if r[k] is None else r[k])
+                               for k in ("toward_cart_Ns", "away_from_cart_Ns"))])
+    return _table(["design", "toward the cart's side (N s)", "away from it (N s)"], rows)
+
+
 def _robustness_setups(tmp: Path) -> dict[str, tuple[Path, str]]:
     cop = tmp / "scenario1-cop1.toml"
     text = shipped_params()[0].read_text()
@@ -625,7 +640,7 @@ def _derivation(progress: Callable[[str], None]) -> dict[str, str]:
 GROUPS = (
     (lambda pr: _closed_loop_tables(pr, shipped_params()[:2]), _derivation,
      lambda pr: {"ankle-tradeoff": tradeoff_table(pr)},
-     lambda pr: {"robustness": robustness_table(pr)}),
+     lambda pr: {"robustness": robustness_table(pr)}, lambda pr: {"pushes": push_table(pr)}),
     (lambda pr: _closed_loop_tables(pr, shipped_params()[2:]),
      lambda pr: dict(zip(("margins", "linear-margins"), margins_table(pr), strict=True)),
      lambda pr: {"misra": misra_table(pr)}, lambda pr: {"misra-firmware": firmware_misra_table(pr)},
@@ -637,7 +652,7 @@ GROUPS = (
 )
 ORDER = ("hardware", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
-         "margins", "linear-margins", "ankle-tradeoff", "robustness", "noise")
+         "margins", "linear-margins", "ankle-tradeoff", "pushes", "robustness", "noise")
 
 
 def _group(index: int) -> dict[str, object]:
@@ -703,6 +718,9 @@ TITLES = {
                       "as designed (ideal hardware) and at the file's `[hardware]`",
     "ankle-tradeoff": "The ankle loop's trade-off, scenario 1 at its `[hardware]` "
                       "(bench/ankle_tradeoff.py prints the linear columns for any grid)",
+    "pushes": "The largest sideways push recovered from upright, scenario 1 at its `[hardware]`: "
+              "an impulse at the body's height, 0.1 s long, 1 s into the run (sim/sweep.py "
+              "push_recovery)",
     "robustness": "Robustness (`balance sweep --report`)",
     "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",
 }

@@ -159,3 +159,41 @@ def recoverable_tilt(setup: Setup, runs: int = 60, largest_deg: float = 10.0) ->
             "first_falling_tilt_deg": float(grid[first_fall]) if first_fall < runs else None,
             "grid_deg": [float(grid[0]), float(grid[-1])], "runs": runs,
             "duration": setup.duration, "plant": setup.plant, "loop": setup.loop}
+
+
+PUSH_TEST = {"start": 1.0, "duration": 0.1}  # s: a push 1 s into a run from upright, 0.1 s long
+PUSH_GRID_NS = (20.0, 40)  # the coarse grid: up to 20 N s in 40 steps, then 20 finer steps
+
+
+def push_recovery(setup: Setup) -> dict[str, object]:
+    """The largest sideways push at the body's height (a torque F*L about the ankle) that the
+    robot recovers from, as an impulse F * duration in N s, from upright, toward the cart's side
+    and away from it: a coarse grid, then a fine one between the last impulse that stood and
+    the first that fell, each in one batch; every smaller impulse of a grid must stand too."""
+    largest, steps = PUSH_GRID_NS
+    out: dict[str, object] = {"push_duration_s": PUSH_TEST["duration"], "start_s": PUSH_TEST["start"],
+                              "search_bound_Ns": largest}
+    for name, sign in (("toward_cart_Ns", 1.0), ("away_from_cart_Ns", -1.0)):
+        coarse = np.linspace(0.0, largest, steps + 1)          # 0 N s first: does it stand at all?
+        stood = _pushed(setup, sign * coarse)
+        if not stood[0]:
+            out[name] = None
+            continue
+        first_fall = int(np.argmin(stood)) if not stood.all() else len(coarse)
+        if first_fall == len(coarse):
+            out[name] = largest
+            continue
+        fine = np.linspace(coarse[first_fall - 1], coarse[first_fall], 22)[1:-1]
+        stood = _pushed(setup, sign * fine)
+        last = int(np.argmin(stood)) - 1 if not stood.all() else len(fine) - 1
+        out[name] = float(fine[last]) if last >= 0 else float(coarse[first_fall - 1])
+    return out
+
+
+def _pushed(setup: Setup, impulses: np.ndarray) -> np.ndarray:
+    n = len(impulses)
+    pushes = np.column_stack([np.full(n, PUSH_TEST["start"]), np.full(n, PUSH_TEST["duration"]),
+                              impulses / PUSH_TEST["duration"]])
+    result = simulate(replace(setup, runs=n, theta0=np.zeros(n), pushes=pushes, robot={},
+                              run_seeds=np.zeros(n, dtype=int)))
+    return ~result.fell

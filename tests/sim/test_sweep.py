@@ -82,3 +82,14 @@ def test_robustness_floor_of_the_ankle_design():
     report = robustness(_setup(), runs=8, seed=3)
     rates = {name: entry["success_rate"] for name, entry in report["kinds"].items()}
     assert all(rate == 1.0 for rate in rates.values()), rates
+
+
+def test_push_recovery_brackets_the_impulse_that_fells_the_robot():
+    """The impulse push_recovery reports stands; a little more, in the same direction, falls."""
+    from sim.sweep import _pushed, push_recovery
+
+    setup = Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "ankle-assist" / "scenario1")
+    r = push_recovery(setup)
+    for key, sign in (("toward_cart_Ns", 1.0), ("away_from_cart_Ns", -1.0)):
+        assert 0.0 < r[key] < r["search_bound_Ns"]
+        assert list(_pushed(setup, sign * np.array([r[key], r[key] + 0.05]))) == [True, False]

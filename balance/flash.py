@@ -100,10 +100,9 @@ class Gate:
                               f"{recoverable:.3g}), the file's [hardware]")
 
     def margins(self) -> None:
-        from sim.margins import gate_required, gate_shortfalls, linear, margins
+        from sim.margins import gate_required, gate_shortfalls, margins
 
         result = margins(self.setup())
-        result["linear"] = linear(self.setup())
         short = gate_shortfalls(result)
         if short:
             self.refuse("margins", "short of the gate's factors (sim/margins.py GATE): "

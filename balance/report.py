@@ -379,14 +379,15 @@ def margins_table(progress: Callable[[str], None]) -> tuple[str, str]:
     """The simulated margins, and the linear analysis beside them (`balance margins`)."""
     from derive.params import load
     from sim.hardware import KEYS
-    from sim.margins import linear, margins
+    from sim.margins import margins
     from sim.simulate import Setup
 
     results, analyses = {}, {}
     for design in DESIGNS:
         progress(f"report: margins, {design}")
         setup = Setup(params=load(shipped_params()[0]), generated=_folder(design, "scenario1"))
-        results[design], analyses[design] = margins(setup), linear(setup)
+        results[design] = margins(setup)
+        analyses[design] = results[design]["linear"]
     first = next(iter(results.values()))
     rows = []
     for key in KEYS:

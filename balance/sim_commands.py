@@ -228,12 +228,12 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
 
 def cmd_margins(args: argparse.Namespace) -> int:
     from derive.params import load
-    from sim.margins import linear, margins
+    from sim.margins import margins
     from sim.simulate import Setup
 
     setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design))
     result = {"params": str(args.params), "design": args.design,
-              **margins(setup, progress=progress_printer()), "linear": linear(setup)}
+              **margins(setup, progress=progress_printer())}
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

@@ -67,7 +67,8 @@ def margins(setup: Setup, progress=None) -> dict[str, object]:  # noqa: ANN001
                               "theta0_deg": setup.theta0_deg, "duration": setup.duration,
                               "plant": setup.plant, "loop": setup.loop, "defaults": defaults,
                               "search_bounds": {k: SEARCH[k][0] for k in KEYS},
-                              "worse_when": {k: SEARCH[k][1] for k in KEYS}}
+                              "worse_when": {k: SEARCH[k][1] for k in KEYS},
+                              "linear": linear(setup)}
     if not stands[0]:
         return out | {"margins": dict.fromkeys(KEYS), "at_search_bound": [],
                       "note": "falls at the defaults: no margin to search"}
@@ -146,8 +147,8 @@ def gate_shortfalls(result: dict[str, object]) -> list[str]:
     if not result["stands_at_defaults"]:
         return ["falls at the file's [hardware] values"]
     short = []
-    at_hardware = result.get("linear", {}).get("at_hardware")
-    if at_hardware is not None and not at_hardware["stable"]:
+    at_hardware = result["linear"]["at_hardware"]
+    if not at_hardware["stable"]:
         short.append(f"the linearised loop is unstable at the file's [hardware] (slowest mode "
                      f"{at_hardware['slowest_mode_per_s']:+.3g} 1/s)")
     for key, margin in result["margins"].items():

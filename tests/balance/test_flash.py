@@ -81,7 +81,8 @@ def test_the_margin_gate_fails_a_key_short_of_its_factor():
     defaults = {k: 1.0 for k in GATE}
     worse = {k: ("smaller" if k == "ankle_rate_max" else "larger") for k in GATE}
     margins = {k: 10.0 for k in GATE} | {"ankle_rate_max": 0.1}
-    result = {"stands_at_defaults": True, "defaults": defaults, "worse_when": worse, "margins": margins}
+    result = {"stands_at_defaults": True, "defaults": defaults, "worse_when": worse, "margins": margins,
+              "linear": {"at_hardware": {"stable": True, "slowest_mode_per_s": -0.9}}}
     assert gate_shortfalls(result) == []
     assert gate_required("delay_steps", 1.0) == 3.0 and gate_required("ankle_rate_max", 50.0) == 25.0
     short = gate_shortfalls(result | {"margins": margins | {"cart_lag": 1.5, "ankle_rate_max": 0.9}})

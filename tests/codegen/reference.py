@@ -24,7 +24,7 @@ class ReferenceController:
     def reset(self) -> None:
         d = self.d
         self.eta = 0.0
-        self.started = False
+        self.started = 0.0  # as derive/contract.py RESTART_ON_FAULT resets it
         self.xi = 0.0
         self.x_m = np.array([d.first.y_eq, 0.0])
         self.k = np.array([d.mrac.K_x[0], d.mrac.K_x[1], d.mrac.K_r])
@@ -74,7 +74,7 @@ class ReferenceController:
             self.reset()
         else:
             for name, value in RESTART_ON_FAULT.items():
-                setattr(self, name, bool(value) if name == "started" else value)
+                setattr(self, name, value)
         safe = safe_outputs(self.d.first.y_eq)
         return safe["u_c"], safe["y_ref"], safe["v"], flags | BIT[status], safe["tau"]
 
@@ -95,7 +95,7 @@ class ReferenceController:
     def _valid_step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
         d, p = self.d, self.p
         y_ref, v, tau, status = (self._ankle if d.ankle else self._backstepping)(theta)
-        self.started = True
+        self.started = 1.0
         X = np.array([y, y_dot])
         regressor = np.array([y, y_dot, y_ref])
         u_raw = self.k @ regressor

@@ -2,8 +2,10 @@
 
 Three images, each source compiled to its own object file and linked with the target's
 linker script:
-- flight: start-up, main.c's SysTick loop, the supervisor (arming, fall cut-off, sensor
-  faults), balance.o and the user's board file (the HAL);
+- flight: start-up, the vector table (the part's, with its device interrupts, where the
+  target has a board support package; else the core's), main.c's SysTick loop, the
+  supervisor (arming, fall cut-off, sensor faults), balance.o, the link's framing and
+  payloads, the wCK servo protocol, the build ID note and the board file (the HAL);
 - hil: the same objects and script with the simulation board file hal_sim.c instead;
 - pil: start-up, balance.o and pil_main.c (semihosting file I/O, no HAL).
 Outputs ELF, .bin and .hex into the build folder.
@@ -11,6 +13,7 @@ Outputs ELF, .bin and .hex into the build folder.
 
 from __future__ import annotations
 
+import hashlib
 import re
 import shutil
 import string
@@ -31,15 +34,17 @@ class Target:
     ram: tuple[int, int]
     systick_hz: int          # the emulated part's SysTick clock (the HIL board file's tick)
     usual_clock_hz: int      # a usual core clock of such a part (the README's target table)
-    part: str
+    part: str                # the real part the image is for (and QEMU's machine runs)
     openocd: str             # openocd's target script for such a part (balance flash)
+    board: str | None = None  # firmware_src/boards/<board>/: the part's board support
 
 
 _K = 1024
 TARGETS = {
     "cortex-m4f": Target(("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"),
                          "netduinoplus2", (0x08000000, 1024 * _K), (0x20000000, 128 * _K),
-                         168_000_000, 168_000_000, "STM32F405 (netduinoplus2)", "target/stm32f4x.cfg"),
+                         168_000_000, 168_000_000, "STM32F405 (netduinoplus2)", "target/stm32f4x.cfg",
+                         "stm32f405"),
     "cortex-m7": Target(("-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-sp-d16", "-mfloat-abi=hard"),
                         "mps2-an500", (0x00000000, 4096 * _K), (0x20000000, 4096 * _K),
                         25_000_000, 216_000_000, "Cortex-M7 (MPS2 AN500; an STM32F7 runs 216 MHz)",
@@ -68,6 +73,7 @@ class Image:
     bss: int
     objects: dict[str, Path]  # source name -> its object file (balance.c -> balance.o)
     target: str
+    build_id: bytes
 
     @property
     def controller(self) -> Path:
@@ -93,21 +99,40 @@ def size(elf: Path) -> tuple[int, int, int]:
 
 
 FIRMWARE_SRC = Path(__file__).parent / "firmware_src"  # start-up, linker script, HAL, main loops
-BOARD_START = FIRMWARE_SRC / "hal_board.c"            # the starting point of a user's board file
+BOARD_GENERIC = FIRMWARE_SRC / "hal_board.c"          # a board file's starting point, any part
 BOARD_SIM = FIRMWARE_SRC / "hal_sim.c"                # the HIL board file: the robot on the host
+LOOP_SOURCES = ("startup.c", "main.c", "supervisor.c")
+SUPPORT_SOURCES = ("link.c", "wck.c", "build_id.c")   # the link, the servo protocol, the ID
+
+
+def board_dir(target_name: str) -> Path | None:
+    """firmware_src/boards/<part>/ of a target with a board support package."""
+    name = target(target_name).board
+    return FIRMWARE_SRC / "boards" / name if name else None
+
+
+def board_start(target_name: str) -> Path:
+    """Where a board file for the target starts from: its part's board support, if any."""
+    part = board_dir(target_name)
+    return part / "hal_board.c" if part else BOARD_GENERIC
+
+
+BOARD_START = FIRMWARE_SRC / "boards" / "stm32f405" / "hal_board.c"  # the default target's
 
 
 FILL_IN = "FILL IN"  # the starting point marks every part a board file must write
 
 
-def init_board(path: Path) -> Path:
-    """The starting point of a board file, written to `path` (never over an existing file)."""
+def init_board(path: Path, target_name: str = DEFAULT_TARGET) -> Path:
+    """The starting point of a board file for the target, written to `path` (never over an
+    existing file)."""
+    start = board_start(target_name)
     if path.exists():
         raise UserError(f"--init-board {path}: exists; the board file is yours and is never "
                         "written over")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(BOARD_START, path)
+        shutil.copyfile(start, path)
     except OSError as exc:
         raise UserError(f"--init-board {path}: cannot write ({exc.strerror})") from None
     return path
@@ -119,7 +144,7 @@ def board_status(path: Path) -> str:
     if not path.is_file():
         return "missing"
     text = path.read_bytes()
-    if text == BOARD_START.read_bytes():
+    if text in (BOARD_START.read_bytes(), BOARD_GENERIC.read_bytes()):
         return "the unedited starting point"
     left = text.decode(errors="replace").count(FILL_IN)
     return f"not filled in ({left} {FILL_IN} parts left)" if left else "filled in"
@@ -141,21 +166,56 @@ def linker_script(t: Target, out: Path) -> Path:
     return path
 
 
-def _sources(generated: Path, image: str, board: Path) -> list[Path]:
-    c = generated / "c" / "balance.c"
-    loop = [FIRMWARE_SRC / "startup.c", FIRMWARE_SRC / "main.c", FIRMWARE_SRC / "supervisor.c", c]
+def vectors(target_name: str) -> Path:
+    part = board_dir(target_name)
+    return part / "vectors.c" if part else FIRMWARE_SRC / "vectors_core.c"
+
+
+def _sources(generated: Path, image: str, board: Path, target_name: str) -> list[Path]:
+    c = generated / "c"
+    start = [FIRMWARE_SRC / "startup.c", vectors(target_name)]
+    loop = [*start, *(FIRMWARE_SRC / name for name in LOOP_SOURCES[1:]), c / "balance.c",
+            c / "balance_link.c", *(FIRMWARE_SRC / name for name in SUPPORT_SOURCES)]
     return {"flight": [*loop, board],
             "hil": [*loop, BOARD_SIM],
-            "pil": [FIRMWARE_SRC / "startup.c", c, FIRMWARE_SRC / "pil_main.c"]}[image]
+            "pil": [*start, c / "balance.c", FIRMWARE_SRC / "pil_main.c"]}[image]
+
+
+def firmware_sources() -> list[Path]:
+    """Every file of firmware_src/ (start-up, loops, HALs, board support, linker script)."""
+    return sorted(p for p in FIRMWARE_SRC.rglob("*") if p.is_file() and p.suffix in (".c", ".h", ".in"))
+
+
+def build_id(generated: Path, board: Path, target_name: str) -> bytes:
+    """BUILD_ID_BYTES of sha256 over what makes the image: the derivation program
+    (generated/program/), the parameter file's hash and the producer hash (the templates and
+    the printer) that design.json records, the generated C, the firmware sources, the board
+    file and the target. No time, no path: two builds of one tree have one ID."""
+    from derive.contract import BUILD_ID_BYTES
+
+    digest = hashlib.sha256(target_name.encode())
+    program = generated.parent.parent / "program"
+    inputs = [*sorted(program.glob("*.py")), generated / "design.json",
+              *sorted((generated / "c").glob("*")), *firmware_sources(), board]
+    for path in inputs:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.digest()[:BUILD_ID_BYTES]
 
 
 def build(generated: Path, out: Path, image: str = "flight", target_name: str = DEFAULT_TARGET,
-          board: Path = BOARD_START) -> Image:
-    """One image (IMAGES) of the controller in `generated` for a target, into `out`."""
+          board: Path | None = None) -> Image:
+    """One image (IMAGES) of the controller in `generated` for a target, into `out`; the
+    flight image's board file is the part's board support unless `board` names another."""
     t = target(target_name)
+    board = board or board_start(target_name)
     out.mkdir(parents=True, exist_ok=True)
     name = {"flight": "balance", "hil": "hil", "pil": "pil"}[image]
-    defines = [f"-DBALANCE_CORE_CLOCK_HZ={t.systick_hz}u"]
+    ident = build_id(generated, BOARD_SIM if image == "hil" else board, target_name)
+    defines = [f"-DBALANCE_CORE_CLOCK_HZ={t.systick_hz}u",
+               "-DBALANCE_BUILD_ID_INIT=" + ",".join(f"0x{b:02x}u" for b in ident)]
+    includes = ["-I", str(generated / "c"), "-I", str(FIRMWARE_SRC)]
+    if board_dir(target_name):
+        includes += ["-I", str(board_dir(target_name))]
     if image == "pil":
         defines.append("-DBALANCE_SEMIHOSTING")
         link = ["--specs=rdimon.specs", "-Wl,--start-group", "-lc", "-lrdimon", "-lm",
@@ -163,10 +223,10 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     else:
         link = ["--specs=nano.specs", "-lm"]
     objects: dict[str, Path] = {}
-    for source in _sources(generated, image, board):
+    for source in _sources(generated, image, board, target_name):
         obj = out / f"{source.stem}.o"
-        _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, "-I", str(generated / "c"), "-I",
-              str(FIRMWARE_SRC), "-c", str(source), "-o", str(obj)])
+        _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source), "-o",
+              str(obj)])
         objects[source.name] = obj
     elf = out / f"{name}.elf"
     _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T", str(linker_script(t, out)),
@@ -176,7 +236,7 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     _run([tool("objcopy"), "-O", "ihex", str(elf), str(out / f"{name}.hex")])
     text, data, bss = size(elf)
     return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, objects,
-                 target_name)
+                 target_name, ident)
 
 
 def symbols(elf: Path) -> dict[str, tuple[int, int]]:

@@ -29,6 +29,13 @@ from codegen.programs import design
 from codegen.provenance import PROGRAM_DIR, TEMPLATES, check_owner, producer_hash, record
 from derive.contract import (
     BLOCK_OUTPUTS,
+    BOARD_STATUS,
+    BUILD_ID_BYTES,
+    LINK_BAUD,
+    LINK_FRAME_OVERHEAD,
+    LINK_FRAMES,
+    LINK_REQUEST,
+    LINK_WAIT_TICKS,
     FAULT,
     FLAGS,
     INPUTS,
@@ -38,6 +45,8 @@ from derive.contract import (
     VALUE_OUTPUTS,
     input_limits,
     io_json,
+    link_schema,
+    link_type_size,
     safe_outputs,
 )
 from derive.controller import Block, blocks, initial_state, state_names
@@ -48,7 +57,9 @@ from derive.params import Params, load
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_STATUS, safety_constants
 
 FILES = {"c/balance.h": "balance.h.jinja", "c/balance.c": "balance.c.jinja",
+         "c/balance_link.h": "balance_link.h.jinja", "c/balance_link.c": "balance_link.c.jinja",
          "python/balance_controller.py": "balance_controller.py.jinja"}
+C_SOURCES = ("balance.c", "balance_link.c")
 
 
 @dataclass(frozen=True)
@@ -159,8 +170,32 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
         "Ts": _literal(p.Ts), "y_eq": _literal(d.first.y_eq), "y_min": _literal(p.y_min),
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
-        "control_hz": round(1.0 / p.Ts), **safety_context(p),
+        "control_hz": round(1.0 / p.Ts), **safety_context(p), "link": link_context(),
     }
+
+
+_C_TYPES = {"f32": "float", "u32": "uint32_t", "u16": "uint16_t", "u8": "uint8_t"}
+
+
+def link_context() -> dict[str, object]:
+    """derive/contract.py's link table as balance_link.{h,c} print it: offsets and C types."""
+    frames = []
+    for name, code, sender, what, fields in LINK_FRAMES:
+        offset, rows = 0, []
+        for field, kind in fields:
+            size = link_type_size(kind)
+            base = "u8" if kind.startswith("u8[") else kind
+            rows.append({"name": field, "kind": base, "ctype": _C_TYPES[base], "offset": offset,
+                         "size": size, "array": f"[{size}]" if base != kind else ""})
+            offset += size
+        frames.append({"name": name, "code": code, "sender": sender, "what": what, "fields": rows,
+                       "receiver": "host" if sender == "board" else "board", "size": offset})
+    largest = max(f["size"] for f in frames) + LINK_FRAME_OVERHEAD
+    return {"schema": link_schema(), "baud": LINK_BAUD, "wait_ticks": LINK_WAIT_TICKS,
+            "overhead": LINK_FRAME_OVERHEAD, "max_payload": largest - LINK_FRAME_OVERHEAD,
+            "max_encoded": largest + largest // 254 + 2, "build_id_bytes": BUILD_ID_BYTES,
+            "requests": list(LINK_REQUEST.items()), "board_status": list(BOARD_STATUS),
+            "frames": frames}
 
 
 @dataclass(frozen=True)
@@ -262,15 +297,16 @@ def compile_check(*c_dirs: Path) -> None:
     """The generation stage that proves the C compiles strictly (float and double builds),
     every folder's two builds at once."""
     gcc = host_compiler()
-    runs = [(c_dir, subprocess.Popen([gcc, *STRICT_CFLAGS, *extra, "-fsyntax-only",
-                                      str(c_dir / "balance.c")],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
-            for c_dir in c_dirs for extra in ([], ["-DBALANCE_DOUBLE"])]
+    runs = [(c_dir / source, subprocess.Popen([gcc, *STRICT_CFLAGS, *extra, "-fsyntax-only",
+                                               str(c_dir / source)],
+                                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                              text=True))
+            for c_dir in c_dirs for source in C_SOURCES for extra in ([], ["-DBALANCE_DOUBLE"])]
     failed = None
-    for c_dir, run in runs:
+    for source, run in runs:
         _, stderr = run.communicate()
         if run.returncode != 0 and failed is None:
-            failed = f"{c_dir / 'balance.c'}: does not compile: {(stderr.strip().splitlines() or ['?'])[0]}"
+            failed = f"{source}: does not compile: {(stderr.strip().splitlines() or ['?'])[0]}"
     if failed:
         raise CompileError(failed)
 

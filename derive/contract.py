@@ -85,3 +85,53 @@ def io_json() -> dict[str, object]:
             "outputs": [{"name": n, "type": k, "unit": u, "what": w} for n, k, u, w in OUTPUTS],
             "status": [{"name": f"BALANCE_STATUS_{n}", "value": v, "what": w}
                        for n, v, _, w in STATUS]}
+
+
+# The serial link between the board and a host (telemetry, HIL, the handshake): frames of
+# [kind u8][seq u16][payload][crc u16], little-endian, CRC-16/CCITT-FALSE over everything
+# before it, COBS-encoded and ended by a 0x00 byte. balance_link.{h,c} and sim/link.py are
+# generated from / built on this table; LINK_SCHEMA hashes it, and the handshake carries it.
+# Field types: f32, u32, u16, u8, or u8[N].
+LINK_BAUD = 921_600        # USART1: 1 Mbit/s class, so a telemetry frame fits a 1 ms slot
+LINK_WAIT_TICKS = 10       # HIL: ticks the board waits for a sensor frame before it is lost
+BUILD_ID_BYTES = 16
+LINK_FRAMES = (
+    ("hello", 0x01, "board", "who the board is: sent at start-up and when asked",
+     (("schema", "u32"), ("build_id", f"u8[{BUILD_ID_BYTES}]"), ("core_clock_hz", "u32"),
+      ("control_hz", "u32"), ("board_status", "u32"))),
+    ("request", 0x02, "host", "ask for the hello (what = 1) or take the sensors from the link "
+     "(what = 2: HIL; only while disarmed, until reset)",
+     (("what", "u8"),)),
+    ("sensors", 0x03, "host", "HIL: this tick's sensor readings, in place of the IMU and encoder",
+     tuple((name, "f32") for name in INPUT_NAMES)),
+    ("telemetry", 0x04, "board", "every tick: what the controller read, did and holds",
+     (("tick", "u32"), ("sensor_seq", "u16"),
+      *((name, "f32") for name in INPUT_NAMES),
+      *((name, "f32" if kind == "real" else "u32") for name, kind, *_ in OUTPUTS),
+      *((name, "f32") for name in GAINS),
+      ("overruns", "u32"), ("board_status", "u32"), ("frames_bad", "u16"),
+      ("frames_duplicate", "u16"), ("frames_lost", "u16"), ("servo_missing", "u16"),
+      ("servo_bad", "u16"))),
+)
+LINK_REQUEST = {"hello": 1, "hil": 2}
+# board_status bits (hello and telemetry): what the board file found about itself
+BOARD_STATUS = (("HSE_FAILED", 0x1, "the crystal did not start: the PLL runs from the HSI"),
+                ("PLL_FAILED", 0x2, "the PLL did not lock: the core runs on the 16 MHz HSI"),
+                ("SENSORS_FROM_LINK", 0x4, "HIL: the sensors come from the link's frames"),
+                ("SERVO_SILENT", 0x8, "the ankle servo has not answered for BALANCE_SENSOR_LOSS_SAMPLES"))
+LINK_FRAME_OVERHEAD = 5    # kind, seq, crc
+
+
+def link_type_size(kind: str) -> int:
+    if kind.startswith("u8["):
+        return int(kind[3:-1])
+    return {"f32": 4, "u32": 4, "u16": 2, "u8": 1}[kind]
+
+
+def link_schema() -> int:
+    """A 32-bit hash of the frame table: both ends compare it in the handshake."""
+    import hashlib
+
+    text = ";".join(f"{name}:{code}:" + ",".join(f"{f}/{t}" for f, t in fields)
+                    for name, code, _, _, fields in LINK_FRAMES)
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")

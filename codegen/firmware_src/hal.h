@@ -10,6 +10,7 @@
 #include <stdint.h>
 
 #include "balance.h"
+#include "balance_link.h"
 
 /* Clocks, IMU, encoder and motor drivers with both outputs off, SysTick at control_hz,
  * and the independent watchdog (timeout BALANCE_WATCHDOG_MS), in that order. */
@@ -21,5 +22,11 @@ void hal_motor_force_n(float u_c);      /* cart force command; 0 drives nothing 
 void hal_ankle_torque_nm(float tau);    /* ankle servo torque command; 0 drives nothing */
 void hal_watchdog_kick(void);           /* once per tick, after the commands */
 void hal_report(uint32_t status);       /* the status word of the tick (LED, log, telemetry) */
+/* The tick's telemetry frame, last: main.c fills in what the loop knows (tick, inputs,
+ * outputs, status, adaptive gains, overruns); the board file adds its link and servo
+ * counters and sends it. A board file without a link need not define it (main.c's is weak). */
+void hal_telemetry(balance_link_telemetry_t *t);
+/* The build ID in the image's note section (build_id.c), BALANCE_BUILD_ID_BYTES long. */
+const uint8_t *balance_build_id(void);
 
 #endif

@@ -3,7 +3,7 @@
  * supervisor (arming, fall cut-off, sensor faults) around balance_step (Eq. 7-37,
  * generated), commands the actuators, kicks the watchdog and reports the status word. A
  * tick whose work runs into the next tick is an overrun: counted in the status word's top
- * byte and flagged for that tick. */
+ * byte and flagged for that tick. Last, the tick's telemetry frame goes to the board file. */
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -22,11 +22,37 @@ void SysTick_Handler(void)
     ticks++;
 }
 
+__attribute__((weak)) void hal_telemetry(balance_link_telemetry_t *t)
+{
+    (void)t;
+}
+
+static void telemetry(uint32_t tick, const balance_input_t *in, const balance_output_t *out,
+                      const balance_state_t *state, uint32_t status, uint32_t overruns)
+{
+    balance_link_telemetry_t t = {0};
+    t.tick = tick;
+    t.theta = in->theta;
+    t.y = in->y;
+    t.y_dot = in->y_dot;
+    t.u_c = out->u_c;
+    t.y_ref = out->y_ref;
+    t.v = out->v;
+    t.status = status;
+    t.tau = out->tau;
+    t.k_x1 = state->k_x1;
+    t.k_x2 = state->k_x2;
+    t.k_r = state->k_r;
+    t.overruns = overruns;
+    hal_telemetry(&t);
+}
+
 int main(void)
 {
     static supervisor_t supervisor;
     uint32_t done = 0u;
     uint32_t overruns = 0u;
+    uint32_t overruns_total = 0u;
     supervisor_init(&supervisor);
     hal_init(BALANCE_CONTROL_HZ);
     for (;;) {
@@ -47,7 +73,10 @@ int main(void)
             if (overruns < OVERRUNS_MAX) {
                 overruns++;
             }
+            overruns_total++;
         }
-        hal_report(status | (overruns << BALANCE_STATUS_OVERRUN_SHIFT));
+        status |= overruns << BALANCE_STATUS_OVERRUN_SHIFT;
+        hal_report(status);
+        telemetry(done, &in, &out, &supervisor.controller, status, overruns_total);
     }
 }

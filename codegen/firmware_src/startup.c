@@ -1,6 +1,6 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design; compiled with the generated c/balance.c. */
-/* Cortex-M start-up: vector table, FPU enable (where there is one), .data copy, .bss zero,
- * then main(). */
+/* Cortex-M start-up: FPU enable (where there is one), .data copy, .bss zero, then main().
+ * The vector table is the part's (boards/<part>/vectors.c) or the core's (vectors_core.c). */
 #include <stdint.h>
 
 extern uint32_t _sidata;
@@ -8,7 +8,6 @@ extern uint32_t _sdata;
 extern uint32_t _edata;
 extern uint32_t _sbss;
 extern uint32_t _ebss;
-extern uint32_t _estack;
 extern int main(void);
 void Reset_Handler(void);
 void Default_Handler(void);
@@ -26,13 +25,6 @@ extern void initialise_monitor_handles(void);
 #define ADP_STOPPED_RUN_TIME_ERROR 0x20023u
 
 #define SCB_CPACR (*(volatile uint32_t *)0xE000ED88u)
-
-__attribute__((section(".isr_vector"), used))
-static void (*const vector_table[16])(void) = {
-    (void (*)(void))(&_estack), Reset_Handler, NMI_Handler, HardFault_Handler,
-    MemManage_Handler, BusFault_Handler, UsageFault_Handler, 0, 0, 0, 0,
-    Default_Handler, Default_Handler, 0, Default_Handler, SysTick_Handler,
-};
 
 #ifdef BALANCE_SEMIHOSTING
 /* SYS_EXIT: the semihosted run ends (QEMU's status 0 for an application exit, else 1). */

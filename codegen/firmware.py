@@ -210,7 +210,7 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     board = board or board_start(target_name)
     out.mkdir(parents=True, exist_ok=True)
     name = {"flight": "balance", "hil": "hil", "pil": "pil"}[image]
-    ident = build_id(generated, BOARD_SIM if image == "hil" else board, target_name)
+    ident = build_id(generated, board, target_name)  # the hil image's too: only its HAL differs
     defines = [f"-DBALANCE_CORE_CLOCK_HZ={t.systick_hz}u",
                "-DBALANCE_BUILD_ID_INIT=" + ",".join(f"0x{b:02x}u" for b in ident)]
     includes = ["-I", str(generated / "c"), "-I", str(FIRMWARE_SRC)]

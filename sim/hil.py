@@ -29,6 +29,7 @@ from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
 from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, UsageError
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
+from sim.hil_uart import WIRE_FAULTS
 from sim.pil import qemu_command
 from sim.simulate import Setup, simulate, summary
 
@@ -81,8 +82,25 @@ FAULTS = {
     "encoder": f"the cart encoder jumps by {ENCODER_JUMP_M} m and stays off",
     "late": "one sensor frame arrives after the next tick (the tick overruns)",
     "push": f"a push of {PUSH[1]} N on the body for {PUSH[0]} s: the robot falls",
+    **WIRE_FAULTS,  # --io uart only
 }
 AFTER_FALL_S = 0.3  # a fallen run goes on this long: what the board did after the fall
+
+
+def sensor_values(faults: tuple[Fault, ...], Ts: float, k: int, stuck: float | None,
+                  theta: float, y: float, y_dot: float) -> tuple[tuple[float, float, float], float | None]:
+    """Sample k's sensor readings with the value faults (nan, stuck, encoder) applied, and
+    the stuck tilt held since the stuck fault."""
+    for f in faults:
+        k0 = int(round(f.t / Ts))
+        if f.kind == "nan" and k == k0:
+            theta = math.nan
+        elif f.kind == "stuck" and k >= k0:
+            stuck = theta if stuck is None else stuck
+            theta = stuck
+        elif f.kind == "encoder" and k >= k0:
+            y += ENCODER_JUMP_M
+    return (theta, y, y_dot), stuck
 
 
 class HilLink:
@@ -121,14 +139,9 @@ class HilLink:
                 flags |= FRAME_LOST
             elif f.kind == "late" and k == k0:
                 flags |= FRAME_LATE
-            elif f.kind == "nan" and k == k0:
-                theta = math.nan
-            elif f.kind == "stuck" and k >= k0:
-                self.stuck_theta = theta if self.stuck_theta is None else self.stuck_theta
-                theta = self.stuck_theta
-            elif f.kind == "encoder" and k >= k0:
-                y += ENCODER_JUMP_M
-        return theta, y, y_dot, flags
+        values, self.stuck_theta = sensor_values(self.faults, self.Ts, k, self.stuck_theta,
+                                                 theta, y, y_dot)
+        return (*values, flags)
 
     def _exchange(self, frame: tuple[float, ...]) -> dict[str, float]:
         os.write(self.tx, SENSOR_FRAME.pack(*frame))
@@ -265,26 +278,47 @@ def _safety_record(record: dict[str, list]) -> dict[str, int]:
             "nonzero_commands_after_cut_off": int(np.sum(after & ((u_c != 0.0) | (tau != 0.0))))}
 
 
+IOS = ("semihosting", "uart")
+SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no byte on a wire
+
+
 def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
-        board: Path | None = None, faults: tuple[Fault, ...] = ()) -> dict[str, object]:
-    """One coupled run of `setup` with the HIL image as the controller, and the same run
-    with the host build of the C (balance simulate --controller c) to compare against, up to
-    the first sensor fault or the fall. A push is applied to the plant; the other faults to
-    the frames. A fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off."""
-    from codegen.firmware import BOARD_START
+        board: Path | None = None, faults: tuple[Fault, ...] = (), io: str = "semihosting",
+        log: Path | None = None) -> dict[str, object]:
+    """One coupled run of `setup` with the board as the controller, and the same run with
+    the host build of the C (balance simulate --controller c) to compare against, up to the
+    first sensor fault or the fall. With io "semihosting" the board is the HIL image (the
+    flight image with hal_sim.c); with "uart" it is the flight image itself, its board file
+    talking over USART1 and USART2. A push is applied to the plant; the other faults to the
+    frames. A fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off."""
+    from codegen.firmware import board_dir, board_start
 
     pushes = [f for f in faults if f.kind == "push"]
     if pushes:
         setup = replace(setup, pushes=np.array([[pushes[0].t, *PUSH]]))
     setup = replace(setup, after_fall=AFTER_FALL_S)
-    flight = build(setup.generated, build_dir / "flight", "flight", target_name,
-                   board or BOARD_START)
-    image = build(setup.generated, build_dir / "hil", "hil", target_name)
+    wrong = [f.kind for f in faults if f.kind in (SEMIHOSTING_ONLY if io == "uart" else WIRE_FAULTS)]
+    if wrong:
+        raise UsageError(f"--fault {wrong[0]}: not with --io {io} (the {'semihosting' if io == 'uart' else 'uart'} "
+                         "link has it)")
+    if io == "uart" and board_dir(target_name) is None:
+        raise UsageError(f"--io uart: target {target_name} has no board support package; "
+                         "the cortex-m4f (STM32F405) has")
+    board = board or board_start(target_name)
+    flight = build(setup.generated, build_dir / "flight", "flight", target_name, board)
+    image = flight if io == "uart" else build(setup.generated, build_dir / "hil", "hil",
+                                              target_name, board)
     arm = int(safety_constants(setup.params)["arm_samples"])
     sensor_faults = tuple(f for f in faults if f.kind != "push")
     with tempfile.TemporaryDirectory(prefix="balance-hil-run-") as tmp:
-        link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
-                       Ts=setup.params.Ts, arm_samples=arm)
+        if io == "uart":
+            from sim.hil_uart import UartLink
+
+            link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=setup.params.Ts,
+                            arm_samples=arm)
+        else:
+            link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
+                           Ts=setup.params.Ts, arm_samples=arm)
         start = time.perf_counter()
         try:
             result = simulate(replace(setup, runs=1, external=link))
@@ -302,8 +336,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     apart = np.flatnonzero(result.theta[:n, 0] != host.theta[:n, 0])
     s = summary(result, 0, setup.theta0_deg)
     last = int(link.record["status"][-1]) if link.steps else 0
-    return {
-        "fell": s["fell"], "t_fall": s["t_fall"], "fall_reason": s["fall_reason"],
+    out = {
+        "io": io, "fell": s["fell"], "t_fall": s["t_fall"], "fall_reason": s["fall_reason"],
         "theta_final": s["theta_final"], "settling_time": s["settling_time"],
         "steps": link.steps, "arming_samples": link.arming_samples,
         "max_command_before_arming": link.disarmed_commands,
@@ -314,8 +348,35 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         "max_abs_diff_vs_sim": float(np.abs(result.theta[:n, 0] - host.theta[:n, 0]).max()) if n else 0.0,
         "sim_t_fall": None if np.isnan(host.t_fall[0]) else float(host.t_fall[0]),
         "first_differing_sample": _first_difference(apart, result, host),
-        "instructions_per_step": executed / max(_controller_steps(link.record), 1) if not faults else None,
         "elf": str(image.elf), "flight_elf": str(flight.elf), "target": target_name,
-        "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
-        "wall_s": wall, **object_comparison(flight, image),
+        "build_id": flight.build_id.hex(), "wall_s": wall,
     }
+    if io == "uart":
+        out |= {"hello": link.hello, "link_counters": link.counters(),
+                "servo_commands": len(link.servo_commands),
+                "servo_positions_match": _servo_positions_match(link, Ts),
+                "sha256": {"flight_bin": _sha256(flight.bin)},
+                "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
+        if log is not None:
+            from sim.telemetry import rows, write
+
+            first = link.arming_telemetry
+            frames = link.telemetry[first:first + link.steps]
+            write(log, rows(frames, (k * Ts for k in range(len(frames)))))
+            out["log"] = str(log)
+    else:
+        out |= {"instructions_per_step": executed / max(_controller_steps(link.record), 1)
+                if not faults else None,
+                "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
+                **object_comparison(flight, image)}
+    return out
+
+
+def _servo_positions_match(link, Ts: float) -> bool:  # noqa: ANN001 (sim.hil_uart.UartLink)
+    """Every wCK command the board sent is the count of theta + tau / stiffness for the
+    telemetry of its tick: the board file's conversion, in float32 as the board does it."""
+    from sim.hil_uart import board_servo_count
+
+    pairs = list(zip(link.telemetry, link.servo_commands, strict=False))
+    return bool(pairs) and all(cmd[2] == board_servo_count(float(t["theta"]), float(t["tau"]))
+                               for t, cmd in pairs)

@@ -1,0 +1,302 @@
+"""HIL over the emulated UART: the flight image, with the STM32F405 board file unchanged,
+under QEMU's netduinoplus2, and the host on its USART1 (the link) and USART2 (the wCK servo
+bus), each a QEMU pipe chardev.
+
+The host asks the board to take its sensors from the link (the HIL request, which the board
+takes only while disarmed), checks the hello's schema and build ID, then, every sample, sends
+one sensor frame and reads the tick's telemetry frame: the commands the robot gets. It answers
+the board's wCK position command as the ankle servo does. Frame faults are real bytes on the
+wire: a flipped byte, a frame not sent, a frame sent twice."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from codegen.firmware import Image, target
+from derive.contract import BOARD_STATUS, GAINS, LINK_REQUEST, OUTPUT_NAMES
+from derive.safety import SUPERVISOR_BIT, decode
+from sim.link import SCHEMA, Frame, Receiver, encode
+
+LOST_FRAMES = 3  # sim/hil.py's "lost": this many sensor frames in a row
+
+WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
+BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
+REPLY_TIMEOUT_S = 20.0
+ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
+# faults on the wire (the sensor-value faults of sim/hil.py apply too)
+WIRE_FAULTS = {
+    "corrupt": "one sensor frame has one byte flipped on the wire (its CRC fails)",
+    "drop": "one sensor frame is not sent",
+    "duplicate": "the previous sensor frame is sent again in place of this one",
+    "servo-silent": "the ankle servo does not answer one command",
+    "servo-bad": "the ankle servo answers one command with a position above 254",
+}
+
+
+class UartFailure(RuntimeError):
+    pass
+
+
+def wck_checksum(data: bytes) -> int:
+    x = 0
+    for b in data:
+        x ^= b
+    return x & 0x7F
+
+
+def wck_commands(data: bytes) -> tuple[list[tuple[int, int, int]], int]:
+    """The (mode, id, position) of every whole wCK position command in `data`, and the
+    number of 4-byte commands that failed their checksum."""
+    out, bad, i = [], 0, 0
+    while i + 4 <= len(data):
+        if data[i] != WCK_HEADER:
+            i += 1
+            continue
+        body = data[i + 1:i + 3]
+        if wck_checksum(body) == data[i + 3]:
+            out.append((body[0] >> 5, body[0] & 0x1F, body[1]))
+        else:
+            bad += 1
+        i += 4
+    return out, bad
+
+
+# boards/stm32f405/hal_board.c's servo defaults (the wCK-1413 preset, params/hardware/);
+# tests/sim/test_hil_uart.py reads them back from the board file
+BOARD_SERVO = {"SERVO_STIFFNESS_NM_PER_RAD": 17.0, "SERVO_RESOLUTION_RAD": 0.0185,
+               "SERVO_CENTRE_COUNT": 127}
+
+
+def wck_count(angle: float, resolution: float, centre: int = 127) -> int:
+    """wck.c's wck_position_count, in float32 as the board computes it."""
+    f = np.float32
+    count = f(centre) + f(angle) / f(resolution)
+    if not count > 0:
+        return 0
+    return WCK_POSITION_MAX if count >= WCK_POSITION_MAX else int(count + f(0.5))
+
+
+def board_servo_count(theta: float, tau: float) -> int:
+    """The count the board file commands for a tick's tilt and torque."""
+    f = np.float32
+    angle = f(theta) + f(tau) / f(BOARD_SERVO["SERVO_STIFFNESS_NM_PER_RAD"])
+    return wck_count(float(angle), BOARD_SERVO["SERVO_RESOLUTION_RAD"], BOARD_SERVO["SERVO_CENTRE_COUNT"])
+
+
+class _Pipe:
+    """One QEMU pipe chardev (NAME.in, NAME.out) from the host's side."""
+
+    def __init__(self, workdir: Path, name: str) -> None:
+        for suffix in (".in", ".out"):
+            os.mkfifo(workdir / f"{name}{suffix}")
+        self.rx = os.open(workdir / f"{name}.out", os.O_RDONLY | os.O_NONBLOCK)
+        self.tx = os.open(workdir / f"{name}.in", os.O_RDWR)
+
+    def read_available(self, wait: float = 0.0) -> bytes:
+        data = b""
+        ready, _, _ = select.select([self.rx], [], [], wait)
+        while ready:
+            try:
+                chunk = os.read(self.rx, 65536)
+            except BlockingIOError:
+                break
+            if not chunk:
+                break
+            data += chunk
+            ready, _, _ = select.select([self.rx], [], [], 0)
+        return data
+
+    def close(self) -> None:
+        os.close(self.tx)
+        os.close(self.rx)
+
+
+class UartLink:
+    """The flight image under QEMU as the controller of one run (the interface of
+    sim/hil.py HilLink): step() sends a sensor frame and returns the outputs of the tick's
+    telemetry frame; gains() the adaptive gains it carries."""
+
+    def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
+                 arm_samples: int = 1) -> None:
+        from sim.hil import ARMING_LIMIT, sensor_values
+        from sim.pil import qemu
+
+        self._sensor_values, self.arming_limit = sensor_values, ARMING_LIMIT
+        self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
+        self.link, self.servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
+        self.proc = subprocess.Popen(
+            [qemu(), "-M", target(image.target).machine, "-nographic", "-monitor", "none",
+             "-kernel", str(image.elf), *ICOUNT, "-serial", "pipe:link", "-serial", "pipe:servo"],
+            cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.receiver = Receiver()
+        self.pending: list[Frame] = []
+        self.seq = 0
+        self.steps = 0
+        self.arming_samples = 0
+        self.disarmed_commands = 0.0
+        self.stuck_theta: float | None = None
+        self.record: dict[str, list] = {"u_c": [], "tau": [], "status": []}
+        self.telemetry: list[dict[str, object]] = []
+        self.servo_commands: list[tuple[int, int, int]] = []
+        self.servo_checksum_errors = 0
+        self.last_sent: bytes | None = None
+        self.servo_reply: bytes | None = None
+        self.hello = self._handshake()
+        self.baseline: dict[str, int] = {}
+
+    # --- the wire ---
+    def _frames(self, wait: float) -> None:
+        if self.proc.poll() is not None:
+            raise UartFailure(f"QEMU ended (status {self.proc.returncode}) at step {self.steps}: "
+                              f"{self.proc.stderr.read().decode(errors='replace')[:300]}")
+        self.pending += self.receiver.feed(self.link.read_available(wait))
+
+    def _next(self, kind: str, accept=lambda f: True) -> Frame:  # noqa: ANN001
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
+        while True:
+            while self.pending:
+                frame = self.pending.pop(0)
+                if frame.kind == kind and accept(frame):
+                    return frame
+            if time.monotonic() > deadline:
+                raise UartFailure(f"no {kind} frame from the board within {REPLY_TIMEOUT_S:.0f} s "
+                                  f"at step {self.steps}")
+            self._frames(0.2)
+
+    def _handshake(self) -> dict[str, object]:
+        """The HIL request, repeated until the hello says the board took it: bytes that
+        arrive before the board has enabled its USART are lost, as on a real board."""
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
+        hello = None
+        while hello is None:
+            if time.monotonic() > deadline:
+                raise UartFailure(f"no hello from the board within {REPLY_TIMEOUT_S:.0f} s of "
+                                  "the HIL request")
+            os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil"]))
+            self._frames(0.2)
+            taken = [f for f in self.pending if f.kind == "hello"
+                     and f.values["board_status"] & BOARD_BIT["SENSORS_FROM_LINK"]]
+            if taken:
+                hello = taken[0]
+                self.pending = self.pending[self.pending.index(hello) + 1:]
+        v = hello.values
+        if v["schema"] != SCHEMA:
+            raise UartFailure(f"the board's link schema 0x{v['schema']:08x} is not the host's "
+                              f"0x{SCHEMA:08x}: rebuild the image from this checkout")
+        if bytes(v["build_id"]) != self.image.build_id:
+            raise UartFailure(f"the board's build ID {bytes(v['build_id']).hex()} is not the "
+                              f"image's {self.image.build_id.hex()}")
+        return {"build_id": bytes(v["build_id"]).hex(), "core_clock_hz": v["core_clock_hz"],
+                "board_status": [n for n, b in BOARD_BIT.items() if v["board_status"] & b]}
+
+    def _fault_at(self, kind: str, k: int) -> bool:
+        return any(f.kind == kind and k == int(round(f.t / self.Ts)) for f in self.faults)
+
+    def _send_sensors(self, k: int, values: tuple[float, float, float]) -> bool:
+        """The sample's sensor frame as the fault plan has it; True when the board should
+        find a fresh frame."""
+        if self.servo_reply is not None:
+            os.write(self.servo.tx, self.servo_reply)
+            self.servo_reply = None
+        self.seq = (self.seq + 1) & 0xFFFF
+        frame = encode("sensors", self.seq, **dict(zip(("theta", "y", "y_dot"), values, strict=True)))
+        lost = any(f.kind == "lost" and 0 <= k - int(round(f.t / self.Ts)) < LOST_FRAMES
+                   for f in self.faults)
+        if self._fault_at("drop", k) or lost:
+            return False
+        if self._fault_at("duplicate", k) and self.last_sent is not None:
+            os.write(self.link.tx, self.last_sent)
+            return False
+        self.last_sent = frame
+        if self._fault_at("corrupt", k):
+            flipped = bytearray(frame)
+            i = len(flipped) // 2
+            flipped[i] = flipped[i] ^ 0x55 or 0x01
+            os.write(self.link.tx, bytes(flipped))
+            return False
+        os.write(self.link.tx, frame)
+        return True
+
+    def _servo(self, k: int, theta: float) -> None:
+        """The board's wCK command of this tick, and the servo's answer (sent before the
+        next sensor frame)."""
+        commands, bad = wck_commands(self.servo.read_available(0.0))
+        self.servo_checksum_errors += bad
+        if not commands:
+            return
+        self.servo_commands.append(commands[-1])
+        if self._fault_at("servo-silent", k):
+            return
+        position = 0xFF if self._fault_at("servo-bad", k) else wck_count(theta, BOARD_SERVO["SERVO_RESOLUTION_RAD"])
+        self.servo_reply = bytes([0, position])
+
+    def _exchange(self, k: int, values: tuple[float, float, float]) -> dict[str, object]:
+        fresh = self._send_sensors(k, values)
+        seq = self.seq
+        tele = self._next("telemetry", lambda f: (not self.telemetry and f.values["sensor_seq"] == seq)
+                          or bool(self.telemetry))
+        if fresh and tele.values["sensor_seq"] != seq:
+            raise UartFailure(f"board and host out of step at step {self.steps}: telemetry for "
+                              f"sensor frame {tele.values['sensor_seq']}, sent {seq}")
+        if not self.baseline:
+            self.baseline = {n: int(tele.values[n]) for n in COUNTERS}
+        self.telemetry.append(tele.values)
+        self._servo(k, values[0])
+        return tele.values
+
+    # --- the controller interface of sim/simulate.py ---
+    def step(self, *inputs):  # noqa: ANN002, ANN201
+        k = self.steps
+        values, self.stuck_theta = self._sensor_values(self.faults, self.Ts, k, self.stuck_theta,
+                                                       *(float(x[0]) for x in inputs))
+        reply = self._arm(values) if k == 0 else self._exchange(k, values)
+        for name in self.record:
+            self.record[name].append(reply[name])
+        self.steps += 1
+        self.last_gains = np.array([[float(reply[g]) for g in GAINS]])
+        return tuple(np.array([float(reply[name])]) for name in OUTPUT_NAMES)
+
+    def _arm(self, values: tuple[float, float, float]) -> dict[str, object]:
+        disarmed = SUPERVISOR_BIT["DISARMED"]
+        for _ in range(self.arming_limit * self.arm_samples):
+            reply = self._exchange(0, values)
+            if not int(reply["status"]) & disarmed:
+                self.arming_telemetry = len(self.telemetry) - 1
+                return reply
+            self.arming_samples += 1
+            self.disarmed_commands = max(self.disarmed_commands,
+                                         abs(float(reply["u_c"])) + abs(float(reply["tau"])))
+        raise UartFailure(f"the board did not arm within {self.arming_limit * self.arm_samples} "
+                          f"samples (status {', '.join(decode(int(reply['status'])))})")
+
+    def gains(self) -> np.ndarray:
+        return self.last_gains
+
+    def counters(self) -> dict[str, int]:
+        """The board's link and servo counters since the first sensor frame."""
+        last = self.telemetry[-1] if self.telemetry else {}
+        out = {n: int(last.get(n, 0)) - self.baseline.get(n, 0) for n in COUNTERS}
+        return out | {"host_frames_bad": self.receiver.bad,
+                      "servo_checksum_errors": self.servo_checksum_errors}
+
+    def close(self) -> int:
+        self.proc.kill()
+        status = self.proc.wait()
+        self.link.close()
+        self.servo.close()
+        with contextlib.suppress(Exception):
+            self.proc.stderr.close()
+        return 0 if status in (0, -9) else status
+
+    def instructions(self) -> int:
+        return 0
+
+
+COUNTERS = ("frames_bad", "frames_duplicate", "frames_lost", "servo_missing", "servo_bad", "overruns")

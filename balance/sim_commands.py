@@ -331,9 +331,15 @@ def cmd_hil(args: argparse.Namespace) -> int:
             raise UsageError(f"--fault {f.kind}@{f.t}: T must be inside the run (--duration {args.duration})")
     setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
                   duration=args.duration, theta0_deg=args.theta0)
-    board = args.board if args.board is not None else (BOARD_FILE if BOARD_FILE.exists() else None)
+    if args.log is not None and args.io != "uart":
+        raise UsageError("--log: the telemetry log needs --io uart (the semihosting board "
+                         "file sends no telemetry)")
+    default_board = BOARD_FILE if (BOARD_FILE.exists() and args.io == "semihosting") else None
+    board = args.board if args.board is not None else default_board
+    if board is not None and not board.is_file():
+        raise UsageError(f"--board {board}: no such board file")
     result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target,
-                 args.target, board, faults)
+                 args.target, board, faults, io=args.io, log=args.log)
     _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
            "theta0_deg": args.theta0, **result}, args.json)
     return 0
@@ -397,6 +403,8 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     add_target(p)
     p.add_argument("--json", action="store_true")
 
+    from sim.hil import IOS
+
     p = add(sub, "hil", cmd_hil, "close the loop with the flight image under QEMU: the "
             "simulated robot (derived plant, [hardware]) in lockstep with the board")
     p.add_argument("--params", type=Path, required=True)
@@ -404,10 +412,21 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     add_target(p)
     p.add_argument("--duration", type=float, default=10.0, help="s")
     p.add_argument("--theta0", type=float, default=2.0, help="initial tilt, degrees (default 2)")
+    p.add_argument("--io", choices=IOS, default="semihosting",
+                   help="semihosting (default): the HIL image, hal_sim.c in place of the board "
+                        "file; uart: the flight image with the STM32F405 board file, the host on "
+                        "USART1 (link frames) and USART2 (the wCK servo)")
     p.add_argument("--fault", action="append", metavar="KIND@T",
-                   help="inject a fault at T s (repeatable): lost, nan, stuck, encoder, late, push")
+                   help="inject a fault at T s (repeatable): lost, nan, stuck, encoder, push; "
+                        "late (semihosting); corrupt, drop, duplicate, servo-silent, servo-bad "
+                        "(uart)")
     p.add_argument("--board", type=Path,
-                   help="the flight image's board file (default board/hal_board.c where it exists)")
+                   help="the flight image's board file (default: with semihosting "
+                        "board/hal_board.c where it exists; with uart the shipped STM32F405 "
+                        "board support)")
+    p.add_argument("--log", type=Path, metavar="FILE",
+                   help="--io uart: write the run's telemetry as CSV (the run log's columns "
+                        "first, then the frame's others)")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "recoverable", cmd_recoverable,

@@ -67,13 +67,13 @@ def _bounds(ax, values: tuple[float, ...], label: str, style: str = ":", color: 
 
 
 def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0,
-             design: str = DEFAULT_DESIGN) -> Path:
+             design: str = DEFAULT_DESIGN, title: str | None = None, name: str | None = None) -> Path:
     """theta in degrees with the fall threshold; X1 where it differs from theta (lambda != 0);
     the cart with its rail ends; u_c with +-F_max; tau with its clamp and the tipping limit."""
     plt = _pyplot()
     sl, t = _alive(result, run), result.t
     lim, p = _limits(setup), setup.params
-    show_x1 = lim["lambda"] != 0.0
+    show_x1 = lim["lambda"] != 0.0 and not np.array_equal(result.X1, result.theta, equal_nan=True)
     fig, axes = plt.subplots(5 if show_x1 else 4, 1, figsize=(7.5, 10.5 if show_x1 else 9.0),
                              sharex=True)
     ax = iter(axes)
@@ -112,12 +112,34 @@ def plot_run(result: Result, setup: Setup, out_dir: Path, run: int = 0,
     a.set_xlabel("time (s)")
     a.set_xlim(0, t[-1])
     a.legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"{p.stem}, {design} design: {setup.loop} loop on the "
+    fig.suptitle(title or f"{p.stem}, {design} design: {setup.loop} loop on the "
                  f"{setup.plant} plant, {_outcome(result, run)}")
     for a in axes:
         a.grid(True, alpha=0.3)
     fig.tight_layout()
-    return _save(fig, out_dir / f"{design}-{p.stem}-{setup.plant}-{setup.loop}.png")
+    return _save(fig, out_dir / (name or f"{design}-{p.stem}-{setup.plant}-{setup.loop}.png"))
+
+
+def plot_log(log: dict[str, np.ndarray], setup: Setup, out_dir: Path, name: str,
+             design: str = DEFAULT_DESIGN) -> Path:
+    """A run log (sim/log.py, or a board's telemetry) with plot_run's panels: theta and y as
+    measured, u_c and tau as commanded; y_ref where the log has it. A telemetry log's first
+    cut-off (status CUT_OFF) is where the drawing stops, as a simulated run's fall."""
+    from derive.safety import SUPERVISOR_BIT
+
+    n = len(log["t"])
+    col = lambda key: log.get(key, np.full(n, np.nan)).reshape(n, 1)  # noqa: E731
+    status = log.get("status", np.zeros(n)).astype(np.int64)
+    cut = np.flatnonzero(status & SUPERVISOR_BIT["CUT_OFF"])
+    fell = bool(cut.size)
+    result = Result(t=log["t"], theta=col("theta"), y=col("y"), y_ref=col("y_ref"), u_c=col("u_c"),
+                    v=col("v"), X1=col("theta"), status=status.reshape(n, 1),
+                    fell=np.array([fell]), t_fall=np.array([log["t"][cut[0]] if fell else np.nan]),
+                    fall_reason=["cut off" if fell else None], tau=col("tau"))
+    outcome = f"cut off at {result.t_fall[0]:.2f} s" if fell else "no cut-off"
+    return plot_run(result, setup, out_dir, design=design, name=f"{name}.png",
+                    title=f"log {name} ({design}, {setup.params.stem}): measured theta and y, "
+                          f"commanded u_c and tau; {outcome}")
 
 
 def plot_paper_figure(reproduction: Result, derived: Result, params: Params, out_dir: Path) -> Path:

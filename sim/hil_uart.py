@@ -21,6 +21,7 @@ import numpy as np
 
 from codegen.firmware import Image, target
 from derive.contract import BOARD_STATUS, GAINS, LINK_REQUEST, OUTPUT_NAMES
+from derive.errors import ToolFailure
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.link import SCHEMA, Frame, Receiver, encode
 
@@ -40,8 +41,8 @@ WIRE_FAULTS = {
 }
 
 
-class UartFailure(RuntimeError):
-    pass
+class UartFailure(ToolFailure):
+    """The board under QEMU stopped answering, or answered out of step."""
 
 
 def wck_checksum(data: bytes) -> int:

@@ -32,8 +32,9 @@ def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.si
     return path
 
 
-def read_log(path: Path) -> dict[str, np.ndarray]:
-    """The LOG_COLUMNS of a log as arrays; t must rise by a constant step."""
+def read_log(path: Path, extra: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """The LOG_COLUMNS of a log as arrays, and those of `extra` the log has; t must rise by
+    a constant step."""
     try:
         with Path(path).open(newline="") as fh:
             rows = list(csv.reader(fh))
@@ -45,14 +46,15 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     missing = [n for n in NAMES if n not in header]
     if missing:
         raise UserError(f"{path}: no column {', '.join(missing)} (a log has {', '.join(NAMES)})")
-    index = [header.index(n) for n in NAMES]
+    names = [*NAMES, *(n for n in extra if n in header and n not in NAMES)]
+    index = [header.index(n) for n in names]
     try:
         data = np.array([[float(row[i]) for i in index] for row in rows[1:]], dtype=float)
     except (ValueError, IndexError):
         raise UserError(f"{path}: a row that is not {len(header)} numbers") from None
-    if len(data) < 2 or not np.isfinite(data).all():
+    if len(data) < 2 or not np.isfinite(data[:, :len(NAMES)]).all():
         raise UserError(f"{path}: needs at least two rows of finite numbers")
     steps = np.diff(data[:, 0])
     if steps.min() <= 0 or np.ptp(steps) > 1e-6 * steps.mean():
         raise UserError(f"{path}: t must rise by one sample time per row")
-    return {n: data[:, i] for i, n in enumerate(NAMES)}
+    return {n: data[:, i] for i, n in enumerate(names)}

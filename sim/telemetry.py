@@ -66,7 +66,7 @@ def open_port(port: str, baud: int):  # noqa: ANN201 (a pyserial Serial)
 
 def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object]:
     """Ask the board for its hello, then read telemetry for `duration` s; t is the board's
-    tick count times Ts from the first frame read."""
+    tick count from the first frame read, times the hello's 1/control_hz (Ts without one)."""
     link = open_port(port, baud)
     receiver, hello, frames = Receiver(), None, []
     try:
@@ -80,6 +80,8 @@ def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object
                     frames.append(frame.values)
     finally:
         link.close()
+    if hello is not None:
+        Ts = 1.0 / float(hello.values["control_hz"])
     tick0 = int(frames[0]["tick"]) if frames else 0
     times = [(int(f["tick"]) - tick0) * Ts for f in frames]
     return {"hello": hello_json(hello) if hello else None, "frames": len(frames),

@@ -33,17 +33,24 @@ DEVIATIONS = {
 FIRMWARE_DEVIATIONS = {
     "21.6": "pil_main.c (the PIL test image, never flown) reads and writes its recorded "
             "inputs and outputs through newlib's semihosted stdio",
-    "11.4": "the Cortex-M registers (SysTick, IWDG), the linker's section bounds and the "
+    "11.4": "the Cortex-M and STM32F405 registers (rm0090.h), the linker's section bounds and the "
             "semihosting parameter blocks are reached through their addresses",
-    "19.2": "supervisor.c compares two floats bit for bit (the stuck-IMU test) through a union",
+    "19.2": "supervisor.c compares two floats bit for bit (the stuck-IMU test), and the "
+            "generated balance_link.c sends a float32's bits, each through a union",
+    "8.9": "the STM32F405 board file keeps each driver's state (the IMU filter's tilt, the "
+           "encoder's last position, the servo's last tilt) at file scope beside the driver",
     "2.5": "balance.h defines the interface constants for every caller; each image uses some",
     "8.7": "HardFault_Handler keeps external linkage: the weak MemManage, BusFault and "
            "UsageFault handlers alias it by name",
 }
+_SUPPORT = ("link.c", "wck.c", "build_id.c")
 FIRMWARE_IMAGES = {
-    "flight": ("startup.c", "main.c", "supervisor.c", "hal_board.c"),
-    "hil": ("startup.c", "main.c", "supervisor.c", "hal_sim.c"),
-    "pil": ("startup.c", "pil_main.c"),
+    "flight": ("startup.c", "boards/stm32f405/vectors.c", "main.c", "supervisor.c", *_SUPPORT,
+               "boards/stm32f405/hal_board.c"),
+    "flight-generic": ("startup.c", "vectors_core.c", "main.c", "supervisor.c", *_SUPPORT,
+                       "hal_board.c"),
+    "hil": ("startup.c", "vectors_core.c", "main.c", "supervisor.c", *_SUPPORT, "hal_sim.c"),
+    "pil": ("startup.c", "vectors_core.c", "pil_main.c"),
 }
 _RULE = re.compile(r"^(\S+?):\d+:\d+: .*\[misra-c2012-(\d+\.\d+)\]", re.M)
 # cppcheck's own findings that mean a file was not analysed (the addon then reports nothing)
@@ -93,10 +100,16 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
     balance.h beside them); `board` replaces the shipped starting point in the flight image."""
     from codegen.firmware import FIRMWARE_SRC
 
-    headers = [c_dir / "balance.h", FIRMWARE_SRC / "hal.h", FIRMWARE_SRC / "supervisor.h"]
+    headers = [c_dir / "balance.h", c_dir / "balance_link.h", FIRMWARE_SRC / "hal.h",
+               FIRMWARE_SRC / "supervisor.h", FIRMWARE_SRC / "link.h", FIRMWARE_SRC / "wck.h",
+               FIRMWARE_SRC / "vectors.h",
+               FIRMWARE_SRC / "boards" / "stm32f405" / "rm0090.h"]
     out = {}
     for image, names in FIRMWARE_IMAGES.items():
-        files = [board if (board and name == "hal_board.c") else FIRMWARE_SRC / name for name in names]
+        files = [board if (board and name.endswith("hal_board.c") and image == "flight")
+                 else FIRMWARE_SRC / name for name in names]
+        if image != "pil":
+            files.append(c_dir / "balance_link.c")
         out[image] = check_files(files, headers)
     return out
 

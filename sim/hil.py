@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import math
 import os
 import select
 import struct
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +28,16 @@ from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
 from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, UsageError
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
-from sim.hil_uart import WIRE_FAULTS
+from sim.hil_faults import (  # noqa: F401 (sim.hil.Fault and FAULTS, as before)
+    ARMING_LIMIT,
+    ENCODER_JUMP_M,
+    FAULTS,
+    LOST_FRAMES,
+    PUSH,
+    WIRE_FAULTS,
+    Fault,
+    sensor_values,
+)
 from sim.pil import qemu_command
 from sim.simulate import Setup, simulate, summary
 
@@ -41,7 +49,6 @@ ACTUATOR_FIELDS = ("u_c", "tau", "status")
 _CODES = {name: "f" if kind == "real" else "I" for name, kind, *_ in OUTPUTS}
 SENSOR_FRAME = struct.Struct("<" + "".join("I" if name == "flags" else "f" for name in SENSOR_FIELDS))
 FRAME_LOST, FRAME_LATE = 0x1, 0x2  # hal_sim.c
-ARMING_LIMIT = 4  # times the arming samples: a board that has not armed by then never will
 ACTUATOR_FRAME = struct.Struct("<" + "".join(_CODES[name] for name in ACTUATOR_FIELDS))
 REPLY_TIMEOUT_S = 20.0
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
@@ -51,56 +58,7 @@ class HilFailure(ToolFailure):
     """The image under QEMU stopped answering or ended with an error."""
 
 
-@dataclass(frozen=True)
-class Fault:
-    """One fault `balance hil --fault KIND@T` injects at t = T s (FAULTS says what each does)."""
-
-    kind: str
-    t: float
-
-    @classmethod
-    def parse(cls, text: str) -> Fault:
-        kind, sep, when = text.partition("@")
-        if not sep or kind not in FAULTS:
-            raise UsageError(f"--fault {text}: expected KIND@T with KIND in {', '.join(FAULTS)}")
-        try:
-            t = float(when)
-        except ValueError:
-            raise UsageError(f"--fault {text}: {when!r} is not a time in s") from None
-        if not (math.isfinite(t) and t >= 0.0):
-            raise UsageError(f"--fault {text}: T must be a time in s, at least 0")
-        return cls(kind, t)
-
-
-LOST_FRAMES = 3            # lost: this many sensor frames in a row
-ENCODER_JUMP_M = 0.03      # encoder: the count jumps by this much and stays off
-PUSH = (0.3, 30.0)         # push: s, N on the body at hip height (the robot falls)
-FAULTS = {
-    "lost": f"{LOST_FRAMES} sensor frames in a row are not read (hal_read_sensors is false)",
-    "nan": "one sample's tilt is NaN",
-    "stuck": "the IMU sticks: the tilt stays at its value at T",
-    "encoder": f"the cart encoder jumps by {ENCODER_JUMP_M} m and stays off",
-    "late": "one sensor frame arrives after the next tick (the tick overruns)",
-    "push": f"a push of {PUSH[1]} N on the body for {PUSH[0]} s: the robot falls",
-    **WIRE_FAULTS,  # --io uart only
-}
 AFTER_FALL_S = 0.3  # a fallen run goes on this long: what the board did after the fall
-
-
-def sensor_values(faults: tuple[Fault, ...], Ts: float, k: int, stuck: float | None,
-                  theta: float, y: float, y_dot: float) -> tuple[tuple[float, float, float], float | None]:
-    """Sample k's sensor readings with the value faults (nan, stuck, encoder) applied, and
-    the stuck tilt held since the stuck fault."""
-    for f in faults:
-        k0 = int(round(f.t / Ts))
-        if f.kind == "nan" and k == k0:
-            theta = math.nan
-        elif f.kind == "stuck" and k >= k0:
-            stuck = theta if stuck is None else stuck
-            theta = stuck
-        elif f.kind == "encoder" and k >= k0:
-            y += ENCODER_JUMP_M
-    return (theta, y, y_dot), stuck
 
 
 class HilLink:
@@ -299,8 +257,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     setup = replace(setup, after_fall=AFTER_FALL_S)
     wrong = [f.kind for f in faults if f.kind in (SEMIHOSTING_ONLY if io == "uart" else WIRE_FAULTS)]
     if wrong:
-        raise UsageError(f"--fault {wrong[0]}: not with --io {io} (the {'semihosting' if io == 'uart' else 'uart'} "
-                         "link has it)")
+        other = "semihosting" if io == "uart" else "uart"
+        raise UsageError(f"--fault {wrong[0]}: not with --io {io} (the {other} link has it)")
     if io == "uart" and board_dir(target_name) is None:
         raise UsageError(f"--io uart: target {target_name} has no board support package; "
                          "the cortex-m4f (STM32F405) has")

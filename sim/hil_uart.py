@@ -23,24 +23,14 @@ from codegen.firmware import Image, target
 from derive.contract import BOARD_STATUS, GAINS, LINK_REQUEST, OUTPUT_NAMES
 from derive.errors import ToolFailure
 from derive.safety import SUPERVISOR_BIT, decode
+from sim.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
 from sim.link import SCHEMA, Frame, Receiver, encode
-
-LOST_FRAMES = 3  # sim/hil.py's "lost": this many sensor frames in a row
+from sim.pil import qemu
 
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
 REPLY_TIMEOUT_S = 20.0
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
-# faults on the wire (the sensor-value faults of sim/hil.py apply too)
-WIRE_FAULTS = {
-    "corrupt": "one sensor frame has one byte flipped on the wire (its CRC fails)",
-    "drop": "one sensor frame is not sent",
-    "duplicate": "the previous sensor frame is sent again in place of this one",
-    "servo-silent": "the ankle servo does not answer one command",
-    "servo-bad": "the ankle servo answers one command with a position above 254",
-}
-
-
 class UartFailure(ToolFailure):
     """The board under QEMU stopped answering, or answered out of step."""
 
@@ -126,10 +116,7 @@ class UartLink:
 
     def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
                  arm_samples: int = 1) -> None:
-        from sim.hil import ARMING_LIMIT, sensor_values
-        from sim.pil import qemu
-
-        self._sensor_values, self.arming_limit = sensor_values, ARMING_LIMIT
+        self.arming_limit = ARMING_LIMIT
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
         self.link, self.servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
         self.proc = subprocess.Popen(
@@ -235,7 +222,8 @@ class UartLink:
         self.servo_commands.append(commands[-1])
         if self._fault_at("servo-silent", k):
             return
-        position = 0xFF if self._fault_at("servo-bad", k) else wck_count(theta, BOARD_SERVO["SERVO_RESOLUTION_RAD"])
+        resolution = BOARD_SERVO["SERVO_RESOLUTION_RAD"]
+        position = 0xFF if self._fault_at("servo-bad", k) else wck_count(theta, resolution)
         self.servo_reply = bytes([0, position])
 
     def _exchange(self, k: int, values: tuple[float, float, float]) -> dict[str, object]:
@@ -255,7 +243,7 @@ class UartLink:
     # --- the controller interface of sim/simulate.py ---
     def step(self, *inputs):  # noqa: ANN002, ANN201
         k = self.steps
-        values, self.stuck_theta = self._sensor_values(self.faults, self.Ts, k, self.stuck_theta,
+        values, self.stuck_theta = sensor_values(self.faults, self.Ts, k, self.stuck_theta,
                                                        *(float(x[0]) for x in inputs))
         reply = self._arm(values) if k == 0 else self._exchange(k, values)
         for name in self.record:

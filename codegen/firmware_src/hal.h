@@ -24,7 +24,7 @@ void hal_watchdog_kick(void);           /* once per tick, after the commands */
 void hal_report(uint32_t status);       /* the status word of the tick (LED, log, telemetry) */
 /* The tick's telemetry frame, last: main.c fills in what the loop knows (tick, inputs,
  * outputs, status, adaptive gains, overruns); the board file adds its link and servo
- * counters and sends it. A board file without a link need not define it (main.c's is weak). */
+ * counters and sends it; a board file without a link defines it empty. */
 void hal_telemetry(balance_link_telemetry_t *t);
 /* The build ID in the image's note section (build_id.c), BALANCE_BUILD_ID_BYTES long. */
 const uint8_t *balance_build_id(void);

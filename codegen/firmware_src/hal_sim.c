@@ -132,3 +132,9 @@ void hal_report(uint32_t status)
         stop(ADP_STOPPED_RUN_TIME_ERROR);
     }
 }
+
+/* The semihosting link carries the actuator frame only: no telemetry. */
+void hal_telemetry(balance_link_telemetry_t *t)
+{
+    (void)t;
+}

@@ -22,11 +22,6 @@ void SysTick_Handler(void)
     ticks++;
 }
 
-__attribute__((weak)) void hal_telemetry(balance_link_telemetry_t *t)
-{
-    (void)t;
-}
-
 static void telemetry(uint32_t tick, const balance_input_t *in, const balance_output_t *out,
                       const balance_state_t *state, uint32_t status, uint32_t overruns)
 {

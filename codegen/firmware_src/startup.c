@@ -3,15 +3,14 @@
  * The vector table is the part's (boards/<part>/vectors.c) or the core's (vectors_core.c). */
 #include <stdint.h>
 
+#include "vectors.h"
+
 extern uint32_t _sidata;
 extern uint32_t _sdata;
 extern uint32_t _edata;
 extern uint32_t _sbss;
 extern uint32_t _ebss;
 extern int main(void);
-void Reset_Handler(void);
-void Default_Handler(void);
-void HardFault_Handler(void);
 void SysTick_Handler(void) __attribute__((weak, alias("Default_Handler")));
 void NMI_Handler(void) __attribute__((weak, alias("Default_Handler")));
 void MemManage_Handler(void) __attribute__((weak, alias("HardFault_Handler")));

@@ -3,15 +3,8 @@
  * (boards/<part>/vectors.c has the device interrupts too). */
 #include <stdint.h>
 
-extern uint32_t _estack;
-void Reset_Handler(void);
-void Default_Handler(void);
-void HardFault_Handler(void);
-void NMI_Handler(void);
-void MemManage_Handler(void);
-void BusFault_Handler(void);
-void UsageFault_Handler(void);
-void SysTick_Handler(void);
+#include "vectors.h"
+
 
 __attribute__((section(".isr_vector"), used))
 static void (*const vector_table[16])(void) = {

@@ -13,8 +13,14 @@ uint8_t wck_checksum(const uint8_t *data, uint32_t n)
 
 void wck_position_command(uint8_t id, uint8_t torque_level, uint8_t position, uint8_t *out)
 {
-    uint32_t level = (torque_level > WCK_TORQUE_LEVEL_MAX) ? WCK_TORQUE_LEVEL_MAX : torque_level;
-    uint32_t servo = (id > WCK_ID_MAX) ? WCK_ID_MAX : id;
+    uint32_t level = torque_level;
+    uint32_t servo = id;
+    if (level > WCK_TORQUE_LEVEL_MAX) {
+        level = WCK_TORQUE_LEVEL_MAX;
+    }
+    if (servo > WCK_ID_MAX) {
+        servo = WCK_ID_MAX;
+    }
     out[0] = WCK_HEADER;
     out[1] = (uint8_t)((level << 5) | servo);
     out[2] = (position > WCK_POSITION_MAX) ? (uint8_t)WCK_POSITION_MAX : position;

@@ -211,8 +211,18 @@ static void clock_init(void)
     }
 }
 
-static uint32_t apb1_hz(void) { return (core_clock_hz == SYSCLK_HZ) ? (SYSCLK_HZ / 4u) : core_clock_hz; }
-static uint32_t apb2_hz(void) { return (core_clock_hz == SYSCLK_HZ) ? (SYSCLK_HZ / 2u) : core_clock_hz; }
+/* The bus clocks: APB1 = HCLK / 4 and APB2 = HCLK / 2 on the PLL, HCLK itself without it. */
+static uint32_t bus_hz(uint32_t divider)
+{
+    uint32_t hz = core_clock_hz;
+    if (core_clock_hz == SYSCLK_HZ) {
+        hz = SYSCLK_HZ / divider;
+    }
+    return hz;
+}
+
+static uint32_t apb1_hz(void) { return bus_hz(4u); }
+static uint32_t apb2_hz(void) { return bus_hz(2u); }
 
 static void gpio_af(uint32_t base, uint32_t pin, uint32_t af)
 {
@@ -306,7 +316,7 @@ static int16_t be16(const uint8_t *p)
 /* FILL IN with the mounting: theta turns about the IMU's X axis; gravity on Y and Z. */
 static bool imu_tilt(float *theta)
 {
-    uint8_t raw[14] = {0u};
+    uint8_t raw[14] = {0};
     bool ok = imu_present && imu_transfer(IMU_REG_ACCEL_XOUT_H | IMU_READ, raw, sizeof raw);
     if (ok) {
         float accel_tilt = IMU_SIGN * atan2f((float)be16(&raw[2]), (float)be16(&raw[4]));
@@ -385,11 +395,13 @@ static void send_hello(void)
  * number is a duplicate; a jump past the next number counts the frames lost between. */
 static bool accept_sensors(const link_frame_t *frame)
 {
-    int16_t ahead = (int16_t)(uint16_t)(frame->seq - sensor_seq);
+    uint16_t forward = (uint16_t)(frame->seq - sensor_seq);
+    int16_t ahead = (int16_t)forward;
     bool fresh = (!have_sensor_seq) || (ahead > 0);
     if (fresh) {
         if (have_sensor_seq && (ahead > 1)) {
-            frames_lost = (uint16_t)(frames_lost + (uint16_t)(ahead - 1));
+            uint16_t skipped = (uint16_t)(forward - 1u);
+            frames_lost = (uint16_t)(frames_lost + skipped);
         }
         sensor_seq = frame->seq;
         have_sensor_seq = true;

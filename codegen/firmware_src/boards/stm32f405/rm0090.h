@@ -17,35 +17,35 @@
 #define RCC_AHB1ENR REG32(RCC_BASE + 0x30u)
 #define RCC_APB1ENR REG32(RCC_BASE + 0x40u)
 #define RCC_APB2ENR REG32(RCC_BASE + 0x44u)
-#define RCC_CR_HSION (1u << 0)
-#define RCC_CR_HSEON (1u << 16)
-#define RCC_CR_HSERDY (1u << 17)
-#define RCC_CR_PLLON (1u << 24)
-#define RCC_CR_PLLRDY (1u << 25)
-#define RCC_PLLCFGR_PLLSRC_HSE (1u << 22)
+#define RCC_CR_HSION 0x00000001u
+#define RCC_CR_HSEON 0x00010000u
+#define RCC_CR_HSERDY 0x00020000u
+#define RCC_CR_PLLON 0x01000000u
+#define RCC_CR_PLLRDY 0x02000000u
+#define RCC_PLLCFGR_PLLSRC_HSE 0x00400000u
 #define RCC_CFGR_SW_PLL 0x2u
 #define RCC_CFGR_SW_MASK 0x3u
-#define RCC_CFGR_SWS_PLL (0x2u << 2)
-#define RCC_CFGR_SWS_MASK (0x3u << 2)
-#define RCC_CFGR_PPRE1_DIV4 (0x5u << 10)
-#define RCC_CFGR_PPRE2_DIV2 (0x4u << 13)
-#define RCC_AHB1ENR_GPIOAEN (1u << 0)
-#define RCC_AHB1ENR_GPIOBEN (1u << 1)
-#define RCC_APB1ENR_TIM2EN (1u << 0)
-#define RCC_APB1ENR_TIM3EN (1u << 1)
-#define RCC_APB1ENR_USART2EN (1u << 17)
-#define RCC_APB1ENR_PWREN (1u << 28)
-#define RCC_APB2ENR_USART1EN (1u << 4)
-#define RCC_APB2ENR_SPI1EN (1u << 12)
+#define RCC_CFGR_SWS_PLL 0x00000008u
+#define RCC_CFGR_SWS_MASK 0x0000000Cu
+#define RCC_CFGR_PPRE1_DIV4 0x00001400u
+#define RCC_CFGR_PPRE2_DIV2 0x00008000u
+#define RCC_AHB1ENR_GPIOAEN 0x00000001u
+#define RCC_AHB1ENR_GPIOBEN 0x00000002u
+#define RCC_APB1ENR_TIM2EN 0x00000001u
+#define RCC_APB1ENR_TIM3EN 0x00000002u
+#define RCC_APB1ENR_USART2EN 0x00020000u
+#define RCC_APB1ENR_PWREN 0x10000000u
+#define RCC_APB2ENR_USART1EN 0x00000010u
+#define RCC_APB2ENR_SPI1EN 0x00001000u
 
 /* Flash interface (RM0090 3.9) and power controller (5.4) */
 #define FLASH_ACR REG32(0x40023C00u)
 #define FLASH_ACR_LATENCY_5WS 0x5u
-#define FLASH_ACR_PRFTEN (1u << 8)
-#define FLASH_ACR_ICEN (1u << 9)
-#define FLASH_ACR_DCEN (1u << 10)
+#define FLASH_ACR_PRFTEN 0x00000100u
+#define FLASH_ACR_ICEN 0x00000200u
+#define FLASH_ACR_DCEN 0x00000400u
 #define PWR_CR REG32(0x40007000u)
-#define PWR_CR_VOS (1u << 14)
+#define PWR_CR_VOS 0x00004000u
 
 /* GPIO (RM0090 8.4) */
 #define GPIOA_BASE 0x40020000u
@@ -66,14 +66,14 @@
 #define USART_DR(base) REG32((base) + 0x04u)
 #define USART_BRR(base) REG32((base) + 0x08u)
 #define USART_CR1(base) REG32((base) + 0x0Cu)
-#define USART_SR_ORE (1u << 3)
-#define USART_SR_RXNE (1u << 5)
-#define USART_SR_TXE (1u << 7)
-#define USART_CR1_RE (1u << 2)
-#define USART_CR1_TE (1u << 3)
-#define USART_CR1_RXNEIE (1u << 5)
-#define USART_CR1_TXEIE (1u << 7)
-#define USART_CR1_UE (1u << 13)
+#define USART_SR_ORE 0x00000008u
+#define USART_SR_RXNE 0x00000020u
+#define USART_SR_TXE 0x00000080u
+#define USART_CR1_RE 0x00000004u
+#define USART_CR1_TE 0x00000008u
+#define USART_CR1_RXNEIE 0x00000020u
+#define USART_CR1_TXEIE 0x00000080u
+#define USART_CR1_UE 0x00002000u
 
 /* General-purpose timers TIM2 to TIM5 (RM0090 18.4) */
 #define TIM2_BASE 0x40000000u
@@ -87,30 +87,30 @@
 #define TIM_PSC(base) REG32((base) + 0x28u)
 #define TIM_ARR(base) REG32((base) + 0x2Cu)
 #define TIM_CCR1(base) REG32((base) + 0x34u)
-#define TIM_CR1_CEN (1u << 0)
-#define TIM_CR1_ARPE (1u << 7)
-#define TIM_EGR_UG (1u << 0)
+#define TIM_CR1_CEN 0x00000001u
+#define TIM_CR1_ARPE 0x00000080u
+#define TIM_EGR_UG 0x00000001u
 #define TIM_SMCR_SMS_ENCODER3 0x3u          /* counts on both edges of TI1 and TI2 */
-#define TIM_CCMR1_CC1S_TI1 (0x1u << 0)
-#define TIM_CCMR1_CC2S_TI2 (0x1u << 8)
-#define TIM_CCMR1_OC1M_PWM1 (0x6u << 4)
-#define TIM_CCMR1_OC1PE (1u << 3)
-#define TIM_CCER_CC1E (1u << 0)
+#define TIM_CCMR1_CC1S_TI1 0x00000001u
+#define TIM_CCMR1_CC2S_TI2 0x00000100u
+#define TIM_CCMR1_OC1M_PWM1 0x00000060u
+#define TIM_CCMR1_OC1PE 0x00000008u
+#define TIM_CCER_CC1E 0x00000001u
 
 /* SPI (RM0090 28.5) */
 #define SPI1_BASE 0x40013000u
 #define SPI_CR1(base) REG32((base) + 0x00u)
 #define SPI_SR(base) REG32((base) + 0x08u)
 #define SPI_DR(base) REG32((base) + 0x0Cu)
-#define SPI_CR1_CPHA (1u << 0)
-#define SPI_CR1_CPOL (1u << 1)
-#define SPI_CR1_MSTR (1u << 2)
-#define SPI_CR1_BR_DIV128 (0x6u << 3)
-#define SPI_CR1_SPE (1u << 6)
-#define SPI_CR1_SSI (1u << 8)
-#define SPI_CR1_SSM (1u << 9)
-#define SPI_SR_RXNE (1u << 0)
-#define SPI_SR_TXE (1u << 1)
+#define SPI_CR1_CPHA 0x00000001u
+#define SPI_CR1_CPOL 0x00000002u
+#define SPI_CR1_MSTR 0x00000004u
+#define SPI_CR1_BR_DIV128 0x00000030u
+#define SPI_CR1_SPE 0x00000040u
+#define SPI_CR1_SSI 0x00000100u
+#define SPI_CR1_SSM 0x00000200u
+#define SPI_SR_RXNE 0x00000001u
+#define SPI_SR_TXE 0x00000002u
 
 /* Independent watchdog (RM0090 21.4), clocked by the ~32 kHz LSI */
 #define IWDG_KR REG32(0x40003000u)
@@ -125,7 +125,7 @@
 #define SYST_RVR REG32(0xE000E014u)
 #define SYST_CVR REG32(0xE000E018u)
 #define SYST_CSR_ENABLE_TICKINT_CORE 0x7u
-#define SYST_CSR_COUNTFLAG (1u << 16)
+#define SYST_CSR_COUNTFLAG 0x00010000u
 #define NVIC_ISER(n) REG32(0xE000E100u + (4u * (n)))
 #define NVIC_ISPR(n) REG32(0xE000E200u + (4u * (n)))
 #define NVIC_IPR_BYTE(irq) (*(volatile uint8_t *)(0xE000E400u + (irq)))

@@ -5,17 +5,10 @@
  * Unhandled_IRQHandler, and on to Default_Handler (startup.c). Used in place of startup.c's core-only table. */
 #include <stdint.h>
 
+#include "vectors.h"
+
 #include "rm0090.h"
 
-extern uint32_t _estack;
-void Reset_Handler(void);
-void Default_Handler(void);
-void HardFault_Handler(void);
-void NMI_Handler(void);
-void MemManage_Handler(void);
-void BusFault_Handler(void);
-void UsageFault_Handler(void);
-void SysTick_Handler(void);
 void Unhandled_IRQHandler(void);
 void WWDG_IRQHandler(void) __attribute__((weak, alias("Unhandled_IRQHandler")));
 void PVD_IRQHandler(void) __attribute__((weak, alias("Unhandled_IRQHandler")));

@@ -9,7 +9,9 @@
              (sim/linear.py)
 5 hil        the flight image's objects stand under QEMU in HIL; the sha256 of the image to
              program and of the one that ran
-6 flash      openocd programs and verifies that image (skipped with --dry-run)
+6 flash      the image's build ID (its ELF note) is the checkout's; openocd programs and
+             verifies it (skipped with --dry-run); with --port, the board's hello must then
+             carry that build ID
 
 Each step prints one line. A failed step refuses the design (exit 2). --force skips steps
 3-5, and says so; steps 1 and 2 always run: a stale controller or an empty board file is
@@ -48,6 +50,8 @@ class Gate:
     say: Callable[[str], None] = print
     generated: Path | None = None
     flight_elf: Path | None = None
+    port: str | None = None
+    force: bool = False
 
     def line(self, step: str, text: str) -> None:
         self.say(f"[{STEPS.index(step) + 1}/{len(STEPS)}] {step}: {text}")
@@ -136,17 +140,38 @@ class Gate:
         self.flight_elf = build(self.generated, out, "flight", self.target, self.board).elf
 
     def flash(self, dry_run: bool) -> None:
-        from codegen.firmware import program
+        from codegen.firmware import build_id, elf_build_id, program
 
         image = self.flight_elf.with_suffix(".bin")
         digest = hashlib.sha256(image.read_bytes()).hexdigest()
+        ident = build_id(self.generated, self.board, self.target)
+        if elf_build_id(self.flight_elf) != ident:
+            self.refuse("flash", f"{repo_relative(self.flight_elf)} carries build ID "
+                                 f"{elf_build_id(self.flight_elf).hex() or 'none'}, not this "
+                                 f"checkout's {ident.hex()}: a stale image")
         if dry_run:
             self.line("flash", f"--dry-run: would program {repo_relative(self.flight_elf)} "
-                               f"(sha256 {digest[:16]})")
-            return
-        said = program(self.flight_elf, self.target)
-        self.line("flash", f"programmed and verified {repo_relative(self.flight_elf)} "
-                           f"(sha256 {digest[:16]}): {said}")
+                               f"(sha256 {digest[:16]}, build ID {ident.hex()})")
+        else:
+            said = program(self.flight_elf, self.target)
+            self.line("flash", f"programmed and verified {repo_relative(self.flight_elf)} "
+                               f"(sha256 {digest[:16]}, build ID {ident.hex()}): {said}")
+        if self.port is not None:
+            self.verify_board(ident)
+
+    def verify_board(self, ident: bytes) -> None:
+        from sim.telemetry import board_build_id
+
+        found = board_build_id(self.port)
+        if found == ident:
+            self.line("flash", f"the board on {self.port} says build ID {ident.hex()}: this checkout's")
+        elif self.force:
+            self.line("flash", f"the board on {self.port} says build ID "
+                               f"{found.hex() if found else 'nothing'}, not {ident.hex()} (--force)")
+        else:
+            self.refuse("flash", f"the board on {self.port} says build ID "
+                                 f"{found.hex() if found else 'nothing (no hello)'}, not this "
+                                 f"checkout's {ident.hex()}")
 
 
 def run(gate: Gate, dry_run: bool = False, force: bool = False) -> None:
@@ -168,7 +193,8 @@ def cmd_flash(args: argparse.Namespace) -> int:
     from codegen.firmware import tool
 
     tool("gcc")
-    run(Gate(args.params, args.design, args.target, args.board), args.dry_run, args.force)
+    run(Gate(args.params, args.design, args.target, args.board, port=args.port, force=args.force),
+        args.dry_run, args.force)
     return 0
 
 
@@ -184,6 +210,8 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--board", type=Path, default=BOARD_FILE,
                    help="your board file (default board/hal_board.c)")
     p.add_argument("--dry-run", action="store_true", help="run the gate, stop before the probe")
+    p.add_argument("--port", help="the board's serial link (a device, a pty or socket://HOST:PORT): "
+                   "after programming, its hello must carry the image's build ID")
     p.add_argument("--force", action="store_true",
                    help=f"skip the proving steps ({', '.join(FORCE_SKIPS)}); fresh and board always run")
 

@@ -239,6 +239,22 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
                  target_name, ident)
 
 
+def elf_build_id(elf: Path) -> bytes:
+    """The build ID in an image's .note.balance section (build_id.c), b"" without one."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        note = Path(tmp) / "note"
+        run = subprocess.run([tool("objcopy"), "-O", "binary", "--only-section=.note.balance",
+                              str(elf), str(note)], capture_output=True)
+        data = note.read_bytes() if run.returncode == 0 and note.exists() else b""
+    if len(data) < 12:
+        return b""
+    namesz, descsz = int.from_bytes(data[0:4], "little"), int.from_bytes(data[4:8], "little")
+    start = 12 + (namesz + 3) // 4 * 4
+    return data[start:start + descsz]
+
+
 def symbols(elf: Path) -> dict[str, tuple[int, int]]:
     """name -> (address, size) of every code symbol, weak ones included (libgcc's soft-float
     entry points are weak aliases); a symbol without a size runs to the next one."""

@@ -64,6 +64,24 @@ def open_port(port: str, baud: int):  # noqa: ANN201 (a pyserial Serial)
         raise UserError(f"--port {port}: cannot open ({exc})") from None
 
 
+def board_build_id(port: str, baud: int = 921_600, timeout: float = 3.0) -> bytes | None:
+    """The build ID of the board on `port` (its hello, asked for), None if it sends none."""
+    link = open_port(port, baud)
+    receiver = Receiver()
+    try:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
+            stop = time.monotonic() + 0.3
+            while time.monotonic() < stop:
+                for frame in receiver.feed(link.read(4096)):
+                    if frame.kind == "hello":
+                        return bytes(frame.values["build_id"])
+    finally:
+        link.close()
+    return None
+
+
 def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object]:
     """Ask the board for its hello, then read telemetry for `duration` s; t is the board's
     tick count from the first frame read, times the hello's 1/control_hz (Ts without one)."""

@@ -89,3 +89,44 @@ def test_the_margin_gate_fails_a_key_short_of_its_factor():
     assert short == ["cart_lag 1.5 < 2", "ankle_rate_max 0.9 > 0.5"]
     assert gate_shortfalls(result | {"stands_at_defaults": False}) == [
         "falls at the file's [hardware] values"]
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_with_a_port_the_board_must_carry_the_checkouts_build_id(board, tmp_path):
+    """The flight image under QEMU stands in for the board: its hello over USART1 (a TCP
+    chardev) says which build it runs. The checkout's passes; another build is refused."""
+    import subprocess
+    import time
+
+    from balance.flash import Gate, GateRefused
+    from codegen.firmware import build, build_id
+    from sim.pil import qemu
+
+    gate = Gate(PARAMS[0], "ankle-assist", "cortex-m4f", board, say=lambda _: None)
+    gate.fresh()
+    image = build(gate.generated, tmp_path / "fw", "flight", "cortex-m4f", board)
+    port = _free_port()
+    proc = subprocess.Popen([qemu(), "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+                             "-kernel", str(image.elf), "-serial",
+                             f"tcp:127.0.0.1:{port},server=on,wait=off", "-serial", "null"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(0.5)
+        gate.port = f"socket://127.0.0.1:{port}"
+        ident = build_id(gate.generated, board, "cortex-m4f")
+        assert image.build_id == ident
+        gate.verify_board(ident)
+        with pytest.raises(GateRefused, match=f"says build ID {ident.hex()}, not this checkout"):
+            gate.verify_board(bytes(16))
+        gate.force = True
+        gate.verify_board(bytes(16))  # --force: said, not refused
+    finally:
+        proc.kill()
+        proc.wait()

@@ -61,6 +61,58 @@ def cmd_plot_log(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_param(args: argparse.Namespace) -> int:
+    """get NAME | set NAME=VALUE on the board's live table, after the host's own checks."""
+    from codegen.firmware import board_start, build_id
+    from codegen.outputs import generated_folder
+    from derive.errors import UserError
+    from derive.params import load
+    from sim.linear import stable_with
+    from sim.live_params import ParamPort, assignment, entry, f32, table, table_crc
+    from sim.telemetry import board_build_id, open_port
+
+    generated = generated_folder(args.params, args.design)
+    rows = table(generated)
+    if args.action == "set":
+        row, value = assignment(args.what, generated)
+    else:
+        row, value = entry(generated, args.what), None
+    board = args.board or board_start(args.target)
+    ident = build_id(generated, board, args.target)
+    found = board_build_id(args.port, args.baud)
+    if found != ident and not args.force:
+        raise UserError(f"--port {args.port}: the board says build ID "
+                        f"{found.hex() if found else 'nothing (no hello)'}, not this checkout's "
+                        f"{ident.hex()} ({args.design}, {args.params}); --force to talk to it anyway")
+    port = ParamPort(open_port(args.port, args.baud))
+    try:
+        if value is None:
+            reply = port.get(int(row["index"]))
+        else:
+            current = port.values(len(rows))
+            tuned = {r["name"]: v for r, v in zip(rows, current, strict=True)} | {row["name"]: value}
+            check = stable_with(load(args.params), generated, tuned)
+            if not check["stable"] and not args.force:
+                raise UserError(f"{row['name']} = {value:g}: the loop linearised at the file's "
+                                f"[hardware] is not stable with it (slowest mode "
+                                f"{check['slowest_mode_per_s']:.3g} 1/s); --force to write it anyway")
+            values = [f32(v) for v in current]
+            values[int(row["index"])] = f32(value)
+            reply = port.set(int(row["index"]), value, table_crc(values))
+    finally:
+        port.link.close()
+    out = {"name": row["name"], "unit": row["unit"], **{k: reply[k] for k in ("value", "lo", "hi", "result")},
+           "table_crc": f"0x{int(reply['table_crc']):04x}", "build_id": ident.hex()}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{out['name']} = {out['value']:.7g} {out['unit']} (bounds [{out['lo']:.7g}, "
+              f"{out['hi']:.7g}]): {out['result']}, table CRC {out['table_crc']}")
+    if value is not None and reply["result"] != "staged":
+        raise UserError(f"{row['name']} = {value:g}: the board refused it ({reply['result']})")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "telemetry", cmd_telemetry,
             "read a board's telemetry: its hello (build ID, schema, clock) and one CSV row a tick")
@@ -73,6 +125,25 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--baud", type=int, default=LINK_BAUD, help=f"bit/s (default {LINK_BAUD})")
     p.add_argument("--control-hz", type=float, default=100.0,
                    help="the board's tick rate, for the t column (default 100)")
+    p.add_argument("--json", action="store_true")
+
+    from balance.codegen_commands import add_target
+
+    p = add(sub, "param", cmd_param,
+            "read or write one of the board's live parameters (the design's tunables), checked "
+            "on the host (bounds, the linearised loop's stability, the build ID) and on the board")
+    p.add_argument("action", choices=["get", "set"])
+    p.add_argument("what", metavar="NAME|NAME=VALUE")
+    p.add_argument("--port", required=True, help="the board's serial link (as balance telemetry)")
+    p.add_argument("--params", type=Path, required=True)
+    add_design(p)
+    add_target(p)
+    p.add_argument("--board", type=Path, help="the board file the board's image was built with "
+                   "(default the target's board support): part of the build ID")
+    p.add_argument("--baud", type=int, default=LINK_BAUD, help=f"bit/s (default {LINK_BAUD})")
+    p.add_argument("--force", action="store_true",
+                   help="talk to a board of another build ID, and write a value the linearised "
+                        "loop is not stable with")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "plot-log", cmd_plot_log,

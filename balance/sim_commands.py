@@ -338,8 +338,11 @@ def cmd_hil(args: argparse.Namespace) -> int:
     board = args.board if args.board is not None else default_board
     if board is not None and not board.is_file():
         raise UsageError(f"--board {board}: no such board file")
+    from sim.hil_uart import ParamWrite
+
+    writes = tuple(ParamWrite.parse(text) for text in args.set or [])
     result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target,
-                 args.target, board, faults, io=args.io, log=args.log)
+                 args.target, board, faults, io=args.io, log=args.log, param_writes=writes)
     _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
            "theta0_deg": args.theta0, **result}, args.json)
     return 0
@@ -424,6 +427,10 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
                    help="the flight image's board file (default: with semihosting "
                         "board/hal_board.c where it exists; with uart the shipped STM32F405 "
                         "board support)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE@T",
+                   help="--io uart: write a live parameter at T s (repeatable), sent as given: "
+                        "the board checks its bounds and the table's CRC, and swaps it in at "
+                        "the next tick; the host's comparison run swaps it at the same sample")
     p.add_argument("--log", type=Path, metavar="FILE",
                    help="--io uart: write the run's telemetry as CSV (the run log's columns "
                         "first, then the frame's others)")

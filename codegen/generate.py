@@ -40,6 +40,7 @@ from derive.contract import (
     LINK_REQUEST,
     LINK_WAIT_TICKS,
     OUTPUTS,
+    PARAM_RESULT,
     RESTART_ON_FAULT,
     STATUS,
     VALUE_OUTPUTS,
@@ -49,7 +50,7 @@ from derive.contract import (
     link_type_size,
     safe_outputs,
 )
-from derive.controller import Block, blocks, initial_state, state_names
+from derive.controller import Block, blocks, initial_state, state_names, tunables
 from derive.design import Design
 from derive.designs import DESIGNS
 from derive.errors import ToolFailure, UserError, require_tool
@@ -171,6 +172,8 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "Ts": _literal(p.Ts), "y_eq": _literal(d.first.y_eq), "y_min": _literal(p.y_min),
         "y_max": _literal(p.y_max), "F_max": _literal(p.F_max),
         "control_hz": round(1.0 / p.Ts), **safety_context(p), "link": link_context(),
+        "tunables": [{**t.__dict__, "default_literal": _literal(t.default), "lo_literal": _literal(t.lo),
+                      "hi_literal": _literal(t.hi)} for t in tunables(d)],
     }
 
 
@@ -195,6 +198,7 @@ def link_context() -> dict[str, object]:
             "overhead": LINK_FRAME_OVERHEAD, "max_payload": largest - LINK_FRAME_OVERHEAD,
             "max_encoded": largest + largest // 254 + 2, "build_id_bytes": BUILD_ID_BYTES,
             "requests": list(LINK_REQUEST.items()), "board_status": list(BOARD_STATUS),
+            "param_results": list(PARAM_RESULT.items()),
             "frames": frames}
 
 
@@ -234,6 +238,8 @@ def render(p: Params, design_name: str, programs: Programs) -> dict[str, str]:
     files["design.json"] = json.dumps(d.to_json() | {"params": Path(p.path).name, "io": io_json(),
                                                      "operations_per_step": ctx["operations"],
                                                      "safety": safety_constants(p),
+                                                     "tunables": [{"index": i, **t.__dict__} for i, t
+                                                                  in enumerate(tunables(d))],
                                                      "provenance": record(p, producer)},
                                       indent=2) + "\n"
     return files

@@ -43,7 +43,7 @@ FIRMWARE_DEVIATIONS = {
     "8.7": "HardFault_Handler keeps external linkage: the weak MemManage, BusFault and "
            "UsageFault handlers alias it by name",
 }
-_SUPPORT = ("link.c", "wck.c", "build_id.c")
+_SUPPORT = ("link.c", "wck.c", "build_id.c", "params.c")
 FIRMWARE_IMAGES = {
     "flight": ("startup.c", "boards/stm32f405/vectors.c", "main.c", "supervisor.c", *_SUPPORT,
                "boards/stm32f405/hal_board.c"),
@@ -102,7 +102,7 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
 
     headers = [c_dir / "balance.h", c_dir / "balance_link.h", FIRMWARE_SRC / "hal.h",
                FIRMWARE_SRC / "supervisor.h", FIRMWARE_SRC / "link.h", FIRMWARE_SRC / "wck.h",
-               FIRMWARE_SRC / "vectors.h",
+               FIRMWARE_SRC / "vectors.h", FIRMWARE_SRC / "params.h",
                FIRMWARE_SRC / "boards" / "stm32f405" / "rm0090.h"]
     out = {}
     for image, names in FIRMWARE_IMAGES.items():

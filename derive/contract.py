@@ -111,9 +111,19 @@ LINK_FRAMES = (
       *((name, "f32") for name in GAINS),
       ("overruns", "u32"), ("board_status", "u32"), ("frames_bad", "u16"),
       ("frames_duplicate", "u16"), ("frames_lost", "u16"), ("servo_missing", "u16"),
-      ("servo_bad", "u16"))),
+      ("servo_bad", "u16"), ("params_crc", "u16"), ("params_refused", "u16"))),
+    ("param_set", 0x05, "host", "write one live parameter; staged, and swapped in whole at the "
+     "next tick boundary if the staged table's CRC is table_crc",
+     (("index", "u8"), ("value", "f32"), ("table_crc", "u16"))),
+    ("param_get", 0x06, "host", "read one live parameter", (("index", "u8"),)),
+    ("param_value", 0x07, "board", "one live parameter, its bounds, and what became of a write "
+     "(result: PARAM_RESULT)",
+     (("index", "u8"), ("value", "f32"), ("lo", "f32"), ("hi", "f32"), ("result", "u8"),
+      ("table_crc", "u16"))),
 )
 LINK_REQUEST = {"hello": 1, "hil": 2}
+# param_value's result: what the board did with a param_get or param_set
+PARAM_RESULT = {"read": 0, "staged": 1, "out_of_bounds": 2, "bad_crc": 3, "unknown": 4}
 # board_status bits (hello and telemetry): what the board file found about itself
 BOARD_STATUS = (("HSE_FAILED", 0x1, "the crystal did not start: the PLL runs from the HSI"),
                 ("PLL_FAILED", 0x2, "the PLL did not lock: the core runs on the 16 MHz HSI"),

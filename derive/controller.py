@@ -56,17 +56,21 @@ class Block:
         return tuple(name for name, _ in self.assignments)
 
 
-def _clamp(x: sp.Expr, lo: float, hi: float) -> sp.Expr:
-    return sp.Min(sp.Max(x, _f(lo)), _f(hi))
+def _clamp(x: sp.Expr, lo: float | sp.Expr, hi: float | sp.Expr) -> sp.Expr:
+    def real(v: float | sp.Expr) -> sp.Expr:
+        return v if isinstance(v, sp.Expr) else _f(v)
+
+    return sp.Min(sp.Max(x, real(lo)), real(hi))
 
 
 def _f(x: float) -> sp.Float:
     return sp.Float(x, 17)
 
 
+TUNABLE_NAMES = ("F_max", "Gamma_x11", "Gamma_x22", "Gamma_r", "k1_a", "k2_a", "tau_max", "k1", "k2")
 _SYMBOLS = ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref",
             "v_applied", "X1", "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "adapting",
-            "u_c_saturated", *(f"d_{k}" for k in GAINS))
+            "u_c_saturated", *(f"d_{k}" for k in GAINS), *TUNABLE_NAMES)
 
 
 class _Symbols(dict):
@@ -80,6 +84,52 @@ class _Symbols(dict):
 
 
 S = _Symbols()
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A design number the board may change live (balance_params_t, `balance param set`):
+    balance_step reads it from the state's parameter table instead of a constant."""
+
+    name: str
+    unit: str
+    default: float
+    lo: float
+    hi: float
+    what: str
+
+
+# Bounds, as factors of the designed value: limits only down (raising one needs a new proof),
+# adaptation rates from frozen to ten times, gains within a factor of two.
+LIMIT_RANGE, RATE_RANGE, GAIN_RANGE = (0.1, 1.0), (0.0, 10.0), (0.5, 2.0)
+
+
+def _tunable(name: str, unit: str, value: float, factors: tuple[float, float], what: str) -> Tunable:
+    lo, hi = sorted((value * factors[0], value * factors[1]))
+    return Tunable(name, unit, value, lo, hi, what)
+
+
+def tunables(d: Design) -> tuple[Tunable, ...]:
+    """The design's live parameter table, in balance_params_t order."""
+    p = d.params
+    rows = [_tunable("F_max", "N", p.F_max, LIMIT_RANGE, "|u_c| bound (Eq. 20)"),
+            _tunable("Gamma_x11", "-", p.Gamma_x[0][0], RATE_RANGE, "Eq. 37 rate of k_x1 on y"),
+            _tunable("Gamma_x22", "-", p.Gamma_x[1][1], RATE_RANGE, "Eq. 37 rate of k_x2 on y_dot"),
+            _tunable("Gamma_r", "-", p.Gamma_r, RATE_RANGE, "Eq. 37 rate of k_r")]
+    if d.spec.loop.kind == "ankle":
+        a = d.ankle_loop
+        rows += [_tunable("k1_a", "N m/rad", a.k1_d, GAIN_RANGE, "ankle gain on theta (Eq. 12)"),
+                 _tunable("k2_a", "N m s/rad", a.k2_d, GAIN_RANGE, "ankle gain on theta_dot_hat"),
+                 _tunable("tau_max", "N m", a.tau_max, LIMIT_RANGE, "|tau| bound inside the sole")]
+    else:
+        t = d.tilt_loop
+        rows += [_tunable("k1", "-", t.k1_d, GAIN_RANGE, "tilt-loop gain on X1 (Eq. 16)"),
+                 _tunable("k2", "s", t.k2_d, GAIN_RANGE, "tilt-loop gain on X2_hat (Eq. 16)")]
+    return tuple(rows)
+
+
+def tunable_names(d: Design) -> tuple[str, ...]:
+    return tuple(t.name for t in tunables(d))
 
 
 def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
@@ -112,13 +162,13 @@ def _observer_start(start: float) -> Block:
 
 def _backstepping_blocks(d: Design) -> list[Block]:
     f, t = d.first, d.tilt_loop
-    k1, k2, K_e = t.k1_d, t.k2_d, t.K_e_d
-    feedback = k1 + k2 * K_e
-    loop = 1.0 - f.lam * feedback
+    k1, k2, K_e = S["k1"], S["k2"], t.K_e_d  # k1, k2 live (tunables)
+    feedback = k1 + k2 * _f(K_e)
+    loop = 1 - _f(f.lam) * feedback
     return [
         _observer_start(t.eta_start_d),
         Block("11, 16", "state feedback v = -K x_hat with X1 = theta - lam*v solved for v", (
-            ("v", (-_f(feedback) * S["theta"] - _f(k2) * S["eta_0"]) / _f(loop)),
+            ("v", (-feedback * S["theta"] - k2 * S["eta_0"]) / loop),
             ("tau", sp.Integer(0)),
             ("tau_saturated", sp.false),
         )),
@@ -136,15 +186,15 @@ def _backstepping_blocks(d: Design) -> list[Block]:
 
 def _ankle_blocks(d: Design) -> list[Block]:
     p, a, f = d.params, d.ankle_loop, d.first
-    tau_max = a.tau_max
+    tau_max = S["tau_max"]
     xi_lo, xi_hi = p.y_min - f.y_eq, p.y_max - f.y_eq
     return [
         _observer_start(a.eta_start_d),
         Block("12, 16 (ankle)", "ankle torque tau = -K_a [theta, theta_dot_hat], inside the sole", (
-            ("tau_raw", -_f(a.k1_d) * S["theta"]
-             - _f(a.k2_d) * (S["eta_0"] + _f(a.K_e_d) * S["theta"])),
+            ("tau_raw", -S["k1_a"] * S["theta"]
+             - S["k2_a"] * (S["eta_0"] + _f(a.K_e_d) * S["theta"])),
             ("tau", _clamp(S["tau_raw"], -tau_max, tau_max)),
-            ("tau_saturated", sp.Abs(S["tau_raw"]) > _f(tau_max)),
+            ("tau_saturated", sp.Abs(S["tau_raw"]) > tau_max),
         )),
         Block("13-15 (ankle)", "minimum-order observer of theta_dot (Ogata)", (
             ("eta_next", _f(a.obs_x2) * (S["eta_0"] + _f(a.K_e_d) * S["theta"])
@@ -162,19 +212,19 @@ def _mrac_blocks(d: Design) -> list[Block]:
     p = d.params
     r, Ts = S["y_ref"], _f(p.Ts)
     Phi_m, Gamma_m = d.Phi_m, d.Gamma_m
-    g11, g12, g22 = p.Gamma_x[0][0], p.Gamma_x[0][1], p.Gamma_x[1][1]
+    g11, g12, g22 = S["Gamma_x11"], _f(p.Gamma_x[0][1]), S["Gamma_x22"]  # g11, g22 live
     (_, P12), (_, P22) = d.mrac.P
     ePB = (_f(P12) * (S["y"] - S["x_m1"]) + _f(P22) * (S["y_dot"] - S["x_m2"])) / _f(p.M)
     increments = {  # Eq. 37 integrated over one sample
-        "k_x1": -Ts * (_f(g11) * S["y"] + _f(g12) * S["y_dot"]) * S["ePB"],
-        "k_x2": -Ts * (_f(g12) * S["y"] + _f(g22) * S["y_dot"]) * S["ePB"],
-        "k_r": -Ts * _f(p.Gamma_r) * S["ePB"] * r,
+        "k_x1": -Ts * (g11 * S["y"] + g12 * S["y_dot"]) * S["ePB"],
+        "k_x2": -Ts * (g12 * S["y"] + g22 * S["y_dot"]) * S["ePB"],
+        "k_r": -Ts * S["Gamma_r"] * S["ePB"] * r,
     }
     return [
         Block("20", "MRAC control u_c = K_x^T X + K_r r, saturated to +-F_max", (
             ("u_raw", S["k_x1"] * S["y"] + S["k_x2"] * S["y_dot"] + S["k_r"] * r),
-            ("u_c", _clamp(S["u_raw"], -p.F_max, p.F_max)),
-            ("u_c_saturated", sp.Abs(S["u_raw"]) > _f(p.F_max)),
+            ("u_c", _clamp(S["u_raw"], -S["F_max"], S["F_max"])),
+            ("u_c_saturated", sp.Abs(S["u_raw"]) > S["F_max"]),
         )),
         Block("37", f"adaptive laws, forward Euler over T_s ({d.adaptation()['law']})", (
             ("ePB", ePB),

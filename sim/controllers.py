@@ -59,9 +59,12 @@ def build_shared(generated: Path, double: bool = False, out_dir: Path | None = N
 
 
 def _state_struct(real: type, generated: Path) -> type:
-    """balance_state_t: its fields, in order, are the generated module's STATE."""
-    names = load_python_module(generated).STATE
-    return type("State", (ctypes.Structure,), {"_fields_": [(n, real) for n in names]})
+    """balance_state_t: its fields, in order, are the generated module's STATE, then the
+    live parameter table (balance_params_t, the module's PARAMS in order)."""
+    module = load_python_module(generated)
+    params = type("Params", (ctypes.Structure,), {"_fields_": [(n, real) for n in module.PARAMS]})
+    return type("State", (ctypes.Structure,),
+                {"_fields_": [*((n, real) for n in module.STATE), ("params", params)]})
 
 
 class CController:
@@ -86,7 +89,16 @@ class CController:
         self.lib.balance_init(ctypes.byref(self.state))
 
     def state_values(self) -> dict[str, float]:
-        return {name: getattr(self.state, name) for name, _ in self.State._fields_}
+        return {name: getattr(self.state, name) for name, _ in self.State._fields_ if name != "params"}
+
+    def set_param(self, name: str, value: float) -> bool:
+        """balance_param_set on the parameter `name`; False (nothing changed) outside its bounds."""
+        names = [n for n, _ in self.State._fields_[-1][1]._fields_]
+        self.lib.balance_param_set.restype = ctypes.c_bool
+        self.lib.balance_param_set.argtypes = [ctypes.c_void_p, ctypes.c_uint32,
+                                               self.State._fields_[0][1]]
+        return bool(self.lib.balance_param_set(ctypes.addressof(self.state.params),
+                                               names.index(name), value))
 
     def step(self, *inputs: float) -> tuple:
         """balance_step on INPUT_NAMES; returns the fields of balance_output_t in order."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import select
 import struct
@@ -39,7 +40,7 @@ from sim.hil_faults import (  # noqa: F401 (sim.hil.Fault and FAULTS, as before)
     sensor_values,
 )
 from sim.pil import qemu_command
-from sim.simulate import Setup, simulate, summary
+from sim.simulate import RetunedC, Setup, simulate, summary
 
 # The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order and the
 # host's fault flags; the commands main.c hands the HAL (u_c, tau) and the status word, all
@@ -242,7 +243,7 @@ SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no
 
 def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         board: Path | None = None, faults: tuple[Fault, ...] = (), io: str = "semihosting",
-        log: Path | None = None) -> dict[str, object]:
+        log: Path | None = None, param_writes: tuple = ()) -> dict[str, object]:
     """One coupled run of `setup` with the board as the controller, and the same run with
     the host build of the C (balance simulate --controller c) to compare against, up to the
     first sensor fault or the fall. With io "semihosting" the board is the HIL image (the
@@ -259,6 +260,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     if wrong:
         other = "semihosting" if io == "uart" else "uart"
         raise UsageError(f"--fault {wrong[0]}: not with --io {io} (the {other} link has it)")
+    if param_writes and io != "uart":
+        raise UsageError("--set: live parameters travel on the link: needs --io uart")
     if io == "uart" and board_dir(target_name) is None:
         raise UsageError(f"--io uart: target {target_name} has no board support package; "
                          "the cortex-m4f (STM32F405) has")
@@ -272,8 +275,9 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         if io == "uart":
             from sim.hil_uart import UartLink
 
+            tunables = json.loads((setup.generated / "design.json").read_text())["tunables"]
             link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=setup.params.Ts,
-                            arm_samples=arm)
+                            arm_samples=arm, tunables=tunables, param_writes=param_writes)
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
                            Ts=setup.params.Ts, arm_samples=arm)
@@ -286,7 +290,11 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         executed = link.instructions()
     if status != 0:
         raise HilFailure(f"{image.elf.name}: QEMU exit status {status} after {link.steps} steps")
-    host = simulate(replace(setup, runs=1, controller="c"))
+    params = link.param_outcomes() if io == "uart" else []
+    swaps = [(w["swap_sample"], w["name"], w["value"]) for w in params if w["swap_sample"] is not None]
+    # the host runs the C with the board's live parameter swaps, at the same samples
+    host = simulate(replace(setup, runs=1, external=RetunedC(setup.generated, swaps)) if swaps
+                    else replace(setup, runs=1, controller="c"))
     Ts = setup.params.Ts
     ends = [int(round(f.t / Ts)) for f in sensor_faults]  # the host sees no sensor fault
     ends += [int(round(t / Ts)) for t in (host.t_fall[0], result.t_fall[0]) if not np.isnan(t)]
@@ -310,7 +318,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         "build_id": flight.build_id.hex(), "wall_s": wall,
     }
     if io == "uart":
-        out |= {"hello": link.hello, "link_counters": link.counters(),
+        out |= {"hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
                 "servo_positions_match": _servo_positions_match(link, Ts),
                 "sha256": {"flight_bin": _sha256(flight.bin)},

@@ -15,22 +15,46 @@ import os
 import select
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from codegen.firmware import Image, target
 from derive.contract import BOARD_STATUS, GAINS, LINK_REQUEST, OUTPUT_NAMES
-from derive.errors import ToolFailure
+from derive.errors import ToolFailure, UsageError
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
 from sim.link import SCHEMA, Frame, Receiver, encode
+from sim.live_params import RESULT_NAME, f32, table_crc
 from sim.pil import qemu
 
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
 REPLY_TIMEOUT_S = 20.0
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
+@dataclass(frozen=True)
+class ParamWrite:
+    """`balance hil --set NAME=VALUE@T`: a param_set sent with sample T's sensor frame, as
+    given (the board's own bounds check is under test); bad_crc sends a wrong table CRC."""
+
+    t: float
+    name: str
+    value: float
+    bad_crc: bool = False
+
+    @classmethod
+    def parse(cls, text: str) -> ParamWrite:
+        assignment, sep, when = text.rpartition("@")
+        name, eq, value = assignment.partition("=")
+        try:
+            if not (sep and eq):
+                raise ValueError
+            return cls(float(when), name.strip(), float(value))
+        except ValueError:
+            raise UsageError(f"--set {text}: expected NAME=VALUE@T (T in s)") from None
+
+
 class UartFailure(ToolFailure):
     """The board under QEMU stopped answering, or answered out of step."""
 
@@ -115,7 +139,8 @@ class UartLink:
     telemetry frame; gains() the adaptive gains it carries."""
 
     def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
-                 arm_samples: int = 1) -> None:
+                 arm_samples: int = 1, tunables: list[dict] | None = None,
+                 param_writes: tuple[ParamWrite, ...] = ()) -> None:
         self.arming_limit = ARMING_LIMIT
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
         self.link, self.servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
@@ -136,6 +161,12 @@ class UartLink:
         self.servo_checksum_errors = 0
         self.last_sent: bytes | None = None
         self.servo_reply: bytes | None = None
+        self.tunables = tunables or []
+        self.param_values = [f32(float(t["default"])) for t in self.tunables]
+        self.param_writes = param_writes
+        self.param_replies: list[dict[str, object]] = []
+        self.param_sent: list[dict[str, object]] = []
+        self.param_seq = 0
         self.hello = self._handshake()
         self.baseline: dict[str, int] = {}
 
@@ -151,6 +182,8 @@ class UartLink:
         while True:
             while self.pending:
                 frame = self.pending.pop(0)
+                if frame.kind == "param_value":
+                    self.param_replies.append(dict(frame.values))
                 if frame.kind == kind and accept(frame):
                     return frame
             if time.monotonic() > deadline:
@@ -193,6 +226,9 @@ class UartLink:
         if self.servo_reply is not None:
             os.write(self.servo.tx, self.servo_reply)
             self.servo_reply = None
+        for write in self.param_writes:
+            if k == int(round(write.t / self.Ts)) and self.telemetry:
+                self._send_param(k, write)
         self.seq = (self.seq + 1) & 0xFFFF
         frame = encode("sensors", self.seq, **dict(zip(("theta", "y", "y_dot"), values, strict=True)))
         lost = any(f.kind == "lost" and 0 <= k - int(round(f.t / self.Ts)) < LOST_FRAMES
@@ -211,6 +247,45 @@ class UartLink:
             return False
         os.write(self.link.tx, frame)
         return True
+
+    def _send_param(self, k: int, write: ParamWrite) -> None:
+        names = [t["name"] for t in self.tunables]
+        if write.name not in names:
+            raise UsageError(f"--set {write.name}: not a live parameter; the design has "
+                             f"{', '.join(names)}")
+        index = names.index(write.name)
+        values = list(self.param_values)
+        values[index] = f32(write.value)
+        crc = table_crc(values) ^ (0x5A5A if write.bad_crc else 0)
+        self.param_seq += 1  # a sequence of their own: the sensor frames' stays unbroken
+        os.write(self.link.tx, encode("param_set", self.param_seq, index=index,
+                                      value=write.value, table_crc=crc))
+        self.param_sent.append({"sample": k, "name": write.name, "index": index,
+                                "value": write.value, "bad_crc": write.bad_crc,
+                                "expected_crc": table_crc(values), "values": values})
+
+    def param_outcomes(self) -> list[dict[str, object]]:
+        """Each write: the board's answer, and the first sample whose telemetry shows the
+        table it staged (None if it never did)."""
+        out = []
+        first = getattr(self, "arming_telemetry", 0)
+        for sent, reply in zip(self.param_sent, self.param_replies, strict=False):
+            result = _result(reply)
+            swap = next((i - first for i, t in enumerate(self.telemetry)
+                         if i - first > sent["sample"] - 1 and t["params_crc"] == sent["expected_crc"]),
+                        None) if result == "staged" else None
+            before = self.telemetry[first + swap - 1]["params_crc"] if swap else None
+            out.append({"sample": sent["sample"], "name": sent["name"], "value": sent["value"],
+                        "bad_crc": sent["bad_crc"], "result": result,
+                        "swap_sample": swap, "crc_before_swap": before,
+                        "crc_after_swap": sent["expected_crc"] if swap is not None else None})
+        return out
+
+    def _settle_params(self) -> None:
+        """A staged write is the table the next writes build on."""
+        for sent, reply in zip(self.param_sent, self.param_replies, strict=False):
+            if _result(reply) == "staged":
+                self.param_values = sent["values"]
 
     def _servo(self, k: int, theta: float) -> None:
         """The board's wCK command of this tick, and the servo's answer (sent before the
@@ -237,6 +312,7 @@ class UartLink:
         if not self.baseline:
             self.baseline = {n: int(tele.values[n]) for n in COUNTERS}
         self.telemetry.append(tele.values)
+        self._settle_params()
         self._servo(k, values[0])
         return tele.values
 
@@ -288,4 +364,9 @@ class UartLink:
         return 0
 
 
-COUNTERS = ("frames_bad", "frames_duplicate", "frames_lost", "servo_missing", "servo_bad", "overruns")
+def _result(reply: dict[str, object]) -> str:
+    return RESULT_NAME.get(int(reply["result"]), str(reply["result"]))
+
+
+COUNTERS = ("frames_bad", "frames_duplicate", "frames_lost", "servo_missing", "servo_bad", "overruns",
+            "params_refused")

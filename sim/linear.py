@@ -72,11 +72,12 @@ class System:
         return self.C @ np.linalg.solve(resolvent, np.broadcast_to(self.B, (len(z), *self.B.shape))) + self.D
 
 
-def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = ()
-                        ) -> tuple[np.ndarray, ...]:
+def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = (),
+                        tuned: dict[str, float] | None = None) -> tuple[np.ndarray, ...]:
     """(Ac, Bc, Cc, Dc) of the generated controller about the balance point: state its state
     without `started` (held at 1) and without `held` (kept at the balance point's values),
-    inputs (theta, y, y_dot) as deviations, outputs (u_c, tau)."""
+    inputs (theta, y, y_dot) as deviations, outputs (u_c, tau); `tuned` sets live parameters
+    (the module's PARAMS) away from their defaults."""
     module = load_python_module(generated)
     names = [n for n in module.STATE if n not in ("started", *held)]
     point = {**module.INITIAL, "started": 1.0}
@@ -86,7 +87,7 @@ def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = ()
 
     def kernel(x: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         state = point | dict(zip(names, x, strict=True))
-        outs, new = module.kernel(*(state[n] for n in module.STATE), *m)
+        outs, new = module.kernel(*(state[n] for n in module.STATE), *m, **(tuned or {}))
         nxt = dict(zip(module.STATE, new, strict=True))
         return np.array([nxt[n] for n in names], dtype=float), np.array([outs[i] for i in picks], dtype=float)
 
@@ -253,6 +254,19 @@ def _disk(peak: float) -> dict[str, float]:
 
 def frequencies(Ts: float) -> np.ndarray:
     return np.logspace(-3, np.log10(np.pi / Ts * (1 - 1e-9)), GRID)
+
+
+def stable_with(params: Params, generated: Path, tuned: dict[str, float],
+                hw: Hardware | None = None) -> dict[str, object]:
+    """Whether the loop linearised at `hw` (default: the file's [hardware]) stays stable with
+    the live parameters `tuned`: its slowest mode, and the design's for comparison."""
+    hw = hw if hw is not None else Hardware.of(params)
+    design = json.loads((generated / "design.json").read_text())
+    modes = [_modes(open_loops(design, hw, controller_matrices(generated, design["y_eq"],
+                                                                tuned=t), params.Ts)["commands"])
+             for t in ({}, tuned)]
+    return {"stable": modes[1]["stable"], "slowest_mode_per_s": modes[1]["slowest"],
+            "design_slowest_mode_per_s": modes[0]["slowest"]}
 
 
 def analyse(params: Params, generated: Path, hw: Hardware | None = None) -> dict[str, object]:

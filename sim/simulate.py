@@ -127,6 +127,22 @@ class _ScalarAsVector:
         return np.array([[s["k_x1"], s["k_x2"], s["k_r"]]])
 
 
+class RetunedC(_ScalarAsVector):
+    """The host build of the C with live parameters changed at given samples, as a board's
+    table is swapped at a tick boundary: (sample, name, value) rows."""
+
+    def __init__(self, generated: Path, swaps: list[tuple[int, str, float]]) -> None:
+        super().__init__(CController(generated))
+        self.swaps, self.k = swaps, 0
+
+    def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
+        for sample, name, value in self.swaps:
+            if sample == self.k and not self.ctrl.set_param(name, value):
+                raise ValueError(f"{name} = {value}: outside its bounds")
+        self.k += 1
+        return super().step(theta, y, y_dot)
+
+
 def _gains(ctrl) -> np.ndarray:  # noqa: ANN001
     if hasattr(ctrl, "gains"):
         return ctrl.gains()

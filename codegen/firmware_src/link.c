@@ -21,29 +21,6 @@ uint16_t link_crc16(const uint8_t *data, uint32_t n)
     return (uint16_t)crc;
 }
 
-uint32_t link_payload_size(uint8_t kind)
-{
-    uint32_t size = 0u;
-    switch (kind) {
-    case BALANCE_LINK_HELLO:
-        size = BALANCE_LINK_HELLO_SIZE;
-        break;
-    case BALANCE_LINK_REQUEST:
-        size = BALANCE_LINK_REQUEST_SIZE;
-        break;
-    case BALANCE_LINK_SENSORS:
-        size = BALANCE_LINK_SENSORS_SIZE;
-        break;
-    case BALANCE_LINK_TELEMETRY:
-        size = BALANCE_LINK_TELEMETRY_SIZE;
-        break;
-    default:
-        size = 0u;
-        break;
-    }
-    return size;
-}
-
 /* COBS: every run of up to 254 non-zero bytes is prefixed by its length + 1. */
 static uint32_t cobs_encode(const uint8_t *raw, uint32_t n, uint8_t *out)
 {
@@ -139,7 +116,7 @@ static bool link_rx_frame(const link_rx_t *rx, link_frame_t *frame)
     if (ok) {
         uint16_t crc = (uint16_t)((uint32_t)raw[n - 2u] | ((uint32_t)raw[n - 1u] << 8));
         uint32_t size = n - BALANCE_LINK_OVERHEAD;
-        ok = (crc == link_crc16(raw, n - 2u)) && (size == link_payload_size(raw[0]));
+        ok = (crc == link_crc16(raw, n - 2u)) && (size == balance_link_payload_size(raw[0]));
         if (ok) {
             frame->kind = raw[0];
             frame->seq = (uint16_t)((uint32_t)raw[1] | ((uint32_t)raw[2] << 8));

@@ -35,7 +35,5 @@ typedef struct {
 void link_rx_init(link_rx_t *rx);
 /* Feed one byte; true when it completed a valid frame, now in *frame. */
 bool link_rx_push(link_rx_t *rx, uint8_t byte, link_frame_t *frame);
-/* The payload size of a frame kind (0 for an unknown kind). */
-uint32_t link_payload_size(uint8_t kind);
 
 #endif

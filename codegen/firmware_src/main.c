@@ -3,12 +3,14 @@
  * supervisor (arming, fall cut-off, sensor faults) around balance_step (Eq. 7-37,
  * generated), commands the actuators, kicks the watchdog and reports the status word. A
  * tick whose work runs into the next tick is an overrun: counted in the status word's top
- * byte and flagged for that tick. Last, the tick's telemetry frame goes to the board file. */
+ * byte and flagged for that tick. Last, the tick's telemetry frame goes to the board file.
+ * A parameter table the link staged (params.c) is swapped in at the start of a tick. */
 #include <stdbool.h>
 #include <stdint.h>
 
 #include "balance.h"
 #include "hal.h"
+#include "params.h"
 #include "supervisor.h"
 
 #define OVERRUNS_MAX 255u
@@ -39,6 +41,8 @@ static void telemetry(uint32_t tick, const balance_input_t *in, const balance_ou
     t.k_x2 = state->k_x2;
     t.k_r = state->k_r;
     t.overruns = overruns;
+    t.params_crc = params_table_crc(&state->params);
+    t.params_refused = params_refusals();
     hal_telemetry(&t);
 }
 
@@ -49,12 +53,14 @@ int main(void)
     uint32_t overruns = 0u;
     uint32_t overruns_total = 0u;
     supervisor_init(&supervisor);
+    params_attach(&supervisor.controller.params);
     hal_init(BALANCE_CONTROL_HZ);
     for (;;) {
         while (ticks == done) {
             __asm volatile("wfi");
         }
         done = ticks;
+        (void)params_commit(&supervisor.controller.params); /* a staged table, at the boundary */
         balance_input_t in = {0};
         bool fresh = hal_read_sensors(&in);
         balance_output_t out;

@@ -49,7 +49,7 @@ def test_a_flipped_byte_is_caught(where, flip):
 def test_the_header_carries_the_schema_of_the_table():
     text = (C_DIR / "balance_link.h").read_text()
     assert f"#define BALANCE_LINK_SCHEMA 0x{link_schema():08X}u" in text
-    for name, code, _, _, fields in LINK_FRAMES:
+    for name, code, *_ in LINK_FRAMES:
         size = link.KINDS[name].layout.size
         assert f"#define BALANCE_LINK_{name.upper()}_SIZE {size}u" in text
         assert f"#define BALANCE_LINK_{name.upper()} 0x{code:02x}u" in text

@@ -17,6 +17,8 @@
  * - IMU: an MPU-6000 on SPI1 (PA5-PA7, CS PA4); tilt from a complementary filter.
  * - Cart encoder: TIM2 in encoder mode (PA0, PA1); cart motor: TIM3 CH1 PWM (PB4) with a
  *   direction pin (PB5).
+ * - Live parameters: param_set and param_get frames on the link (params.h); a write is
+ *   staged and swapped in at the next tick boundary.
  * - Independent watchdog at BALANCE_WATCHDOG_MS. */
 #include <math.h>
 #include <stdbool.h>
@@ -27,6 +29,7 @@
 #include "balance_link.h"
 #include "hal.h"
 #include "link.h"
+#include "params.h"
 #include "rm0090.h"
 #include "wck.h"
 
@@ -428,6 +431,29 @@ static void handle_request(const link_frame_t *frame)
     }
 }
 
+/* param_set and param_get: the answer is the parameter as it now stands. */
+static void handle_param(const link_frame_t *frame)
+{
+    balance_link_param_value_t reply;
+    uint8_t payload[BALANCE_LINK_PARAM_VALUE_SIZE];
+    uint8_t result = BALANCE_PARAM_RESULT_READ;
+    if (frame->kind == BALANCE_LINK_PARAM_SET) {
+        balance_link_param_set_t set;
+        balance_link_unpack_param_set(frame->payload, &set);
+        result = params_write(set.index, set.value, set.table_crc);
+        reply.index = set.index;
+    } else {
+        balance_link_param_get_t get;
+        balance_link_unpack_param_get(frame->payload, &get);
+        reply.index = get.index;
+    }
+    uint8_t read = params_read(reply.index, &reply.value, &reply.lo, &reply.hi);
+    reply.result = (read == BALANCE_PARAM_RESULT_UNKNOWN) ? read : result;
+    reply.table_crc = params_pending_crc();
+    balance_link_pack_param_value(&reply, payload);
+    link_send(BALANCE_LINK_PARAM_VALUE, payload, sizeof payload);
+}
+
 /* Every whole frame received so far; true when one was this tick's sensor frame. */
 static bool link_poll(void)
 {
@@ -438,6 +464,8 @@ static bool link_poll(void)
         if (link_rx_push(&link_rx, byte, &frame)) {
             if (frame.kind == BALANCE_LINK_REQUEST) {
                 handle_request(&frame);
+            } else if ((frame.kind == BALANCE_LINK_PARAM_SET) || (frame.kind == BALANCE_LINK_PARAM_GET)) {
+                handle_param(&frame);
             } else if ((frame.kind == BALANCE_LINK_SENSORS) && sensors_from_link) {
                 sensors = accept_sensors(&frame) || sensors;
             } else {

@@ -162,3 +162,103 @@ def test_the_board_arms_only_after_the_hil_request_and_never_takes_it_armed(run)
     assert run["nan_commands"] == 0 and run["nonzero_commands_after_cut_off"] == 0
     if run["fell"]:
         assert {"CUT_OFF", "FALL_TILT"} <= set(run["status_final"])
+
+
+@pytest.fixture(scope="module")
+def retuned(tmp_path_factory):
+    from sim.hil_uart import ParamWrite
+
+    writes = (ParamWrite(1.0, "k1_a", 75.0), ParamWrite(1.5, "k2_a", 100.0),
+              ParamWrite(2.0, "k2_a", 14.0, bad_crc=True), ParamWrite(2.2, "Gamma_r", 20.0))
+    return hil(_setup("ankle-assist", duration=3.0), tmp_path_factory.mktemp("params"),
+               io="uart", param_writes=writes)
+
+
+def test_a_live_gain_change_swaps_at_one_tick_and_the_loop_keeps_standing(retuned):
+    """The write with sample 100's frame is staged during tick 100 and swapped in whole at
+    the start of tick 101; the host's C, swapped at the same sample, is matched bit for bit
+    over the whole run."""
+    first, _, _, last = retuned["param_writes"]
+    assert first["result"] == "staged" and first["swap_sample"] == 101
+    assert first["crc_before_swap"] != first["crc_after_swap"]
+    assert last["result"] == "staged" and last["swap_sample"] == 221
+    assert not retuned["fell"] and retuned["compared_samples"] == 300
+    assert retuned["max_abs_diff_vs_sim"] == 0.0
+
+
+def test_an_out_of_bounds_value_and_a_bad_table_crc_are_refused_and_reported(retuned):
+    _, bounds, crc, _ = retuned["param_writes"]
+    assert (bounds["result"], crc["result"]) == ("out_of_bounds", "bad_crc")
+    assert bounds["swap_sample"] is None and crc["swap_sample"] is None
+    assert retuned["link_counters"]["params_refused"] == 2
+
+
+def test_the_gain_change_matters(tmp_path):
+    """The retuned host run leaves the default one: the swapped gain is live."""
+    from sim.simulate import RetunedC
+
+    setup = _setup("ankle-assist", duration=3.0)
+    default = simulate(replace(setup, controller="c"))
+    tuned = simulate(replace(setup, external=RetunedC(setup.generated, [(101, "k1_a", 75.0)])))
+    assert np.array_equal(default.tau[:101], tuned.tau[:101])
+    assert np.abs(default.tau[101:] - tuned.tau[101:]).max() > 1e-3
+
+
+def _qemu_board(elf, port):
+    import subprocess
+
+    from sim.pil import qemu
+
+    return subprocess.Popen([qemu(), "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+                             "-kernel", str(elf), "-serial", f"tcp:127.0.0.1:{port},server=on,wait=off",
+                             "-serial", "null"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("design", ["ankle-assist", "corrected"])
+def test_balance_param_reads_writes_and_refuses(design, tmp_path):
+    """`balance param` against the flight image under QEMU on a TCP chardev: a read, a
+    write the board stages, a write outside the bounds (refused on the host), and for the
+    corrected design, whose loop at scenario 1's [hardware] is not stable, a write the host
+    refuses for that."""
+    import time
+
+    from ..balance.test_cli import _balance
+
+    image = build(_folder_of(design), tmp_path / "fw")
+    port = _free_port()
+    proc = _qemu_board(image.elf, port)
+    url = f"socket://127.0.0.1:{port}"
+    common = ("--port", url, "--params", str(REPO / "params" / "scenario1.toml"), "--design", design)
+    try:
+        time.sleep(0.5)
+        name = "k1_a" if design == "ankle-assist" else "k1"
+        got = _balance("param", "get", name, *common, "--json")
+        assert got.returncode == 0, got.stderr
+        row = __import__("json").loads(got.stdout)
+        assert row["result"] == "read"
+        value = row["value"] * 1.1
+        wrote = _balance("param", "set", f"{name}={value}", *common)
+        if design == "ankle-assist":
+            assert wrote.returncode == 0 and "staged" in wrote.stdout, wrote.stderr
+        else:
+            assert wrote.returncode == 2 and "is not stable" in wrote.stderr
+        outside = _balance("param", "set", f"{name}={row['hi'] * 3}", *common)
+        assert outside.returncode == 2 and "outside" in outside.stderr
+        other = _balance("param", "get", name, "--port", url, "--params",
+                         str(REPO / "params" / "scenario2.toml"), "--design", design)
+        assert other.returncode == 2 and "not this checkout's" in other.stderr
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def _folder_of(design: str):
+    return REPO / "generated" / design / "scenario1"

@@ -156,3 +156,22 @@ def test_a_position_servo_that_meets_its_torque_is_the_torque_ankle():
         assert b == pytest.approx(a, rel=0.03)
     stiffer = linear.analyse(p, folder, Hardware.of(p).with_values(servo=replace(servo, damping=0.5)))
     assert stiffer["slowest_mode_gains_held_per_s"] < position["slowest_mode_gains_held_per_s"]
+
+
+def test_the_live_parameter_check_uses_the_tuned_controller():
+    """sim/linear.py stable_with: ankle-assist stays stable across its gains' bounds at
+    scenario 1's [hardware]; the corrected design is not stable there to begin with."""
+    import json
+
+    from derive.params import load as load_params
+    from sim.linear import stable_with
+
+    p = load_params(REPO / "params" / "scenario1.toml")
+    ankle = REPO / "generated" / "ankle-assist" / "scenario1"
+    rows = {r["name"]: r for r in json.loads((ankle / "design.json").read_text())["tunables"]}
+    for name in ("k1_a", "k2_a"):
+        for bound in ("lo", "hi"):
+            assert stable_with(p, ankle, {name: rows[name][bound]})["stable"]
+    assert stable_with(p, ankle, {})["slowest_mode_per_s"] == \
+        stable_with(p, ankle, {})["design_slowest_mode_per_s"]
+    assert not stable_with(p, REPO / "generated" / "corrected" / "scenario1", {})["stable"]

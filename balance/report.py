@@ -230,13 +230,101 @@ def hil_table(progress: Callable[[str], None]) -> str:
             setup = Setup(params=load(path), generated=_folder(design, path.stem))
             with tempfile.TemporaryDirectory(prefix="balance-report-hil-") as tmp:
                 r = hil(setup, Path(tmp))
+                u = hil(setup, Path(tmp) / "uart", io="uart")
+            same = "yes" if (u["fell"], u["t_fall"]) == (r["fell"], r["t_fall"]) else "NO"
             rows.append([path.stem, design, "falls" if r["fell"] else "stands", r["t_fall"],
                          r["sim_t_fall"], r["theta_final"], r["settling_time"], r["steps"],
-                         r["max_abs_diff_vs_sim"], r["instructions_per_step"]])
+                         r["max_abs_diff_vs_sim"], r["instructions_per_step"], same,
+                         u["max_abs_diff_vs_sim"], sum(v for k, v in u["link_counters"].items()
+                                                       if k != "overruns")])
     return _table(["scenario", "design", "10 s from 2 degrees", "t_fall (s)",
                    "t_fall in balance simulate (s)", "theta at the end (rad)", "settling (s)",
-                   "steps", "max abs theta diff vs simulate (rad)", "M4F instructions/step"],
-                  rows)
+                   "steps", "max abs theta diff vs simulate (rad)", "M4F instructions/step",
+                   "same outcome over the UART", "max abs theta diff over the UART (rad)",
+                   "link and servo faults counted over the UART"], rows)
+
+
+def link_table() -> str:
+    """The link's frames (derive/contract.py LINK_FRAMES) as balance_link.h lays them out."""
+    from codegen.generate import link_context
+
+    ctx = link_context()
+    rows = [[f["name"], f"0x{f['code']:02x}", f"{f['sender']} -> {f['receiver']}", f["size"],
+             f["size"] + ctx["overhead"], f["size"] + ctx["overhead"] + 2,
+             ", ".join(f"{x['name']} {x['kind']}{x['array']}" for x in f["fields"])]
+            for f in ctx["frames"]]
+    return _table(["frame", "kind", "direction", "payload bytes", "frame bytes (kind, seq, CRC)",
+                   "on the wire, at most (COBS, 0x00)", "payload fields, in order"], rows)
+
+
+def uart_table(progress: Callable[[str], None]) -> str:
+    """`balance hil --io uart` with one wire fault or live parameter write each, ankle-assist,
+    scenario 1, 3 s: what the board counted and did."""
+    from derive.params import load
+    from sim.hil import WIRE_FAULTS, Fault, hil
+    from sim.hil_uart import ParamWrite
+    from sim.simulate import Setup
+
+    setup = Setup(params=load(shipped_params()[0]), generated=_folder("ankle-assist", "scenario1"),
+                  duration=3.0)
+    cases = [(f"{kind}@1", {"faults": (Fault(kind, 1.0),)}) for kind in WIRE_FAULTS]
+    cases += [("--set k1_a=75@1", {"param_writes": (ParamWrite(1.0, "k1_a", 75.0),)}),
+              ("--set k2_a=100@1 (outside its bounds)", {"param_writes": (ParamWrite(1.0, "k2_a", 100.0),)}),
+              ("--set k2_a=14@1 with a wrong table CRC",
+               {"param_writes": (ParamWrite(1.0, "k2_a", 14.0, bad_crc=True),)})]
+    rows = []
+    for label, extra in cases:
+        progress(f"report: HIL over the UART, {label}")
+        with tempfile.TemporaryDirectory(prefix="balance-report-uart-") as tmp:
+            r = hil(setup, Path(tmp), io="uart", **extra)
+        counted = ", ".join(f"{k} {v}" for k, v in r["link_counters"].items() if v) or "-"
+        what = (", ".join(r["faults"][0]["status_bits"]) or "-") if r["faults"] else "-"
+        write = r["param_writes"][0] if r["param_writes"] else None
+        board = (f"{write['result']}" + (f", swapped in at sample {write['swap_sample']}"
+                                         if write["swap_sample"] is not None else "")) if write else what
+        rows.append([label, counted, board, "falls" if r["fell"] else "stands",
+                     r["compared_samples"], r["max_abs_diff_vs_sim"]])
+    return _table(["at 1 s", "the board counted", "status bits from then on, or the write's fate",
+                   "3 s run", "samples compared with the host C", "max abs theta diff (rad)"], rows)
+
+
+def board_table(progress: Callable[[str], None]) -> str:
+    """The flight image with the STM32F405 board file, beside the generic starting point, and
+    what it says about itself under QEMU (balance hil --io uart's handshake)."""
+    from codegen.firmware import BOARD_GENERIC, BOARD_START, build
+    from derive.params import load
+    from sim.hil import hil
+    from sim.simulate import Setup
+
+    rows = []
+    for design in ("ankle-assist", "paper"):
+        for label, board in (("STM32F405 board support", BOARD_START), ("generic start", BOARD_GENERIC)):
+            progress(f"report: the flight image, {design}, {label}")
+            with tempfile.TemporaryDirectory(prefix="balance-report-board-") as tmp:
+                image = build(_folder(design, "scenario1"), Path(tmp), "flight", "cortex-m4f", board)
+            rows.append([design, label, image.text + image.data, image.data + image.bss,
+                         image.text, image.data, image.bss])
+    setup = Setup(params=load(shipped_params()[0]), generated=_folder("ankle-assist", "scenario1"),
+                  duration=0.1)
+    with tempfile.TemporaryDirectory(prefix="balance-report-board-") as tmp:
+        hello = hil(setup, Path(tmp), io="uart")["hello"]
+    return _table(["design", "board file", "flash (bytes)", "RAM (bytes)", "text", "data", "bss"],
+                  rows) + (f"\nUnder QEMU's netduinoplus2 the board's hello reports core clock "
+                           f"{hello['core_clock_hz']} Hz and board status "
+                           f"{', '.join(hello['board_status'])}: QEMU 7.2 leaves RCC unimplemented "
+                           "(it reads 0), so HSERDY and PLLRDY never rise; the bounded waits give "
+                           "up and the board runs on the HSI, and says so.\n")
+
+
+def params_table() -> str:
+    import json
+
+    rows = []
+    for design in ("ankle-assist", "corrected"):
+        for t in json.loads((_folder(design, "scenario1") / "design.json").read_text())["tunables"]:
+            rows.append([design, t["index"], t["name"], t["unit"], t["default"], t["lo"], t["hi"],
+                         t["what"]])
+    return _table(["design", "index", "name", "unit", "default", "lo", "hi", "what"], rows, 4)
 
 
 def misra_table(progress: Callable[[str], None]) -> str:
@@ -740,6 +828,8 @@ GROUPS = (
      lambda pr: {"misra": misra_table(pr)}, lambda pr: {"misra-firmware": firmware_misra_table(pr)},
      lambda pr: {"gate": gate_text(pr)}, lambda pr: {"refusals": refusals_table(pr)},
      lambda pr: {"hil": hil_table(pr)}, lambda pr: {"faults": fault_table(pr)},
+     lambda pr: {"uart": uart_table(pr), "board": board_table(pr), "link": link_table(),
+                 "params": params_table()},
      lambda pr: {"mujoco": mujoco_table(pr)},
      lambda pr: {"targets": target_table(pr)}, lambda pr: {"code": code_table(pr)},
      lambda pr: {"hardware": hardware_table(), "audit": audit_table(), "design": design_table(),
@@ -747,6 +837,7 @@ GROUPS = (
 )
 ORDER = ("hardware", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
+         "uart", "board", "link", "params",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise")
 
 
@@ -800,7 +891,14 @@ TITLES = {
     "code": "Generated code, scenario 1 (`balance pil`, `balance sil`)",
     "targets": "Target processors, ankle-assist, scenario 1 (`balance pil --target`)",
     "hil": "Hardware in the loop: the flight image under QEMU balancing the simulated robot "
-           "(`balance hil`)",
+           "(`balance hil`: the HIL image with hal_sim.c over semihosting; and `--io uart`: the "
+           "flight image itself, the STM32F405 board file on USART1 and USART2)",
+    "uart": "HIL over the emulated UART (`balance hil --io uart`): wire faults and live parameter "
+            "writes, ankle-assist, scenario 1",
+    "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
+    "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/link.py)",
+    "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "
+              "`balance param`), scenario 1",
     "misra": "MISRA C:2012, cppcheck's misra addon on the generated C: the deviation record",
     "misra-firmware": "MISRA C:2012 on the firmware sources (codegen/firmware_src/), per image",
     "safety": "The supervisor's fall, arming and fault criteria (derive/safety.py, in balance.h)",

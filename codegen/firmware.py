@@ -272,13 +272,22 @@ def symbols(elf: Path) -> dict[str, tuple[int, int]]:
     return table
 
 
-def controller_functions(image: Image) -> dict[str, tuple[int, int]]:
-    """The functions balance_step runs on the target, name -> (address, size): those of
-    balance.o and every routine they call, transitively (libm, the soft-float library)."""
+CONTROLLER_ROOTS = ("balance_step", "balance_init")
+PARAM_ROOTS = ("balance_param_get", "balance_param_set", "balance_param_bounds",
+               "balance_default_params")
+
+
+def controller_functions(image: Image, roots: tuple[str, ...] = CONTROLLER_ROOTS
+                         ) -> dict[str, tuple[int, int]]:
+    """The functions balance_step (and balance_init) run on the target, name -> (address,
+    size): those roots of balance.o and every routine they call, transitively (balance.o's
+    own static functions, libm, the soft-float library). The live table's accessors
+    (balance_param_*) are not among them: PARAM_ROOTS, reported apart."""
     table = symbols(image.elf)
-    own = [line.split()[-1] for line in _run([tool("nm"), "--defined-only",
-                                              str(image.controller)]).splitlines()
-           if line.split()[-2] in "tT"]
+    defined = [line.split()[-1] for line in _run([tool("nm"), "--defined-only",
+                                                  str(image.controller)]).splitlines()
+               if line.split()[-2] in "tT"]
+    own = [name for name in defined if name in roots]
     listing = _run([tool("objdump"), "-d", "--no-show-raw-insn", str(image.elf)])
     bodies = dict(re.findall(r"<([\w.]+)>:\n(.*?)(?:\n\n|\Z)", listing, re.S))
     found: set[str] = set()

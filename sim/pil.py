@@ -12,6 +12,7 @@ import numpy as np
 
 from codegen.firmware import (
     DEFAULT_TARGET,
+    PARAM_ROOTS,
     Image,
     build,
     code_bytes,
@@ -88,6 +89,10 @@ def pil(generated: Path, y_eq: float, build_dir: Path,
     host = run(CController(generated, double=False), inputs.astype(np.float32))
     py = run(python_controller(generated), inputs.astype(np.float32).astype(np.float64))
     controller_flash = code_bytes(controller_functions(flight))
+    own = set(controller_functions(flight))
+    table_code = code_bytes({k: v for k, v in controller_functions(flight, PARAM_ROOTS).items()
+                             if k not in own})
+    module = python_controller(generated)
     return {
         "max_abs_diff_vs_host": float(np.abs(on_target - host).max()),
         "max_abs_diff_vs_python": float(np.abs(on_target[:, VALUES] - py[:, VALUES]).max()),
@@ -96,7 +101,8 @@ def pil(generated: Path, y_eq: float, build_dir: Path,
         "target": target_name, "machine": target(target_name).machine,
         "elf": str(flight.elf), "text": flight.text, "data": flight.data, "bss": flight.bss,
         "controller_flash_bytes": controller_flash,
-        "state_bytes": 4 * len(python_controller(generated).state()),
+        "param_table_flash_bytes": table_code,  # balance_param_get/set/bounds, the defaults
+        "state_bytes": 4 * (len(module.state()) + len(module.params)),  # balance_state_t
         "double_precision_routines": double_precision_routines(image.elf)
         + double_precision_routines(flight.elf),
     }

@@ -33,7 +33,7 @@ def test_the_board_matches_the_host_simulation_exactly(run):
 def test_only_the_board_file_differs_from_the_flight_image(run):
     assert run["identical_objects"] == ["startup.o", "vectors.o", "main.o", "supervisor.o",
                                         "balance.o", "balance_link.o", "link.o", "wck.o",
-                                        "build_id.o"]
+                                        "build_id.o", "params.o"]
     assert run["differing_objects"] == ["hal_board.o (flight) / hal_sim.o (hil)"]
     assert run["linker_script_identical"]
 
@@ -61,8 +61,9 @@ def test_a_fall_cuts_the_actuators_off(run):
 
 
 def test_the_step_is_counted_on_the_board(run):
-    """Measured 155-158 (paper), 258 (ankle-assist) instructions per step on the M4F."""
-    assert 100 < run["instructions_per_step"] < 300
+    """Measured 168-171 (paper), 307 (corrected), 270 (ankle-assist) instructions per step
+    on the M4F, with the live parameter table."""
+    assert 100 < run["instructions_per_step"] < 330
 
 
 def test_hil_cli_json_and_a_bad_target(tmp_path):

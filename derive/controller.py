@@ -112,7 +112,7 @@ def _tunable(name: str, unit: str, value: float, factors: tuple[float, float], w
 def tunables(d: Design) -> tuple[Tunable, ...]:
     """The design's live parameter table, in balance_params_t order."""
     p = d.params
-    rows = [_tunable("F_max", "N", p.F_max, LIMIT_RANGE, "|u_c| bound (Eq. 20)"),
+    rows = [_tunable("F_max", "N", p.F_max, LIMIT_RANGE, "bound on the cart force u_c (Eq. 20)"),
             _tunable("Gamma_x11", "-", p.Gamma_x[0][0], RATE_RANGE, "Eq. 37 rate of k_x1 on y"),
             _tunable("Gamma_x22", "-", p.Gamma_x[1][1], RATE_RANGE, "Eq. 37 rate of k_x2 on y_dot"),
             _tunable("Gamma_r", "-", p.Gamma_r, RATE_RANGE, "Eq. 37 rate of k_r")]
@@ -120,7 +120,7 @@ def tunables(d: Design) -> tuple[Tunable, ...]:
         a = d.ankle_loop
         rows += [_tunable("k1_a", "N m/rad", a.k1_d, GAIN_RANGE, "ankle gain on theta (Eq. 12)"),
                  _tunable("k2_a", "N m s/rad", a.k2_d, GAIN_RANGE, "ankle gain on theta_dot_hat"),
-                 _tunable("tau_max", "N m", a.tau_max, LIMIT_RANGE, "|tau| bound inside the sole")]
+                 _tunable("tau_max", "N m", a.tau_max, LIMIT_RANGE, "bound on the ankle torque tau, inside the sole")]
     else:
         t = d.tilt_loop
         rows += [_tunable("k1", "-", t.k1_d, GAIN_RANGE, "tilt-loop gain on X1 (Eq. 16)"),

@@ -39,13 +39,13 @@ INITIAL = {
     "started": 0.0,
 }
 PARAMS = {  # the live parameter table (balance_params_t): name -> (default, lo, hi)
-    "F_max": (20.0, 2.0, 20.0),  # N: |u_c| bound (Eq. 20)
+    "F_max": (20.0, 2.0, 20.0),  # N: bound on the cart force u_c (Eq. 20)
     "Gamma_x11": (5000.0, 0.0, 50000.0),  # -: Eq. 37 rate of k_x1 on y
     "Gamma_x22": (4000.0, 0.0, 40000.0),  # -: Eq. 37 rate of k_x2 on y_dot
     "Gamma_r": (14.0, 0.0, 140.0),  # -: Eq. 37 rate of k_r
     "k1_a": (62.2971559219294, 31.1485779609647, 124.5943118438588),  # N m/rad: ankle gain on theta (Eq. 12)
     "k2_a": (12.700753700224386, 6.350376850112193, 25.40150740044877),  # N m s/rad: ankle gain on theta_dot_hat
-    "tau_max": (1.9149120000000002, 0.19149120000000003, 1.9149120000000002),  # N m: |tau| bound inside the sole
+    "tau_max": (1.9149120000000002, 0.19149120000000003, 1.9149120000000002),  # N m: bound on the ankle torque tau, inside the sole
 }
 RESTART_ON_FAULT = {
     "started": 0.0,

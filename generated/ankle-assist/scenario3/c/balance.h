@@ -74,21 +74,21 @@ typedef struct {
  * the design at run time. balance_init fills in the generated defaults; a caller may change
  * a value between steps, inside its bounds (balance_params_valid). */
 #define BALANCE_PARAM_COUNT 7u
-#define BALANCE_PARAM_F_MAX 0u /* N: |u_c| bound (Eq. 20), default 20.0, bounds [2.0, 20.0] */
+#define BALANCE_PARAM_F_MAX 0u /* N: bound on the cart force u_c (Eq. 20), default 20.0, bounds [2.0, 20.0] */
 #define BALANCE_PARAM_GAMMA_X11 1u /* -: Eq. 37 rate of k_x1 on y, default 7000.0, bounds [0.0, 70000.0] */
 #define BALANCE_PARAM_GAMMA_X22 2u /* -: Eq. 37 rate of k_x2 on y_dot, default 700.0, bounds [0.0, 7000.0] */
 #define BALANCE_PARAM_GAMMA_R 3u /* -: Eq. 37 rate of k_r, default 6.3, bounds [0.0, 63.0] */
 #define BALANCE_PARAM_K1_A 4u /* N m/rad: ankle gain on theta (Eq. 12), default 62.138121889656425, bounds [31.069060944828212, 124.27624377931285] */
 #define BALANCE_PARAM_K2_A 5u /* N m s/rad: ankle gain on theta_dot_hat, default 12.64693118472816, bounds [6.32346559236408, 25.29386236945632] */
-#define BALANCE_PARAM_TAU_MAX 6u /* N m: |tau| bound inside the sole, default 1.9149120000000002, bounds [0.19149120000000003, 1.9149120000000002] */
+#define BALANCE_PARAM_TAU_MAX 6u /* N m: bound on the ankle torque tau, inside the sole, default 1.9149120000000002, bounds [0.19149120000000003, 1.9149120000000002] */
 typedef struct {
-    balance_real_t F_max; /* N: |u_c| bound (Eq. 20) */
+    balance_real_t F_max; /* N: bound on the cart force u_c (Eq. 20) */
     balance_real_t Gamma_x11; /* -: Eq. 37 rate of k_x1 on y */
     balance_real_t Gamma_x22; /* -: Eq. 37 rate of k_x2 on y_dot */
     balance_real_t Gamma_r; /* -: Eq. 37 rate of k_r */
     balance_real_t k1_a; /* N m/rad: ankle gain on theta (Eq. 12) */
     balance_real_t k2_a; /* N m s/rad: ankle gain on theta_dot_hat */
-    balance_real_t tau_max; /* N m: |tau| bound inside the sole */
+    balance_real_t tau_max; /* N m: bound on the ankle torque tau, inside the sole */
 } balance_params_t;
 typedef struct {
     balance_real_t eta;

@@ -39,13 +39,13 @@ INITIAL = {
     "started": 0.0,
 }
 PARAMS = {  # the live parameter table (balance_params_t): name -> (default, lo, hi)
-    "F_max": (20.0, 2.0, 20.0),  # N: |u_c| bound (Eq. 20)
+    "F_max": (20.0, 2.0, 20.0),  # N: bound on the cart force u_c (Eq. 20)
     "Gamma_x11": (7000.0, 0.0, 70000.0),  # -: Eq. 37 rate of k_x1 on y
     "Gamma_x22": (5000.0, 0.0, 50000.0),  # -: Eq. 37 rate of k_x2 on y_dot
     "Gamma_r": (100.0, 0.0, 1000.0),  # -: Eq. 37 rate of k_r
     "k1_a": (62.00029239504419, 31.000146197522096, 124.00058479008838),  # N m/rad: ankle gain on theta (Eq. 12)
     "k2_a": (12.60028500395049, 6.300142501975245, 25.20057000790098),  # N m s/rad: ankle gain on theta_dot_hat
-    "tau_max": (1.9149120000000002, 0.19149120000000003, 1.9149120000000002),  # N m: |tau| bound inside the sole
+    "tau_max": (1.9149120000000002, 0.19149120000000003, 1.9149120000000002),  # N m: bound on the ankle torque tau, inside the sole
 }
 RESTART_ON_FAULT = {
     "started": 0.0,

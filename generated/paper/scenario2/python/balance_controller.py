@@ -38,7 +38,7 @@ INITIAL = {
     "started": 0.0,
 }
 PARAMS = {  # the live parameter table (balance_params_t): name -> (default, lo, hi)
-    "F_max": (20.0, 2.0, 20.0),  # N: |u_c| bound (Eq. 20)
+    "F_max": (20.0, 2.0, 20.0),  # N: bound on the cart force u_c (Eq. 20)
     "Gamma_x11": (5000.0, 0.0, 50000.0),  # -: Eq. 37 rate of k_x1 on y
     "Gamma_x22": (4000.0, 0.0, 40000.0),  # -: Eq. 37 rate of k_x2 on y_dot
     "Gamma_r": (14.0, 0.0, 140.0),  # -: Eq. 37 rate of k_r

@@ -74,14 +74,14 @@ typedef struct {
  * the design at run time. balance_init fills in the generated defaults; a caller may change
  * a value between steps, inside its bounds (balance_params_valid). */
 #define BALANCE_PARAM_COUNT 6u
-#define BALANCE_PARAM_F_MAX 0u /* N: |u_c| bound (Eq. 20), default 20.0, bounds [2.0, 20.0] */
+#define BALANCE_PARAM_F_MAX 0u /* N: bound on the cart force u_c (Eq. 20), default 20.0, bounds [2.0, 20.0] */
 #define BALANCE_PARAM_GAMMA_X11 1u /* -: Eq. 37 rate of k_x1 on y, default 7000.0, bounds [0.0, 70000.0] */
 #define BALANCE_PARAM_GAMMA_X22 2u /* -: Eq. 37 rate of k_x2 on y_dot, default 700.0, bounds [0.0, 7000.0] */
 #define BALANCE_PARAM_GAMMA_R 3u /* -: Eq. 37 rate of k_r, default 6.3, bounds [0.0, 63.0] */
 #define BALANCE_PARAM_K1 4u /* -: tilt-loop gain on X1 (Eq. 16), default 34.55313005016453, bounds [17.276565025082267, 69.10626010032907] */
 #define BALANCE_PARAM_K2 5u /* s: tilt-loop gain on X2_hat (Eq. 16), default 6.717493195780401, bounds [3.3587465978902005, 13.434986391560802] */
 typedef struct {
-    balance_real_t F_max; /* N: |u_c| bound (Eq. 20) */
+    balance_real_t F_max; /* N: bound on the cart force u_c (Eq. 20) */
     balance_real_t Gamma_x11; /* -: Eq. 37 rate of k_x1 on y */
     balance_real_t Gamma_x22; /* -: Eq. 37 rate of k_x2 on y_dot */
     balance_real_t Gamma_r; /* -: Eq. 37 rate of k_r */

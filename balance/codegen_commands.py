@@ -46,8 +46,8 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     from codegen.firmware import DEFAULT_TARGET, board_status, build, init_board, tool
 
     if args.init_board:
-        print(f"wrote the starting point of your board file to {init_board(args.init_board)}: "
-              "fill in its FILL IN parts")
+        print(f"wrote the starting point of your board file to "
+              f"{init_board(args.init_board, args.target)} ({args.target}): fill in its FILL IN parts")
         return 0
     tool("gcc")
     out_root = checked_out_dir(args.out or BUILD_DIR, "--out")
@@ -58,8 +58,8 @@ def cmd_firmware(args: argparse.Namespace) -> int:
         raise UsageError(f"--board {board}: no such board file; `balance firmware --init-board "
                          f"{board}` writes the starting point")
     if state != "filled in":
-        print(f"warning: {board} is {state}: this image reads no sensor and drives nothing "
-              "(balance flash refuses it)", file=sys.stderr)
+        print(f"warning: {board} is {state}: its FILL IN parts (pins, scales, the robot's "
+              "wiring) are not yours yet (balance flash refuses it)", file=sys.stderr)
     for folder in folders:
         out = out_root / args.design / folder.name
         if args.target != DEFAULT_TARGET:

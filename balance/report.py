@@ -408,11 +408,11 @@ def gate_text(progress: Callable[[str], None]) -> str:
 def fault_table(progress: Callable[[str], None]) -> str:
     """`balance hil --fault KIND@2 --duration 4`, ankle-assist, scenario 1, one run per fault."""
     from derive.params import load
-    from sim.hil import FAULTS, Fault, hil
+    from sim.hil import FAULTS, WIRE_FAULTS, Fault, hil
     from sim.simulate import Setup
 
     rows = []
-    for kind in FAULTS:
+    for kind in (k for k in FAULTS if k not in WIRE_FAULTS):  # the wire's: uart_table
         progress(f"report: HIL fault {kind}")
         setup = Setup(params=load(shipped_params()[0]), generated=_folder("ankle-assist", "scenario1"),
                       duration=4.0)

@@ -262,3 +262,35 @@ def test_balance_param_reads_writes_and_refuses(design, tmp_path):
 
 def _folder_of(design: str):
     return REPO / "generated" / design / "scenario1"
+
+
+def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(run, tmp_path):
+    """`balance telemetry` on the flight image under QEMU (a TCP chardev): the hello's build
+    ID is the image's and every frame decodes; `balance plot-log` draws a HIL log."""
+    import json
+    import time
+
+    from ..balance.test_cli import _balance
+
+    if (run["design"], run["scenario"]) != ("ankle-assist", "scenario1"):
+        pytest.skip("once")
+    image = build(_folder_of("ankle-assist"), tmp_path / "fw")
+    port = _free_port()
+    proc = _qemu_board(image.elf, port)
+    try:
+        time.sleep(0.5)
+        out = tmp_path / "board.csv"
+        done = _balance("telemetry", "--port", f"socket://127.0.0.1:{port}", "--duration", "0.5",
+                        "--out", str(out), "--json")
+    finally:
+        proc.kill()
+        proc.wait()
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout)
+    assert got["hello"]["build_id"] == image.build_id.hex() and got["hello"]["schema_matches"]
+    assert got["frames"] > 10 and got["frames_bad"] == 0
+    assert out.read_text().splitlines()[0].split(",") == list(COLUMNS)
+    plotted = _balance("plot-log", str(run["log_path"]), "--params",
+                       str(REPO / "params" / "scenario1.toml"), "--out", str(tmp_path / "plots"))
+    assert plotted.returncode == 0, plotted.stderr
+    assert (tmp_path / "plots" / "telemetry.png").stat().st_size > 10_000

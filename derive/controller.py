@@ -120,7 +120,8 @@ def tunables(d: Design) -> tuple[Tunable, ...]:
         a = d.ankle_loop
         rows += [_tunable("k1_a", "N m/rad", a.k1_d, GAIN_RANGE, "ankle gain on theta (Eq. 12)"),
                  _tunable("k2_a", "N m s/rad", a.k2_d, GAIN_RANGE, "ankle gain on theta_dot_hat"),
-                 _tunable("tau_max", "N m", a.tau_max, LIMIT_RANGE, "bound on the ankle torque tau, inside the sole")]
+                 _tunable("tau_max", "N m", a.tau_max, LIMIT_RANGE,
+                          "bound on the ankle torque tau, inside the sole")]
     else:
         t = d.tilt_loop
         rows += [_tunable("k1", "-", t.k1_d, GAIN_RANGE, "tilt-loop gain on X1 (Eq. 16)"),

@@ -171,11 +171,17 @@ def vectors(target_name: str) -> Path:
     return part / "vectors.c" if part else FIRMWARE_SRC / "vectors_core.c"
 
 
+def link_dir(generated: Path) -> Path:
+    """generated/link/ (the link's payloads, one for every design) beside a controller's
+    generated/<design>/<stem>/."""
+    return generated.parent.parent / "link"
+
+
 def _sources(generated: Path, image: str, board: Path, target_name: str) -> list[Path]:
     c = generated / "c"
     start = [FIRMWARE_SRC / "startup.c", vectors(target_name)]
     loop = [*start, *(FIRMWARE_SRC / name for name in LOOP_SOURCES[1:]), c / "balance.c",
-            c / "balance_link.c", *(FIRMWARE_SRC / name for name in SUPPORT_SOURCES)]
+            link_dir(generated) / "balance_link.c", *(FIRMWARE_SRC / name for name in SUPPORT_SOURCES)]
     return {"flight": [*loop, board],
             "hil": [*loop, BOARD_SIM],
             "pil": [*start, c / "balance.c", FIRMWARE_SRC / "pil_main.c"]}[image]
@@ -196,7 +202,8 @@ def build_id(generated: Path, board: Path, target_name: str) -> bytes:
     digest = hashlib.sha256(target_name.encode())
     program = generated.parent.parent / "program"
     inputs = [*sorted(program.glob("*.py")), generated / "design.json",
-              *sorted((generated / "c").glob("*")), *firmware_sources(), board]
+              *sorted((generated / "c").glob("*")), *sorted(link_dir(generated).glob("*")),
+              *firmware_sources(), board]
     for path in inputs:
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.digest()[:BUILD_ID_BYTES]
@@ -213,7 +220,7 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     ident = build_id(generated, board, target_name)  # the hil image's too: only its HAL differs
     defines = [f"-DBALANCE_CORE_CLOCK_HZ={t.systick_hz}u",
                "-DBALANCE_BUILD_ID_INIT=" + ",".join(f"0x{b:02x}u" for b in ident)]
-    includes = ["-I", str(generated / "c"), "-I", str(FIRMWARE_SRC)]
+    includes = ["-I", str(generated / "c"), "-I", str(link_dir(generated)), "-I", str(FIRMWARE_SRC)]
     if board_dir(target_name):
         includes += ["-I", str(board_dir(target_name))]
     if image == "pil":

@@ -100,7 +100,8 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
     balance.h beside them); `board` replaces the shipped starting point in the flight image."""
     from codegen.firmware import FIRMWARE_SRC
 
-    headers = [c_dir / "balance.h", c_dir / "balance_link.h", FIRMWARE_SRC / "hal.h",
+    link = c_dir.parent.parent.parent / "link"  # generated/link/ beside generated/<design>/
+    headers = [c_dir / "balance.h", link / "balance_link.h", FIRMWARE_SRC / "hal.h",
                FIRMWARE_SRC / "supervisor.h", FIRMWARE_SRC / "link.h", FIRMWARE_SRC / "wck.h",
                FIRMWARE_SRC / "vectors.h", FIRMWARE_SRC / "params.h",
                FIRMWARE_SRC / "boards" / "stm32f405" / "rm0090.h"]
@@ -109,7 +110,7 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
         files = [board if (board and name.endswith("hal_board.c") and image == "flight")
                  else FIRMWARE_SRC / name for name in names]
         if image != "pil":
-            files.append(c_dir / "balance_link.c")
+            files.append(link / "balance_link.c")
         out[image] = check_files(files, headers)
     return out
 

@@ -80,7 +80,7 @@ def test_every_file_has_banner_and_op_count(generated):
         for rel in gen.FILES:
             head = (generated / "paper" / path.stem / rel).read_text().splitlines()[:2]
             assert "DO NOT EDIT" in head[0] and p.sha256[:16] in head[0]
-            assert "operations" in head[1] or "balance_link" in rel
+            assert "operations" in head[1]
         c = (generated / "paper" / path.stem / "c" / "balance.c").read_text()
         for eq in ("Eq. 11, 16", "Eq. 7, 10", "Eq. 13-15", "Eq. 20", "Eq. 37", "Eq. 18"):
             assert f"/* {eq}:" in c
@@ -204,7 +204,6 @@ def test_compile_check_names_the_folder_that_fails(tmp_path):
     for folder, text in ((good, "int balance_ok(void);\n"), (bad, "int f(void) { return 1.5; }\n")):
         folder.mkdir()
         (folder / "balance.c").write_text(text)
-        (folder / "balance_link.c").write_text("int balance_link_ok(void);\n")
     gen.compile_check(good)
     with pytest.raises(gen.CompileError, match=r"bad/balance.c: does not compile"):
         gen.compile_check(good, bad)

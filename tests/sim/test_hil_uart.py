@@ -264,7 +264,7 @@ def _folder_of(design: str):
     return REPO / "generated" / design / "scenario1"
 
 
-def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(run, tmp_path):
+def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(tmp_path):
     """`balance telemetry` on the flight image under QEMU (a TCP chardev): the hello's build
     ID is the image's and every frame decodes; `balance plot-log` draws a HIL log."""
     import json
@@ -272,8 +272,8 @@ def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(run, tmp_path):
 
     from ..balance.test_cli import _balance
 
-    if (run["design"], run["scenario"]) != ("ankle-assist", "scenario1"):
-        pytest.skip("once")
+    log = tmp_path / "telemetry.csv"
+    hil(_setup("ankle-assist", duration=1.0), tmp_path / "hil", io="uart", log=log)
     image = build(_folder_of("ankle-assist"), tmp_path / "fw")
     port = _free_port()
     proc = _qemu_board(image.elf, port)
@@ -290,7 +290,7 @@ def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(run, tmp_path):
     assert got["hello"]["build_id"] == image.build_id.hex() and got["hello"]["schema_matches"]
     assert got["frames"] > 10 and got["frames_bad"] == 0
     assert out.read_text().splitlines()[0].split(",") == list(COLUMNS)
-    plotted = _balance("plot-log", str(run["log_path"]), "--params",
+    plotted = _balance("plot-log", str(log), "--params",
                        str(REPO / "params" / "scenario1.toml"), "--out", str(tmp_path / "plots"))
     assert plotted.returncode == 0, plotted.stderr
     assert (tmp_path / "plots" / "telemetry.png").stat().st_size > 10_000

@@ -16,7 +16,8 @@ from sim import link
 
 from ..conftest import REPO
 
-C_DIR = REPO / "generated" / "ankle-assist" / "scenario1" / "c"
+C_DIR = REPO / "generated" / "ankle-assist" / "scenario1" / "c"  # balance.h
+LINK_DIR = REPO / "generated" / "link"
 
 
 def test_crc16_is_ccitt_false():
@@ -47,7 +48,7 @@ def test_a_flipped_byte_is_caught(where, flip):
 
 
 def test_the_header_carries_the_schema_of_the_table():
-    text = (C_DIR / "balance_link.h").read_text()
+    text = (LINK_DIR / "balance_link.h").read_text()
     assert f"#define BALANCE_LINK_SCHEMA 0x{link_schema():08X}u" in text
     for name, code, *_ in LINK_FRAMES:
         size = link.KINDS[name].layout.size
@@ -60,8 +61,9 @@ def board_link(tmp_path_factory):
     """link.c and balance_link.c as the board builds them, in a host library."""
     out = tmp_path_factory.mktemp("link") / "liblink.so"
     subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
-                    "-I", str(C_DIR), "-I", str(FIRMWARE_SRC), str(FIRMWARE_SRC / "link.c"),
-                    str(C_DIR / "balance_link.c"), "-o", str(out)], check=True)
+                    "-I", str(C_DIR), "-I", str(LINK_DIR), "-I", str(FIRMWARE_SRC),
+                    str(FIRMWARE_SRC / "link.c"), str(LINK_DIR / "balance_link.c"), "-o", str(out)],
+                   check=True)
     lib = ctypes.CDLL(str(out))
     lib.link_encode.restype = ctypes.c_uint32
     lib.link_crc16.restype = ctypes.c_uint16

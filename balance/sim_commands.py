@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from balance.codegen_commands import add_design, add_target, checked_out_dir
@@ -141,6 +142,41 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         out["plot"] = str(plot_run(result, setup, args.plot, design=args.design))
     _emit(out, args.json)
     return 0
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    """A plan (.json), or with --simulate its run's log (.csv) on the simulated robot."""
+    from sim.experiment import Plan, check, design, run
+    from sim.log import write_log
+
+    _check_options(args)
+    suffix = args.out.suffix
+    if suffix not in (".json", ".csv"):
+        raise UsageError(f"--out {args.out}: name it .json (the plan) or .csv (the log, --simulate)")
+    if suffix == ".csv" and not args.simulate:
+        raise UsageError(f"--out {args.out}: a log needs --simulate (on the robot, the board runs "
+                         "the plan and `balance telemetry` writes the log)")
+    if not args.out.parent.is_dir():
+        raise UsageError(f"--out {args.out}: no folder {args.out.parent}")
+    setup = _setup(args)
+    if args.plan is not None:
+        try:
+            plan = Plan.from_json(json.loads(args.plan.read_text()))
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"--plan {args.plan}: cannot read ({exc})") from None
+        found = check(setup, plan)
+    else:
+        nominal = replace(setup, robot={})  # the plan is made on the design's own robot
+        plan = design(nominal, args.design, args.duration, args.seed)
+        found = check(setup, plan) if setup.robot else plan.checked
+    out = {"plan": plan.to_json(), "on_this_robot": found}
+    if suffix == ".json":
+        args.out.write_text(json.dumps(plan.to_json(), indent=2) + "\n")
+    else:
+        write_log(args.out, run(setup, plan))
+    out["out"] = str(args.out)
+    _emit(out, args.json)
+    return 0 if found["safe"] else 2
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
@@ -388,6 +424,19 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--log", type=Path, metavar="FILE",
                    help="write the run's log (CSV: t, theta, y as measured, u_c, tau as "
                         "commanded; derive/contract.py LOG_COLUMNS)")
+
+    p = add(sub, "experiment", cmd_experiment,
+            "an identification experiment the controller carries out safely: a PRBS on the cart "
+            "force (and the ankle torque) sized in simulation; the plan, or its simulated log")
+    _add_sim_options(p)
+    p.set_defaults(duration=60.0, theta0=0.5)
+    p.add_argument("--out", type=Path, required=True, help="plan.json, or log.csv with --simulate")
+    p.add_argument("--simulate", action="store_true",
+                   help="run the plan on the simulated robot (--robot KEY=VALUE for another "
+                        "robot than the file's) and write its log")
+    p.add_argument("--plan", type=Path, help="run this plan instead of designing one")
+    p.add_argument("--seed", type=int, default=1, help="the shift registers' start")
+    p.add_argument("--json", action="store_true")
 
     p = add(sub, "figures", cmd_figures, "PNGs of every scenario, both loops, both plants")
     p.add_argument("--out", type=Path, required=True, help="folder for the PNGs")

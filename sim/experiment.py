@@ -1,0 +1,153 @@
+"""An identification experiment the stabilising controller can carry out safely
+(`balance experiment`, issue 22 section 2, in simulation).
+
+The excitation is a pseudo-random binary sequence added to the controller's commands, as a
+board would add it after balance_step: on the cart force u_c, and on the ankle torque tau
+where the design has an ankle loop, each from its own maximal-length shift register and
+held for a number of samples (its bandwidth). The log records the commands with the
+excitation in them (derive/contract.py LOG_COLUMNS), which is what a fit needs.
+
+The plan is made safe in the simulator, on the parameter file's [hardware]: the amplitudes
+start at a share of the actuator bounds and halve until the run keeps |theta| below the
+stated tilt bound and the cart inside its travel with the stated margin. The plan records
+what the check found, so a plan run on the robot carries its own evidence."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from derive.contract import OUTPUT_NAMES, STATUS_BIT
+from derive.errors import UserError
+from sim.controllers import python_controller
+from sim.simulate import Setup, simulate, summary
+
+PRBS_TAPS = {9: (9, 5), 10: (10, 7), 11: (11, 9)}  # maximal-length LFSRs (x^n + x^k + 1)
+START_SHARE = 0.25        # of F_max and of the ankle's torque bound
+HALVINGS = 8              # at most: 0.25 / 2^8 of the bounds
+THETA_BOUND_DEG = 2.5     # |theta| the experiment keeps below (the board arms below 3)
+CART_MARGIN_M = 0.01      # from either rail end
+FAULT_BITS = STATUS_BIT["INPUT_NONFINITE"] | STATUS_BIT["INPUT_RANGE"] | STATUS_BIT["STATE_RESET"]
+
+
+@dataclass(frozen=True)
+class Signal:
+    amplitude: float      # N or N m
+    hold: int             # samples each bit is held
+    bits: int             # the shift register's length: period 2^bits - 1 bits
+    seed: int             # the register's start (non-zero)
+
+
+@dataclass(frozen=True)
+class Plan:
+    design: str
+    params: str
+    Ts: float
+    duration: float
+    theta0_deg: float
+    theta_bound_deg: float
+    cart_margin_m: float
+    u_c: Signal
+    tau: Signal | None
+    checked: dict[str, object] | None = None  # what the simulated run of the plan found
+
+    def to_json(self) -> dict[str, object]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, object]) -> Plan:
+        try:
+            tau = data.get("tau")
+            return cls(**{**data, "u_c": Signal(**data["u_c"]),
+                          "tau": Signal(**tau) if tau else None})
+        except (TypeError, KeyError) as exc:
+            raise UserError(f"not an experiment plan ({exc})") from None
+
+
+def prbs(signal: Signal, steps: int) -> np.ndarray:
+    """+-amplitude, one register bit per `hold` samples."""
+    n, k = PRBS_TAPS[signal.bits]
+    state = signal.seed & ((1 << n) - 1) or 1
+    bits = np.empty(-(-steps // signal.hold), dtype=float)
+    for i in range(len(bits)):
+        new = ((state >> (n - 1)) ^ (state >> (k - 1))) & 1
+        state = ((state << 1) | new) & ((1 << n) - 1)
+        bits[i] = 1.0 if new else -1.0
+    return signal.amplitude * np.repeat(bits, signal.hold)[:steps]
+
+
+class ExcitedController:
+    """The generated controller with the plan's excitation added to its commands."""
+
+    def __init__(self, generated: Path, plan: Plan, steps: int, F_max: float, tau_max: float) -> None:
+        self.inner = python_controller(generated, 1)
+        self.names = list(OUTPUT_NAMES)
+        self.du = prbs(plan.u_c, steps)
+        self.dtau = prbs(plan.tau, steps) if plan.tau else np.zeros(steps)
+        self.F_max, self.tau_max, self.k = F_max, tau_max, 0
+
+    def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
+        out = list(self.inner.step(theta, y, y_dot))
+        k = min(self.k, len(self.du) - 1)
+        i_u, i_tau = self.names.index("u_c"), self.names.index("tau")
+        faulted = (np.asarray(out[self.names.index("status")]).astype(np.int64) & FAULT_BITS) != 0
+        # excitation only while the controller runs, inside the actuators' bounds
+        out[i_u] = np.clip(out[i_u] + np.where(faulted, 0.0, self.du[k]), -self.F_max, self.F_max)
+        out[i_tau] = np.clip(out[i_tau] + np.where(faulted, 0.0, self.dtau[k]),
+                             -self.tau_max, self.tau_max)
+        self.k += 1
+        return tuple(out)
+
+    def gains(self) -> np.ndarray:
+        return np.column_stack([np.atleast_1d(getattr(self.inner, g)) for g in ("k_x1", "k_x2", "k_r")])
+
+
+def _tau_max(setup: Setup) -> float:
+    d = json.loads((setup.generated / "design.json").read_text())
+    return float((d.get("ankle") or {}).get("tau_max", 0.0))
+
+
+def run(setup: Setup, plan: Plan):  # noqa: ANN201 (sim.simulate.Result)
+    """The plan on the simulated robot of `setup` (its [hardware] and --robot overrides)."""
+    setup = replace(setup, duration=plan.duration, theta0_deg=plan.theta0_deg)
+    steps = int(round(setup.duration / setup.params.Ts)) + 1
+    ctrl = ExcitedController(setup.generated, plan, steps, setup.params.F_max, _tau_max(setup))
+    return simulate(replace(setup, runs=1, external=ctrl))
+
+
+def check(setup: Setup, plan: Plan) -> dict[str, object]:
+    """Whether the plan's simulated run stays inside its bounds, and by how much."""
+    result = run(setup, plan)
+    p = setup.params
+    theta_max = float(np.degrees(np.abs(result.theta[:, 0]).max()))
+    y = result.y[:, 0]
+    room = float(min(y.min() - p.y_min, p.y_max - y.max()))
+    s = summary(result, 0, setup.theta0_deg)
+    safe = (not s["fell"]) and theta_max < plan.theta_bound_deg and room >= plan.cart_margin_m
+    return {"safe": bool(safe), "fell": s["fell"], "max_abs_theta_deg": theta_max,
+            "cart_room_m": room, "u_c_rms": float(np.sqrt(np.mean(result.u_c[:, 0] ** 2))),
+            "tau_rms": float(np.sqrt(np.mean(result.tau[:, 0] ** 2)))}
+
+
+def design(setup: Setup, design_name: str, duration: float, seed: int = 1,
+           theta_bound_deg: float = THETA_BOUND_DEG, cart_margin_m: float = CART_MARGIN_M) -> Plan:
+    """The largest amplitudes (START_SHARE of the bounds, halved as needed) whose simulated
+    run stays inside the bounds; UserError if none does."""
+    p = setup.params
+    tau_max = _tau_max(setup)
+    for halving in range(HALVINGS + 1):
+        share = START_SHARE / 2 ** halving
+        plan = Plan(design_name, Path(p.path).name, p.Ts, duration, setup.theta0_deg,
+                    theta_bound_deg, cart_margin_m,
+                    Signal(share * p.F_max, hold=5, bits=10, seed=seed),
+                    Signal(share * tau_max, hold=3, bits=9, seed=seed + 7) if tau_max > 0 else None)
+        found = check(setup, plan)
+        if found["safe"]:
+            return replace(plan, checked=found | {"share_of_bounds": share})
+    raise UserError(f"no excitation down to {START_SHARE / 2 ** HALVINGS:.3g} of the actuator bounds "
+                    f"keeps |theta| below {theta_bound_deg} degrees and the cart {cart_margin_m} m "
+                    f"from its rail ends: the controller does not hold the robot well enough to "
+                    f"identify it ({found})")

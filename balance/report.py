@@ -308,10 +308,12 @@ def board_table(progress: Callable[[str], None]) -> str:
                   duration=0.1)
     with tempfile.TemporaryDirectory(prefix="balance-report-board-") as tmp:
         hello = hil(setup, Path(tmp), io="uart")["hello"]
+    # SERVO_SILENT depends on how long the board ran before the host's HIL request: left out
+    shown = [name for name in hello["board_status"] if name != "SERVO_SILENT"]
     return _table(["design", "board file", "flash (bytes)", "RAM (bytes)", "text", "data", "bss"],
                   rows) + (f"\nUnder QEMU's netduinoplus2 the board's hello reports core clock "
                            f"{hello['core_clock_hz']} Hz and board status "
-                           f"{', '.join(hello['board_status'])}: QEMU 7.2 leaves RCC unimplemented "
+                           f"{', '.join(shown)}: QEMU 7.2 leaves RCC unimplemented "
                            "(it reads 0), so HSERDY and PLLRDY never rise; the bounded waits give "
                            "up and the board runs on the HSI, and says so.\n")
 

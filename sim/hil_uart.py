@@ -32,6 +32,7 @@ from sim.pil import qemu
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
 REPLY_TIMEOUT_S = 20.0
+REQUEST_REPEAT_S = 0.25  # the HIL request's repeat: the telemetry flood never makes it faster
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 @dataclass(frozen=True)
 class ParamWrite:
@@ -195,13 +196,16 @@ class UartLink:
         """The HIL request, repeated until the hello says the board took it: bytes that
         arrive before the board has enabled its USART are lost, as on a real board."""
         deadline = time.monotonic() + REPLY_TIMEOUT_S
-        hello = None
+        hello, resend = None, 0.0
         while hello is None:
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if now > deadline:
                 raise UartFailure(f"no hello from the board within {REPLY_TIMEOUT_S:.0f} s of "
                                   "the HIL request")
-            os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil"]))
-            self._frames(0.2)
+            if now >= resend:  # at most every REQUEST_REPEAT_S: the board reads them one by one
+                os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil"]))
+                resend = now + REQUEST_REPEAT_S
+            self._frames(0.05)
             taken = [f for f in self.pending if f.kind == "hello"
                      and f.values["board_status"] & BOARD_BIT["SENSORS_FROM_LINK"]]
             if taken:

@@ -44,7 +44,9 @@ def test_the_handshake_names_the_image_and_the_emulated_clock(run):
     """QEMU leaves RCC unimplemented: HSERDY and PLLRDY never rise, and the board says so."""
     hello = run["hello"]
     assert hello["build_id"] == run["build_id"]
-    assert hello["board_status"] == ["HSE_FAILED", "PLL_FAILED", "SENSORS_FROM_LINK"]
+    assert set(hello["board_status"]) - {"SERVO_SILENT"} == {"HSE_FAILED", "PLL_FAILED",
+                                                             "SENSORS_FROM_LINK"}
+    # SERVO_SILENT: before the HIL request, nobody answers the servo commands
     assert hello["core_clock_hz"] == 16_000_000
 
 

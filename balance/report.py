@@ -277,8 +277,11 @@ def uart_table(progress: Callable[[str], None]) -> str:
         progress(f"report: HIL over the UART, {label}")
         with tempfile.TemporaryDirectory(prefix="balance-report-uart-") as tmp:
             r = hil(setup, Path(tmp), io="uart", **extra)
-        counted = ", ".join(f"{k} {v}" for k, v in r["link_counters"].items() if v) or "-"
-        what = (", ".join(r["faults"][0]["status_bits"]) or "-") if r["faults"] else "-"
+        # overruns depend on how fast the host answers, not on the fault: left out
+        counted = ", ".join(f"{k} {v}" for k, v in r["link_counters"].items()
+                            if v and k != "overruns") or "-"
+        bits = [b for b in r["faults"][0]["status_bits"] if b != "OVERRUN"] if r["faults"] else []
+        what = ", ".join(bits) or "-"
         write = r["param_writes"][0] if r["param_writes"] else None
         board = (f"{write['result']}" + (f", swapped in at sample {write['swap_sample']}"
                                          if write["swap_sample"] is not None else "")) if write else what
@@ -896,7 +899,7 @@ TITLES = {
            "(`balance hil`: the HIL image with hal_sim.c over semihosting; and `--io uart`: the "
            "flight image itself, the STM32F405 board file on USART1 and USART2)",
     "uart": "HIL over the emulated UART (`balance hil --io uart`): wire faults and live parameter "
-            "writes, ankle-assist, scenario 1",
+            "writes, ankle-assist, scenario 1 (overruns left out: they depend on the host's speed)",
     "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
     "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/link.py)",
     "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "

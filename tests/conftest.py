@@ -32,3 +32,24 @@ def repeatable_sympy():
     from codegen.programs import DERIVATION_SEED
 
     sympy_random.seed(DERIVATION_SEED)
+
+
+def free_port() -> int:
+    """A TCP port on localhost nobody listens on (for a QEMU chardev)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def qemu_board(elf: Path, port: int):  # noqa: ANN201 (subprocess.Popen)
+    """An image under QEMU's netduinoplus2 standing in for the board: its USART1 on a TCP
+    chardev at `port` (socket://127.0.0.1:PORT for pyserial), USART2 unconnected."""
+    import subprocess
+
+    from sim.pil import qemu
+
+    return subprocess.Popen([qemu(), "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+                             "-kernel", str(elf), "-serial", f"tcp:127.0.0.1:{port},server=on,wait=off",
+                             "-serial", "null"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -5,7 +5,7 @@ import pytest
 from codegen.firmware import BOARD_START, FILL_IN
 from sim.margins import GATE, gate_required, gate_shortfalls
 
-from ..conftest import PARAMS
+from ..conftest import PARAMS, free_port, qemu_board
 from .test_cli import _balance, _one_line
 
 pytestmark = pytest.mark.toolchain
@@ -91,32 +91,19 @@ def test_the_margin_gate_fails_a_key_short_of_its_factor():
         "falls at the file's [hardware] values"]
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_with_a_port_the_board_must_carry_the_checkouts_build_id(board, tmp_path):
     """The flight image under QEMU stands in for the board: its hello over USART1 (a TCP
     chardev) says which build it runs. The checkout's passes; another build is refused."""
-    import subprocess
     import time
 
     from balance.flash import Gate, GateRefused
     from codegen.firmware import build, build_id
-    from sim.pil import qemu
 
     gate = Gate(PARAMS[0], "ankle-assist", "cortex-m4f", board, say=lambda _: None)
     gate.fresh()
     image = build(gate.generated, tmp_path / "fw", "flight", "cortex-m4f", board)
-    port = _free_port()
-    proc = subprocess.Popen([qemu(), "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-                             "-kernel", str(image.elf), "-serial",
-                             f"tcp:127.0.0.1:{port},server=on,wait=off", "-serial", "null"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    port = free_port()
+    proc = qemu_board(image.elf, port)
     try:
         time.sleep(0.5)
         gate.port = f"socket://127.0.0.1:{port}"

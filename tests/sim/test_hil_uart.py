@@ -15,7 +15,7 @@ from sim.log import read_log
 from sim.simulate import Setup, simulate
 from sim.telemetry import COLUMNS
 
-from ..conftest import REPO
+from ..conftest import REPO, free_port, qemu_board
 
 pytestmark = pytest.mark.toolchain
 
@@ -206,24 +206,6 @@ def test_the_gain_change_matters(tmp_path):
     assert np.abs(default.tau[101:] - tuned.tau[101:]).max() > 1e-3
 
 
-def _qemu_board(elf, port):
-    import subprocess
-
-    from sim.pil import qemu
-
-    return subprocess.Popen([qemu(), "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-                             "-kernel", str(elf), "-serial", f"tcp:127.0.0.1:{port},server=on,wait=off",
-                             "-serial", "null"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.parametrize("design", ["ankle-assist", "corrected"])
 def test_balance_param_reads_writes_and_refuses(design, tmp_path):
     """`balance param` against the flight image under QEMU on a TCP chardev: a read, a
@@ -235,8 +217,8 @@ def test_balance_param_reads_writes_and_refuses(design, tmp_path):
     from ..balance.test_cli import _balance
 
     image = build(_folder_of(design), tmp_path / "fw")
-    port = _free_port()
-    proc = _qemu_board(image.elf, port)
+    port = free_port()
+    proc = qemu_board(image.elf, port)
     url = f"socket://127.0.0.1:{port}"
     common = ("--port", url, "--params", str(REPO / "params" / "scenario1.toml"), "--design", design)
     try:
@@ -277,8 +259,8 @@ def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(tmp_path):
     log = tmp_path / "telemetry.csv"
     hil(_setup("ankle-assist", duration=1.0), tmp_path / "hil", io="uart", log=log)
     image = build(_folder_of("ankle-assist"), tmp_path / "fw")
-    port = _free_port()
-    proc = _qemu_board(image.elf, port)
+    port = free_port()
+    proc = qemu_board(image.elf, port)
     try:
         time.sleep(0.5)
         out = tmp_path / "board.csv"

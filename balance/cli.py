@@ -9,7 +9,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from balance import board_commands, codegen_commands, flash, sim_commands
+from balance import board_commands, codegen_commands, fit_commands, flash, sim_commands
 from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.errors import BalanceError
 
@@ -169,6 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim_commands.register(sub, _add)
     flash.register(sub, _add)
     board_commands.register(sub, _add)
+    fit_commands.register(sub, _add)
     _fill_help(parser)
     return parser
 

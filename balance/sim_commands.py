@@ -15,24 +15,33 @@ from codegen.outputs import generated_folder
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UsageError
-from derive.params import check_scalar
+from derive.params import MAX_DELAY_STEPS, check_scalar
 
 
-def robot_overrides(pairs: list[str] | None) -> dict[str, float]:
-    """--robot KEY=VALUE: the simulated robot differs from the one the design assumed."""
+def robot_overrides(pairs: list[str] | None) -> tuple[dict[str, float], dict[str, float]]:
+    """--robot KEY=VALUE: the simulated robot differs from the one the design assumed, in its
+    body (robot keys) or in its hardware (the [hardware] table's numbers)."""
+    from sim.hardware import KEYS as HARDWARE_KEYS
     from sim.plant import ROBOT_KEYS
 
-    out: dict[str, float] = {}
+    robot: dict[str, float] = {}
+    hardware: dict[str, float] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
-        if not sep or key not in ROBOT_KEYS:
-            raise UsageError(f"--robot {pair}: expected KEY=VALUE with KEY in {', '.join(ROBOT_KEYS)}")
+        if not sep or key not in (*ROBOT_KEYS, *HARDWARE_KEYS):
+            raise UsageError(f"--robot {pair}: expected KEY=VALUE with KEY in "
+                             f"{', '.join((*ROBOT_KEYS, *HARDWARE_KEYS))}")
         try:
             number = float(value)
         except ValueError:
             raise UsageError(f"--robot {pair}: {value!r} is not a number") from None
-        out[key] = check_scalar("--robot", f"robot.{key}", number)
-    return out
+        if key in ROBOT_KEYS:
+            robot[key] = check_scalar("--robot", f"robot.{key}", number)
+        elif key == "delay_steps" and not (number.is_integer() and 0 <= number <= MAX_DELAY_STEPS):
+            raise UsageError(f"--robot {pair}: a whole number of samples in [0, {MAX_DELAY_STEPS}]")
+        else:
+            hardware[key] = check_scalar("--robot", f"hardware.{key}", number)
+    return robot, hardware
 
 
 MAX_RUNS = 10_000_000
@@ -99,14 +108,19 @@ def _setup(args: argparse.Namespace):  # noqa: ANN202
         raise UsageError("--plant mujoco runs --loop coupled (the cascade is the paper's construction)")
     if args.foot != "free" and args.plant != "mujoco":
         raise UsageError(f"--foot {args.foot}: only the mujoco plant has a foot of its own")
-    robot = robot_overrides(args.robot)
+    robot, hardware = robot_overrides(args.robot)
     ideal = args.ideal or args.loop == "cascade"
-    return Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
+    if ideal and hardware:
+        raise UsageError(f"--robot {', '.join(hardware)}: a hardware value, but --ideal (or the "
+                         "cascade) runs without hardware")
+    params = load(args.params)
+    return Setup(params=params, generated=generated_folder(args.params, args.design),
                  plant=args.plant, foot=args.foot, loop=args.loop, duration=args.duration,
                  theta0_deg=args.theta0, controller=args.controller,
                  noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
                  disturbance=args.disturbance, robot=robot,
-                 hardware=Hardware.ideal() if ideal else None)
+                 hardware=Hardware.ideal() if ideal else
+                 Hardware.of(params).with_values(**hardware) if hardware else None)
 
 
 def _hardware_json(setup) -> dict[str, object]:  # noqa: ANN001
@@ -128,7 +142,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = {"params": str(args.params), "design": args.design, "plant": args.plant,
            **({"foot": args.foot} if args.plant == "mujoco" else {}), "loop": args.loop,
            "controller": args.controller, "duration": args.duration,
-           "theta0_deg": args.theta0, "robot_overrides": setup.robot,
+           "theta0_deg": args.theta0, "robot_overrides": {**setup.robot, **robot_overrides(args.robot)[1]},
            "hardware": _hardware_json(setup), **summary(result, 0, args.theta0)}
     if args.series:
         out["series"] = series(result)
@@ -166,9 +180,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"--plan {args.plan}: cannot read ({exc})") from None
         found = check(setup, plan)
     else:
-        nominal = replace(setup, robot={})  # the plan is made on the design's own robot
+        nominal = replace(setup, robot={}, hardware=setup.hardware if args.ideal else None)
         plan = design(nominal, args.design, args.duration, args.seed)
-        found = check(setup, plan) if setup.robot else plan.checked
+        found = check(setup, plan) if args.robot else plan.checked
     out = {"plan": plan.to_json(), "on_this_robot": found}
     if suffix == ".json":
         args.out.write_text(json.dumps(plan.to_json(), indent=2) + "\n")

@@ -336,3 +336,56 @@ def _poles(path: Path, key: str, value: object) -> tuple[float, float]:
         if p >= 0.0:
             raise ParamError(path, key, f"pole {p} is in the closed right half plane")
     return poles  # type: ignore[return-value]
+
+
+def rewrite(path: str | Path, changes: dict[str, tuple[object, str]], header: list[str],
+            out: str | Path) -> str:
+    """The text of parameter file `path` with `changes` (`table.key` -> (value, comment))
+    written in: a key's line keeps its place with the new value and comment, a key the file
+    leaves out is added to its table (the table at the end if the file has none), and the
+    header's lines open the file as comments. A preset path is kept pointing at the same file
+    from `out`'s folder. The caller validates the result (load) before it replaces anything."""
+    import os
+    import re
+
+    path, out = Path(path), Path(out)
+    lines = path.read_text(encoding="utf-8").splitlines()
+    pending = dict(changes)
+    preset = re.compile(r'^(\s*preset\s*=\s*)"([^"]*)"(.*)$')
+    assignment = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=")
+    table, last_line, body = "", {}, []
+    for line in lines:
+        header_match = re.match(r"^\s*\[([A-Za-z_]+)\]", line)
+        if header_match:
+            table = header_match.group(1)
+        key_match = assignment.match(line)
+        key = f"{table}.{key_match.group(1)}" if key_match and table else None
+        if key in pending:
+            value, comment = pending.pop(key)
+            line = f"{key.split('.')[1]} = {_toml_value(value)}  # {comment}"
+        elif key == "hardware.preset" and (m := preset.match(line)):
+            moved = os.path.relpath((path.parent / m.group(2)).resolve(), out.parent.resolve())
+            line = f'{m.group(1)}"{moved}"{m.group(3)}'
+        body.append(line)
+        if key_match and table:
+            last_line[table] = len(body)
+    for key, (value, comment) in sorted(pending.items(), key=lambda kv: -last_line.get(
+            kv[0].split(".")[0], len(body))):
+        table, name = key.split(".")
+        entry = f"{name} = {_toml_value(value)}  # {comment}"
+        if table in last_line:
+            body.insert(last_line[table], entry)
+        else:
+            body += ["", f"[{table}]", entry]
+            last_line[table] = len(body)
+    return "\n".join([*(f"# {h}" if h else "#" for h in header), "", *body]) + "\n"
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(float(f"{value:.6g}"))
+    raise TypeError(f"no TOML form for {value!r}")

@@ -285,3 +285,32 @@ def animate(result: Result, params: Params, path: Path, title: str, every: int =
     anim.save(path, writer=PillowWriter(fps=round(1.0 / (every * params.Ts))), dpi=GIF_DPI)
     plt.close(fig)
     return path
+
+
+def plot_fit(fit, out_dir: Path, name: str) -> Path:  # noqa: ANN001 (sim.identify.Fit)
+    """An identification's fit: measured against replayed theta and y with the fitted
+    values, each shooting segment from its own fitted start, and the residuals."""
+    from sim.identify import SEGMENT, simulated_fit
+
+    d = simulated_fit(fit)
+    gap = lambda a: np.insert(a.astype(float), np.arange(SEGMENT, len(a), SEGMENT), np.nan)  # noqa: E731
+    t = gap(d["t"])
+    plt = _pyplot()
+    fig, axes = plt.subplots(4, 1, figsize=(11.0, 9.0), sharex=True)
+    axes[0].plot(t, np.rad2deg(gap(d["theta"])), ".", ms=2, label="measured")
+    axes[0].plot(t, np.rad2deg(gap(d["theta_fit"])), label="replayed, fitted values")
+    axes[0].set_ylabel("theta (deg)")
+    axes[1].plot(t, 1e3 * gap(d["theta"] - d["theta_fit"]), lw=0.6)
+    axes[1].set_ylabel("theta residual (mrad)")
+    axes[2].plot(t, 100 * gap(d["y"]), ".", ms=2, label="measured")
+    axes[2].plot(t, 100 * gap(d["y_fit"]), label="replayed, fitted values")
+    axes[2].set_ylabel("cart y (cm)")
+    axes[3].plot(t, 1e3 * gap(d["y"] - d["y_fit"]), lw=0.6)
+    axes[3].set_ylabel("y residual (mm)")
+    axes[3].set_xlabel("t (s)")
+    for ax in (axes[0], axes[2]):
+        ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"identification fit, log {name}: {fit.segments} segments of {SEGMENT} samples, "
+                 f"delay {fit.delay} samples", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_dir / f"{name}-fit.png")

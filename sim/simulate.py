@@ -346,7 +346,7 @@ def _cascade(setup: Setup, design: dict) -> Result:
     return result
 
 
-def _lags(hw: dict[str, np.ndarray]) -> tuple[Lag, Lag, Lag]:
+def lags_of(hw: dict[str, np.ndarray]) -> tuple[Lag, Lag, Lag]:
     """The cart's, the ankle's and the IMU filter's lags."""
     return (Lag(hw["cart_lag"]), Lag(hw["ankle_lag"], hw["ankle_rate_max"]), Lag(hw["theta_lag"]))
 
@@ -386,15 +386,14 @@ def _coupled(setup: Setup, design: dict) -> Result:
     sigma_theta = np.hypot(hw["theta_noise"], np.deg2rad(setup.noise_theta_deg))
     differenced = (hw["encoder_resolution"] > 0) | (setup.noise_y > 0)
     delay = hw["delay_steps"].astype(int)
-    lags = _lags(hw)
+    lags = lags_of(hw)
     commands = np.zeros((steps, 2, n))
     z = np.column_stack([x, np.zeros(n), np.zeros(n), x[:, 0]])  # + applied F, tau; IMU state
     y_prev = quantise(x[:, 2], hw["encoder_resolution"])
     alive = np.ones(n, dtype=bool)
     runs = np.arange(n)
     for k in range(steps):
-        tilt = np.where(hw["theta_lag"] > 0, z[:, 6], z[:, 0])
-        theta_m = tilt + hw["theta_bias"] + sigma_theta * draws(k, 0)
+        theta_m = measured_tilt(z, hw) + sigma_theta * draws(k, 0)
         y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
@@ -404,17 +403,14 @@ def _coupled(setup: Setup, design: dict) -> Result:
         since = k - delay
         u_cmd, tau_cmd = np.where(since >= 0, commands[np.maximum(since, 0), :, runs].T, 0.0)
         hold = _hold(setup, draws, k)
-        z[:, 4] = direct(u_cmd, z[:, 4], hw["cart_lag"], hold)
-        if servo is None:
-            z[:, 5] = direct(tau_cmd, z[:, 5], hw["ankle_lag"], hold, hw["ankle_rate_max"])
         push = _push_force(setup, k * p.Ts)
         if isinstance(plant, MujocoPlant):
+            _actuators_at_sample(z, (u_cmd, tau_cmd), hw, hold, servo)
             z_new, peak_tau = advance(plant, z, (u_cmd, tau_cmd), hw, push, setup.disturbance, alive,
                                      hold, servo)
         else:
-            f = partial(_with_hardware, plant=plant, hw=hw, commands=(u_cmd, tau_cmd),
-                        push=push * robot["L"], disturbance=setup.disturbance, lags=lags, servo=servo)
-            z_new, peak_tau = _substeps(f, z, hold)
+            z_new, peak_tau = hold_step(z, plant, hw, lags, (u_cmd, tau_cmd), hold,
+                                        push * robot["L"], setup.disturbance, servo)
         z = np.where(alive[:, None], z_new, z)
         free_foot = isinstance(plant, MujocoPlant) and plant.free_foot
         rec.judge(k, z, p, np.where(alive, peak_tau, 0.0), sole,
@@ -423,6 +419,36 @@ def _coupled(setup: Setup, design: dict) -> Result:
         if not alive.any():
             break
     return rec.result(p.Ts, design["lambda"], hold_fallen=setup.after_fall <= 0)
+
+
+def measured_tilt(z: np.ndarray, hw: dict[str, np.ndarray]) -> np.ndarray:
+    """The IMU's tilt before its noise: the filtered tilt (the raw one where the filter has no
+    lag), plus the bias."""
+    return np.where(hw["theta_lag"] > 0, z[:, 6], z[:, 0]) + hw["theta_bias"]
+
+
+def _actuators_at_sample(z: np.ndarray, commands: tuple[np.ndarray, np.ndarray],
+                         hw: dict[str, np.ndarray], hold: np.ndarray, servo: Servo | None) -> None:
+    """Where an actuator has no lag its command is applied at the sample (in place)."""
+    u_cmd, tau_cmd = commands
+    z[:, 4] = direct(u_cmd, z[:, 4], hw["cart_lag"], hold)
+    if servo is None:
+        z[:, 5] = direct(tau_cmd, z[:, 5], hw["ankle_lag"], hold, hw["ankle_rate_max"])
+
+
+def hold_step(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray], lags: tuple[Lag, Lag, Lag],
+              commands: tuple[np.ndarray, np.ndarray], hold: np.ndarray,
+              push: np.ndarray | float = 0.0, disturbance: float | np.ndarray = 0.0,
+              servo: Servo | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One controller sample of the derived plant through its hardware, from the state z
+    (theta, theta_dot, y, y_dot, applied force, applied torque, IMU filter state) with the
+    commands that reach the actuators at this sample: the new z (z itself is changed at the
+    sample where an actuator has no lag) and the peak |applied torque| over the hold. The
+    simulator and the identification's replay (sim/identify.py) both step the robot here."""
+    _actuators_at_sample(z, commands, hw, hold, servo)
+    f = partial(_with_hardware, plant=plant, hw=hw, commands=commands, push=push,
+                disturbance=disturbance, lags=lags, servo=servo)
+    return _substeps(f, z, hold)
 
 
 def _substeps(f, z: np.ndarray, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001

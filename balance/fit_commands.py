@@ -7,7 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
-from balance.codegen_commands import checked_out_dir
+from balance.codegen_commands import add_design, checked_out_dir
+from codegen.paths import GENERATED_DIR
 from derive.errors import UsageError
 
 
@@ -86,6 +87,70 @@ def identify_table(result: dict[str, object]) -> str:
     return "\n".join(rows)
 
 
+ROWS = (  # retune's table: key, label, format
+    ("stands", "stands (10 s from 2 degrees)", "{}"),
+    ("settling_time_s", "settling time (s)", "{:.3g}"),
+    ("steady_tau_rms_Nm", "steady ankle torque rms (N m)", "{:.3g}"),
+    ("steady_u_c_rms_N", "steady cart force rms (N)", "{:.3g}"),
+    ("linear_stable", "linearised loop stable", "{}"),
+    ("slowest_mode_per_s", "slowest mode (1/s)", "{:.3g}"),
+    ("disk_margin_db", "MIMO disk margin (+-dB)", "{:.3g}"),
+    ("disk_margin_deg", "MIMO disk margin (+-deg)", "{:.3g}"),
+    ("delay_margin_linear_samples", "delay margin at u_c, linear (samples)", "{:.3g}"),
+    ("delay_margin_no_friction_samples", "delay margin, no friction, simulated (samples)", "{}"),
+    ("stand_rate_identified", "stand rate over the identified uncertainty", "{:.1%}"),
+)
+
+
+def cmd_retune(args: argparse.Namespace) -> int:
+    """identify, generate, check, then the file's controller and the regenerated one judged on
+    the identified robot (sim/retune.py)."""
+    import time
+
+    from codegen.generate import drift, generate
+    from codegen.outputs import generated_folder
+    from derive.errors import BalanceError
+    from derive.params import load
+    from sim.retune import numbers, uncertainty
+    from sim.simulate import Setup
+
+    began = time.perf_counter()
+    free = free_keys(args.free)
+    _check_out(args.out, "--out")
+    if args.runs < 1:
+        raise UsageError(f"--runs {args.runs}: must be at least 1")
+    old_folder = generated_folder(args.params, args.design, args.generated)
+    identified, fit = run_identify(args.log, args.params, free, args.out)
+    steps = {"identify_s": round(time.perf_counter() - began, 1)}
+    generate([args.out], args.generated, (args.design,), derive=True)
+    steps["generate_s"] = round(time.perf_counter() - began - sum(steps.values()), 1)
+    diff = drift([args.out], args.generated, (args.design,))
+    if diff:
+        raise BalanceError(f"balance check: the regenerated {args.out.stem} differs from its "
+                           "derivation (a bug: generate and check disagree)")
+    steps["check_s"] = round(time.perf_counter() - began - sum(steps.values()), 1)
+    new_folder = generated_folder(args.out, args.design, args.generated)
+    robot = load(args.out)
+    drawn = uncertainty(fit)
+    before = numbers(Setup(params=robot, generated=old_folder), new_folder, drawn, args.runs)
+    after = numbers(Setup(params=robot, generated=new_folder), new_folder, drawn, args.runs)
+    steps["judge_s"] = round(time.perf_counter() - began - sum(steps.values()), 1)
+    out = {"identified": identified, "generated": str(new_folder), "check": "matches the derivation",
+           "before": before, "after": after, "uncertainty": drawn.to_json(), "seconds": steps}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(identify_table(identified))
+    print(f"generated {new_folder}; balance check: matches the derivation")
+    print(f"\n{args.design} on the identified robot ({args.runs} runs over its uncertainty):")
+    print(f"{'':<48} {'before (' + args.params.name + ')':>24} {'after (' + args.out.name + ')':>24}")
+    for key, label, fmt in ROWS:
+        cells = [("-" if r[key] is None else fmt.format(r[key])) for r in (before, after)]
+        print(f"{label:<48} {cells[0]:>24} {cells[1]:>24}")
+    print(f"times: {', '.join(f'{k[:-2]} {v} s' for k, v in steps.items())}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     from sim.identify import DEFAULT_FREE, UNKNOWNS
 
@@ -103,4 +168,22 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--out", type=Path, help="write the identified parameter file (.toml)")
     p.add_argument("--plot", type=Path, metavar="DIR",
                    help="draw measured against replayed theta and y, and the residuals")
+    p.add_argument("--json", action="store_true")
+
+    p = add(sub, "retune", cmd_retune,
+            "identify the robot from a log, regenerate its controller, check it, and judge the "
+            "file's controller and the new one on the identified robot and its uncertainty")
+    p.add_argument("--log", type=Path, required=True, help="the experiment's log (as identify)")
+    p.add_argument("--params", type=Path, required=True,
+                   help="the parameter file the robot was run with (its controller is 'before')")
+    p.add_argument("--out", type=Path, required=True,
+                   help="the identified parameter file to write (robots/NAME.toml); its "
+                        "controller is generated as generated/<design>/NAME/")
+    add_design(p)
+    p.add_argument("--free", metavar="KEYS", help="as identify --free")
+    p.add_argument("--runs", type=int, default=200,
+                   help="robots drawn from the identified covariance for the stand rate")
+    p.add_argument("--generated", type=Path, default=GENERATED_DIR,
+                   help="the generated/ folder to read the file's controller from and write the "
+                        "new one to (default: the repository's)")
     p.add_argument("--json", action="store_true")

@@ -253,10 +253,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     setup = _setup(args)
     if args.report and args.runs > CHUNK:
         raise UsageError(f"--runs {args.runs}: --report runs one batch per kind, at most {CHUNK}")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    if args.report and (args.workers > 1 or args.scheduler):
+        raise UsageError("--report runs one batch per kind in this process; --workers and "
+                         "--scheduler split a plain sweep's chunks")
     if args.report:
         result = robustness(setup, args.runs, args.seed)
     else:
-        result = sweep(setup, args.runs, args.seed, progress=progress_printer())
+        result = sweep(setup, args.runs, args.seed, progress=progress_printer(),
+                       workers=args.workers, scheduler=args.scheduler)
     if args.report and not args.json:
         _robustness_lines(result)
         return 0
@@ -540,4 +546,10 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--report", action="store_true",
                    help="robustness report: one batch per kind of trouble (mass and friction "
                         "+-20%%, y_m error, noise, pushes, sampling jitter, all together)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="run the chunks of 2000 runs in this many processes on this machine "
+                        "(the same runs as one process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the chunks on the Dask cluster whose scheduler is at ADDRESS "
+                        "(tcp://host:8786; the workers need this checkout at the same path)")
     p.add_argument("--json", action="store_true")

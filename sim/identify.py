@@ -41,7 +41,7 @@ from sim.simulate import SUBSTEPS, hold_step, lags_of, measured_tilt
 
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
-DELAY_SCAN = 2000     # samples (from the start) the delay profile is fitted on
+DELAY_SCAN = 1000     # samples (from the start) the delay profile is fitted on
 Z95 = 1.959963984540054
 WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
 WARN_CORRELATION = 0.98
@@ -274,7 +274,7 @@ def delay_profile(params: Params, log: dict[str, np.ndarray], free: tuple[str, .
                   candidates: range) -> dict[int, float]:
     """The fit's cost on the log's first DELAY_SCAN samples for each candidate delay."""
     prob = problem(params, log, free, DELAY_SCAN)
-    return {d: float(_solve(prob, d, _start(prob), max_nfev=15)[0].cost) for d in candidates}
+    return {d: float(_solve(prob, d, _start(prob), max_nfev=8)[0].cost) for d in candidates}
 
 
 @dataclass

@@ -269,11 +269,19 @@ def stable_with(params: Params, generated: Path, tuned: dict[str, float],
             "design_slowest_mode_per_s": modes[0]["slowest"]}
 
 
-def analyse(params: Params, generated: Path, hw: Hardware | None = None) -> dict[str, object]:
+def analyse(params: Params, generated: Path, hw: Hardware | None = None,
+            robot: Path | None = None) -> dict[str, object]:
     """The linear loop at `hw` (default: the file's [hardware]): closed-loop eigenvalues,
-    each break point's margins and the MIMO disk margin at the plant inputs."""
+    each break point's margins and the MIMO disk margin at the plant inputs. The plant is the
+    one `generated` was designed for, or that of the generated folder `robot` (another
+    robot's design.json: the controller of `generated` on that robot)."""
     hw = hw if hw is not None else Hardware.of(params)
     design = json.loads((generated / "design.json").read_text())
+    if robot is not None:
+        plant = json.loads((robot / "design.json").read_text())
+        design = {**design, "linear": plant["linear"],
+                  **({"ankle": {**design["ankle"], "B_tau": plant["ankle"]["B_tau"]}}
+                     if "ankle" in design else {})}
     Ts = params.Ts
     controller = controller_matrices(generated, design["y_eq"])
     loops = open_loops(design, hw, controller, Ts)

@@ -15,7 +15,7 @@ from derive.errors import UserError
 NAMES = tuple(name for name, *_ in LOG_COLUMNS)
 
 
-def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.simulate.Result)
+def log_of(result, run: int = 0) -> dict[str, np.ndarray]:  # noqa: ANN001 (sim.simulate.Result)
     """The measured tilt and cart position and the commanded u_c and tau of one run, up to
     its fall (a fallen run's held samples are not measurements)."""
     steps = len(result.t)
@@ -23,11 +23,17 @@ def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.si
         steps = min(steps, int(round(result.t_fall[run] / (result.t[1] - result.t[0]))))
     columns = {"t": result.t, "theta": result.theta_measured[:, run], "y": result.y_measured[:, run],
                "u_c": result.u_c[:, run], "tau": result.tau[:, run]}
+    return {n: np.asarray(columns[n][:steps], dtype=float) for n in NAMES}
+
+
+def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.simulate.Result)
+    """log_of(result, run) as CSV, replacing `path` only once it is whole."""
+    columns = log_of(result, run)
     tmp = path.with_name(path.name + ".partial")
     with tmp.open("w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(NAMES)
-        writer.writerows([[repr(float(columns[n][k])) for n in NAMES] for k in range(steps)])
+        writer.writerows([[repr(float(columns[n][k])) for n in NAMES] for k in range(len(columns["t"]))])
     tmp.replace(path)
     return path
 

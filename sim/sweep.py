@@ -9,11 +9,13 @@ nominal parameter file; only the simulated robot and its environment change.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from derive.safety import FALL_REASONS
+from sim.hardware import Hardware
+from sim.plant import ROBOT_KEYS
 from sim.simulate import Setup, effort, settling_time, simulate, steady_state
 
 SPREAD = {"m": 0.10, "M": 0.10, "b": 0.20, "y_m": 0.10}  # relative, uniform
@@ -37,12 +39,57 @@ def _uniform(rng: np.random.Generator, centre: float, spread: float, runs: int) 
     return centre * rng.uniform(1 - spread, 1 + spread, runs)
 
 
-def draw(setup: Setup, runs: int, seed: int) -> Setup:
-    rng = np.random.default_rng(seed)
-    p = setup.params
-    robot = {k: _uniform(rng, getattr(p, k), s, runs) for k, s in SPREAD.items()}
-    theta0 = np.deg2rad(rng.uniform(*THETA0_DEG, runs)) * rng.choice([-1.0, 1.0], runs)
-    return replace(setup, runs=runs, robot=robot, theta0=theta0, seed=seed)
+def _theta0(rng: np.random.Generator, runs: int) -> np.ndarray:
+    return np.deg2rad(rng.uniform(*THETA0_DEG, runs)) * rng.choice([-1.0, 1.0], runs)
+
+
+@dataclass(frozen=True)
+class Box:
+    """Robots drawn uniformly within +-spread of the file's values (SPREAD)."""
+
+    spread: tuple[tuple[str, float], ...] = tuple(SPREAD.items())
+
+    def draw(self, setup: Setup, runs: int, rng: np.random.Generator) -> Setup:
+        p = setup.params
+        robot = {k: _uniform(rng, getattr(p, k), s, runs) for k, s in self.spread}
+        return replace(setup, runs=runs, robot=robot, theta0=_theta0(rng, runs))
+
+    def to_json(self) -> dict[str, object]:
+        return {"kind": "box", "spread": dict(self.spread)}
+
+
+@dataclass(frozen=True)
+class Gaussian:
+    """Robots drawn from a multivariate normal over robot and [hardware] keys (an
+    identification's estimate and covariance), kept inside `lower` (a draw below is redrawn
+    at the bound: masses, lengths, friction and lags are not negative)."""
+
+    keys: tuple[str, ...]
+    mean: tuple[float, ...]
+    cov: tuple[tuple[float, ...], ...]
+    lower: tuple[float, ...]
+
+    def draw(self, setup: Setup, runs: int, rng: np.random.Generator) -> Setup:
+        x = rng.multivariate_normal(np.array(self.mean), np.array(self.cov), runs, method="cholesky")
+        x = np.maximum(x, np.array(self.lower))
+        values = dict(zip(self.keys, x.T, strict=True))
+        robot = {k: v for k, v in values.items() if k in ROBOT_KEYS}
+        hardware = {k: v for k, v in values.items() if k not in ROBOT_KEYS}
+        base = setup.hardware or Hardware.of(setup.params)
+        return replace(setup, runs=runs, robot=robot, theta0=_theta0(rng, runs),
+                       hardware=base.with_values(**hardware) if hardware else setup.hardware)
+
+    def to_json(self) -> dict[str, object]:
+        std = np.sqrt(np.diag(np.array(self.cov)))
+        return {"kind": "gaussian", "mean": dict(zip(self.keys, self.mean, strict=True)),
+                "std": dict(zip(self.keys, std.tolist(), strict=True))}
+
+
+BOX = Box()
+
+
+def draw(setup: Setup, runs: int, seed: int, drawer: Box | Gaussian = BOX) -> Setup:
+    return replace(drawer.draw(setup, runs, np.random.default_rng(seed)), seed=seed)
 
 
 def _pct(x: np.ndarray) -> dict[str, float | None]:
@@ -69,39 +116,57 @@ def _chunks(runs: int) -> list[tuple[int, int]]:
     return [(start, min(CHUNK, runs - start)) for start in range(0, runs, CHUNK)]
 
 
-def sweep(setup: Setup, runs: int, seed: int = 0, progress=None) -> dict[str, object]:  # noqa: ANN001
-    """`runs` drawn runs, simulated CHUNK at a time; chunk c draws its robots from a seed made
-    of (seed, c), each run its noise from its global index. Memory is one chunk's working set
-    plus 25 bytes a run for the exact percentiles (settling, travel, force and standing)."""
-    ok, settle, travel, force = [], [], [], []
-    steady: dict[str, list[np.ndarray]] = {key: [] for key in STEADY_EFFORT}
+def chunk(setup: Setup, seed: int, index: int, start: int, n: int,
+          drawer: Box | Gaussian = BOX) -> dict[str, object]:
+    """Runs start..start+n-1 of a sweep: chunk `index` draws its robots from a seed made of
+    (seed, index), each run its noise from its global index, so a run is the same whichever
+    process or machine simulates it. Also the process's peak resident memory (bytes)."""
+    drawn = replace(draw(setup, n, seed * 1_000_003 + index, drawer),
+                    run_seeds=np.arange(start, start + n))
+    result = simulate(drawn)
+    stood = ~result.fell
+    efforts = [effort(result, i) for i in np.flatnonzero(stood)]
+    return {"stood": stood,
+            "settle": np.array([_settling(result, drawn, i) for i in np.flatnonzero(stood)], dtype=float),
+            "travel": np.abs(result.y - result.y[0]).max(axis=0),
+            "force": np.abs(result.u_c).max(axis=0),
+            "steady": {key: np.array([e[actuator][figure] for e in efforts], dtype=float)
+                       for key, (actuator, figure) in STEADY_EFFORT.items()},
+            "reasons": _fall_reasons(result), "peak_rss": peak_rss()}
+
+
+def peak_rss() -> int:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: kB
+
+
+def sweep(setup: Setup, runs: int, seed: int = 0, progress=None,  # noqa: ANN001
+          drawer: Box | Gaussian = BOX, workers: int = 1, scheduler: str | None = None
+          ) -> dict[str, object]:
+    """`runs` drawn runs, simulated CHUNK at a time (sim/parallel.py: in this process, in
+    `workers` processes, or on the Dask cluster at `scheduler`; the same runs either way).
+    Memory is one chunk's working set per worker plus 25 bytes a run for the exact
+    percentiles (settling, travel, force and standing)."""
+    from sim.parallel import map_chunks
+
+    jobs = [(setup, seed, index, start, n, drawer) for index, (start, n) in enumerate(_chunks(runs))]
+    parts = map_chunks(chunk, jobs, workers, scheduler, progress, runs)
     reasons = dict.fromkeys(FALL_REASONS, 0)
-    for index, (start, n) in enumerate(_chunks(runs)):
-        if progress:
-            progress(f"sweep: runs {start + 1}-{start + n} of {runs}")
-        drawn = replace(draw(setup, n, seed * 1_000_003 + index),
-                        run_seeds=np.arange(start, start + n))
-        result = simulate(drawn)
-        stood = ~result.fell
-        ok.append(stood)
-        settle.append(np.array([_settling(result, drawn, i) for i in np.flatnonzero(stood)],
-                               dtype=float))
-        travel.append(np.abs(result.y - result.y[0]).max(axis=0))
-        force.append(np.abs(result.u_c).max(axis=0))
-        efforts = [effort(result, i) for i in np.flatnonzero(stood)]
-        for key, (actuator, figure) in STEADY_EFFORT.items():
-            steady[key].append(np.array([e[actuator][figure] for e in efforts], dtype=float))
-        for why, count in _fall_reasons(result).items():
+    for part in parts:
+        for why, count in part["reasons"].items():
             reasons[why] += count
-        del result
-    return {"runs": runs, "success_rate": float(np.concatenate(ok).mean()),
-            "spread": SPREAD, "theta0_deg_abs_range": list(THETA0_DEG), "theta0_sign": "random",
+    joined = lambda key: np.concatenate([part[key] for part in parts])  # noqa: E731
+    return {"runs": runs, "success_rate": float(joined("stood").mean()),
+            "draw": drawer.to_json(), "theta0_deg_abs_range": list(THETA0_DEG),
+            "theta0_sign": "random",
             "noise_theta_deg": setup.noise_theta_deg, "noise_y": setup.noise_y,
-            "settling_time": _pct(np.concatenate(settle)),
-            "peak_cart_travel": _pct(np.concatenate(travel)),
-            "peak_force": _pct(np.concatenate(force)), "fall_reasons": reasons,
-            "steady_effort": {key: _pct(np.concatenate(v)) for key, v in steady.items()},
-            "chunk": CHUNK}
+            "settling_time": _pct(joined("settle")),
+            "peak_cart_travel": _pct(joined("travel")),
+            "peak_force": _pct(joined("force")), "fall_reasons": reasons,
+            "steady_effort": {key: _pct(np.concatenate([part["steady"][key] for part in parts]))
+                              for key in STEADY_EFFORT},
+            "chunk": CHUNK, "peak_rss_bytes": max(part["peak_rss"] for part in parts)}
 
 
 def _settling(result, drawn: Setup, i: int) -> float:  # noqa: ANN001

@@ -1,0 +1,84 @@
+"""How well `balance identify` recovers a robot it did not design for: simulated experiments
+on robots that differ from the parameter file, fitted, and judged against the truth.
+
+A trial draws a robot within +-SPREAD of the file in each fitted parameter (and a delay of
+DELAYS samples), runs the experiment plan on it (sim/experiment.py, with the trial's own
+noise stream), fits the log (sim/identify.py) and compares. A robot the nominal controller
+cannot carry the plan out on is not a log anyone would fit: it is redrawn, and counted."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from sim.experiment import Plan, check, run
+from sim.hardware import Hardware
+from sim.identify import DEFAULT_FREE, UNKNOWNS, identify
+from sim.log import log_of
+from sim.simulate import Setup
+
+SPREAD = 0.30                 # relative, uniform, in each fitted parameter
+DELAYS = (1, 2)               # samples, drawn uniformly
+ACCURATE = ("m", "M", "y_m", "b")  # within TOLERANCE of the truth (issue 22 section 3)
+TOLERANCE = 0.05
+
+
+def draw_truth(setup: Setup, rng: np.random.Generator, free: tuple[str, ...] = DEFAULT_FREE
+               ) -> dict[str, float]:
+    p = setup.params
+    truth = {k: float(getattr(p, k)) * rng.uniform(1 - SPREAD, 1 + SPREAD) for k in free}
+    truth["delay_steps"] = int(rng.choice(DELAYS))
+    return truth
+
+
+def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:
+    """`setup` with the robot and hardware of `truth`, and noise stream `seed`."""
+    robot = {k: v for k, v in truth.items() if UNKNOWNS.get(k) and UNKNOWNS[k].table == "robot"}
+    hardware = {k: v for k, v in truth.items() if k not in robot}
+    return replace(setup, robot=robot, hardware=Hardware.of(setup.params).with_values(**hardware),
+                   seed=seed)
+
+
+def trial(setup: Setup, plan: Plan, truth: dict[str, float], seed: int,
+          free: tuple[str, ...] = DEFAULT_FREE) -> dict[str, object]:
+    """The fit of one simulated log of `truth`, judged against it."""
+    log = log_of(run(on_robot(setup, truth, seed), plan))
+    fit = identify(setup.params, log, free)
+    rows = {}
+    for k in free:
+        lo, hi = fit.interval(k)
+        rows[k] = {"truth": truth[k], "estimate": fit.estimate[k], "interval_95": [lo, hi],
+                   "inside": bool(lo <= truth[k] <= hi),
+                   "error_relative": (fit.estimate[k] - truth[k]) / truth[k]}
+    return {"seed": seed, "parameters": rows,
+            "delay_steps": {"truth": truth["delay_steps"], "estimate": fit.delay},
+            "seconds": fit.seconds, "samples": fit.samples}
+
+
+def safe_truths(setup: Setup, plan: Plan, count: int, seed: int,
+                free: tuple[str, ...] = DEFAULT_FREE) -> tuple[list[dict[str, float]], int]:
+    """`count` robots drawn from `seed` on which the plan stays safe, and how many were drawn."""
+    rng = np.random.default_rng(seed)
+    kept, drawn = [], 0
+    while len(kept) < count:
+        truth = draw_truth(setup, rng, free)
+        drawn += 1
+        if check(on_robot(setup, truth, 0), plan)["safe"]:
+            kept.append(truth)
+        if drawn > 20 * count:
+            raise RuntimeError(f"the plan is safe on {len(kept)} of {drawn} robots drawn")
+    return kept, drawn
+
+
+def judge(trials: list[dict[str, object]]) -> dict[str, object]:
+    """Coverage of each interval, the worst relative errors and whether the delay was exact."""
+    keys = list(trials[0]["parameters"])
+    inside = {k: float(np.mean([t["parameters"][k]["inside"] for t in trials])) for k in keys}
+    worst = {k: float(max(abs(t["parameters"][k]["error_relative"]) for t in trials)) for k in keys}
+    return {"trials": len(trials), "coverage_95": inside, "worst_error_relative": worst,
+            "accurate_within": TOLERANCE, "accurate": all(worst[k] <= TOLERANCE for k in ACCURATE
+                                                          if k in worst),
+            "delay_exact": all(t["delay_steps"]["truth"] == t["delay_steps"]["estimate"]
+                               for t in trials),
+            "seconds_max": float(max(t["seconds"] for t in trials))}

@@ -1,0 +1,71 @@
+"""Where a sweep's chunks run: in this process, in worker processes on this machine, or on a
+Dask cluster (dask.distributed). A chunk's result depends only on its arguments (its seed,
+index and first run), so every executor gives the same runs; results come back in chunk order.
+
+On a cluster each worker imports this repository's modules and reads the generated
+controller from the same path as the client: start the workers from the same checkout (or an
+identical one at the same path) and virtual environment."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from derive.errors import ToolchainMissing, UserError
+
+
+def map_chunks(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int = 1,
+               scheduler: str | None = None, progress: Callable[[str], None] | None = None,
+               runs: int | None = None) -> list[dict]:
+    if workers < 1:
+        raise UserError(f"--workers {workers}: must be at least 1")
+    if scheduler is not None:
+        return _dask(fn, jobs, scheduler, progress, runs)
+    if workers == 1 or len(jobs) == 1:
+        out = []
+        for i, job in enumerate(jobs):
+            _report(progress, i, jobs, runs)
+            out.append(fn(*job))
+        return out
+    return _processes(fn, jobs, workers, progress, runs)
+
+
+def _report(progress: Callable[[str], None] | None, i: int, jobs: Sequence[tuple],
+            runs: int | None) -> None:
+    if progress:
+        progress(f"sweep: chunk {i + 1} of {len(jobs)}" + (f" ({runs} runs)" if runs else ""))
+
+
+def _processes(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int,
+               progress: Callable[[str], None] | None, runs: int | None) -> list[dict]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: a fresh interpreter per worker, as a cluster's workers are (no forked BLAS threads)
+    with ProcessPoolExecutor(max_workers=workers,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(fn, *job) for job in jobs]
+        out = []
+        for i, future in enumerate(futures):
+            _report(progress, i, jobs, runs)
+            out.append(future.result())
+    return out
+
+
+def _dask(fn: Callable[..., dict], jobs: Sequence[tuple], scheduler: str,
+          progress: Callable[[str], None] | None, runs: int | None) -> list[dict]:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ToolchainMissing("--scheduler needs dask.distributed: pip install 'dask[distributed]' "
+                          "(the [cluster] extra)") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UserError(f"--scheduler {scheduler}: no Dask scheduler answers there ({exc})") from None
+    with client:
+        futures = [client.submit(fn, *job, pure=False) for job in jobs]
+        out = []
+        for i, future in enumerate(futures):
+            _report(progress, i, jobs, runs)
+            out.append(future.result())
+    return out

@@ -41,10 +41,11 @@ def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:
 
 
 def trial(setup: Setup, plan: Plan, truth: dict[str, float], seed: int,
-          free: tuple[str, ...] = DEFAULT_FREE) -> dict[str, object]:
-    """The fit of one simulated log of `truth`, judged against it."""
+          free: tuple[str, ...] = DEFAULT_FREE, delays: range | None = None) -> dict[str, object]:
+    """The fit of one simulated log of `truth`, judged against it (`delays`: the candidates
+    of the delay profile, identify's default range if None)."""
     log = log_of(run(on_robot(setup, truth, seed), plan))
-    fit = identify(setup.params, log, free)
+    fit = identify(setup.params, log, free, delays)
     rows = {}
     for k in free:
         lo, hi = fit.interval(k)

@@ -110,3 +110,59 @@ def test_standing_range_brackets_the_edges():
     masses = np.array([lo, hi, lo - d_lo, hi + d_hi])
     result = simulate(replace(setup, runs=4, robot={"m": masses}, run_seeds=np.zeros(4, dtype=int)))
     assert result.fell.tolist() == [False, False, True, True]
+
+
+def _without_memory(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k != "peak_rss_bytes"}
+
+
+@pytest.mark.slow
+def test_worker_processes_give_the_serial_runs():
+    from sim.sweep import sweep
+
+    setup = _setup(duration=1.0)
+    serial = sweep(setup, 4500, seed=3)
+    assert _without_memory(sweep(setup, 4500, seed=3, workers=2)) == _without_memory(serial)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as c:
+        yield c
+
+
+@pytest.mark.slow
+def test_a_dask_cluster_gives_the_serial_runs(cluster):
+    from sim.sweep import Gaussian, sweep
+
+    setup = _setup(duration=1.0)
+    assert _without_memory(sweep(setup, 4500, seed=3, scheduler=cluster.scheduler_address)) \
+        == _without_memory(sweep(setup, 4500, seed=3))
+    drawn = Gaussian(("m", "cart_lag"), (4.0, 0.02), ((0.04, 0.0), (0.0, 1e-6)), (0.0, 2e-3))
+    assert _without_memory(sweep(setup, 2100, seed=1, drawer=drawn,
+                                 scheduler=cluster.scheduler_address)) \
+        == _without_memory(sweep(setup, 2100, seed=1, drawer=drawn))
+
+
+@pytest.mark.slow
+def test_peak_memory_per_worker_stays_flat_from_1e4_to_1e5_runs(cluster):
+    """Each worker's peak resident memory after 10^5 runs is that after 10^4: a chunk's
+    working set (2 s runs: about 60 MB) is freed, and nothing accumulates per run."""
+    from sim.sweep import sweep
+
+    setup = _setup(duration=2.0)
+    small = sweep(setup, 10_000, seed=5, scheduler=cluster.scheduler_address)["peak_rss_bytes"]
+    large = sweep(setup, 100_000, seed=6, scheduler=cluster.scheduler_address)["peak_rss_bytes"]
+    assert large <= 1.10 * small, (small, large)
+
+
+def test_a_gaussian_draw_keeps_the_physical_bounds():
+    from sim.sweep import Gaussian, draw
+
+    drawn = Gaussian(("m", "cart_lag"), (4.0, 0.002), ((1.0, 0.0), (0.0, 1e-4)), (0.5, 1e-3))
+    d = draw(_setup(), 5000, seed=2, drawer=drawn)
+    assert d.robot["m"].min() >= 0.5 and d.hardware.cart_lag.min() >= 1e-3
+    assert np.std(d.robot["m"]) == pytest.approx(1.0, rel=0.1)
+    assert d.hardware.cart_coulomb == load(PARAMS[0]).cart_coulomb  # the rest is the file's

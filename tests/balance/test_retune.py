@@ -1,0 +1,53 @@
+"""balance retune end to end: a simulated log of another robot in, its parameter file, its
+regenerated and checked controller, and both controllers judged on it out."""
+
+import json
+import shutil
+from dataclasses import replace
+
+import pytest
+
+from derive.params import load
+from sim.experiment import design, run
+from sim.identify_study import on_robot
+from sim.log import write_log
+from sim.simulate import Setup
+
+from ..conftest import REPO
+from ..sim.test_identify import TRUTH
+from .test_cli import _balance, _one_line
+
+PARAMS = REPO / "params" / "scenario1.toml"
+
+
+@pytest.mark.slow
+def test_retune_identifies_regenerates_checks_and_judges(tmp_path):
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                  theta0_deg=0.5)
+    plan = replace(design(setup, "ankle-assist", 20.0), duration=20.0)
+    log = write_log(tmp_path / "robot.csv", run(on_robot(setup, TRUTH, seed=4), plan))
+    generated = tmp_path / "generated"
+    shutil.copytree(REPO / "generated", generated)
+    out = tmp_path / "robot.toml"
+    result = _balance("retune", "--log", str(log), "--params", str(PARAMS), "--out", str(out),
+                      "--generated", str(generated), "--runs", "20", "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["check"] == "matches the derivation"
+    assert (generated / "ankle-assist" / "robot" / "c" / "balance.c").exists()
+    assert load(out).m == pytest.approx(TRUTH["m"], rel=0.05)
+    assert report["identified"]["delay_steps"]["estimate"] == TRUTH["delay_steps"]
+    for side in ("before", "after"):
+        numbers = report[side]
+        assert numbers["runs"] == 20 and 0.0 <= numbers["stand_rate_identified"] <= 1.0
+        assert isinstance(numbers["linear_stable"], bool)
+    assert report["uncertainty"]["kind"] == "gaussian"
+    assert set(report["uncertainty"]["mean"]) == set(report["identified"]["parameters"])
+
+
+def test_retune_refuses_an_out_that_is_not_a_parameter_file(tmp_path):
+    log = tmp_path / "log.csv"
+    log.write_text("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n")
+    result = _balance("retune", "--log", str(log), "--params", str(PARAMS),
+                      "--out", str(tmp_path / "robot.txt"))
+    assert "the identified parameter file is named .toml" in _one_line(result, 2)

@@ -156,7 +156,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
 
     p = add(sub, "identify", cmd_identify,
             "fit the robot's physical parameters to a log (grey-box, on the derived plant), "
-            "with 95 % intervals, and write them as a parameter file")
+            "with 95-percent intervals, and write them as a parameter file")
     p.add_argument("--log", type=Path, required=True,
                    help="CSV with t (s), theta (rad), y (m) as measured, u_c (N), tau (N m) as "
                         "commanded; extra columns are ignored")

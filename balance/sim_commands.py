@@ -160,7 +160,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """A plan (.json), or with --simulate its run's log (.csv) on the simulated robot."""
-    from sim.experiment import Plan, check, design, run
+    from sim.experiment import check, design, run
     from sim.log import write_log
 
     _check_options(args)
@@ -174,10 +174,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out}: no folder {args.out.parent}")
     setup = _setup(args)
     if args.plan is not None:
-        try:
-            plan = Plan.from_json(json.loads(args.plan.read_text()))
-        except (OSError, ValueError) as exc:
-            raise UsageError(f"--plan {args.plan}: cannot read ({exc})") from None
+        plan = _read_plan(args.plan, setup.params)
         found = check(setup, plan)
     else:
         nominal = replace(setup, robot={}, hardware=setup.hardware if args.ideal else None)
@@ -191,6 +188,19 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     out["out"] = str(args.out)
     _emit(out, args.json)
     return 0 if found["safe"] else 2
+
+
+def _read_plan(path: Path, params):  # noqa: ANN001, ANN202
+    """An experiment plan file, made for this parameter file's sample time."""
+    from sim.experiment import Plan
+
+    try:
+        plan = Plan.from_json(json.loads(path.read_text()))
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"--plan {path}: cannot read ({exc})") from None
+    if abs(plan.Ts - params.Ts) > 1e-12:
+        raise UsageError(f"--plan {path}: made for Ts = {plan.Ts} s, the file has {params.Ts} s")
+    return plan
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
@@ -397,8 +407,10 @@ def cmd_hil(args: argparse.Namespace) -> int:
     from sim.hil_uart import ParamWrite
 
     writes = tuple(ParamWrite.parse(text) for text in args.set or [])
+    plan = _read_plan(args.plan, setup.params) if args.plan is not None else None
     result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target,
-                 args.target, board, faults, io=args.io, log=args.log, param_writes=writes)
+                 args.target, board, faults, io=args.io, log=args.log, param_writes=writes,
+                 plan=plan)
     _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
            "theta0_deg": args.theta0, **result}, args.json)
     return 0
@@ -503,6 +515,10 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--log", type=Path, metavar="FILE",
                    help="--io uart: write the run's telemetry as CSV (the run log's columns "
                         "first, then the frame's others)")
+    p.add_argument("--plan", type=Path, metavar="PLAN.json",
+                   help="--io uart: send this experiment plan (balance experiment --out "
+                        "plan.json) in the link's experiment frame; the board excites from its "
+                        "first armed sample, and --log is the experiment's log")
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "recoverable", cmd_recoverable,

@@ -102,7 +102,8 @@ FIRMWARE_SRC = Path(__file__).parent / "firmware_src"  # start-up, linker script
 BOARD_GENERIC = FIRMWARE_SRC / "hal_board.c"          # a board file's starting point, any part
 BOARD_SIM = FIRMWARE_SRC / "hal_sim.c"                # the HIL board file: the robot on the host
 LOOP_SOURCES = ("startup.c", "main.c", "supervisor.c")
-SUPPORT_SOURCES = ("link.c", "wck.c", "build_id.c", "params.c")  # link, servo, ID, live table
+SUPPORT_SOURCES = ("link.c", "wck.c", "build_id.c", "params.c", "experiment.c")  # link, servo,
+# build ID, live table, experiment plan
 
 
 def board_dir(target_name: str) -> Path | None:

@@ -41,6 +41,7 @@ from derive.contract import (
     LINK_WAIT_TICKS,
     OUTPUTS,
     PARAM_RESULT,
+    PRBS_TAPS,
     RESTART_ON_FAULT,
     STATUS,
     VALUE_OUTPUTS,
@@ -201,7 +202,7 @@ def link_context() -> dict[str, object]:
             "max_encoded": largest + largest // 254 + 2, "build_id_bytes": BUILD_ID_BYTES,
             "requests": list(LINK_REQUEST.items()), "board_status": list(BOARD_STATUS),
             "param_results": list(PARAM_RESULT.items()),
-            "frames": frames}
+            "prbs_taps": sorted(PRBS_TAPS.items()), "frames": frames}
 
 
 @dataclass(frozen=True)

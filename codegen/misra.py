@@ -14,6 +14,7 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
+from codegen.firmware import SUPPORT_SOURCES
 from derive.errors import ToolFailure, require_tool
 
 ADVISORY = frozenset({
@@ -43,7 +44,7 @@ FIRMWARE_DEVIATIONS = {
     "8.7": "HardFault_Handler keeps external linkage: the weak MemManage, BusFault and "
            "UsageFault handlers alias it by name",
 }
-_SUPPORT = ("link.c", "wck.c", "build_id.c", "params.c")
+_SUPPORT = SUPPORT_SOURCES
 FIRMWARE_IMAGES = {
     "flight": ("startup.c", "boards/stm32f405/vectors.c", "main.c", "supervisor.c", *_SUPPORT,
                "boards/stm32f405/hal_board.c"),
@@ -101,10 +102,8 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
     from codegen.firmware import FIRMWARE_SRC
 
     link = c_dir.parent.parent.parent / "link"  # generated/link/ beside generated/<design>/
-    headers = [c_dir / "balance.h", link / "balance_link.h", FIRMWARE_SRC / "hal.h",
-               FIRMWARE_SRC / "supervisor.h", FIRMWARE_SRC / "link.h", FIRMWARE_SRC / "wck.h",
-               FIRMWARE_SRC / "vectors.h", FIRMWARE_SRC / "params.h",
-               FIRMWARE_SRC / "boards" / "stm32f405" / "rm0090.h"]
+    headers = [c_dir / "balance.h", link / "balance_link.h",
+               *sorted(FIRMWARE_SRC.glob("*.h")), FIRMWARE_SRC / "boards" / "stm32f405" / "rm0090.h"]
     out = {}
     for image, names in FIRMWARE_IMAGES.items():
         files = [board if (board and name.endswith("hal_board.c") and image == "flight")

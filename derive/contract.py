@@ -95,6 +95,7 @@ def io_json() -> dict[str, object]:
 LINK_BAUD = 921_600        # USART1: 1 Mbit/s class, so a telemetry frame fits a 1 ms slot
 LINK_WAIT_TICKS = 10       # HIL: ticks the board waits for a sensor frame before it is lost
 BUILD_ID_BYTES = 16
+PRBS_FIELDS = (("amplitude", "f32"), ("hold", "u16"), ("bits", "u8"), ("seed", "u16"))
 LINK_FRAMES = (
     ("hello", 0x01, "board", "who the board is: sent at start-up and when asked",
      (("schema", "u32"), ("build_id", f"u8[{BUILD_ID_BYTES}]"), ("core_clock_hz", "u32"),
@@ -120,7 +121,16 @@ LINK_FRAMES = (
      "(result: PARAM_RESULT)",
      (("index", "u8"), ("value", "f32"), ("lo", "f32"), ("hi", "f32"), ("result", "u8"),
       ("table_crc", "u16"))),
+    ("experiment", 0x08, "host", "run an experiment plan (sim/experiment.py): from the first "
+     "armed tick on, for `ticks` ticks, each command gets its PRBS; stopped for good if the "
+     "measured tilt leaves +-theta_bound or the cart [y_low, y_high] (a zero-tick plan stops "
+     "a running one)",
+     (*((f"u_c_{name}", kind) for name, kind in PRBS_FIELDS),
+      *((f"tau_{name}", kind) for name, kind in PRBS_FIELDS),
+      ("ticks", "u32"), ("theta_bound", "f32"), ("y_low", "f32"), ("y_high", "f32"))),
 )
+# The experiment's maximal-length shift registers: bits -> the tap of x^bits + x^tap + 1
+PRBS_TAPS = {9: 5, 10: 7, 11: 9}
 LINK_REQUEST = {"hello": 1, "hil": 2}
 # param_value's result: what the board did with a param_get or param_set
 PARAM_RESULT = {"read": 0, "staged": 1, "out_of_bounds": 2, "bad_crc": 3, "unknown": 4}
@@ -128,7 +138,12 @@ PARAM_RESULT = {"read": 0, "staged": 1, "out_of_bounds": 2, "bad_crc": 3, "unkno
 BOARD_STATUS = (("HSE_FAILED", 0x1, "the crystal did not start: the PLL runs from the HSI"),
                 ("PLL_FAILED", 0x2, "the PLL did not lock: the core runs on the 16 MHz HSI"),
                 ("SENSORS_FROM_LINK", 0x4, "HIL: the sensors come from the link's frames"),
-                ("SERVO_SILENT", 0x8, "the ankle servo has not answered for BALANCE_SENSOR_LOSS_SAMPLES"))
+                ("SERVO_SILENT", 0x8, "the ankle servo has not answered for BALANCE_SENSOR_LOSS_SAMPLES"),
+                ("EXPERIMENT", 0x10, "an experiment plan's excitation is in the commands"),
+                ("EXPERIMENT_STOPPED", 0x20, "the last experiment left its bounds or the board "
+                 "disarmed, and was stopped before its end"),
+                ("EXPERIMENT_REFUSED", 0x40, "the last experiment plan sent is one the board "
+                 "cannot run (nothing was staged)"))
 LINK_FRAME_OVERHEAD = 5    # kind, seq, crc
 
 
@@ -139,9 +154,12 @@ def link_type_size(kind: str) -> int:
 
 
 def link_schema() -> int:
-    """A 32-bit hash of the frame table: both ends compare it in the handshake."""
+    """A 32-bit hash of the frame table, the board status bits and the experiment's shift
+    registers: both ends compare it in the handshake."""
     import hashlib
 
     text = ";".join(f"{name}:{code}:" + ",".join(f"{f}/{t}" for f, t in fields)
                     for name, code, _, _, fields in LINK_FRAMES)
+    text += ";" + ",".join(f"{name}={value}" for name, value, _ in BOARD_STATUS)
+    text += ";" + ",".join(f"{bits}:{tap}" for bits, tap in sorted(PRBS_TAPS.items()))
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")

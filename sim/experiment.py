@@ -20,12 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.contract import OUTPUT_NAMES, STATUS_BIT
+from derive.contract import OUTPUT_NAMES, PRBS_TAPS, STATUS_BIT
 from derive.errors import UserError
 from sim.controllers import python_controller
 from sim.simulate import Setup, simulate, summary
 
-PRBS_TAPS = {9: (9, 5), 10: (10, 7), 11: (11, 9)}  # maximal-length LFSRs (x^n + x^k + 1)
 START_SHARE = 0.25        # of F_max and of the ankle's torque bound
 HALVINGS = 8              # at most: 0.25 / 2^8 of the bounds
 THETA_BOUND_DEG = 2.5     # |theta| the experiment keeps below (the board arms below 3)
@@ -69,7 +68,7 @@ class Plan:
 
 def prbs(signal: Signal, steps: int) -> np.ndarray:
     """+-amplitude, one register bit per `hold` samples."""
-    n, k = PRBS_TAPS[signal.bits]
+    n, k = signal.bits, PRBS_TAPS[signal.bits]
     state = signal.seed & ((1 << n) - 1) or 1
     bits = np.empty(-(-steps // signal.hold), dtype=float)
     for i in range(len(bits)):
@@ -80,29 +79,64 @@ def prbs(signal: Signal, steps: int) -> np.ndarray:
 
 
 class ExcitedController:
-    """The generated controller with the plan's excitation added to its commands."""
+    """A controller with the plan's excitation added to its commands, as the flight image's
+    experiment.c adds it (the board's experiment frame, frame_fields): from sample 0 for the
+    plan's ticks, none on a tick whose status is a fault (the sequence goes on), clipped to
+    the bounds, and stopped for good once the measured tilt or the cart leaves the plan's
+    bounds. `board` does the sum and the clipping in float32, as the board does (with the C
+    controller, the same commands to the bit)."""
 
-    def __init__(self, generated: Path, plan: Plan, steps: int, F_max: float, tau_max: float) -> None:
-        self.inner = python_controller(generated, 1)
+    def __init__(self, generated: Path, plan: Plan, F_max: float, tau_max: float,
+                 y_range: tuple[float, float], inner=None, board: bool = False) -> None:  # noqa: ANN001
+        self.inner = inner if inner is not None else python_controller(generated, 1)
         self.names = list(OUTPUT_NAMES)
-        self.du = prbs(plan.u_c, steps)
-        self.dtau = prbs(plan.tau, steps) if plan.tau else np.zeros(steps)
+        self.ticks = plan_ticks(plan)
+        self.du = prbs(plan.u_c, self.ticks)
+        self.dtau = prbs(plan.tau, self.ticks) if plan.tau else np.zeros(self.ticks)
         self.F_max, self.tau_max, self.k = F_max, tau_max, 0
+        self.theta_bound = np.deg2rad(plan.theta_bound_deg)
+        self.y_low, self.y_high = y_range[0] + plan.cart_margin_m, y_range[1] - plan.cart_margin_m
+        self.number = np.float32 if board else float
+        self.stopped_at: int | None = None
 
     def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
         out = list(self.inner.step(theta, y, y_dot))
-        k = min(self.k, len(self.du) - 1)
-        i_u, i_tau = self.names.index("u_c"), self.names.index("tau")
-        faulted = (np.asarray(out[self.names.index("status")]).astype(np.int64) & FAULT_BITS) != 0
-        # excitation only while the controller runs, inside the actuators' bounds
-        out[i_u] = np.clip(out[i_u] + np.where(faulted, 0.0, self.du[k]), -self.F_max, self.F_max)
-        out[i_tau] = np.clip(out[i_tau] + np.where(faulted, 0.0, self.dtau[k]),
-                             -self.tau_max, self.tau_max)
+        k = self.k
         self.k += 1
+        if k >= self.ticks or self.stopped_at is not None:
+            return tuple(out)
+        if not (abs(float(theta[0])) <= self.theta_bound and self.y_low <= float(y[0]) <= self.y_high):
+            self.stopped_at = k
+            return tuple(out)
+        status = int(np.asarray(out[self.names.index("status")]).ravel()[0])
+        if status & FAULT_BITS:
+            return tuple(out)
+        n = self.number
+        for name, bound, d in (("u_c", self.F_max, self.du), ("tau", self.tau_max, self.dtau)):
+            i = self.names.index(name)
+            value = n(n(float(np.asarray(out[i]).ravel()[0])) + n(d[k]))
+            out[i] = np.array([float(min(max(value, -n(bound)), n(bound)))])
         return tuple(out)
 
     def gains(self) -> np.ndarray:
+        if hasattr(self.inner, "gains"):
+            return self.inner.gains()
         return np.column_stack([np.atleast_1d(getattr(self.inner, g)) for g in ("k_x1", "k_x2", "k_r")])
+
+
+def plan_ticks(plan: Plan) -> int:
+    return int(round(plan.duration / plan.Ts))
+
+
+def frame_fields(plan: Plan, y_range: tuple[float, float]) -> dict[str, float | int]:
+    """The link's experiment frame (derive/contract.py) for `plan` on rails `y_range`."""
+    tau = plan.tau or Signal(0.0, hold=1, bits=min(PRBS_TAPS), seed=1)
+    fields: dict[str, float | int] = {}
+    for name, signal in (("u_c", plan.u_c), ("tau", tau)):
+        fields |= {f"{name}_amplitude": signal.amplitude, f"{name}_hold": signal.hold,
+                   f"{name}_bits": signal.bits, f"{name}_seed": signal.seed}
+    return fields | {"ticks": plan_ticks(plan), "theta_bound": float(np.deg2rad(plan.theta_bound_deg)),
+                     "y_low": y_range[0] + plan.cart_margin_m, "y_high": y_range[1] - plan.cart_margin_m}
 
 
 def _tau_max(setup: Setup) -> float:
@@ -113,9 +147,11 @@ def _tau_max(setup: Setup) -> float:
 def run(setup: Setup, plan: Plan):  # noqa: ANN201 (sim.simulate.Result)
     """The plan on the simulated robot of `setup` (its [hardware] and --robot overrides)."""
     setup = replace(setup, duration=plan.duration, theta0_deg=plan.theta0_deg)
-    steps = int(round(setup.duration / setup.params.Ts)) + 1
-    ctrl = ExcitedController(setup.generated, plan, steps, setup.params.F_max, _tau_max(setup))
-    return simulate(replace(setup, runs=1, external=ctrl))
+    p = setup.params
+    ctrl = ExcitedController(setup.generated, plan, p.F_max, _tau_max(setup), (p.y_min, p.y_max))
+    result = simulate(replace(setup, runs=1, external=ctrl))
+    result.excitation_stopped_at = ctrl.stopped_at
+    return result
 
 
 def check(setup: Setup, plan: Plan) -> dict[str, object]:
@@ -126,8 +162,11 @@ def check(setup: Setup, plan: Plan) -> dict[str, object]:
     y = result.y[:, 0]
     room = float(min(y.min() - p.y_min, p.y_max - y.max()))
     s = summary(result, 0, setup.theta0_deg)
-    safe = (not s["fell"]) and theta_max < plan.theta_bound_deg and room >= plan.cart_margin_m
+    stopped = result.excitation_stopped_at
+    safe = (not s["fell"]) and stopped is None and theta_max < plan.theta_bound_deg \
+        and room >= plan.cart_margin_m
     return {"safe": bool(safe), "fell": s["fell"], "max_abs_theta_deg": theta_max,
+            "excitation_stopped_s": None if stopped is None else round(stopped * p.Ts, 9),
             "cart_room_m": room, "u_c_rms": float(np.sqrt(np.mean(result.u_c[:, 0] ** 2))),
             "tau_rms": float(np.sqrt(np.mean(result.tau[:, 0] ** 2)))}
 

@@ -29,6 +29,8 @@ from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
 from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, UsageError
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
+from sim.controllers import CController
+from sim.experiment import frame_fields
 from sim.hil_faults import (  # noqa: F401 (sim.hil.Fault and FAULTS, as before)
     ARMING_LIMIT,
     ENCODER_JUMP_M,
@@ -40,7 +42,7 @@ from sim.hil_faults import (  # noqa: F401 (sim.hil.Fault and FAULTS, as before)
     sensor_values,
 )
 from sim.pil import qemu_command
-from sim.simulate import RetunedC, Setup, simulate, summary
+from sim.simulate import HostC, RetunedC, Setup, simulate, summary
 
 # The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order and the
 # host's fault flags; the commands main.c hands the HAL (u_c, tau) and the status word, all
@@ -243,13 +245,16 @@ SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no
 
 def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         board: Path | None = None, faults: tuple[Fault, ...] = (), io: str = "semihosting",
-        log: Path | None = None, param_writes: tuple = ()) -> dict[str, object]:
+        log: Path | None = None, param_writes: tuple = (), plan=None) -> dict[str, object]:  # noqa: ANN001
     """One coupled run of `setup` with the board as the controller, and the same run with
     the host build of the C (balance simulate --controller c) to compare against, up to the
     first sensor fault or the fall. With io "semihosting" the board is the HIL image (the
     flight image with hal_sim.c); with "uart" it is the flight image itself, its board file
     talking over USART1 and USART2. A push is applied to the plant; the other faults to the
-    frames. A fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off."""
+    frames. A fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off.
+    With an experiment `plan` (sim/experiment.py, io "uart") the board runs the plan's
+    excitation from its first armed sample, and the host's run adds the same excitation to
+    the host build of the C."""
     from codegen.firmware import board_dir, board_start
 
     pushes = [f for f in faults if f.kind == "push"]
@@ -262,6 +267,10 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         raise UsageError(f"--fault {wrong[0]}: not with --io {io} (the {other} link has it)")
     if param_writes and io != "uart":
         raise UsageError("--set: live parameters travel on the link: needs --io uart")
+    if plan is not None and io != "uart":
+        raise UsageError("--plan: the experiment plan travels on the link: needs --io uart")
+    if plan is not None and param_writes:
+        raise UsageError("--plan and --set: one at a time (the host's run models either)")
     if io == "uart" and board_dir(target_name) is None:
         raise UsageError(f"--io uart: target {target_name} has no board support package; "
                          "the cortex-m4f (STM32F405) has")
@@ -276,8 +285,10 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
             from sim.hil_uart import UartLink
 
             tunables = json.loads((setup.generated / "design.json").read_text())["tunables"]
-            link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=setup.params.Ts,
-                            arm_samples=arm, tunables=tunables, param_writes=param_writes)
+            p = setup.params
+            link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
+                            arm_samples=arm, tunables=tunables, param_writes=param_writes,
+                            experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)))
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
                            Ts=setup.params.Ts, arm_samples=arm)
@@ -293,8 +304,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     params = link.param_outcomes() if io == "uart" else []
     swaps = [(w["swap_sample"], w["name"], w["value"]) for w in params if w["swap_sample"] is not None]
     # the host runs the C with the board's live parameter swaps, at the same samples
-    host = simulate(replace(setup, runs=1, external=RetunedC(setup.generated, swaps)) if swaps
-                    else replace(setup, runs=1, controller="c"))
+    host_controller = _host_controller(setup, swaps, plan)
+    host = simulate(replace(setup, runs=1, external=host_controller))
     Ts = setup.params.Ts
     ends = [int(round(f.t / Ts)) for f in sensor_faults]  # the host sees no sensor fault
     ends += [int(round(t / Ts)) for t in (host.t_fall[0], result.t_fall[0]) if not np.isnan(t)]
@@ -317,6 +328,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         "elf": str(image.elf), "flight_elf": str(flight.elf), "target": target_name,
         "build_id": flight.build_id.hex(), "wall_s": wall,
     }
+    if plan is not None:
+        out["experiment"] = _experiment_outcome(link, host_controller.stopped_at)
     if io == "uart":
         out |= {"hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
@@ -336,6 +349,34 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
                 "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
                 **object_comparison(flight, image)}
     return out
+
+
+def _host_controller(setup: Setup, swaps: list[tuple[int, str, float]], plan):  # noqa: ANN001, ANN202
+    """The host build of the C as the board runs it: with the live parameter swaps at the
+    board's samples, or with the experiment's excitation in float32 as experiment.c adds it."""
+    if plan is None:
+        return RetunedC(setup.generated, swaps)
+    from sim.experiment import ExcitedController, _tau_max
+
+    p = setup.params
+    return ExcitedController(setup.generated, plan, p.F_max, _tau_max(setup), (p.y_min, p.y_max),
+                             inner=HostC(CController(setup.generated)), board=True)
+
+
+def _experiment_outcome(link, host_stopped: int | None) -> dict[str, object]:  # noqa: ANN001
+    """What the board's telemetry says of the plan: the samples it excited, and whether and
+    where it stopped the plan early."""
+    from sim.hil_uart import BOARD_BIT
+
+    first = link.arming_telemetry
+    words = [int(t["board_status"]) for t in link.telemetry[first:first + link.steps]]
+    running = [bool(w & BOARD_BIT["EXPERIMENT"]) for w in words]
+    stopped = [bool(w & BOARD_BIT["EXPERIMENT_STOPPED"]) for w in words]
+    return {"refused": bool(words) and bool(words[-1] & BOARD_BIT["EXPERIMENT_REFUSED"]),
+            "excited_samples": int(sum(running)),
+            "first_excited_sample": running.index(True) if True in running else None,
+            "stopped_at_sample": stopped.index(True) if True in stopped else None,
+            "host_stopped_at_sample": host_stopped}
 
 
 def _servo_positions_match(link, Ts: float) -> bool:  # noqa: ANN001 (sim.hil_uart.UartLink)

@@ -141,7 +141,8 @@ class UartLink:
 
     def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
                  arm_samples: int = 1, tunables: list[dict] | None = None,
-                 param_writes: tuple[ParamWrite, ...] = ()) -> None:
+                 param_writes: tuple[ParamWrite, ...] = (),
+                 experiment: dict[str, float | int] | None = None) -> None:
         self.arming_limit = ARMING_LIMIT
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
         self.link, self.servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
@@ -170,6 +171,9 @@ class UartLink:
         self.param_seq = 0
         self.hello = self._handshake()
         self.baseline: dict[str, int] = {}
+        if experiment is not None:  # staged now; the board starts it at its first armed tick
+            self.param_seq += 1
+            os.write(self.link.tx, encode("experiment", self.param_seq, **experiment))
 
     # --- the wire ---
     def _frames(self, wait: float) -> None:

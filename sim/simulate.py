@@ -105,10 +105,12 @@ def _controller(setup: Setup):  # noqa: ANN202
     if setup.runs != 1:
         raise ValueError("the C controller runs one simulation at a time (--controller python "
                          "vectorises)")
-    return _ScalarAsVector(CController(setup.generated))
+    return HostC(CController(setup.generated))
 
 
-class _ScalarAsVector:
+class HostC:
+    """The host build of the generated C as a controller of one run (one-element arrays)."""
+
     def __init__(self, ctrl: CController) -> None:
         self.ctrl = ctrl
 
@@ -127,7 +129,7 @@ class _ScalarAsVector:
         return np.array([[s["k_x1"], s["k_x2"], s["k_r"]]])
 
 
-class RetunedC(_ScalarAsVector):
+class RetunedC(HostC):
     """The host build of the C with live parameters changed at given samples, as a board's
     table is swapped at a tick boundary: (sample, name, value) rows."""
 

@@ -4,11 +4,13 @@
  * generated), commands the actuators, kicks the watchdog and reports the status word. A
  * tick whose work runs into the next tick is an overrun: counted in the status word's top
  * byte and flagged for that tick. Last, the tick's telemetry frame goes to the board file.
- * A parameter table the link staged (params.c) is swapped in at the start of a tick. */
+ * A parameter table the link staged (params.c) is swapped in at the start of a tick; an
+ * experiment plan the link sent (experiment.c) adds its excitation to the commands. */
 #include <stdbool.h>
 #include <stdint.h>
 
 #include "balance.h"
+#include "experiment.h"
 #include "hal.h"
 #include "params.h"
 #include "supervisor.h"
@@ -65,6 +67,7 @@ int main(void)
         bool fresh = hal_read_sensors(&in);
         balance_output_t out;
         supervisor_step(&supervisor, &in, fresh, &out);
+        experiment_apply(&in, &out);
         hal_motor_force_n(out.u_c);
         hal_ankle_torque_nm(out.tau);
         hal_watchdog_kick();

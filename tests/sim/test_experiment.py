@@ -76,3 +76,24 @@ def test_the_cli_writes_a_plan_and_refuses_a_log_without_simulate(tmp_path):
                                                     str(tmp_path / "log.csv")), 2)
     assert "name it .json" in _one_line(_balance("experiment", "--params", str(PARAMS), "--out",
                                                  str(tmp_path / "log.txt")), 2)
+
+
+def test_the_link_frame_carries_the_plan_and_its_bounds(plan):
+    from derive.contract import LINK_FRAMES
+    from sim.experiment import frame_fields, plan_ticks
+
+    p = load(PARAMS)
+    fields = frame_fields(plan, (p.y_min, p.y_max))
+    frame = next(f for name, _, _, _, f in LINK_FRAMES if name == "experiment")
+    assert list(fields) == [name for name, _ in frame]
+    assert fields["ticks"] == plan_ticks(plan) == 2000
+    assert fields["y_low"] == p.y_min + plan.cart_margin_m
+    assert fields["y_high"] == p.y_max - plan.cart_margin_m
+    assert fields["theta_bound"] == pytest.approx(np.deg2rad(plan.theta_bound_deg))
+
+
+def test_a_plan_that_leaves_its_tilt_bound_is_stopped_and_not_safe(plan):
+    tight = replace(plan, theta_bound_deg=0.3, duration=3.0)
+    found = check(_setup(), tight)
+    assert found["excitation_stopped_s"] is not None and not found["safe"]
+    assert found["excitation_stopped_s"] < 3.0

@@ -278,3 +278,67 @@ def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(tmp_path):
                        str(REPO / "params" / "scenario1.toml"), "--out", str(tmp_path / "plots"))
     assert plotted.returncode == 0, plotted.stderr
     assert (tmp_path / "plots" / "telemetry.png").stat().st_size > 10_000
+
+
+def _plan(setup: Setup, **changes):
+    from sim.experiment import design as design_plan
+
+    plan = design_plan(replace(setup, theta0_deg=0.5), "ankle-assist", 3.0)
+    return replace(plan, **changes)
+
+
+@pytest.fixture(scope="module")
+def excited(tmp_path_factory):
+    setup = replace(_setup("ankle-assist", duration=3.0), theta0_deg=0.5)
+    log = tmp_path_factory.mktemp("exp") / "experiment.csv"
+    out = hil(setup, tmp_path_factory.mktemp("uart-exp"), io="uart", log=log, plan=_plan(setup))
+    return out, log
+
+
+def test_the_flight_image_runs_the_experiment_plan_as_the_simulator_does(excited):
+    """The board's experiment.c adds the same PRBS the simulator adds, from the first armed
+    sample: the run matches the host's excited run to the bit, every sample excited."""
+    out, _ = excited
+    assert out["max_abs_diff_vs_sim"] == 0.0 and out["first_differing_sample"] is None
+    assert out["experiment"] == {"refused": False, "excited_samples": out["steps"],
+                                 "first_excited_sample": 0,
+                                 "stopped_at_sample": None, "host_stopped_at_sample": None}
+    assert not out["fell"]
+
+
+def test_the_experiments_telemetry_log_carries_the_excitation(excited, tmp_path):
+    """Sample 0 sees the same sensors with and without the plan: the logged command differs
+    from the unexcited board's by the PRBS's first value, in float32."""
+    from sim.experiment import prbs
+
+    out, log = excited
+    got = read_log(log, extra=COLUMNS)
+    setup = replace(_setup("ankle-assist", duration=0.2), theta0_deg=0.5)
+    hil(setup, tmp_path, io="uart", log=tmp_path / "plain.csv")
+    plain = read_log(tmp_path / "plain.csv", extra=COLUMNS)
+    plan = _plan(setup)
+    for name, signal in (("u_c", plan.u_c), ("tau", plan.tau)):
+        first = prbs(signal, 1)[0]
+        assert got[name][0] == float(np.float32(plain[name][0]) + np.float32(first))
+        assert abs(first) == signal.amplitude > 0
+    assert len(got["t"]) == out["steps"]
+
+
+def test_the_board_stops_a_plan_that_leaves_its_tilt_bound_where_the_host_does(tmp_path):
+    setup = replace(_setup("ankle-assist", duration=2.0), theta0_deg=0.5)
+    tight = _plan(setup, theta_bound_deg=0.45, u_c=replace(_plan(setup).u_c, amplitude=10.0))
+    out = hil(setup, tmp_path, io="uart", plan=tight)
+    stopped = out["experiment"]["stopped_at_sample"]
+    assert stopped is not None and stopped == out["experiment"]["host_stopped_at_sample"]
+    assert out["experiment"]["excited_samples"] == stopped
+    assert out["max_abs_diff_vs_sim"] == 0.0
+
+
+def test_a_plan_the_board_cannot_run_is_refused_and_counted(tmp_path):
+    from sim.experiment import Signal
+
+    setup = replace(_setup("ankle-assist", duration=0.5), theta0_deg=0.5)
+    too_big = _plan(setup, u_c=Signal(25.0, hold=5, bits=10, seed=1))  # beyond F_max = 20 N
+    out = hil(setup, tmp_path, io="uart", plan=too_big)
+    assert out["experiment"]["excited_samples"] == 0 and out["experiment"]["refused"]
+    assert out["link_counters"]["frames_bad"] == 0  # a whole frame, a plan it cannot run

@@ -19,6 +19,8 @@
  *   direction pin (PB5).
  * - Live parameters: param_set and param_get frames on the link (params.h); a write is
  *   staged and swapped in at the next tick boundary.
+ * - Experiment plans: the experiment frame on the link (experiment.h); the board status
+ *   says whether a plan runs, was stopped or was refused.
  * - Independent watchdog at BALANCE_WATCHDOG_MS. */
 #include <math.h>
 #include <stdbool.h>
@@ -27,6 +29,7 @@
 
 #include "balance.h"
 #include "balance_link.h"
+#include "experiment.h"
 #include "hal.h"
 #include "link.h"
 #include "params.h"
@@ -389,7 +392,7 @@ static void send_hello(void)
     (void)memcpy(hello.build_id, balance_build_id(), BALANCE_BUILD_ID_BYTES);
     hello.core_clock_hz = core_clock_hz;
     hello.control_hz = BALANCE_CONTROL_HZ;
-    hello.board_status = board_status;
+    hello.board_status = board_status | experiment_status();
     balance_link_pack_hello(&hello, payload);
     link_send(BALANCE_LINK_HELLO, payload, sizeof payload);
 }
@@ -466,6 +469,10 @@ static bool link_poll(void)
                 handle_request(&frame);
             } else if ((frame.kind == BALANCE_LINK_PARAM_SET) || (frame.kind == BALANCE_LINK_PARAM_GET)) {
                 handle_param(&frame);
+            } else if (frame.kind == BALANCE_LINK_EXPERIMENT) {
+                balance_link_experiment_t plan;
+                balance_link_unpack_experiment(frame.payload, &plan);
+                (void)experiment_request(&plan); /* refused: the board status says so */
             } else if ((frame.kind == BALANCE_LINK_SENSORS) && sensors_from_link) {
                 sensors = accept_sensors(&frame) || sensors;
             } else {
@@ -635,7 +642,7 @@ void hal_telemetry(balance_link_telemetry_t *t)
 {
     uint8_t payload[BALANCE_LINK_TELEMETRY_SIZE];
     t->sensor_seq = sensor_seq;
-    t->board_status = board_status;
+    t->board_status = board_status | experiment_status();
     t->frames_bad = (uint16_t)link_rx.bad;
     t->frames_duplicate = frames_duplicate;
     t->frames_lost = frames_lost;

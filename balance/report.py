@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from balance import report_identify
 from codegen.generate import generate_params
 from codegen.paths import GENERATED_DIR, REPO, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
@@ -827,7 +828,11 @@ def _derivation(progress: Callable[[str], None]) -> dict[str, str]:
 GROUPS = (
     (lambda pr: _closed_loop_tables(pr, shipped_params()[:2]), _derivation,
      lambda pr: {"ankle-tradeoff": tradeoff_table(pr)},
-     lambda pr: {"robustness": robustness_table(pr)}, lambda pr: {"pushes": push_table(pr)}),
+     lambda pr: {"robustness": robustness_table(pr)}, lambda pr: {"pushes": push_table(pr)},
+     lambda pr: report_identify.identify_tables(pr, _fmt, _table),
+     lambda pr: {"experiment": report_identify.experiment_table(pr, _fmt, _table),
+                 "identify-coverage": report_identify.coverage_table(_fmt, _table),
+                 "sweep-scaling": report_identify.scaling_table(_fmt, _table)}),
     (lambda pr: _closed_loop_tables(pr, shipped_params()[2:]),
      lambda pr: dict(zip(("margins", "linear-margins", "wck"), margins_table(pr), strict=True)),
      lambda pr: {"misra": misra_table(pr)}, lambda pr: {"misra-firmware": firmware_misra_table(pr)},
@@ -843,7 +848,8 @@ GROUPS = (
 ORDER = ("hardware", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params",
-         "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise")
+         "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
+         "experiment", "identify", "identify-coverage", "retune", "sweep-scaling")
 
 
 def _group(index: int) -> dict[str, object]:
@@ -926,6 +932,16 @@ TITLES = {
               "--plant mujoco [--foot pinned]`), scenario 1 at its `[hardware]`",
     "robustness": "Robustness (`balance sweep --report`)",
     "noise": "Noise study, ankle-assist, scenario 1 (`balance noise-study`)",
+    "experiment": "The identification experiment, ankle-assist, scenario 1 (`balance experiment`; "
+                  "on the flight image: `balance hil --io uart --plan`)",
+    "identify": "Identification of three robots within +-30 % of scenario 1, from 60 s simulated "
+                "logs of the experiment at the default hardware's noise (`balance identify`)",
+    "identify-coverage": "Interval coverage over 50 robots (bench/identify_coverage.py, "
+                         "docs/records/identify-coverage.json)",
+    "retune": "Robot B retuned (`balance retune`): scenario 1's controller and the regenerated "
+              "one on the identified robot, and over 100 robots drawn from its covariance",
+    "sweep-scaling": "The sweep across processes (`balance sweep --workers`, `--scheduler`; "
+                     "bench/sweep_scaling.py, docs/records/sweep-scaling.json)",
 }
 
 

@@ -83,3 +83,15 @@ def judge(trials: list[dict[str, object]]) -> dict[str, object]:
             "delay_exact": all(t["delay_steps"]["truth"] == t["delay_steps"]["estimate"]
                                for t in trials),
             "seconds_max": float(max(t["seconds"] for t in trials))}
+
+
+# Three robots the report identifies (issue 22's closing note): within +-30 % of scenario 1
+# in every fitted parameter, each one the plan stays safe on; B has a delay of 2 samples.
+SHOWCASE = {
+    "A": {"m": 5.33, "M": 2.182, "y_m": 0.041209, "b": 3.844, "cart_coulomb": 0.6425,
+          "theta_bias": 0.006195, "cart_lag": 0.02414, "ankle_lag": 0.0187, "delay_steps": 1},
+    "B": {"m": 4.6494, "M": 2.37, "y_m": 0.038808, "b": 4.512, "cart_coulomb": 0.6045,
+          "theta_bias": 0.004705, "cart_lag": 0.02064, "ankle_lag": 0.01976, "delay_steps": 2},
+    "C": {"m": 3.2144, "M": 2.032, "y_m": 0.041895, "b": 3.98, "cart_coulomb": 0.516,
+          "theta_bias": 0.00382, "cart_lag": 0.02438, "ankle_lag": 0.01734, "delay_steps": 1},
+}

@@ -27,8 +27,12 @@ def log_of(result, run: int = 0) -> dict[str, np.ndarray]:  # noqa: ANN001 (sim.
 
 
 def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.simulate.Result)
-    """log_of(result, run) as CSV, replacing `path` only once it is whole."""
-    columns = log_of(result, run)
+    """log_of(result, run) as CSV."""
+    return write_columns(path, log_of(result, run))
+
+
+def write_columns(path: Path, columns: dict[str, np.ndarray]) -> Path:
+    """A log's columns (NAMES) as CSV, replacing `path` only once it is whole."""
     tmp = path.with_name(path.name + ".partial")
     with tmp.open("w", newline="") as fh:
         writer = csv.writer(fh)

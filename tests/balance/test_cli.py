@@ -131,3 +131,16 @@ def test_a_terminated_command_leaves_no_temporary_folder(tmp_path):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 128 + signal.SIGTERM
     assert list(tmp.iterdir()) == []
+
+
+def test_every_command_s_help_renders():
+    """argparse %-formats help text: a stray '%' breaks --help for every command."""
+    import argparse
+
+    from balance.cli import build_parser
+
+    parser = build_parser()
+    parser.format_help()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in subparsers.choices.items():
+        assert sub.format_help(), name

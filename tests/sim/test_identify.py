@@ -12,7 +12,7 @@ from derive.params import load, rewrite
 from sim.experiment import design
 from sim.identify import DEFAULT_FREE, SEGMENT, WARM_UP, Z95, identify, write_identified
 from sim.identify_study import on_robot, trial
-from sim.log import log_of, write_log
+from sim.log import log_of, write_columns
 from sim.simulate import Setup
 
 from ..balance.test_cli import _balance, _one_line
@@ -98,7 +98,7 @@ def test_the_intervals_hold_the_truth_as_often_as_they_claim(plan):
 @pytest.mark.slow
 def test_the_identified_file_loads_and_records_the_log(fitted, tmp_path):
     log, fit = fitted
-    log_path = write_log(tmp_path / "run.csv", _as_result(log))
+    log_path = write_columns(tmp_path / "run.csv", log)
     digest = hashlib.sha256(log_path.read_bytes()).hexdigest()
     out = write_identified(fit, PARAMS, tmp_path / "robot.toml", log_path, digest)
     text = out.read_text()
@@ -110,14 +110,6 @@ def test_the_identified_file_loads_and_records_the_log(fitted, tmp_path):
     lo, hi = fit.interval("M")
     assert f"[{lo:.5g}, {hi:.5g}]" in text
     assert not list(tmp_path.glob("*.partial"))
-
-
-def _as_result(log):
-    from types import SimpleNamespace
-
-    col = lambda k: log[k].reshape(-1, 1)  # noqa: E731
-    return SimpleNamespace(t=log["t"], theta_measured=col("theta"), y_measured=col("y"),
-                           u_c=col("u_c"), tau=col("tau"), fell=np.array([False]))
 
 
 def test_rewrite_replaces_adds_and_keeps_the_preset_reachable(tmp_path):

@@ -1,0 +1,169 @@
+"""`balance report`'s tables for issue 22: the experiment on the board, identification of
+three robots, the retuned controller, and the bench records (interval coverage over 50
+robots, the sweep's speed-up), each record stored with the hash of what it depends on."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import tempfile
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+from codegen.paths import GENERATED_DIR, REPO, shipped_params
+from derive.designs import DEFAULT_DESIGN
+
+COVERAGE_RECORD = "docs/records/identify-coverage.json"
+SCALING_RECORD = "docs/records/sweep-scaling.json"
+# What each bench record's numbers depend on (the parameter schema's defaults are hashed too)
+_CONTROLLER = ("generated/program/plant_derived.py",
+               "generated/ankle-assist/scenario1/python/balance_controller.py",
+               "generated/ankle-assist/scenario1/design.json", "params/scenario1.toml",
+               "sim/simulate.py", "sim/plant.py", "sim/hardware.py", "sim/controllers.py")
+RECORD_INPUTS = {
+    COVERAGE_RECORD: (*_CONTROLLER, "sim/identify.py", "sim/identify_study.py",
+                      "sim/experiment.py", "sim/log.py", "bench/identify_coverage.py"),
+    SCALING_RECORD: (*_CONTROLLER, "sim/sweep.py", "sim/parallel.py", "bench/sweep_scaling.py"),
+}
+
+
+def inputs_hash(record: str, repo: Path = REPO) -> str:
+    from derive.params import REQUIRED, SCHEMA
+
+    digest = hashlib.sha256()
+    for rel in RECORD_INPUTS[record]:
+        digest.update(rel.encode() + b"\0" + (repo / rel).read_bytes())
+    digest.update(json.dumps(SCHEMA, sort_keys=True,
+                             default=lambda x: "required" if x is REQUIRED else repr(x)).encode())
+    return digest.hexdigest()
+
+
+def _record(rel: str) -> tuple[dict[str, object] | None, str]:
+    """The stored record, and a line saying it is missing or stale ('' when fresh)."""
+    path = REPO / rel
+    command = {COVERAGE_RECORD: "bench/identify_coverage.py",
+               SCALING_RECORD: "bench/sweep_scaling.py"}[rel]
+    if not path.exists():
+        return None, f"\n**No record**: run `.venv/bin/python {command}`.\n"
+    record = json.loads(path.read_text())
+    stale = record.get("inputs_sha256") != inputs_hash(rel)
+    return record, (f"\n**The record is stale**: the code it was produced with has changed "
+                    f"since; run `.venv/bin/python {command}`.\n" if stale else "")
+
+
+def _setup(**changes):  # noqa: ANN202
+    from derive.params import load
+    from sim.simulate import Setup
+
+    path = shipped_params()[0]
+    return Setup(params=load(path), generated=GENERATED_DIR / DEFAULT_DESIGN / path.stem,
+                 theta0_deg=0.5, **changes)
+
+
+def experiment_table(progress: Callable[[str], None], fmt, table) -> str:  # noqa: ANN001
+    """The 60 s plan `balance experiment` makes for scenario 1, and a 3 s cut of it run by
+    the flight image over the emulated UART (`balance hil --io uart --plan`)."""
+    from sim.experiment import design
+    from sim.hil import hil
+
+    progress("report: the experiment plan, and on the board")
+    setup = _setup()
+    plan = design(setup, DEFAULT_DESIGN, 60.0)
+    found = plan.checked
+    with tempfile.TemporaryDirectory(prefix="balance-report-experiment-") as tmp:
+        board = hil(replace(setup, duration=3.0), Path(tmp), io="uart",
+                    plan=replace(plan, duration=3.0))
+    rows = [["u_c", plan.u_c.amplitude, plan.u_c.hold, plan.u_c.bits],
+            ["tau", plan.tau.amplitude, plan.tau.hold, plan.tau.bits]]
+    text = table(["command", "PRBS amplitude (N, N m)", "hold (samples)", "register bits"], rows, 4)
+    e = board["experiment"]
+    return text + (
+        f"\nSized at {fmt(found['share_of_bounds'])} of the bounds: over 60 s the simulated "
+        f"robot's |theta| stays below {fmt(found['max_abs_theta_deg'])} degrees (bound "
+        f"{plan.theta_bound_deg}) and the cart {fmt(found['cart_room_m'])} m inside its rails "
+        f"(margin {plan.cart_margin_m}). On the flight image (3 s): {e['excited_samples']} of "
+        f"{board['steps']} samples excited from sample {e['first_excited_sample']}, stopped: "
+        f"{'no' if e['stopped_at_sample'] is None else e['stopped_at_sample']}; max |theta "
+        f"difference| from the host's excited run {fmt(board['max_abs_diff_vs_sim'])} rad.\n")
+
+
+def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, str]:  # noqa: ANN001
+    """The three SHOWCASE robots fitted from 60 s logs (truth, estimate, interval), and
+    robot B retuned (sim/retune.py's numbers before and after)."""
+    from codegen.generate import generate_params
+    from codegen.outputs import generated_folder
+    from derive.params import load
+    from sim.experiment import design, run
+    from sim.identify import DEFAULT_FREE, identify, write_identified
+    from sim.identify_study import SHOWCASE, on_robot
+    from sim.log import log_of, write_columns
+    from sim.retune import numbers, uncertainty
+    from sim.simulate import Setup
+
+    setup = _setup()
+    plan = design(setup, DEFAULT_DESIGN, 60.0)
+    rows, fits = [], {}
+    for i, (name, truth) in enumerate(SHOWCASE.items()):
+        progress(f"report: identify robot {name}")
+        log = log_of(run(on_robot(setup, truth, seed=10 + i), plan))
+        fit = identify(setup.params, log)
+        fits[name] = (fit, log)
+        for key in DEFAULT_FREE:
+            lo, hi = fit.interval(key)
+            rows.append([name, key, truth[key], fit.estimate[key], f"[{fmt(lo, 4)}, {fmt(hi, 4)}]",
+                         f"{100 * (fit.estimate[key] - truth[key]) / truth[key]:+.3f} %",
+                         lo <= truth[key] <= hi])
+        rows.append([name, "delay_steps", truth["delay_steps"], fit.delay, "-",
+                     "exact" if fit.delay == truth["delay_steps"] else "WRONG", "-"])
+    tables = {"identify": table(["robot", "key", "truth", "estimate", "95 % interval", "error",
+                                 "inside"], rows, 4)}
+    progress("report: retune robot B")
+    fit, log = fits["B"]
+    with tempfile.TemporaryDirectory(prefix="balance-report-retune-") as tmp:
+        log_path = write_columns(Path(tmp) / "robot-B.csv", log)
+        digest = hashlib.sha256(log_path.read_bytes()).hexdigest()
+        robot_file = write_identified(fit, shipped_params()[0], Path(tmp) / "robot-B.toml",
+                                      log_path, digest)
+        robot = load(robot_file)
+        generate_params([robot], Path(tmp) / "generated", (DEFAULT_DESIGN,))
+        new = generated_folder(robot_file, DEFAULT_DESIGN, Path(tmp) / "generated")
+        drawn = uncertainty(fit)
+        sides = [numbers(Setup(params=robot, generated=g), new, drawn, 100)
+                 for g in (setup.generated, new)]
+    from balance.fit_commands import ROWS
+
+    tables["retune"] = table(["robot B, identified", "before (scenario1.toml's controller)",
+                              "after (regenerated for robot-B.toml)"],
+                             [[label, *(s[key] for s in sides)] for key, label, _ in ROWS])
+    return tables
+
+
+def coverage_table(fmt, table) -> str:  # noqa: ANN001
+    record, note = _record(COVERAGE_RECORD)
+    if record is None:
+        return note
+    s = record["summary"]
+    rows = [[key, f"{100 * s['coverage_95'][key]:.0f} %", f"{100 * s['worst_error_relative'][key]:.3g} %"]
+            for key in s["coverage_95"]]
+    return table(["key", "95 % intervals holding the truth", "worst |error|"], rows) + (
+        f"\n{s['trials']} robots drawn within +-30 % of scenario 1 in every fitted parameter "
+        f"(delay 1 or 2 samples); the plan was safe on {record['robots_safe']} of the "
+        f"{record['robots_drawn']} drawn (the others were redrawn). Delay exact in every trial: "
+        f"{fmt(s['delay_exact'])}; masses, y_m and b within {fmt(100 * s['accurate_within'])} %: "
+        f"{fmt(s['accurate'])}. Longest identify: {s['seconds_max']:.1f} s for a 60 s log "
+        f"(`{record['command']}`, one BLAS thread, beside other work).\n" + note)
+
+
+def scaling_table(fmt, table) -> str:  # noqa: ANN001
+    record, note = _record(SCALING_RECORD)
+    if record is None:
+        return note
+    rows = [[r["how"], r["runs"], r["seconds"], r["speed_up"], r["identical_to_serial"]]
+            for r in record["rows"]]
+    p = record["projection"]
+    return table(["how", "runs", "wall time (s)", "speed-up", "identical to serial"], rows) + (
+        f"\nOne chunk of {record['chunk']} runs of {record['duration_s']} s takes "
+        f"{fmt(record['seconds_per_chunk'])} s on one core here: 10^7 runs on a {p['cores']}-core "
+        f"cluster is {p['chunks']} chunks, {fmt(p['hours'])} h at that speed "
+        f"(`{record['command']}`).\n" + note)

@@ -42,6 +42,7 @@ from sim.simulate import SUBSTEPS, hold_step, lags_of, measured_tilt
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
 DELAY_SCAN = 1000     # samples (from the start) the delay profile is fitted on
+FINALISTS = 2         # the profile's best delays fitted on the whole log
 Z95 = 1.959963984540054
 WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
 WARN_CORRELATION = 0.98
@@ -311,9 +312,12 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     file_delay = int(params.delay_steps)
     delays = delays or range(max(0, file_delay - 2), max(3, file_delay + 2) + 1)
     costs = delay_profile(params, log, free, delays) if len(delays) > 1 else {delays[0]: 0.0}
-    delay = min(costs, key=costs.get)
     prob = problem(params, log, free)
-    result, res = _solve(prob, delay, _start(prob))
+    # the profile's two best delays, each fitted on the whole log: a lag can stand in for a
+    # sample of delay on a short stretch, not over the whole log
+    fits = {d: _solve(prob, d, _start(prob)) for d in sorted(costs, key=costs.get)[:FINALISTS]}
+    delay = min(fits, key=lambda d: fits[d][0].cost)
+    result, res = fits[delay]
     # the noise each channel shows, then the fit again weighted by it
     r = result.fun.reshape(len(prob.starts), 2, SEGMENT)
     dof = max(r.size - len(result.x), 1) / r.size

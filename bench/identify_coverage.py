@@ -18,6 +18,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from balance.report_identify import COVERAGE_RECORD, inputs_hash  # noqa: E402
 from codegen.outputs import generated_folder  # noqa: E402
 from codegen.paths import shipped_params  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
@@ -26,7 +27,7 @@ from sim.experiment import design  # noqa: E402
 from sim.identify_study import judge, safe_truths, trial  # noqa: E402
 from sim.simulate import Setup  # noqa: E402
 
-RECORD = REPO / "docs" / "records" / "identify-coverage.json"
+RECORD = REPO / COVERAGE_RECORD
 
 
 def main() -> int:
@@ -47,6 +48,7 @@ def main() -> int:
         print(f"trial {i + 1}/{len(truths)}: {trials[-1]['seconds']:.1f} s", file=sys.stderr)
     record = {"command": "python bench/identify_coverage.py "
                          f"--trials {args.trials} --seed {args.seed}",
+              "inputs_sha256": inputs_hash(COVERAGE_RECORD),
               "params": path.name, "design": DEFAULT_DESIGN, "plan": plan.to_json(),
               "robots_drawn": drawn, "robots_safe": len(truths),
               "summary": judge(trials), "trials": trials,

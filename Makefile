@@ -52,6 +52,11 @@ demo: setup
 	$(BALANCE) figures --out figures --compare
 	$(BALANCE) sweep --params $(PARAMS) --design ankle-assist --report --runs 50
 	$(BALANCE) margins --params $(PARAMS) --design ankle-assist
+	@mkdir -p build
+	@echo "== identify a robot other than the file's from a simulated experiment (README: Identify your robot)"
+	$(BALANCE) experiment --params $(PARAMS) --out build/experiment.csv --simulate \
+	  --robot m=4.6494 --robot M=2.37 --robot y_m=0.038808 --robot b=4.512 --robot delay_steps=2
+	$(BALANCE) identify --log build/experiment.csv --params $(PARAMS) --plot figures
 	@for design in paper ankle-assist; do \
 	  $(BALANCE) firmware --params $(PARAMS) --design $$design; \
 	  $(BALANCE) pil --params $(PARAMS) --design $$design --json; \

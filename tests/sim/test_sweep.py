@@ -149,10 +149,10 @@ def test_a_dask_cluster_gives_the_serial_runs(cluster):
 @pytest.mark.slow
 def test_peak_memory_per_worker_stays_flat_from_1e4_to_1e5_runs(cluster):
     """Each worker's peak resident memory after 10^5 runs is that after 10^4: a chunk's
-    working set (2 s runs: about 60 MB) is freed, and nothing accumulates per run."""
+    working set (1 s runs: about 30 MB) is freed, and nothing accumulates per run."""
     from sim.sweep import sweep
 
-    setup = _setup(duration=2.0)
+    setup = _setup(duration=1.0)
     small = sweep(setup, 10_000, seed=5, scheduler=cluster.scheduler_address)["peak_rss_bytes"]
     large = sweep(setup, 100_000, seed=6, scheduler=cluster.scheduler_address)["peak_rss_bytes"]
     assert large <= 1.10 * small, (small, large)

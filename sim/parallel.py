@@ -15,28 +15,29 @@ from derive.errors import ToolchainMissing, UserError
 
 def map_chunks(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int = 1,
                scheduler: str | None = None, progress: Callable[[str], None] | None = None,
-               runs: int | None = None) -> list[dict]:
+               labels: Sequence[str] = ()) -> list[dict]:
+    """fn(*job) for every job, in job order; `labels[i]` goes to `progress` as job i's result
+    is awaited."""
     if workers < 1:
         raise UserError(f"--workers {workers}: must be at least 1")
     if scheduler is not None:
-        return _dask(fn, jobs, scheduler, progress, runs)
+        return _dask(fn, jobs, scheduler, progress, labels)
     if workers == 1 or len(jobs) == 1:
         out = []
         for i, job in enumerate(jobs):
-            _report(progress, i, jobs, runs)
+            _report(progress, i, labels)
             out.append(fn(*job))
         return out
-    return _processes(fn, jobs, workers, progress, runs)
+    return _processes(fn, jobs, workers, progress, labels)
 
 
-def _report(progress: Callable[[str], None] | None, i: int, jobs: Sequence[tuple],
-            runs: int | None) -> None:
-    if progress:
-        progress(f"sweep: chunk {i + 1} of {len(jobs)}" + (f" ({runs} runs)" if runs else ""))
+def _report(progress: Callable[[str], None] | None, i: int, labels: Sequence[str]) -> None:
+    if progress and i < len(labels):
+        progress(labels[i])
 
 
 def _processes(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int,
-               progress: Callable[[str], None] | None, runs: int | None) -> list[dict]:
+               progress: Callable[[str], None] | None, labels: Sequence[str]) -> list[dict]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -46,13 +47,13 @@ def _processes(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int,
         futures = [pool.submit(fn, *job) for job in jobs]
         out = []
         for i, future in enumerate(futures):
-            _report(progress, i, jobs, runs)
+            _report(progress, i, labels)
             out.append(future.result())
     return out
 
 
 def _dask(fn: Callable[..., dict], jobs: Sequence[tuple], scheduler: str,
-          progress: Callable[[str], None] | None, runs: int | None) -> list[dict]:
+          progress: Callable[[str], None] | None, labels: Sequence[str]) -> list[dict]:
     try:
         from distributed import Client
     except ImportError:
@@ -66,6 +67,6 @@ def _dask(fn: Callable[..., dict], jobs: Sequence[tuple], scheduler: str,
         futures = [client.submit(fn, *job, pure=False) for job in jobs]
         out = []
         for i, future in enumerate(futures):
-            _report(progress, i, jobs, runs)
+            _report(progress, i, labels)
             out.append(future.result())
     return out

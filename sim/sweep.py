@@ -150,8 +150,10 @@ def sweep(setup: Setup, runs: int, seed: int = 0, progress=None,  # noqa: ANN001
     percentiles (settling, travel, force and standing)."""
     from sim.parallel import map_chunks
 
-    jobs = [(setup, seed, index, start, n, drawer) for index, (start, n) in enumerate(_chunks(runs))]
-    parts = map_chunks(chunk, jobs, workers, scheduler, progress, runs)
+    chunks = _chunks(runs)
+    jobs = [(setup, seed, index, start, n, drawer) for index, (start, n) in enumerate(chunks)]
+    labels = [f"sweep: runs {start + 1}-{start + n} of {runs}" for start, n in chunks]
+    parts = map_chunks(chunk, jobs, workers, scheduler, progress, labels)
     reasons = dict.fromkeys(FALL_REASONS, 0)
     for part in parts:
         for why, count in part["reasons"].items():

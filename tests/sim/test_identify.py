@@ -141,3 +141,19 @@ def test_bad_options_are_one_line_and_exit_2(argv, message, tmp_path):
     log.write_text("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n")
     args = ["identify", "--params", str(PARAMS), "--log", str(log), *argv]
     assert message in _one_line(_balance(*args), 2)
+
+
+@pytest.mark.slow
+def test_a_parameter_the_log_cannot_pin_down_is_named_with_the_excitation_that_helps(fitted):
+    from sim.identify import UNKNOWNS, warnings_of
+
+    _, fit = fitted
+    assert warnings_of(fit) == []
+    wide = replace(fit, std={**fit.std, "M": 0.2 * fit.estimate["M"]})
+    (line,) = warnings_of(wide)
+    assert line.startswith("M: the 95 % interval") and UNKNOWNS["M"].helps in line
+    corr = fit.correlation.copy()
+    i, j = fit.free.index("m"), fit.free.index("y_m")
+    corr[i, j] = corr[j, i] = 0.995
+    lines = warnings_of(replace(fit, correlation=corr))
+    assert any(x.startswith("m: correlated beyond") and "y_m" in x for x in lines)

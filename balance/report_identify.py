@@ -139,20 +139,45 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
     return tables
 
 
+def _calibration(trials: list[dict], key: str) -> tuple[int, float]:
+    """How many of the trials' intervals missed the truth, and the mean square of the
+    standardised error (estimate - truth) / sigma: 1 for intervals of the right width."""
+    import numpy as np
+
+    from sim.identify import Z95
+
+    z = []
+    for t in trials:
+        p = t["parameters"][key]
+        sigma = (p["interval_95"][1] - p["interval_95"][0]) / (2 * Z95)
+        z.append((p["estimate"] - p["truth"]) / sigma)
+    z = np.array(z)
+    return int(np.sum(np.abs(z) > Z95)), float(np.mean(z ** 2))
+
+
 def coverage_table(fmt, table) -> str:  # noqa: ANN001
     record, note = _record(COVERAGE_RECORD)
     if record is None:
         return note
-    s = record["summary"]
-    rows = [[key, f"{100 * s['coverage_95'][key]:.0f} %", f"{100 * s['worst_error_relative'][key]:.3g} %"]
-            for key in s["coverage_95"]]
-    return table(["key", "95 % intervals holding the truth", "worst |error|"], rows) + (
+    s, trials = record["summary"], record["trials"]
+    rows, inside = [], 0
+    for key in s["coverage_95"]:
+        missed, z2 = _calibration(trials, key)
+        inside += len(trials) - missed
+        rows.append([key, f"{100 * s['coverage_95'][key]:.0f} %", missed, z2,
+                     f"{100 * s['worst_error_relative'][key]:.3g} %"])
+    pooled = inside / (len(trials) * len(rows))
+    return table(["key", "95 % intervals holding the truth", "missed", "mean square of "
+                  "(estimate - truth) / sigma", "worst |error|"], rows) + (
         f"\n{s['trials']} robots drawn within +-30 % of scenario 1 in every fitted parameter "
         f"(delay 1 or 2 samples); the plan was safe on {record['robots_safe']} of the "
-        f"{record['robots_drawn']} drawn (the others were redrawn). Delay exact in every trial: "
-        f"{fmt(s['delay_exact'])}; masses, y_m and b within {fmt(100 * s['accurate_within'])} %: "
-        f"{fmt(s['accurate'])}. Longest identify: {s['seconds_max']:.1f} s for a 60 s log "
-        f"(`{record['command']}`, one BLAS thread, beside other work).\n" + note)
+        f"{record['robots_drawn']} drawn (the others were redrawn). Pooled over the "
+        f"{len(rows)} parameters, {100 * pooled:.1f} % of the intervals hold the truth; a mean "
+        f"square near 1 says an interval has the right width (below 1: a little wide). Delay "
+        f"exact in every trial: {fmt(s['delay_exact'])}; masses, y_m and b within "
+        f"{fmt(100 * s['accurate_within'])} %: {fmt(s['accurate'])}. Longest identify: "
+        f"{s['seconds_max']:.1f} s for a 60 s log (`{record['command']}`, one BLAS thread, "
+        f"beside other work).\n" + note)
 
 
 def scaling_table(fmt, table) -> str:  # noqa: ANN001

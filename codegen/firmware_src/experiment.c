@@ -20,7 +20,7 @@ static bool plan_pending;
 static bool running;
 static bool this_tick; /* the last tick's commands carry the excitation */
 static bool stopped;
-static bool refused;
+static bool plan_refused;
 static uint32_t ticks_left;
 static prbs_t prbs_u_c;
 static prbs_t prbs_tau;
@@ -62,7 +62,7 @@ bool experiment_request(const balance_link_experiment_t *plan)
         plan_staged = *plan;
         plan_pending = true;
     }
-    refused = !ok;
+    plan_refused = !ok;
     return ok;
 }
 
@@ -160,7 +160,7 @@ uint32_t experiment_status(void)
     if (stopped) {
         status |= BALANCE_BOARD_EXPERIMENT_STOPPED;
     }
-    if (refused) {
+    if (plan_refused) {
         status |= BALANCE_BOARD_EXPERIMENT_REFUSED;
     }
     return status;

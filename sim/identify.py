@@ -42,7 +42,8 @@ from sim.simulate import SUBSTEPS, hold_step, lags_of, measured_tilt
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
 DELAY_SCAN = 1000     # samples (from the start) the delay profile is fitted on
-FINALISTS = 2         # the profile's best delays fitted on the whole log
+FLOOR_FACTOR = 2.0    # a profile cost beyond this many times its noise floor is not conclusive,
+CLOSE = 3.0           # nor a second-best delay within this factor of the best
 Z95 = 1.959963984540054
 WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
 WARN_CORRELATION = 0.98
@@ -278,6 +279,19 @@ def delay_profile(params: Params, log: dict[str, np.ndarray], free: tuple[str, .
     return {d: float(_solve(prob, d, _start(prob), max_nfev=8)[0].cost) for d in candidates}
 
 
+def _finalists(costs: dict[int, float], params: Params, log: dict[str, np.ndarray],
+               free: tuple[str, ...]) -> list[int]:
+    """The delays to fit on the whole log: the profile's best, and the next as well when the
+    profile is not conclusive (its best fit is far above the noise floor, or the next came
+    close). A lag can stand in for a sample of delay on a short stretch, not on the whole log."""
+    ranked = sorted(costs, key=costs.get)
+    if len(ranked) == 1:
+        return ranked
+    floor = 0.5 * 2 * SEGMENT * len(problem(params, log, free, DELAY_SCAN).starts)  # E[cost]
+    best, second = costs[ranked[0]], costs[ranked[1]]
+    return ranked[:2] if best > FLOOR_FACTOR * floor or second < CLOSE * best else ranked[:1]
+
+
 @dataclass
 class Fit:
     free: tuple[str, ...]
@@ -313,9 +327,7 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     delays = delays or range(max(0, file_delay - 2), max(3, file_delay + 2) + 1)
     costs = delay_profile(params, log, free, delays) if len(delays) > 1 else {delays[0]: 0.0}
     prob = problem(params, log, free)
-    # the profile's two best delays, each fitted on the whole log: a lag can stand in for a
-    # sample of delay on a short stretch, not over the whole log
-    fits = {d: _solve(prob, d, _start(prob)) for d in sorted(costs, key=costs.get)[:FINALISTS]}
+    fits = {d: _solve(prob, d, _start(prob)) for d in _finalists(costs, params, log, free)}
     delay = min(fits, key=lambda d: fits[d][0].cost)
     result, res = fits[delay]
     # the noise each channel shows, then the fit again weighted by it

@@ -113,7 +113,7 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
             lo, hi = fit.interval(key)
             rows.append([name, key, truth[key], fit.estimate[key], f"[{fmt(lo, 4)}, {fmt(hi, 4)}]",
                          f"{100 * (fit.estimate[key] - truth[key]) / truth[key]:+.3f} %",
-                         lo <= truth[key] <= hi])
+                         bool(lo <= truth[key] <= hi)])
         rows.append([name, "delay_steps", truth["delay_steps"], fit.delay, "-",
                      "exact" if fit.delay == truth["delay_steps"] else "WRONG", "-"])
     tables = {"identify": table(["robot", "key", "truth", "estimate", "95 % interval", "error",
@@ -135,7 +135,8 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
 
     tables["retune"] = table(["robot B, identified", "before (scenario1.toml's controller)",
                               "after (regenerated for robot-B.toml)"],
-                             [[label, *(s[key] for s in sides)] for key, label, _ in ROWS])
+                             [[label, *(fmt.format(s[key]) if key == "stand_rate_identified"
+                                        else s[key] for s in sides)] for key, label, fmt in ROWS])
     return tables
 
 
@@ -190,5 +191,5 @@ def scaling_table(fmt, table) -> str:  # noqa: ANN001
     return table(["how", "runs", "wall time (s)", "speed-up", "identical to serial"], rows) + (
         f"\nOne chunk of {record['chunk']} runs of {record['duration_s']} s takes "
         f"{fmt(record['seconds_per_chunk'])} s on one core here: 10^7 runs on a {p['cores']}-core "
-        f"cluster is {p['chunks']} chunks, {fmt(p['hours'])} h at that speed "
+        f"cluster is {p['chunks']} chunks, {fmt(p['hours'])} h ({fmt(60 * p['hours'])} min) at that speed "
         f"(`{record['command']}`).\n" + note)

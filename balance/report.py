@@ -936,7 +936,7 @@ TITLES = {
                   "on the flight image: `balance hil --io uart --plan`)",
     "identify": "Identification of three robots within +-30 % of scenario 1, from 60 s simulated "
                 "logs of the experiment at the default hardware's noise (`balance identify`)",
-    "identify-coverage": "Interval coverage over 50 robots (bench/identify_coverage.py, "
+    "identify-coverage": "Interval coverage over robots drawn within +-30 % (bench/identify_coverage.py, "
                          "docs/records/identify-coverage.json)",
     "retune": "Robot B retuned (`balance retune`): scenario 1's controller and the regenerated "
               "one on the identified robot, and over 100 robots drawn from its covariance",

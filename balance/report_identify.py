@@ -177,8 +177,8 @@ def coverage_table(fmt, table) -> str:  # noqa: ANN001
         f"square near 1 says an interval has the right width (below 1: a little wide). Delay "
         f"exact in every trial: {fmt(s['delay_exact'])}; masses, y_m and b within "
         f"{fmt(100 * s['accurate_within'])} %: {fmt(s['accurate'])}. Longest identify: "
-        f"{s['seconds_max']:.1f} s for a 60 s log (`{record['command']}`, one BLAS thread, "
-        f"beside other work).\n" + note)
+        f"{s['seconds_max']:.1f} s for a 60 s log (`{record['command']}`, "
+        f"{record.get('workers', 1)} trial(s) at a time).\n" + note)
 
 
 def scaling_table(fmt, table) -> str:  # noqa: ANN001

@@ -1,10 +1,11 @@
 """Interval coverage of `balance identify` (issue 22 section 3), too long for the tests:
 TRIALS robots drawn within +-30 % of the file in every fitted parameter (a delay of 1 or 2
 samples), each run through the experiment plan with its own noise stream, fitted, and
-judged (sim/identify_study.py). Writes docs/records/identify-coverage.json, which
+judged (sim/identify_study.py); --workers runs the robots in parallel, the same trials.
+Writes docs/records/identify-coverage.json, which
 `balance report` turns into a table.
 
-    .venv/bin/python bench/identify_coverage.py [--trials 50] [--seed 0]
+    .venv/bin/python bench/identify_coverage.py [--trials 50] [--seed 0] [--workers 2]
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from codegen.paths import shipped_params  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
 from derive.params import load  # noqa: E402
 from sim.experiment import design  # noqa: E402
-from sim.identify_study import judge, safe_truths, trial  # noqa: E402
+from sim.identify_study import judge, study  # noqa: E402
 from sim.simulate import Setup  # noqa: E402
 
 RECORD = REPO / COVERAGE_RECORD
@@ -35,22 +36,20 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=RECORD)
+    ap.add_argument("--workers", type=int, default=1, help="processes (the same trials)")
     args = ap.parse_args()
     path = shipped_params()[0]
     setup = Setup(params=load(path), generated=generated_folder(path, DEFAULT_DESIGN),
                   theta0_deg=0.5)
     began = time.perf_counter()
     plan = design(setup, DEFAULT_DESIGN, 60.0)
-    truths, drawn = safe_truths(setup, plan, args.trials, args.seed)
-    trials = []
-    for i, truth in enumerate(truths):
-        trials.append(trial(setup, plan, truth, seed=1000 + i))
-        print(f"trial {i + 1}/{len(truths)}: {trials[-1]['seconds']:.1f} s", file=sys.stderr)
+    trials, drawn = study(setup, plan, args.trials, args.seed, args.workers,
+                          progress=lambda line: print(line, file=sys.stderr, flush=True))
     record = {"command": "python bench/identify_coverage.py "
-                         f"--trials {args.trials} --seed {args.seed}",
+                         f"--trials {args.trials} --seed {args.seed} --workers {args.workers}",
               "inputs_sha256": inputs_hash(COVERAGE_RECORD),
               "params": path.name, "design": DEFAULT_DESIGN, "plan": plan.to_json(),
-              "robots_drawn": drawn, "robots_safe": len(truths),
+              "robots_drawn": drawn, "robots_safe": len(trials), "workers": args.workers,
               "summary": judge(trials), "trials": trials,
               "wall_seconds": round(time.perf_counter() - began, 1)}
     args.out.parent.mkdir(parents=True, exist_ok=True)

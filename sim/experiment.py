@@ -156,7 +156,11 @@ def run(setup: Setup, plan: Plan):  # noqa: ANN201 (sim.simulate.Result)
 
 def check(setup: Setup, plan: Plan) -> dict[str, object]:
     """Whether the plan's simulated run stays inside its bounds, and by how much."""
-    result = run(setup, plan)
+    return judged(setup, plan, run(setup, plan))
+
+
+def judged(setup: Setup, plan: Plan, result) -> dict[str, object]:  # noqa: ANN001 (run's Result)
+    """check() of a run of the plan already made."""
     p = setup.params
     theta_max = float(np.degrees(np.abs(result.theta[:, 0]).max()))
     y = result.y[:, 0]

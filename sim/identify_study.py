@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim.experiment import Plan, check, run
+from sim.experiment import Plan, judged, run
 from sim.hardware import Hardware
 from sim.identify import DEFAULT_FREE, UNKNOWNS, identify
 from sim.log import log_of
@@ -41,11 +41,13 @@ def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:
 
 
 def trial(setup: Setup, plan: Plan, truth: dict[str, float], seed: int,
-          free: tuple[str, ...] = DEFAULT_FREE, delays: range | None = None) -> dict[str, object]:
+          free: tuple[str, ...] = DEFAULT_FREE, delays: range | None = None,
+          result=None) -> dict[str, object]:  # noqa: ANN001
     """The fit of one simulated log of `truth`, judged against it (`delays`: the candidates
-    of the delay profile, identify's default range if None)."""
-    log = log_of(run(on_robot(setup, truth, seed), plan))
-    fit = identify(setup.params, log, free, delays)
+    of the delay profile, identify's default range if None; `result`: the plan's run on
+    `truth` with noise stream `seed`, if already made)."""
+    result = result if result is not None else run(on_robot(setup, truth, seed), plan)
+    fit = identify(setup.params, log_of(result), free, delays)
     rows = {}
     for k in free:
         lo, hi = fit.interval(k)
@@ -57,19 +59,39 @@ def trial(setup: Setup, plan: Plan, truth: dict[str, float], seed: int,
             "seconds": fit.seconds, "samples": fit.samples}
 
 
-def safe_truths(setup: Setup, plan: Plan, count: int, seed: int,
-                free: tuple[str, ...] = DEFAULT_FREE) -> tuple[list[dict[str, float]], int]:
-    """`count` robots drawn from `seed` on which the plan stays safe, and how many were drawn."""
-    rng = np.random.default_rng(seed)
-    kept, drawn = [], 0
-    while len(kept) < count:
-        truth = draw_truth(setup, rng, free)
-        drawn += 1
-        if check(on_robot(setup, truth, 0), plan)["safe"]:
-            kept.append(truth)
-        if drawn > 20 * count:
-            raise RuntimeError(f"the plan is safe on {len(kept)} of {drawn} robots drawn")
-    return kept, drawn
+def attempt(setup: Setup, plan: Plan, seed: int, index: int,
+            free: tuple[str, ...] = DEFAULT_FREE) -> dict[str, object] | None:
+    """Robot `index` of stream `seed`: its trial (noise stream 1000 + index) if the plan's run
+    on it was safe, else None (a log nobody would fit: the experiment failed)."""
+    truth = draw_truth(setup, np.random.default_rng([seed, index]), free)
+    robot = on_robot(setup, truth, 1000 + index)
+    result = run(robot, plan)
+    if not judged(robot, plan, result)["safe"]:
+        return None
+    return trial(setup, plan, truth, seed=1000 + index, free=free, result=result)
+
+
+def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
+          progress=None) -> tuple[list[dict[str, object]], int]:  # noqa: ANN001
+    """The trials of the first `count` robots of stream `seed` the plan is safe on, and how
+    many robots that took; the same whatever `workers` (robots are tried in waves)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    results: dict[int, dict | None] = {}
+    wave = 2 * workers
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        while sum(r is not None for r in results.values()) < count:
+            if len(results) > 20 * count:
+                raise RuntimeError(f"the plan is safe on too few of {len(results)} robots drawn")
+            first = len(results)
+            futures = {i: pool.submit(attempt, setup, plan, seed, i) for i in range(first, first + wave)}
+            results |= {i: f.result() for i, f in futures.items()}
+            if progress:
+                progress(f"{sum(r is not None for r in results.values())} of {count} safe "
+                         f"robots after {len(results)} drawn")
+    kept = [i for i in sorted(results) if results[i] is not None][:count]
+    return [results[i] for i in kept], kept[-1] + 1
 
 
 def judge(trials: list[dict[str, object]]) -> dict[str, object]:

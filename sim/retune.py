@@ -5,7 +5,6 @@ both on the robot and hardware the log showed, and over what is still uncertain 
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +37,7 @@ def numbers(setup: Setup, robot_folder: Path, drawn: Gaussian, runs: int, seed: 
     steady = effort(result, 0) if not result.fell[0] else None
     linear = analyse(setup.params, setup.generated, robot=robot_folder)
     disk = linear["mimo_disk_margin"]
-    over = sweep(replace(setup, duration=setup.duration), runs, seed, drawer=drawn)
+    over = sweep(setup, runs, seed, drawer=drawn)
     return {"stands": not run["fell"], "t_fall": run.get("t_fall"),
             "settling_time_s": run.get("settling_time"),
             "steady_tau_rms_Nm": steady["tau"]["rms"] if steady else None,

@@ -13,7 +13,6 @@ and `--long` refreshes it.
 from __future__ import annotations
 
 import difflib
-import hashlib
 import json
 import re
 import tempfile
@@ -733,15 +732,10 @@ NOISE_INPUT_FILES = (
 def _noise_inputs_hash(repo: Path = REPO) -> str:
     """sha256 over exactly what the noise study's numbers depend on (NOISE_INPUT_FILES, the
     templates, params/scenario1.toml and the parameter schema's defaults)."""
-    from derive.params import REQUIRED, SCHEMA
-
-    digest = hashlib.sha256()
-    for rel in (*NOISE_INPUT_FILES, *sorted(str(p.relative_to(repo)) for p in
-                                             (repo / "codegen" / "templates").glob("*.jinja"))):
-        digest.update(rel.encode() + b"\0" + (repo / rel).read_bytes())
+    templates = sorted(str(p.relative_to(repo)) for p in (repo / "codegen" / "templates").glob("*.jinja"))
+    digest = report_identify.files_digest((*NOISE_INPUT_FILES, *templates), repo)
     digest.update((repo / "params" / "scenario1.toml").read_bytes())
-    digest.update(json.dumps(SCHEMA, sort_keys=True,
-                             default=lambda x: "required" if x is REQUIRED else repr(x)).encode())
+    digest.update(report_identify.schema_bytes())
     return digest.hexdigest()
 
 

@@ -28,14 +28,25 @@ RECORD_INPUTS = {
 }
 
 
-def inputs_hash(record: str, repo: Path = REPO) -> str:
+def files_digest(rels: tuple[str, ...], repo: Path = REPO):  # noqa: ANN201 (hashlib's)
+    """sha256 over each file's path and bytes: what a stored record's numbers depend on."""
+    digest = hashlib.sha256()
+    for rel in rels:
+        digest.update(rel.encode() + b"\0" + (repo / rel).read_bytes())
+    return digest
+
+
+def schema_bytes() -> bytes:
+    """The parameter schema with its defaults (the [hardware] defaults among them)."""
     from derive.params import REQUIRED, SCHEMA
 
-    digest = hashlib.sha256()
-    for rel in RECORD_INPUTS[record]:
-        digest.update(rel.encode() + b"\0" + (repo / rel).read_bytes())
-    digest.update(json.dumps(SCHEMA, sort_keys=True,
-                             default=lambda x: "required" if x is REQUIRED else repr(x)).encode())
+    return json.dumps(SCHEMA, sort_keys=True,
+                      default=lambda x: "required" if x is REQUIRED else repr(x)).encode()
+
+
+def inputs_hash(record: str, repo: Path = REPO) -> str:
+    digest = files_digest(RECORD_INPUTS[record], repo)
+    digest.update(schema_bytes())
     return digest.hexdigest()
 
 

@@ -170,6 +170,7 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "bool_locals": sorted(n for n, k in kinds.items() if k == BOOL),
         "functions": sorted(set().union(*(block.functions for block in printed))),
         "blocks": printed, "tau_max": _literal(d.ankle_loop.tau_max if d.ankle_loop else 0.0),
+        "servo": _servo(p),
         "initial": [(k, _literal(v)) for k, v in initial_state(d).items()],
         "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
         "Ts": _literal(p.Ts), "y_eq": _literal(d.first.y_eq), "y_min": _literal(p.y_min),
@@ -178,6 +179,14 @@ def context(d: Design, producer: str) -> dict[str, object]:
         "tunables": [{**t.__dict__, "default_literal": _literal(t.default), "lo_literal": _literal(t.lo),
                       "hi_literal": _literal(t.hi)} for t in tunables(d)],
     }
+
+
+def _servo(p: Params) -> dict[str, str] | None:
+    """The ankle's position servo ([hardware] ankle_interface = "position"), or None."""
+    if p.ankle_interface != "position":
+        return None
+    return {"stiffness": _literal(p.servo_stiffness), "stall": _literal(p.servo_stall_torque),
+            "resolution": _literal(p.servo_resolution)}
 
 
 _C_TYPES = {"f32": "float", "u32": "uint32_t", "u16": "uint16_t", "u8": "uint8_t"}

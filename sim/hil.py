@@ -31,6 +31,7 @@ from derive.errors import ToolFailure, UsageError
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
 from sim.controllers import CController
 from sim.experiment import frame_fields
+from sim.hardware import Servo
 from sim.hil_faults import (  # noqa: F401 (sim.hil.Fault and FAULTS, as before)
     ARMING_LIMIT,
     ENCODER_JUMP_M,
@@ -288,7 +289,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
             p = setup.params
             link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
                             arm_samples=arm, tunables=tunables, param_writes=param_writes,
-                            experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)))
+                            experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)),
+                            servo=Servo.of(p))
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
                            Ts=setup.params.Ts, arm_samples=arm)
@@ -380,10 +382,17 @@ def _experiment_outcome(link, host_stopped: int | None) -> dict[str, object]:  #
 
 
 def _servo_positions_match(link, Ts: float) -> bool:  # noqa: ANN001 (sim.hil_uart.UartLink)
-    """Every wCK command the board sent is the count of theta + tau / stiffness for the
-    telemetry of its tick: the board file's conversion, in float32 as the board does it."""
-    from sim.hil_uart import board_servo_count
+    """Every wCK command the board sent is the count the telemetry of its tick asks for, in
+    float32 as the board computes it: with a position design, the generated driver's
+    q + tau / k from the servo's previous reply; else the board file's theta + tau / stiffness."""
+    from sim.hil_uart import board_servo_count, driven_servo_count
 
     pairs = list(zip(link.telemetry, link.servo_commands, strict=False))
-    return bool(pairs) and all(cmd[2] == board_servo_count(float(t["theta"]), float(t["tau"]))
-                               for t, cmd in pairs)
+    servo = link.ankle_servo
+    if servo is None:
+        return bool(pairs) and all(cmd[2] == board_servo_count(float(t["theta"]), float(t["tau"]))
+                                   for t, cmd in pairs)
+    readings = [None, *link.servo_replies]
+    return bool(pairs) and all(
+        cmd[2] == driven_servo_count(servo, readings[i], float(t["theta"]), float(t["tau"]))
+        for i, (t, cmd) in enumerate(pairs))

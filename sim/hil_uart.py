@@ -24,6 +24,7 @@ from codegen.firmware import Image, target
 from derive.contract import BOARD_STATUS, GAINS, LINK_REQUEST, OUTPUT_NAMES
 from derive.errors import ToolFailure, UsageError
 from derive.safety import SUPERVISOR_BIT, decode
+from sim.hardware import Servo
 from sim.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
 from sim.link import SCHEMA, Frame, Receiver, encode
 from sim.live_params import RESULT_NAME, f32, table_crc
@@ -100,10 +101,22 @@ def wck_count(angle: float, resolution: float, centre: int = 127) -> int:
 
 
 def board_servo_count(theta: float, tau: float) -> int:
-    """The count the board file commands for a tick's tilt and torque."""
+    """The count the board file commands for a tick's tilt and torque (a design for a
+    torque-commanded ankle: the board file's own stiffness, from the tilt)."""
     f = np.float32
     angle = f(theta) + f(tau) / f(BOARD_SERVO["SERVO_STIFFNESS_NM_PER_RAD"])
     return wck_count(float(angle), BOARD_SERVO["SERVO_RESOLUTION_RAD"], BOARD_SERVO["SERVO_CENTRE_COUNT"])
+
+
+def driven_servo_count(servo: Servo, reading: int | None, theta: float, tau: float) -> int:
+    """The count the board commands with a position design: the generated
+    balance_ankle_position from the servo's last reply (`reading`; the tilt without one),
+    in float32 as the board computes it."""
+    f, centre = np.float32, BOARD_SERVO["SERVO_CENTRE_COUNT"]
+    q = f(theta) if reading is None else (f(reading) - f(centre)) * f(servo.resolution)
+    stall = f(servo.stall_torque)
+    angle = q + np.clip(f(tau), -stall, stall) / f(servo.stiffness)
+    return wck_count(float(angle), float(f(servo.resolution)), centre)
 
 
 class _Pipe:
@@ -142,8 +155,9 @@ class UartLink:
     def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
                  arm_samples: int = 1, tunables: list[dict] | None = None,
                  param_writes: tuple[ParamWrite, ...] = (),
-                 experiment: dict[str, float | int] | None = None) -> None:
+                 experiment: dict[str, float | int] | None = None, servo: Servo | None = None) -> None:
         self.arming_limit = ARMING_LIMIT
+        self.ankle_servo = servo  # a position design's servo; None: the board file's stand-in
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
         self.link, self.servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
         self.proc = subprocess.Popen(
@@ -160,6 +174,7 @@ class UartLink:
         self.record: dict[str, list] = {"u_c": [], "tau": [], "status": []}
         self.telemetry: list[dict[str, object]] = []
         self.servo_commands: list[tuple[int, int, int]] = []
+        self.servo_replies: list[int | None] = []  # the position answered to each command
         self.servo_checksum_errors = 0
         self.last_sent: bytes | None = None
         self.servo_reply: bytes | None = None
@@ -304,9 +319,12 @@ class UartLink:
             return
         self.servo_commands.append(commands[-1])
         if self._fault_at("servo-silent", k):
+            self.servo_replies.append(None)
             return
-        resolution = BOARD_SERVO["SERVO_RESOLUTION_RAD"]
+        servo = self.ankle_servo
+        resolution = BOARD_SERVO["SERVO_RESOLUTION_RAD"] if servo is None else servo.resolution
         position = 0xFF if self._fault_at("servo-bad", k) else wck_count(theta, resolution)
+        self.servo_replies.append(position if position <= WCK_POSITION_MAX else None)
         self.servo_reply = bytes([0, position])
 
     def _exchange(self, k: int, values: tuple[float, float, float]) -> dict[str, object]:

@@ -12,7 +12,7 @@ from codegen import generate as gen
 from codegen.programs import design
 from derive.designs import DESIGNS, spec
 from derive.params import load
-from sim.controllers import CController, python_controller
+from sim.controllers import CController, load_python_module, python_controller
 from sim.sil import VALUES, run
 
 from ..conftest import PARAMS, REPO
@@ -207,3 +207,53 @@ def test_compile_check_names_the_folder_that_fails(tmp_path):
     gen.compile_check(good)
     with pytest.raises(gen.CompileError, match=r"bad/balance.c: does not compile"):
         gen.compile_check(good, bad)
+
+
+def _wck_copy(tmp_path: Path) -> Path:
+    """Scenario 1 with the wCK-1413 preset: the ankle a position servo."""
+    path = tmp_path / "scenario1-wck.toml"
+    preset = (REPO / "params" / "hardware" / "wck-1413.toml").as_posix()
+    path.write_text(PARAMS[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
+    return path
+
+
+def test_a_position_servo_is_driven_by_the_generated_controller(tmp_path):
+    """With ankle_interface = "position" the generated C and Python command the servo position
+    q + tau/k from its reading q, tau within the stall torque, as sim/hardware.py's Servo does
+    before it rounds to the servo's counts; the C in float32 matches the Python."""
+    import ctypes
+
+    from sim.hardware import Servo, quantise
+
+    p = load(_wck_copy(tmp_path))
+    folder = gen.generate_params([p], tmp_path / "generated", ("ankle-assist",))[0]
+    header = (folder / "c" / "balance.h").read_text()
+    assert "#define BALANCE_ANKLE_POSITION 1u" in header
+    assert "#define BALANCE_SERVO_STIFFNESS_NM_PER_RAD 17.0f" in header
+    assert "#define BALANCE_SERVO_STALL_NM 1.27f" in header
+    module = load_python_module(folder)
+    servo = Servo.of(p)
+    rng = np.random.default_rng(3)
+    tau = np.concatenate([rng.uniform(-3.0, 3.0, 500), [0.0, 1.27, -1.27, 2.5, -2.5]])
+    q = quantise(rng.uniform(-0.3, 0.3, tau.size), np.asarray(servo.resolution))
+    wanted = q + np.clip(tau, -1.27, 1.27) / 17.0
+    np.testing.assert_allclose(module.ankle_position(tau, q), wanted, rtol=0, atol=1e-15)
+    in_stall = np.abs(tau) <= 1.27
+    np.testing.assert_array_equal(
+        quantise(module.ankle_position(tau, q), np.asarray(servo.resolution))[in_stall],
+        servo.command(q, tau)[in_stall])
+    c = CController(folder)
+    f = c.lib.balance_ankle_position
+    f.restype, f.argtypes = ctypes.c_float, [ctypes.c_float, ctypes.c_float]
+    f32 = np.float32
+    got = np.array([f(float(t), float(x)) for t, x in zip(tau, q, strict=True)], dtype=f32)
+    expected = f32(q) + np.clip(f32(tau), f32(-1.27), f32(1.27)) / f32(17.0)
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_a_torque_ankle_has_no_servo_driver(generated):
+    folder = generated / "ankle-assist" / "scenario1"
+    header = (folder / "c" / "balance.h").read_text()
+    assert "#define BALANCE_ANKLE_POSITION 0u" in header
+    assert "balance_ankle_position(" not in header
+    assert not hasattr(load_python_module(folder), "ankle_position")

@@ -342,3 +342,24 @@ def test_a_plan_the_board_cannot_run_is_refused_and_counted(tmp_path):
     out = hil(setup, tmp_path, io="uart", plan=too_big)
     assert out["experiment"]["excited_samples"] == 0 and out["experiment"]["refused"]
     assert out["link_counters"]["frames_bad"] == 0  # a whole frame, a plan it cannot run
+
+
+def test_a_position_design_drives_the_wck_through_the_generated_driver(tmp_path):
+    """With the wCK-1413 preset the board commands every tick the generated
+    balance_ankle_position from the servo's previous reply (the tilt after a bad one)."""
+    from codegen.generate import generate_params
+
+    path = tmp_path / "scenario1-wck.toml"
+    preset = (REPO / "params" / "hardware" / "wck-1413.toml").as_posix()
+    path.write_text((REPO / "params" / "scenario1.toml").read_text()
+                    + f'\n[hardware]\npreset = "{preset}"\n')
+    p = load(path)
+    folder = generate_params([p], tmp_path / "generated", ("ankle-assist",))[0]
+    setup = Setup(params=p, generated=folder, duration=1.0)
+    out = hil(setup, tmp_path / "uart", io="uart", faults=(Fault.parse("servo-bad@0.5"),))
+    assert out["servo_positions_match"] and out["link_counters"]["servo_bad"] == 1
+    assert out["max_abs_diff_vs_sim"] == 0.0 and not out["fell"]
+    torque_file = hil(replace(setup, params=load(REPO / "params" / "scenario1.toml"),
+                              generated=REPO / "generated" / "ankle-assist" / "scenario1"),
+                      tmp_path / "torque", io="uart")
+    assert torque_file["servo_positions_match"]

@@ -49,10 +49,16 @@
 #define SERVO_ID 0u
 #define SERVO_TORQUE_LEVEL 0u
 #define SERVO_CENTRE_COUNT 127u
-/* FILL IN: the servo's stiffness and resolution (params/hardware/wck-1413.toml; identify
- * yours). A torque is commanded as a position offset tau / stiffness from the tilt. */
+#if BALANCE_ANKLE_POSITION
+/* The parameter file's position servo ([hardware] servo_*): the generated driver commands it. */
+#define SERVO_RESOLUTION_RAD BALANCE_SERVO_RESOLUTION_RAD
+#else
+/* FILL IN: a design for a torque-commanded ankle, on this board's wCK: the servo's stiffness
+ * and resolution (params/hardware/wck-1413.toml; identify yours). A torque is commanded as a
+ * position offset tau / stiffness from the tilt. Better: design with ankle_interface = position. */
 #define SERVO_STIFFNESS_NM_PER_RAD 17.0f
 #define SERVO_RESOLUTION_RAD 0.0185f
+#endif
 /* FILL IN: the cart encoder's scale and the count at B (after homing); the motor's force
  * at full duty, and the IMU's mounting (the axis theta turns about, and its sign). */
 #define ENCODER_M_PER_COUNT 0.00002f
@@ -504,6 +510,8 @@ static uint16_t servo_missing;
 static uint16_t servo_bad;
 static uint32_t servo_silent_run;
 static float theta_last;
+static float servo_reading;      /* rad: the position in the servo's last valid reply */
+static bool servo_reading_valid;
 
 /* The reply to the last tick's command: two bytes, a load and a position. */
 static void servo_collect(void)
@@ -520,6 +528,7 @@ static void servo_collect(void)
     if (servo_commanded) {
         uint8_t load;
         uint8_t position;
+        servo_reading_valid = false;
         if (n == 0u) {
             servo_missing++;
             servo_silent_run++;
@@ -528,6 +537,8 @@ static void servo_collect(void)
             servo_silent_run = 0u;
         } else {
             servo_silent_run = 0u;
+            servo_reading = ((float)position - (float)SERVO_CENTRE_COUNT) * SERVO_RESOLUTION_RAD;
+            servo_reading_valid = true;
         }
     }
     if (servo_silent_run >= BALANCE_SENSOR_LOSS_SAMPLES) {
@@ -613,12 +624,17 @@ void hal_motor_force_n(float u_c)
     TIM_CCR1(TIM3_BASE) = (uint32_t)(duty * (float)TIM_ARR(TIM3_BASE));
 }
 
-/* The servo holds a position: a torque is the offset tau / stiffness from the tilt, so
- * 0 commands the tilt itself, where the servo pushes nothing. */
+/* The servo holds a position: a torque is an offset from where the servo stands, so 0
+ * commands its own position, where it pushes nothing. With a position design the generated
+ * driver takes the servo's last reply (one tick old; the tilt until it has answered). */
 void hal_ankle_torque_nm(float tau)
 {
     uint8_t command[WCK_POSITION_COMMAND_BYTES];
+#if BALANCE_ANKLE_POSITION
+    float angle = balance_ankle_position(tau, servo_reading_valid ? servo_reading : theta_last);
+#else
     float angle = theta_last + (tau / SERVO_STIFFNESS_NM_PER_RAD);
+#endif
     wck_position_command(SERVO_ID, SERVO_TORQUE_LEVEL,
                          wck_position_count(angle, SERVO_RESOLUTION_RAD, SERVO_CENTRE_COUNT),
                          command);

@@ -19,7 +19,6 @@ analysis of the shipped designs.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -29,8 +28,10 @@ from scipy.optimize import minimize
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "bench"))
 
-from derive.params import load  # noqa: E402
+from quiet_frontier import add_plant_arguments, loop_of  # noqa: E402
+
 from sim.hardware import Hardware  # noqa: E402
 from sim.linear import _modes, controller_noise_rms, loop_figures, open_loops  # noqa: E402
 
@@ -93,16 +94,11 @@ def search(design: dict, hw: Hardware, Ts: float, bound: float, starts: int, see
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--params", type=Path, default=REPO / "params" / "scenario1.toml")
-    parser.add_argument("--design", default="ankle-assist", help="whose design.json gives the plant")
+    add_plant_arguments(parser)
     parser.add_argument("--starts", type=int, default=40, help="random starts per bound")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    p = load(args.params)
-    hw = Hardware.of(p)
-    if hw.servo is not None:
-        raise SystemExit("bench/quiet_fixed_order.py models a torque-commanded ankle")
-    design = json.loads((REPO / "generated" / args.design / p.stem / "design.json").read_text())
+    p, hw, design = loop_of(args, "quiet_fixed_order.py")
     print("tau rms bound (N m) | MIMO disk margin (dB, deg) | tau rms (N m) | u_c rms (N) | "
           "delay limit, friction 0 (samples) | slowest mode (1/s) | w_f (rad/s)")
     for bound in NOISE_BOUNDS_NM:

@@ -25,7 +25,7 @@ import scipy.linalg as la
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from derive.params import load  # noqa: E402
+from derive.params import Params, load  # noqa: E402
 from sim.hardware import Hardware  # noqa: E402
 from sim.linear import _plant, delayed, loop_figures  # noqa: E402
 
@@ -64,17 +64,26 @@ def lqg(plant: tuple[np.ndarray, ...], hw: Hardware, w: dict[str, float]) -> tup
     return A - B @ K - L @ C, np.hstack([L, np.zeros((n, 1))]), -K, np.zeros((2, 3))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--params", type=Path, default=REPO / "params" / "scenario1.toml")
     parser.add_argument("--design", default="ankle-assist", help="whose design.json gives the plant")
-    args = parser.parse_args()
+
+
+def loop_of(args: argparse.Namespace, bench: str) -> tuple[Params, Hardware, dict]:
+    """The parameter file, its [hardware] and the design.json whose linear plant the quiet
+    benches search on; a position-servo ankle is refused (they model a torque command)."""
     p = load(args.params)
     hw = Hardware.of(p)
     if hw.servo is not None:
-        raise SystemExit("bench/quiet_frontier.py models a torque-commanded ankle; this file's "
+        raise SystemExit(f"bench/{bench} models a torque-commanded ankle; this file's "
                          "ankle_interface is position")
-    design = json.loads((REPO / "generated" / args.design / p.stem / "design.json").read_text())
+    return p, hw, json.loads((REPO / "generated" / args.design / p.stem / "design.json").read_text())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_plant_arguments(parser)
+    p, hw, design = loop_of(parser.parse_args(), "quiet_frontier.py")
     plant = delayed_plant(design, hw, p.Ts)
     found = []
     print("q_theta q_y r_u r_tau w_tau w_u | tau rms (N m)  u_c rms (N)  MIMO disk (dB, deg)  "

@@ -18,7 +18,6 @@ controller is mapped back the same way.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from pathlib import Path
@@ -29,10 +28,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
-from quiet_frontier import delayed_plant  # noqa: E402
+from quiet_frontier import add_plant_arguments, delayed_plant, loop_of  # noqa: E402
 
-from derive.params import load  # noqa: E402
-from sim.hardware import Hardware  # noqa: E402
 from sim.linear import loop_figures  # noqa: E402
 
 Y_NOISE = 1e-3  # the encoder channel's regularising noise
@@ -73,16 +70,11 @@ def synthesise(plant: tuple[np.ndarray, ...], sigma: float, Ts: float) -> tuple[
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--params", type=Path, default=REPO / "params" / "scenario1.toml")
-    parser.add_argument("--design", default="ankle-assist", help="whose design.json gives the plant")
+    add_plant_arguments(parser)
     parser.add_argument("--sigma", default="0.001,0.005,0.01,0.02,0.04",
                         help="weights of the IMU noise channel, comma-separated, each above 0 (rad per rad)")
     args = parser.parse_args()
-    p = load(args.params)
-    hw = Hardware.of(p)
-    if hw.servo is not None:
-        raise SystemExit("bench/quiet_hinf.py models a torque-commanded ankle")
-    design = json.loads((REPO / "generated" / args.design / p.stem / "design.json").read_text())
+    p, hw, design = loop_of(args, "quiet_hinf.py")
     plant = delayed_plant(design, hw, p.Ts)
     print("sigma | gamma (alpha bound) | MIMO disk margin (dB, deg) | tau rms (N m) | u_c rms (N) | "
           "delay limit, friction 0 | slowest mode (1/s) | controller order")

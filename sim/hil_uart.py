@@ -175,9 +175,10 @@ class UartLink:
         self.telemetry: list[dict[str, object]] = []
         self.servo_commands: list[tuple[int, int, int]] = []
         self.servo_replies: list[int | None] = []  # the position answered to each command
+        self.foot_angle: float | None = None   # the servo's own position (servo_reading)
+        self.reply_due: tuple[bool, float] | None = None  # (a bad reply, the tilt seen)
         self.servo_checksum_errors = 0
         self.last_sent: bytes | None = None
-        self.servo_reply: bytes | None = None
         self.tunables = tunables or []
         self.param_values = [f32(float(t["default"])) for t in self.tunables]
         self.param_writes = param_writes
@@ -246,9 +247,7 @@ class UartLink:
     def _send_sensors(self, k: int, values: tuple[float, float, float]) -> bool:
         """The sample's sensor frame as the fault plan has it; True when the board should
         find a fresh frame."""
-        if self.servo_reply is not None:
-            os.write(self.servo.tx, self.servo_reply)
-            self.servo_reply = None
+        self._answer_servo()
         for write in self.param_writes:
             if k == int(round(write.t / self.Ts)) and self.telemetry:
                 self._send_param(k, write)
@@ -321,11 +320,37 @@ class UartLink:
         if self._fault_at("servo-silent", k):
             self.servo_replies.append(None)
             return
+        self.reply_due = (self._fault_at("servo-bad", k), theta)
+
+    def _answer_servo(self) -> None:
+        """The servo's reply to the last command, sent before the next sensor frame. A
+        position design's servo reports its own position (servo_reading, from the simulator:
+        the board's next command builds on it); else the tilt the board saw, which it ignores."""
+        if self.reply_due is None:
+            return
+        bad, theta = self.reply_due
+        self.reply_due = None
         servo = self.ankle_servo
-        resolution = BOARD_SERVO["SERVO_RESOLUTION_RAD"] if servo is None else servo.resolution
-        position = 0xFF if self._fault_at("servo-bad", k) else wck_count(theta, resolution)
-        self.servo_replies.append(position if position <= WCK_POSITION_MAX else None)
-        self.servo_reply = bytes([0, position])
+        if servo is None or self.foot_angle is None:
+            angle, resolution = theta, BOARD_SERVO["SERVO_RESOLUTION_RAD"]
+        else:
+            angle, resolution = self.foot_angle, servo.resolution
+        position = 0xFF if bad else wck_count(angle, resolution)
+        self.servo_replies.append(None if bad else position)
+        os.write(self.servo.tx, bytes([0, position]))
+
+    # --- a position servo driven over the bus (sim/simulate.py _ankle_command) ---
+    def servo_reading(self, theta: np.ndarray) -> None:
+        """The servo's position now (the foot flat: the tilt), which its next reply reports."""
+        self.foot_angle = float(np.asarray(theta).ravel()[0])
+
+    def servo_position(self) -> float:
+        """Where the board last commanded the servo (rad); the servo holds it until the next
+        command, and stands where it is until the first."""
+        servo = self.ankle_servo
+        if servo is None or not self.servo_commands:
+            return self.foot_angle or 0.0
+        return (self.servo_commands[-1][2] - BOARD_SERVO["SERVO_CENTRE_COUNT"]) * servo.resolution
 
     def _exchange(self, k: int, values: tuple[float, float, float]) -> dict[str, object]:
         fresh = self._send_sensors(k, values)

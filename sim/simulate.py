@@ -383,6 +383,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
     hw, servo = hardware.per_run(n), hardware.servo
     draws = _Draws(setup, steps)
     ctrl = _controller(setup)
+    bus = ctrl if servo is not None and hasattr(ctrl, "servo_position") else None
     rec = _Recorder(steps, n)
     sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
     sigma_theta = np.hypot(hw["theta_noise"], np.deg2rad(setup.noise_theta_deg))
@@ -399,9 +400,11 @@ def _coupled(setup: Setup, design: dict) -> Result:
         y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
+        if bus is not None:
+            bus.servo_reading(z[:, 0])
         out = _named(ctrl.step(theta_m, y_m, y_dot_m))
         rec.sample(k, z, out, ctrl, (theta_m, y_m))
-        commands[k] = out["u_c"], out["tau"] if servo is None else servo.command(z[:, 0], out["tau"])
+        commands[k] = out["u_c"], _ankle_command(servo, bus, z[:, 0], out["tau"])
         since = k - delay
         u_cmd, tau_cmd = np.where(since >= 0, commands[np.maximum(since, 0), :, runs].T, 0.0)
         hold = _hold(setup, draws, k)
@@ -427,6 +430,18 @@ def measured_tilt(z: np.ndarray, hw: dict[str, np.ndarray]) -> np.ndarray:
     """The IMU's tilt before its noise: the filtered tilt (the raw one where the filter has no
     lag), plus the bias."""
     return np.where(hw["theta_lag"] > 0, z[:, 6], z[:, 0]) + hw["theta_bias"]
+
+
+def _ankle_command(servo: Servo | None, bus: object, theta: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """What the ankle is commanded: tau; with a position servo its position, from the
+    simulator's driver, or from a controller that drives the servo over its own bus (the
+    flight image, sim/hil_uart.py: servo_reading gives it the servo's position before the
+    step, servo_position is what it then commanded)."""
+    if servo is None:
+        return tau
+    if bus is None:
+        return servo.command(theta, tau)
+    return np.full_like(theta, bus.servo_position())
 
 
 def _actuators_at_sample(z: np.ndarray, commands: tuple[np.ndarray, np.ndarray],

@@ -344,18 +344,25 @@ def test_a_plan_the_board_cannot_run_is_refused_and_counted(tmp_path):
     assert out["link_counters"]["frames_bad"] == 0  # a whole frame, a plan it cannot run
 
 
-def test_a_position_design_drives_the_wck_through_the_generated_driver(tmp_path):
-    """With the wCK-1413 preset the board commands every tick the generated
-    balance_ankle_position from the servo's previous reply (the tilt after a bad one)."""
+@pytest.fixture(scope="module")
+def wck_setup(tmp_path_factory) -> Setup:
     from codegen.generate import generate_params
 
-    path = tmp_path / "scenario1-wck.toml"
+    tmp = tmp_path_factory.mktemp("wck")
+    path = tmp / "scenario1-wck.toml"
     preset = (REPO / "params" / "hardware" / "wck-1413.toml").as_posix()
     path.write_text((REPO / "params" / "scenario1.toml").read_text()
                     + f'\n[hardware]\npreset = "{preset}"\n')
     p = load(path)
-    folder = generate_params([p], tmp_path / "generated", ("ankle-assist",))[0]
-    setup = Setup(params=p, generated=folder, duration=1.0)
+    folder = generate_params([p], tmp / "generated", ("ankle-assist",))[0]
+    return Setup(params=p, generated=folder, duration=1.0)
+
+
+def test_a_position_design_drives_the_wck_through_the_generated_driver(wck_setup, tmp_path):
+    """With the wCK-1413 preset the board commands every tick the generated
+    balance_ankle_position from the servo's reply (the tilt after a bad one), and the
+    simulated servo moves to the count the board sent: the same run as the host's."""
+    setup = wck_setup
     out = hil(setup, tmp_path / "uart", io="uart", faults=(Fault.parse("servo-bad@0.5"),))
     assert out["servo_positions_match"] and out["link_counters"]["servo_bad"] == 1
     assert out["max_abs_diff_vs_sim"] == 0.0 and not out["fell"]
@@ -363,3 +370,15 @@ def test_a_position_design_drives_the_wck_through_the_generated_driver(tmp_path)
                               generated=REPO / "generated" / "ankle-assist" / "scenario1"),
                       tmp_path / "torque", io="uart")
     assert torque_file["servo_positions_match"]
+
+
+def test_the_simulated_servo_goes_where_the_board_sends_it(wck_setup, tmp_path, monkeypatch):
+    """The plant's ankle follows the board's wCK count, not the host's own driver: a servo
+    that lands 2 counts off its command changes the run."""
+    from sim.hil_uart import UartLink
+
+    commanded = UartLink.servo_position
+    monkeypatch.setattr(UartLink, "servo_position",
+                        lambda self: commanded(self) + 2 * self.ankle_servo.resolution)
+    out = hil(wck_setup, tmp_path, io="uart")
+    assert out["max_abs_diff_vs_sim"] > 1e-4

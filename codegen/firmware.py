@@ -21,6 +21,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from codegen import tool_cache
 from derive.errors import ToolchainMissing, ToolFailure, UserError, require_tool
 
 
@@ -230,18 +231,28 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
                 "-Wl,--end-group"]
     else:
         link = ["--specs=nano.specs", "-lm"]
-    objects: dict[str, Path] = {}
-    for source in _sources(generated, image, board, target_name):
-        obj = out / f"{source.stem}.o"
-        _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source), "-o",
-              str(obj)])
-        objects[source.name] = obj
-    elf = out / f"{name}.elf"
-    _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T", str(linker_script(t, out)),
-          "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map", *map(str, objects.values()),
-          *link, "-o", str(elf)])
-    _run([tool("objcopy"), "-O", "binary", str(elf), str(out / f"{name}.bin")])
-    _run([tool("objcopy"), "-O", "ihex", str(elf), str(out / f"{name}.hex")])
+    sources = _sources(generated, image, board, target_name)
+    objects = {source.name: out / f"{source.stem}.o" for source in sources}
+    outputs = {**{o.name: o for o in objects.values()}, "linker.ld": out / "linker.ld",
+               **{f"{name}{suffix}": out / f"{name}{suffix}" for suffix in (".elf", ".bin", ".hex", ".map")}}
+    digest = tool_cache.key("image", [ident, image.encode(), " ".join([*t.cflags, *CFLAGS, *link]).encode(),
+                                      tool_cache.version(tool("gcc")).encode(),
+                                      Path(__file__).read_bytes()])
+    stored = tool_cache.entry("image", digest)
+    if stored is not None:  # these bytes were built before, by this compiler and these flags
+        for file_name, path in outputs.items():
+            shutil.copyfile(stored / file_name, path)
+    else:
+        for source in sources:
+            _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source), "-o",
+                  str(objects[source.name])])
+        _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T", str(linker_script(t, out)),
+              "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map", *map(str, objects.values()),
+              *link, "-o", str(outputs[f"{name}.elf"])])
+        _run([tool("objcopy"), "-O", "binary", str(outputs[f"{name}.elf"]), str(out / f"{name}.bin")])
+        _run([tool("objcopy"), "-O", "ihex", str(outputs[f"{name}.elf"]), str(out / f"{name}.hex")])
+        tool_cache.store("image", digest, outputs)
+    elf = outputs[f"{name}.elf"]
     text, data, bss = size(elf)
     return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, objects,
                  target_name, ident)

@@ -7,6 +7,7 @@ mandatory or required: an unknown rule fails the check instead of passing it.
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -14,6 +15,7 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
+from codegen import tool_cache
 from codegen.firmware import SUPPORT_SOURCES
 from derive.errors import ToolFailure, require_tool
 
@@ -70,7 +72,24 @@ def cppcheck() -> str:
 
 def check_files(files: list[Path], headers: list[Path]) -> Counter[str]:
     """Rule -> number of reports over `files` (checked together, with `headers` beside them).
-    A file cppcheck could not parse, or an addon that did not run, is a ToolFailure."""
+    A file cppcheck could not parse, or an addon that did not run, is a ToolFailure. The
+    same bytes checked by the same cppcheck before give the stored reports (codegen/tool_cache.py)."""
+    named = [(role, path) for role, paths in (("checked", files), ("beside", headers)) for path in paths]
+    digest = tool_cache.key("misra", [tool_cache.version(cppcheck()).encode(), Path(__file__).read_bytes(),
+                                      *(f"{role} {path.name}".encode() + b"\0" + path.read_bytes()
+                                        for role, path in named)])
+    stored = tool_cache.entry("misra", digest)
+    if stored is not None:
+        return Counter(json.loads((stored / "reports.json").read_text()))
+    found = _run_cppcheck(files, headers)
+    with tempfile.TemporaryDirectory(prefix="balance-misra-") as tmp:
+        reports = Path(tmp) / "reports.json"
+        reports.write_text(json.dumps(dict(found), sort_keys=True))
+        tool_cache.store("misra", digest, {"reports.json": reports})
+    return found
+
+
+def _run_cppcheck(files: list[Path], headers: list[Path]) -> Counter[str]:
     with tempfile.TemporaryDirectory(prefix="balance-misra-") as tmp:
         for path in [*files, *headers]:
             shutil.copyfile(path, Path(tmp) / path.name)

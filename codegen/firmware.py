@@ -235,7 +235,8 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     objects = {source.name: out / f"{source.stem}.o" for source in sources}
     outputs = {**{o.name: o for o in objects.values()}, "linker.ld": out / "linker.ld",
                **{f"{name}{suffix}": out / f"{name}{suffix}" for suffix in (".elf", ".bin", ".hex", ".map")}}
-    digest = tool_cache.key("image", [ident, image.encode(), " ".join([*t.cflags, *CFLAGS, *link]).encode(),
+    digest = tool_cache.key("image", [ident, image.encode(),
+                                      " ".join([*t.cflags, *CFLAGS, *defines, *link]).encode(),
                                       tool_cache.version(tool("gcc")).encode(),
                                       Path(__file__).read_bytes()])
     stored = tool_cache.entry("image", digest)

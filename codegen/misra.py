@@ -76,6 +76,7 @@ def check_files(files: list[Path], headers: list[Path]) -> Counter[str]:
     same bytes checked by the same cppcheck before give the stored reports (codegen/tool_cache.py)."""
     named = [(role, path) for role, paths in (("checked", files), ("beside", headers)) for path in paths]
     digest = tool_cache.key("misra", [tool_cache.version(cppcheck()).encode(), Path(__file__).read_bytes(),
+                                      "\0".join(CANARY).encode(),
                                       *(f"{role} {path.name}".encode() + b"\0" + path.read_bytes()
                                         for role, path in named)])
     stored = tool_cache.entry("misra", digest)

@@ -89,11 +89,15 @@ class Frame:
 
 class Receiver:
     """Bytes in, frames out; a frame that does not decode, fails its CRC or has the wrong
-    size for its kind is counted in `bad` and dropped."""
+    size for its kind is counted in `bad` and dropped. A receiver that joins a stream already
+    running (`mid_stream`) drops the bytes before the first delimiter, the tail of a frame it
+    never saw the start of, and counts them in `skipped`, not as a bad frame."""
 
-    def __init__(self) -> None:
+    def __init__(self, mid_stream: bool = False) -> None:
         self.buffer = bytearray()
         self.bad = 0
+        self.skipped = 0
+        self.synced = not mid_stream
 
     def feed(self, data: bytes) -> list[Frame]:
         frames = []
@@ -101,7 +105,10 @@ class Receiver:
             if byte:
                 self.buffer.append(byte)
                 continue
-            if self.buffer:
+            if not self.synced:
+                self.skipped += len(self.buffer)
+                self.synced = True
+            elif self.buffer:
                 frame = decode(bytes(self.buffer))
                 if frame is None:
                     self.bad += 1

@@ -67,7 +67,7 @@ def open_port(port: str, baud: int):  # noqa: ANN201 (a pyserial Serial)
 def board_build_id(port: str, baud: int = 921_600, timeout: float = 3.0) -> bytes | None:
     """The build ID of the board on `port` (its hello, asked for), None if it sends none."""
     link = open_port(port, baud)
-    receiver = Receiver()
+    receiver = Receiver(mid_stream=True)
     try:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -86,7 +86,7 @@ def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object
     """Ask the board for its hello, then read telemetry for `duration` s; t is the board's
     tick count from the first frame read, times the hello's 1/control_hz (Ts without one)."""
     link = open_port(port, baud)
-    receiver, hello, frames = Receiver(), None, []
+    receiver, hello, frames = Receiver(mid_stream=True), None, []
     try:
         link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
         end = time.monotonic() + duration
@@ -103,6 +103,7 @@ def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object
     tick0 = int(frames[0]["tick"]) if frames else 0
     times = [(int(f["tick"]) - tick0) * Ts for f in frames]
     return {"hello": hello_json(hello) if hello else None, "frames": len(frames),
-            "frames_bad": receiver.bad, "records": rows(frames, times)}
+            "frames_bad": receiver.bad,
+            "bytes_skipped": receiver.skipped, "records": rows(frames, times)}
 
 

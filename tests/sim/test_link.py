@@ -47,6 +47,18 @@ def test_a_flipped_byte_is_caught(where, flip):
     assert receiver.feed(bytes(frame)) == [] and receiver.bad >= 1
 
 
+@given(st.integers(1, 1000))
+def test_a_listener_that_joins_mid_frame_skips_the_tail_and_counts_no_bad_frame(cut):
+    first = link.encode("sensors", 1, theta=0.01, y=0.1, y_dot=-0.2)
+    second = link.encode("sensors", 2, theta=0.02, y=0.1, y_dot=-0.2)
+    tail = first[1 + cut % (len(first) - 2):]  # at least the start byte lost, the delimiter kept
+    joined = link.Receiver(mid_stream=True)
+    (got,) = joined.feed(tail + second)
+    assert got.seq == 2 and joined.bad == 0 and joined.skipped == len(tail) - 1
+    from_the_start = link.Receiver()  # the link's own receiver saw every byte: a tail is bad
+    assert from_the_start.feed(tail + second)[-1].seq == 2 and from_the_start.bad == 1
+
+
 def test_the_header_carries_the_schema_of_the_table():
     text = (LINK_DIR / "balance_link.h").read_text()
     assert f"#define BALANCE_LINK_SCHEMA 0x{link_schema():08X}u" in text

@@ -853,6 +853,15 @@ def _group(index: int) -> dict[str, object]:
     return {k: v for section in GROUPS[index] for k, v in section(progress).items()}
 
 
+def one_blas_thread() -> None:
+    """For a process that shares the cores with others (the report's workers, the test
+    workers): BLAS's own threads on top of them only spin and contend (bench/blas_threads.py
+    measures one identification both ways)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
 def _figures_job(docs: Path, out: Path) -> list[Path]:
     from balance.progress import progress_printer
 
@@ -872,7 +881,7 @@ def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path =
     from concurrent.futures import ProcessPoolExecutor
 
     noise = noise_table(noise_record(long, progress))
-    with ProcessPoolExecutor(max_workers=len(GROUPS)) as pool:
+    with ProcessPoolExecutor(max_workers=len(GROUPS), initializer=one_blas_thread) as pool:
         jobs = [pool.submit(_group, i) for i in range(len(GROUPS))]
         drawing = pool.submit(_figures_job, docs, figures_into) if figures_into else None
         parts = [job.result() for job in jobs]

@@ -13,9 +13,9 @@ from derive import ankle, mrac, observer
 from derive import published as pub
 from derive.audit import audit
 from derive.backstepping import eq5_form, equilibrium, first_subsystem
-from derive.lagrange import MechanicalModel, derived_model, state_space
+from derive.lagrange import MechanicalModel, derived_model, linearised
 from derive.published import published_model
-from derive.symbols import tau, theta, theta_d, theta_dd, u_c, y, y_d, y_dd
+from derive.symbols import theta_d, theta_dd, y_d, y_dd
 
 FRAME = """D, the stance foot, is the origin; x is horizontal toward the cart's side, z up.
 The stance leg BD (length $L$) makes the angle $\\theta$ with the vertical, positive when
@@ -93,11 +93,11 @@ def _eq(lhs: str, expr: sp.Basic) -> str:
 
 
 def _linearisation() -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
-    model = derived_model(ankle=True)
-    x, f = state_space(model)
-    at_eq = {theta: 0, theta_d: 0, y_d: 0, u_c: 0, tau: 0, y: equilibrium(derived_model())}
-    A = f.jacobian(x).subs(at_eq).applyfunc(sp.factor)
-    return A, f.diff(u_c).subs(at_eq).applyfunc(sp.factor), f.diff(tau).subs(at_eq).applyfunc(sp.factor)
+    """A, B and B_tau of the full model about its equilibrium, each entry factored: the
+    design's linearisation (derive/lagrange.py linearised) with det M written out."""
+    det = sp.Symbol("det_M")
+    det_M, A, B, B_tau = linearised(derived_model(ankle=True), equilibrium(derived_model()), det)
+    return tuple(m.subs(det, det_M).applyfunc(sp.factor) for m in (A, B, B_tau))
 
 
 def _gains() -> list[str]:

@@ -351,7 +351,7 @@ def mu_peak(M: np.ndarray) -> float:
         m = M[None, :, :, :].copy() * np.ones((len(log_d), 1, 1, 1))
         m[:, :, 0, 1] *= d
         m[:, :, 1, 0] /= d
-        return np.linalg.svd(m, compute_uv=False)[..., 0]
+        return sigma_max_2x2(m)
 
     values = scaled(logs)                       # (len(logs), freq)
     best = np.argmin(values, axis=0)
@@ -369,7 +369,15 @@ def _scaled_each(M: np.ndarray, log_d: np.ndarray) -> np.ndarray:
     m = M.copy()
     m[:, 0, 1] *= d
     m[:, 1, 0] /= d
-    return np.linalg.svd(m, compute_uv=False)[:, 0]
+    return sigma_max_2x2(m)
+
+
+def sigma_max_2x2(m: np.ndarray) -> np.ndarray:
+    """The largest singular value of each 2 x 2 matrix in m (..., 2, 2), in closed form: the
+    larger root of s^4 - |m|_F^2 s^2 + |det m|^2 = 0, in place of a batched SVD."""
+    frobenius = (np.abs(m) ** 2).sum(axis=(-2, -1))
+    det = np.abs(m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0])
+    return np.sqrt(0.5 * (frobenius + np.sqrt(np.maximum(frobenius ** 2 - 4.0 * det ** 2, 0.0))))
 
 
 def _negated(system: System) -> System:

@@ -175,3 +175,17 @@ def test_the_live_parameter_check_uses_the_tuned_controller():
     assert stable_with(p, ankle, {})["slowest_mode_per_s"] == \
         stable_with(p, ankle, {})["design_slowest_mode_per_s"]
     assert not stable_with(p, REPO / "generated" / "corrected" / "scenario1", {})["stable"]
+
+
+def test_the_closed_form_sigma_max_is_the_svds():
+    """mu_peak's 2 x 2 sigma_max in closed form, against LAPACK's SVD: well and badly
+    conditioned, complex, and with rows or columns scaled by 1e-6 to 1e6 (the D-scalings)."""
+    from sim.linear import sigma_max_2x2
+
+    rng = np.random.default_rng(7)
+    m = rng.normal(size=(4000, 2, 2)) + 1j * rng.normal(size=(4000, 2, 2))
+    m[:1000, 1, :] *= 10.0 ** rng.uniform(-6, 6, size=(1000, 1))
+    m[1000:2000, :, 0] *= 10.0 ** rng.uniform(-6, 6, size=(1000, 1))
+    m[2000:2100, 1] = 3.0 * m[2000:2100, 0]  # singular
+    expected = np.linalg.svd(m, compute_uv=False)[:, 0]
+    np.testing.assert_allclose(sigma_max_2x2(m), expected, rtol=2e-14, atol=0)

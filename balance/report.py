@@ -856,9 +856,13 @@ def _group(index: int) -> dict[str, object]:
 def one_blas_thread() -> None:
     """For a process that shares the cores with others (the report's workers, the test
     workers): BLAS's own threads on top of them only spin and contend (bench/blas_threads.py
-    measures one identification both ways)."""
+    measures one identification both ways). The environment sets the libraries loaded
+    later (scipy brings its own OpenBLAS), threadpoolctl the ones already loaded."""
+    import os
+
     from threadpoolctl import threadpool_limits
 
+    os.environ["OPENBLAS_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
     threadpool_limits(1)
 
 

@@ -1,16 +1,12 @@
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
 from balance.report import one_blas_thread
 
-# The test workers fill the cores: one BLAS thread in each, and in the commands they run.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-one_blas_thread()
+one_blas_thread()  # the test workers fill the cores: one BLAS thread in each, and in the commands they run
 
 REPO = Path(__file__).resolve().parent.parent
 PARAMS = sorted((REPO / "params").glob("*.toml"))

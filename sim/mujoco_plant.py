@@ -99,10 +99,11 @@ class _Run:
     def state(self) -> tuple[float, float, float, float]:
         """theta, theta_dot (the leg's angle from the vertical: foot roll + ankle), y, y_dot."""
         q, v = self.data.qpos, self.data.qvel
-        joints = [self.ankle] if self.roll is None else [self.ankle, self.roll]
-        (q_r, v_r) = self.rail
-        return (float(sum(q[a] for a, _ in joints)), float(sum(v[d] for _, d in joints)),
-                float(q[q_r]), float(v[v_r]))
+        (q_a, v_a), (q_r, v_r) = self.ankle, self.rail
+        if self.roll is None:
+            return float(q[q_a]), float(v[v_a]), float(q[q_r]), float(v[v_r])
+        q_f, v_f = self.roll
+        return float(q[q_a] + q[q_f]), float(v[v_a] + v[v_f]), float(q[q_r]), float(v[v_r])
 
     def foot_roll(self) -> float:
         return 0.0 if self.roll is None else float(self.data.qpos[self.roll[0]])
@@ -157,13 +158,19 @@ class MujocoPlant:
             mujoco.mj_step(run.model, run.data)
 
 
-def first_order(applied: np.ndarray, target: np.ndarray, lag: np.ndarray, dt: float,
-                rate_max: np.ndarray | float = np.inf) -> np.ndarray:
+class FirstOrder:
     """The exact step of a first-order lag over dt with the target held, within the slew
-    limit; where the lag is 0 the value is left as it is (the sample applied it)."""
-    decay = np.exp(-np.asarray(dt) / np.where(lag > 0, lag, 1.0))
-    step = np.clip((1.0 - decay) * (target - applied), -rate_max * dt, rate_max * dt)
-    return np.where(lag > 0, applied + step, applied)
+    limit; where the lag is 0 the value is left as it is (the sample applied it). What
+    depends on the lag and dt alone is worked out once per sample, not once per step."""
+
+    def __init__(self, lag: np.ndarray, dt: np.ndarray, rate_max: np.ndarray | float = np.inf) -> None:
+        self.lagged = lag > 0
+        self.gain = 1.0 - np.exp(-np.asarray(dt) / np.where(self.lagged, lag, 1.0))
+        self.bound = rate_max * dt
+
+    def step(self, applied: np.ndarray, target: np.ndarray) -> np.ndarray:
+        change = np.minimum(np.maximum(self.gain * (target - applied), -self.bound), self.bound)
+        return np.where(self.lagged, applied + change, applied)
 
 
 def advance(plant: MujocoPlant, z: np.ndarray, commands: tuple[np.ndarray, np.ndarray],
@@ -177,14 +184,17 @@ def advance(plant: MujocoPlant, z: np.ndarray, commands: tuple[np.ndarray, np.nd
     z = z.copy()
     peak = np.abs(z[:, 5])
     dt = hold / STEPS_PER_SAMPLE
+    cart, ankle = FirstOrder(hw["cart_lag"], dt), FirstOrder(hw["ankle_lag"], dt, hw["ankle_rate_max"])
+    imu = FirstOrder(hw["theta_lag"], dt)
+    pushed = np.broadcast_to(push, (len(z),))
     for _ in range(STEPS_PER_SAMPLE):
         force = z[:, 4] - coulomb(z[:, 3], hw["cart_coulomb"]) + disturbance
         target = tau_cmd if servo is None else servo.torque(tau_cmd, z[:, 0], z[:, 1])
-        plant.step(force, z[:, 5], np.broadcast_to(push, (len(z),)), alive, dt)
-        z[:, 4] = first_order(z[:, 4], u_cmd, hw["cart_lag"], dt)
-        z[:, 5] = first_order(z[:, 5], target, hw["ankle_lag"], dt, hw["ankle_rate_max"])
+        plant.step(force, z[:, 5], pushed, alive, dt)
+        z[:, 4] = cart.step(z[:, 4], u_cmd)
+        z[:, 5] = ankle.step(z[:, 5], target)
         z[:, :4] = np.where(alive[:, None], plant.state(), z[:, :4])
-        z[:, 6] = first_order(z[:, 6], z[:, 0], hw["theta_lag"], dt)
+        z[:, 6] = imu.step(z[:, 6], z[:, 0])
         peak = np.maximum(peak, np.abs(z[:, 5]))
     return z, peak
 

@@ -78,10 +78,13 @@ flash: setup
 	$(BALANCE) flash --params $(PARAMS) --design $(DESIGN) --board $(BOARD)
 
 # PYTHONHASHSEED: every set and dict of symbols iterates in the same order on every run.
+# Bytecode is cached even where the environment says not to (PYTHONDONTWRITEBYTECODE):
+# pytest then rewrites a test module's asserts once, not in every worker on every run.
+CACHED_BYTECODE := env -u PYTHONDONTWRITEBYTECODE
 test: setup
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples
-	PYTHONHASHSEED=0 $(VENV)/bin/pytest -n auto
-	$(BALANCE) report --check
+	$(CACHED_BYTECODE) PYTHONHASHSEED=0 $(VENV)/bin/pytest -n auto
+	$(CACHED_BYTECODE) $(BALANCE) report --check
 
 lint: venv
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples

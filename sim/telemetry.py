@@ -18,6 +18,7 @@ from sim.link import SCHEMA, Frame, Receiver, encode
 LOG_NAMES = tuple(name for name, *_ in LOG_COLUMNS)
 _FIELDS = next(fields for name, _, _, _, fields in LINK_FRAMES if name == "telemetry")
 COLUMNS = (*LOG_NAMES, *(f for f, _ in _FIELDS if f not in LOG_NAMES))
+HELLO_REPEAT_S = 0.25  # s: the hello request again, until the board answers
 
 
 def board_status_names(bits: int) -> list[str]:
@@ -72,7 +73,7 @@ def board_build_id(port: str, baud: int = 921_600, timeout: float = 3.0) -> byte
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
-            stop = time.monotonic() + 0.3
+            stop = time.monotonic() + HELLO_REPEAT_S
             while time.monotonic() < stop:
                 for frame in receiver.feed(link.read(4096)):
                     if frame.kind == "hello":
@@ -83,14 +84,18 @@ def board_build_id(port: str, baud: int = 921_600, timeout: float = 3.0) -> byte
 
 
 def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object]:
-    """Ask the board for its hello, then read telemetry for `duration` s; t is the board's
-    tick count from the first frame read, times the hello's 1/control_hz (Ts without one)."""
+    """Ask the board for its hello (again every HELLO_REPEAT_S until it answers: a request
+    sent as the port opens can be lost), and read telemetry for `duration` s; t is the
+    board's tick count from the first frame read, times the hello's 1/control_hz (Ts
+    without one)."""
     link = open_port(port, baud)
     receiver, hello, frames = Receiver(mid_stream=True), None, []
     try:
-        link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
-        end = time.monotonic() + duration
+        end, ask = time.monotonic() + duration, 0.0
         while time.monotonic() < end:
+            if hello is None and time.monotonic() >= ask:
+                link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
+                ask = time.monotonic() + HELLO_REPEAT_S
             for frame in receiver.feed(link.read(4096)):
                 if frame.kind == "hello":
                     hello = frame

@@ -853,19 +853,6 @@ def _group(index: int) -> dict[str, object]:
     return {k: v for section in GROUPS[index] for k, v in section(progress).items()}
 
 
-def one_blas_thread() -> None:
-    """For a process that shares the cores with others (the report's workers, the test
-    workers): BLAS's own threads on top of them only spin and contend (bench/blas_threads.py
-    measures one identification both ways). The environment sets the libraries loaded
-    later (scipy brings its own OpenBLAS), threadpoolctl the ones already loaded."""
-    import os
-
-    from threadpoolctl import threadpool_limits
-
-    os.environ["OPENBLAS_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
-    threadpool_limits(1)
-
-
 def _figures_job(docs: Path, out: Path) -> list[Path]:
     from balance.progress import progress_printer
 
@@ -883,6 +870,8 @@ def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path =
     The long noise study runs first, on its own; the rest in two processes (GROUPS), the
     figures as a third job for whichever finishes first."""
     from concurrent.futures import ProcessPoolExecutor
+
+    from sim.parallel import one_blas_thread
 
     noise = noise_table(noise_record(long, progress))
     with ProcessPoolExecutor(max_workers=len(GROUPS), initializer=one_blas_thread) as pool:

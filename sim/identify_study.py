@@ -78,9 +78,12 @@ def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
+    from sim.parallel import one_blas_thread
+
     results: dict[int, dict | None] = {}
     wave = 2 * workers
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                             initializer=one_blas_thread) as pool:
         while sum(r is not None for r in results.values()) < count:
             if len(results) > 20 * count:
                 raise RuntimeError(f"the plan is safe on too few of {len(results)} robots drawn")

@@ -31,6 +31,20 @@ def map_chunks(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int = 1,
     return _processes(fn, jobs, workers, progress, labels)
 
 
+def one_blas_thread() -> None:
+    """For a process that shares the cores with others (a sweep's or a study's workers, the
+    report's, the test workers): BLAS's own threads on top of them only spin and contend;
+    bench/blas_threads.py measures one identification both ways, alone and two at once.
+    The environment sets the libraries loaded later (scipy brings its own OpenBLAS),
+    threadpoolctl the ones already loaded."""
+    import os
+
+    from threadpoolctl import threadpool_limits
+
+    os.environ["OPENBLAS_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
+    threadpool_limits(1)
+
+
 def _report(progress: Callable[[str], None] | None, i: int, labels: Sequence[str]) -> None:
     if progress and i < len(labels):
         progress(labels[i])
@@ -42,8 +56,8 @@ def _processes(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int,
     from concurrent.futures import ProcessPoolExecutor
 
     # spawn: a fresh interpreter per worker, as a cluster's workers are (no forked BLAS threads)
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=one_blas_thread) as pool:
         futures = [pool.submit(fn, *job) for job in jobs]
         out = []
         for i, future in enumerate(futures):

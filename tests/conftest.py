@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from balance.report import one_blas_thread
+from sim.parallel import one_blas_thread
 
 one_blas_thread()  # the test workers fill the cores: one BLAS thread in each, and in the commands they run
 

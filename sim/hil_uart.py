@@ -26,14 +26,13 @@ from derive.errors import ToolFailure, UsageError
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.hardware import Servo
 from sim.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
-from sim.link import SCHEMA, Frame, Receiver, encode
+from sim.link import REQUEST_REPEAT_S, SCHEMA, Frame, Receiver, encode
 from sim.live_params import RESULT_NAME, f32, table_crc
 from sim.pil import qemu
 
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
 REPLY_TIMEOUT_S = 20.0
-REQUEST_REPEAT_S = 0.25  # the HIL request's repeat: the telemetry flood never makes it faster
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 @dataclass(frozen=True)
 class ParamWrite:

@@ -160,8 +160,9 @@ class MujocoPlant:
 
 class FirstOrder:
     """The exact step of a first-order lag over dt with the target held, within the slew
-    limit; where the lag is 0 the value is left as it is (the sample applied it). What
-    depends on the lag and dt alone is worked out once per sample, not once per step."""
+    limit; where the lag is 0 the value is left as it is (the sample applied it). The
+    exact-step counterpart of sim/hardware.py Lag (whose rate RK4 integrates): what depends
+    on the lag and dt alone is worked out once per sample, not once per step."""
 
     def __init__(self, lag: np.ndarray, dt: np.ndarray, rate_max: np.ndarray | float = np.inf) -> None:
         self.lagged = lag > 0

@@ -13,12 +13,11 @@ from pathlib import Path
 
 from derive.contract import BOARD_STATUS, LINK_FRAMES, LINK_REQUEST, LOG_COLUMNS
 from derive.errors import ToolchainMissing, UserError
-from sim.link import SCHEMA, Frame, Receiver, encode
+from sim.link import REQUEST_REPEAT_S, SCHEMA, Frame, Receiver, encode
 
 LOG_NAMES = tuple(name for name, *_ in LOG_COLUMNS)
 _FIELDS = next(fields for name, _, _, _, fields in LINK_FRAMES if name == "telemetry")
 COLUMNS = (*LOG_NAMES, *(f for f, _ in _FIELDS if f not in LOG_NAMES))
-HELLO_REPEAT_S = 0.25  # s: the hello request again, until the board answers
 
 
 def board_status_names(bits: int) -> list[str]:
@@ -73,7 +72,7 @@ def board_build_id(port: str, baud: int = 921_600, timeout: float = 3.0) -> byte
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
-            stop = time.monotonic() + HELLO_REPEAT_S
+            stop = time.monotonic() + REQUEST_REPEAT_S
             while time.monotonic() < stop:
                 for frame in receiver.feed(link.read(4096)):
                     if frame.kind == "hello":
@@ -84,7 +83,7 @@ def board_build_id(port: str, baud: int = 921_600, timeout: float = 3.0) -> byte
 
 
 def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object]:
-    """Ask the board for its hello (again every HELLO_REPEAT_S until it answers: a request
+    """Ask the board for its hello (again every REQUEST_REPEAT_S until it answers: a request
     sent as the port opens can be lost), and read telemetry for `duration` s; t is the
     board's tick count from the first frame read, times the hello's 1/control_hz (Ts
     without one)."""
@@ -95,7 +94,7 @@ def listen(port: str, duration: float, baud: int, Ts: float) -> dict[str, object
         while time.monotonic() < end:
             if hello is None and time.monotonic() >= ask:
                 link.write(encode("request", 0, what=LINK_REQUEST["hello"]))
-                ask = time.monotonic() + HELLO_REPEAT_S
+                ask = time.monotonic() + REQUEST_REPEAT_S
             for frame in receiver.feed(link.read(4096)):
                 if frame.kind == "hello":
                     hello = frame

@@ -721,12 +721,13 @@ def robustness_table(progress: Callable[[str], None]) -> str:
 # values.
 NOISE_INPUT_FILES = (
     "generated/program/design_ankle_assist.py", "generated/program/plant_derived.py",
+    "generated/program/plant_derived.c", "generated/program/plant_derived.h",
     "codegen/generate.py", "codegen/kernels.py", "codegen/printers.py", "codegen/programs.py",
     "codegen/provenance.py", "derive/contract.py", "derive/controller.py", "derive/design.py",
     "derive/designs/ankle_assist.py", "derive/designs/spec.py", "derive/groups.py",
     "derive/program.py", "derive/safety.py",
-    "sim/simulate.py", "sim/plant.py", "sim/hardware.py", "sim/controllers.py",
-    "sim/noise_study.py")
+    "sim/simulate.py", "sim/plant.py", "sim/hardware.py", "sim/controllers.py", "sim/hold.py",
+    "sim/csrc/hold.c", "sim/noise_study.py")
 
 
 def _noise_inputs_hash(repo: Path = REPO) -> str:

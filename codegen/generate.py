@@ -226,16 +226,17 @@ class Programs:
         """Fresh from the symbolic derivation (what `balance generate` and `check` use)."""
         sources = program.sources()
         modules = {Path(rel).stem: program.execute(text, Path(rel).stem)
-                   for rel, text in sources.items() if rel != "__init__.py"}
+                   for rel, text in sources.items() if program.is_module(rel)}
         return cls(sources, modules)
 
     @classmethod
     def committed(cls) -> Programs:
         """The committed generated/program/: any other parameter file needs no sympy."""
         folder = GENERATED_DIR / PROGRAM_DIR
-        sources = {path.name: path.read_text() for path in sorted(folder.glob("*.py"))}
+        sources = {path.name: path.read_text() for path in sorted(folder.iterdir())
+                   if path.suffix in program.SUFFIXES}
         modules = {Path(rel).stem: program.committed(Path(rel).stem)
-                   for rel in sources if rel != "__init__.py"}
+                   for rel in sources if program.is_module(rel)}
         return cls(sources, modules)
 
 
@@ -304,6 +305,8 @@ def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = 
             write_tree(staging / "new" / rel, files)
         compile_check(*(staging / "new" / rel / "c" for rel in rendered))
         compile_check(staging / "new" / LINK_DIR, source="balance_link.c")
+        for plant_c in program.plant_c_sources():
+            compile_check(staging / "new" / PROGRAM_DIR, source=plant_c)
         _swap_in(staging, out, [Path(PROGRAM_DIR), Path(LINK_DIR), *rendered])
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -2,7 +2,7 @@
 issue 22 section 3).
 
 The model fitted is the model simulated: the log's commands are replayed through the
-simulator's own plant and hardware step (sim/simulate.py hold_step: the derived plant, the
+simulator's own plant and hardware step (sim/simulate.py hold_stepper: the derived plant, the
 delay, the actuators' lags and slew limit, the cart's Coulomb friction, the IMU filter and
 its bias), so a log of the simulator is fitted by exactly the equations that made it.
 
@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from derive.errors import UserError
 from derive.params import Params
@@ -37,7 +36,7 @@ from sim.hardware import KEYS as HARDWARE_KEYS
 from sim.hardware import Lag, direct
 from sim.log import read_log
 from sim.plant import ROBOT_KEYS, Plant, rk4
-from sim.simulate import SUBSTEPS, hold_step, lags_of, measured_tilt
+from sim.simulate import SUBSTEPS, hold_stepper, lags_of, measured_tilt
 
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
@@ -163,7 +162,7 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     runs = {k: np.repeat([v[k] if k in v else prob.nominal[k] for v in values], segs)
             for k in prob.nominal}
     hw = {k: runs[k] for k in HARDWARE_KEYS}
-    plant = Plant("derived", {k: runs[k] for k in ROBOT_KEYS})
+    step = hold_stepper(Plant("derived", {k: runs[k] for k in ROBOT_KEYS}), hw)
     lags = lags_of(hw)
     hold = np.full(n, Ts)
     starts = np.tile(prob.starts, len(values))
@@ -177,7 +176,7 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
         k = starts + j
         theta_m[j], y_m[j] = measured_tilt(z, hw), z[:, 2]
         if j < SEGMENT - 1:
-            z, _ = hold_step(z, plant, hw, lags, (_delayed(u, k, delay), _delayed(tau, k, delay)), hold)
+            z, _ = step(z, (_delayed(u, k, delay), _delayed(tau, k, delay)), hold)
     return theta_m, y_m
 
 
@@ -260,6 +259,8 @@ class Residuals:
 
 
 def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # noqa: ANN202
+    from scipy.optimize import least_squares  # 0.4 s to import: not for every `balance` command
+
     res = Residuals(prob, delay)
     lo, hi = prob.bounds()
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)

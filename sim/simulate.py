@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -28,6 +29,7 @@ from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
 from derive.params import Params
 from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
+from sim import hold
 from sim.controllers import CController, python_controller
 from sim.hardware import Hardware, Lag, Servo, coulomb, direct, quantise
 from sim.mujoco_plant import FEET, MujocoPlant, advance
@@ -145,11 +147,16 @@ class RetunedC(HostC):
         return super().step(theta, y, y_dot)
 
 
-def _gains(ctrl) -> np.ndarray:  # noqa: ANN001
+GAIN_NAMES = ("k_x1", "k_x2", "k_r")
+
+
+def _gains(ctrl, out: np.ndarray) -> None:  # noqa: ANN001
+    """The adaptive gains into out (runs, 3)."""
     if hasattr(ctrl, "gains"):
-        return ctrl.gains()
-    return np.column_stack([np.broadcast_to(getattr(ctrl, k), (ctrl.n,))
-                            for k in ("k_x1", "k_x2", "k_r")])
+        out[...] = ctrl.gains()
+        return
+    for j, name in enumerate(GAIN_NAMES):
+        out[:, j] = getattr(ctrl, name)
 
 
 PROBE_STEP = 1e-3           # rad, the secant's step
@@ -251,7 +258,7 @@ class _Recorder:
             measured if measured is not None else (x[:, 0], x[:, 2]))
         for name in OUTPUT_NAMES:
             self.data[name][k] = out[name]
-        self.gains[k] = _gains(ctrl)
+        _gains(ctrl, self.gains[k])
 
     def judge(self, k: int, x: np.ndarray, p: Params, tau: np.ndarray, sole: np.ndarray,
               foot_roll: np.ndarray | None = None) -> None:
@@ -389,7 +396,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
     sigma_theta = np.hypot(hw["theta_noise"], np.deg2rad(setup.noise_theta_deg))
     differenced = (hw["encoder_resolution"] > 0) | (setup.noise_y > 0)
     delay = hw["delay_steps"].astype(int)
-    lags = lags_of(hw)
+    step = hold_stepper(plant, hw, servo) if isinstance(plant, Plant) else None
     commands = np.zeros((steps, 2, n))
     z = np.column_stack([x, np.zeros(n), np.zeros(n), x[:, 0]])  # + applied F, tau; IMU state
     y_prev = quantise(x[:, 2], hw["encoder_resolution"])
@@ -414,8 +421,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
             z_new, peak_tau = advance(plant, z, (u_cmd, tau_cmd), hw, push, setup.disturbance, alive,
                                      hold, servo)
         else:
-            z_new, peak_tau = hold_step(z, plant, hw, lags, (u_cmd, tau_cmd), hold,
-                                        push * robot["L"], setup.disturbance, servo)
+            z_new, peak_tau = step(z, (u_cmd, tau_cmd), hold, push * robot["L"], setup.disturbance)
         z = np.where(alive[:, None], z_new, z)
         free_foot = isinstance(plant, MujocoPlant) and plant.free_foot
         rec.judge(k, z, p, np.where(alive, peak_tau, 0.0), sole,
@@ -466,6 +472,27 @@ def hold_step(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray], lags: tupl
     f = partial(_with_hardware, plant=plant, hw=hw, commands=commands, push=push,
                 disturbance=disturbance, lags=lags, servo=servo)
     return _substeps(f, z, hold)
+
+
+HoldStep = Callable[..., tuple[np.ndarray, np.ndarray]]
+
+
+def hold_stepper(plant: Plant, hw: dict[str, np.ndarray], servo: Servo | None = None) -> HoldStep:
+    """step(z, commands, hold, push=0, disturbance=0): hold_step with the plant, the hardware
+    and the servo bound, for the runs of `hw`: compiled (sim/hold.py) where a host C
+    compiler is found, else (or with BALANCE_HOLD=numpy) hold_step itself."""
+    lib = hold.library()
+    if lib is None:
+        lags = lags_of(hw)
+
+        def numpy_step(z: np.ndarray, commands: tuple[np.ndarray, np.ndarray], held: np.ndarray,
+                       push: np.ndarray | float = 0.0, disturbance: np.ndarray | float = 0.0
+                       ) -> tuple[np.ndarray, np.ndarray]:
+            return hold_step(z, plant, hw, lags, commands, held, push, disturbance, servo)
+
+        return numpy_step
+    n = len(next(iter(hw.values())))
+    return hold.CompiledHold(lib, plant.name, plant.robot, hw, servo, n, SUBSTEPS)
 
 
 def _substeps(f, z: np.ndarray, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001

@@ -81,10 +81,19 @@ flash: setup
 # Bytecode is cached even where the environment says not to (PYTHONDONTWRITEBYTECODE):
 # pytest then rewrites a test module's asserts once, not in every worker on every run.
 CACHED_BYTECODE := env -u PYTHONDONTWRITEBYTECODE
+# The report check runs beside the tests, at the lowest priority, and its log is printed after
+# them: it takes the cores the tests leave idle (their start, their end, a test waiting on
+# QEMU), and the tests run as they would alone (the HIL's board waits a bounded time for the
+# host's sensor frame, so a test's host must not be starved).
 test: setup
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples
-	$(CACHED_BYTECODE) PYTHONHASHSEED=0 $(VENV)/bin/pytest -n auto
-	$(CACHED_BYTECODE) $(BALANCE) report --check
+	@mkdir -p build; \
+	$(CACHED_BYTECODE) nice -n 19 $(BALANCE) report --check > build/report-check.log 2>&1 & checking=$$!; \
+	trap 'kill $$checking 2>/dev/null' INT TERM; \
+	$(CACHED_BYTECODE) PYTHONHASHSEED=0 $(VENV)/bin/pytest -n auto; tests=$$?; \
+	wait $$checking; checked=$$?; \
+	echo "== balance report --check"; cat build/report-check.log; \
+	[ $$tests -eq 0 ] && [ $$checked -eq 0 ]
 
 lint: venv
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples

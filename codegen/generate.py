@@ -223,8 +223,9 @@ class Programs:
 
     @classmethod
     def derive(cls) -> Programs:
-        """Fresh from the symbolic derivation (what `balance generate` and `check` use)."""
-        sources = program.sources()
+        """Fresh from the symbolic derivation (what `balance generate` and `check` use; one
+        derivation per tree, codegen/programs.py derived_sources)."""
+        sources = program.derived_sources()
         modules = {Path(rel).stem: program.execute(text, Path(rel).stem)
                    for rel, text in sources.items() if program.is_module(rel)}
         return cls(sources, modules)

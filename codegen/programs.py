@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -238,6 +239,42 @@ def sources() -> dict[str, str]:
         return files
     finally:
         sympy_random.rng.setstate(state)
+
+
+def derivation_key(root: Path) -> str:
+    """The tool-cache key of the derivation of the tree at `root`."""
+    import os
+
+    import sympy
+
+    from codegen import tool_cache
+
+    inputs = [*sorted((root / "derive").rglob("*.py")), root / "codegen" / "programs.py"]
+    return tool_cache.key("derivation", [
+        sympy.__version__.encode(), os.environ.get("PYTHONHASHSEED", "random").encode(),
+        *(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() for path in inputs)])
+
+
+def derived_sources() -> dict[str, str]:
+    """sources(), kept in the tool cache (codegen/tool_cache.py) under a key of everything
+    the derivation reads: the derive/ package, this module, sympy's version and the hash
+    seed. `balance check`, `balance generate` and the tests derive one tree once; a changed
+    byte in derive/ derives afresh."""
+    import tempfile
+
+    from codegen import tool_cache
+
+    digest = derivation_key(Path(__file__).resolve().parent.parent)
+    stored = tool_cache.entry("derivation", digest)
+    if stored is not None:
+        return {path.name: path.read_text() for path in sorted(stored.iterdir())}
+    fresh = sources()
+    with tempfile.TemporaryDirectory(prefix="balance-derivation-") as tmp:
+        files = {name: Path(tmp) / name for name in fresh}
+        for name, path in files.items():
+            path.write_text(fresh[name])
+        tool_cache.store("derivation", digest, files)
+    return fresh
 
 
 def execute(source: str, name: str) -> ModuleType:

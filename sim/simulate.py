@@ -164,6 +164,37 @@ PROBE_OFFSETS = (0.0, -0.2, 0.2)  # rad, where the secant looks for y_ref's unsa
 ROOT_TOLERANCE = 1e-9  # rad: a candidate whose residual is below this solves Eq. 12
 
 
+class _Probes:
+    """Controller steps from one saved state for several tilts: y_ref and whether it
+    saturated, per tilt. A vectorised (Python) controller takes them all in one step of as
+    many copies of its runs, element for element the same numbers; any other controller
+    (the host C) one after the other, its state restored before each."""
+
+    def __init__(self, ctrl, saved: tuple, y_meas: np.ndarray, y_dot_meas: np.ndarray) -> None:  # noqa: ANN001
+        self.ctrl, self.saved, self.y, self.y_dot = ctrl, saved, y_meas, y_dot_meas
+        self.runs = getattr(ctrl, "n", None) if hasattr(ctrl, "params") else None
+
+    def __call__(self, thetas: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+        if self.runs is None:
+            return [self._one(theta) for theta in thetas]
+        k, n = len(thetas), self.runs
+        wide = type(self.ctrl)(k * n)
+        wide.params = dict(self.ctrl.params)
+        wide.set_state(tuple(np.tile(np.broadcast_to(x, (n,)), k) for x in self.saved))
+        y_ref, saturated = self._named(wide.step(np.concatenate(thetas), np.tile(self.y, k),
+                                                 np.tile(self.y_dot, k)))
+        return [(y_ref[j * n:(j + 1) * n], saturated[j * n:(j + 1) * n]) for j in range(k)]
+
+    def _one(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.ctrl.set_state(self.saved)
+        return self._named(self.ctrl.step(theta, self.y, self.y_dot))
+
+    @staticmethod
+    def _named(out: tuple) -> tuple[np.ndarray, np.ndarray]:
+        named = _named(out)
+        return named["y_ref"], (named["status"].astype(np.uint32) & STATUS_BIT["Y_REF_SATURATED"]) != 0
+
+
 def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_last):  # noqa: ANN001, ANN202
     """Both controller kinds offer state()/set_state(), so the probes can be undone.
 
@@ -177,22 +208,18 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_l
     controller's outputs and, per run, whether more than one root solved. The probes run on
     a saved copy of the controller state."""
     saved = ctrl.state()
-    saturated_bit = STATUS_BIT["Y_REF_SATURATED"]
-
-    def probe(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ctrl.set_state(saved)
-        out = _named(ctrl.step(theta, y_meas, y_dot_meas))
-        return out["y_ref"], (out["status"].astype(np.uint32) & saturated_bit) != 0
-
+    probe = _Probes(ctrl, saved, y_meas, y_dot_meas)
     candidates = [X1 + beta * (bound - y_eq) for bound in limits]
     affine = np.full_like(X1, np.nan)
-    for offset in PROBE_OFFSETS:
-        (p0, sat0), (p1, sat1) = probe(X1 + offset), probe(X1 + offset + PROBE_STEP)
+    secants = probe([x for offset in PROBE_OFFSETS for x in (X1 + offset, X1 + offset + PROBE_STEP)])
+    for j, offset in enumerate(PROBE_OFFSETS):
+        (p0, sat0), (p1, sat1) = secants[2 * j], secants[2 * j + 1]
         slope = (p1 - p0) / PROBE_STEP
         root = (X1 + beta * (p0 - slope * (X1 + offset) - y_eq)) / (1.0 - beta * slope)
         affine = np.where(np.isnan(affine) & ~sat0 & ~sat1, root, affine)
     candidates.append(np.where(np.isnan(affine), X1, affine))
-    residuals = np.vstack([np.abs(c - X1 - beta * (probe(c)[0] - y_eq)) for c in candidates])
+    residuals = np.vstack([np.abs(c - X1 - beta * (y_ref - y_eq))
+                           for c, (y_ref, _) in zip(candidates, probe(candidates), strict=True)])
     solves = residuals <= ROOT_TOLERANCE
     distance = np.abs(np.vstack(candidates) - theta_last)
     distance[-1] = -1.0  # the affine root first, while it solves

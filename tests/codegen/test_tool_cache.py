@@ -61,3 +61,28 @@ def test_a_store_is_whole_or_absent(store, tmp_path):
     assert (tool_cache.entry("kind", "k1") / "a").read_text() == "one"
     assert [p.name for p in (store / "kind").iterdir()] == ["k1"]
     assert tool_cache.entry("kind", "k2") is None
+
+
+def test_a_derivation_is_kept_and_a_changed_byte_in_derive_derives_afresh(store, tmp_path,
+                                                                          monkeypatch):
+    import shutil
+
+    from codegen import programs
+
+    derivations = _calls(monkeypatch, programs, "sources")
+    first = programs.derived_sources()
+    second = programs.derived_sources()
+    assert len(derivations) == 1 and second == first
+    assert first == {p.name: p.read_text() for p in (REPO / "generated" / "program").iterdir()
+                     if p.suffix in programs.SUFFIXES}
+    copy = tmp_path / "tree"
+    shutil.copytree(REPO / "derive", copy / "derive", ignore=shutil.ignore_patterns("__pycache__"))
+    (copy / "codegen").mkdir()
+    shutil.copy(REPO / "codegen" / "programs.py", copy / "codegen")
+    assert programs.derivation_key(copy) == programs.derivation_key(REPO)
+    design = copy / "derive" / "design.py"
+    design.write_text(design.read_text() + "\n")
+    assert programs.derivation_key(copy) != programs.derivation_key(REPO)
+    before = programs.derivation_key(REPO)
+    monkeypatch.setenv("PYTHONHASHSEED", "12345")
+    assert programs.derivation_key(REPO) != before

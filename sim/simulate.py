@@ -29,7 +29,7 @@ from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
 from derive.params import Params
 from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
-from sim import hold
+from sim import hold as compiled_hold
 from sim.controllers import CController, python_controller
 from sim.hardware import Hardware, Lag, Servo, coulomb, direct, quantise
 from sim.mujoco_plant import FEET, MujocoPlant, advance
@@ -508,7 +508,7 @@ def hold_stepper(plant: Plant, hw: dict[str, np.ndarray], servo: Servo | None = 
     """step(z, commands, hold, push=0, disturbance=0): hold_step with the plant, the hardware
     and the servo bound, for the runs of `hw`: compiled (sim/hold.py) where a host C
     compiler is found, else (or with BALANCE_HOLD=numpy) hold_step itself."""
-    lib = hold.library()
+    lib = compiled_hold.library()
     if lib is None:
         lags = lags_of(hw)
 
@@ -519,7 +519,7 @@ def hold_stepper(plant: Plant, hw: dict[str, np.ndarray], servo: Servo | None = 
 
         return numpy_step
     n = len(next(iter(hw.values())))
-    return hold.CompiledHold(lib, plant.name, plant.robot, hw, servo, n, SUBSTEPS)
+    return compiled_hold.CompiledHold(lib, plant.name, plant.robot, hw, servo, n, SUBSTEPS)
 
 
 def _substeps(f, z: np.ndarray, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001

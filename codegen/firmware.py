@@ -239,20 +239,20 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
                                       " ".join([*t.cflags, *CFLAGS, *defines, *link]).encode(),
                                       tool_cache.version(tool("gcc")).encode(),
                                       Path(__file__).read_bytes()])
-    stored = tool_cache.entry("image", digest)
-    if stored is not None:  # these bytes were built before, by this compiler and these flags
-        for file_name, path in outputs.items():
-            shutil.copyfile(stored / file_name, path)
-    else:
-        for source in sources:
-            _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source), "-o",
-                  str(objects[source.name])])
-        _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T", str(linker_script(t, out)),
-              "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map", *map(str, objects.values()),
-              *link, "-o", str(outputs[f"{name}.elf"])])
-        _run([tool("objcopy"), "-O", "binary", str(outputs[f"{name}.elf"]), str(out / f"{name}.bin")])
-        _run([tool("objcopy"), "-O", "ihex", str(outputs[f"{name}.elf"]), str(out / f"{name}.hex")])
-        tool_cache.store("image", digest, outputs)
+    with tool_cache.claimed("image", digest) as stored:
+        if stored is not None:  # these bytes were built before, by this compiler and these flags
+            for file_name, path in outputs.items():
+                shutil.copyfile(stored / file_name, path)
+        else:
+            for source in sources:
+                _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source),
+                      "-o", str(objects[source.name])])
+            _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T",
+                  str(linker_script(t, out)), "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map",
+                  *map(str, objects.values()), *link, "-o", str(outputs[f"{name}.elf"])])
+            _run([tool("objcopy"), "-O", "binary", str(outputs[f"{name}.elf"]), str(out / f"{name}.bin")])
+            _run([tool("objcopy"), "-O", "ihex", str(outputs[f"{name}.elf"]), str(out / f"{name}.hex")])
+            tool_cache.store("image", digest, outputs)
     elf = outputs[f"{name}.elf"]
     text, data, bss = size(elf)
     return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, objects,

@@ -79,14 +79,14 @@ def check_files(files: list[Path], headers: list[Path]) -> Counter[str]:
                                       "\0".join(CANARY).encode(),
                                       *(f"{role} {path.name}".encode() + b"\0" + path.read_bytes()
                                         for role, path in named)])
-    stored = tool_cache.entry("misra", digest)
-    if stored is not None:
-        return Counter(json.loads((stored / "reports.json").read_text()))
-    found = _run_cppcheck(files, headers)
-    with tempfile.TemporaryDirectory(prefix="balance-misra-") as tmp:
-        reports = Path(tmp) / "reports.json"
-        reports.write_text(json.dumps(dict(found), sort_keys=True))
-        tool_cache.store("misra", digest, {"reports.json": reports})
+    with tool_cache.claimed("misra", digest) as stored:
+        if stored is not None:
+            return Counter(json.loads((stored / "reports.json").read_text()))
+        found = _run_cppcheck(files, headers)
+        with tempfile.TemporaryDirectory(prefix="balance-misra-") as tmp:
+            reports = Path(tmp) / "reports.json"
+            reports.write_text(json.dumps(dict(found), sort_keys=True))
+            tool_cache.store("misra", digest, {"reports.json": reports})
     return found
 
 

@@ -265,15 +265,15 @@ def derived_sources() -> dict[str, str]:
     from codegen import tool_cache
 
     digest = derivation_key(Path(__file__).resolve().parent.parent)
-    stored = tool_cache.entry("derivation", digest)
-    if stored is not None:
-        return {path.name: path.read_text() for path in sorted(stored.iterdir())}
-    fresh = sources()
-    with tempfile.TemporaryDirectory(prefix="balance-derivation-") as tmp:
-        files = {name: Path(tmp) / name for name in fresh}
-        for name, path in files.items():
-            path.write_text(fresh[name])
-        tool_cache.store("derivation", digest, files)
+    with tool_cache.claimed("derivation", digest) as stored:
+        if stored is not None:
+            return {path.name: path.read_text() for path in sorted(stored.iterdir())}
+        fresh = sources()
+        with tempfile.TemporaryDirectory(prefix="balance-derivation-") as tmp:
+            files = {name: Path(tmp) / name for name in fresh}
+            for name, path in files.items():
+                path.write_text(fresh[name])
+            tool_cache.store("derivation", digest, files)
     return fresh
 
 

@@ -11,12 +11,14 @@ turns it off.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
 
@@ -47,6 +49,22 @@ def entry(kind: str, digest: str) -> Path | None:
     """The stored folder for `digest`, or None."""
     path = CACHE_DIR / kind / digest
     return path if enabled() and path.is_dir() else None
+
+
+@contextmanager
+def claimed(kind: str, digest: str) -> Iterator[Path | None]:
+    """The stored folder for `digest`, or None with this process holding the key until the
+    block ends (it runs the tool and stores): a second process that asks for the same key
+    meanwhile waits for that entry instead of running the same tool on the same bytes beside
+    it (the tests and `balance report --check` run at once)."""
+    if not enabled():
+        yield None
+        return
+    root = CACHE_DIR / kind
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / f".{digest}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield entry(kind, digest)
 
 
 def store(kind: str, digest: str, files: dict[str, Path]) -> None:

@@ -86,3 +86,27 @@ def test_a_derivation_is_kept_and_a_changed_byte_in_derive_derives_afresh(store,
     before = programs.derivation_key(REPO)
     monkeypatch.setenv("PYTHONHASHSEED", "12345")
     assert programs.derivation_key(REPO) != before
+
+
+def test_a_second_claim_of_a_key_waits_for_the_first_and_takes_its_entry(store, tmp_path):
+    import threading
+    import time
+
+    seen = []
+
+    def first() -> None:
+        with tool_cache.claimed("k", "d") as stored:
+            seen.append(stored)
+            time.sleep(0.3)  # the tool running
+            made = tmp_path / "out"
+            made.write_text("made once")
+            tool_cache.store("k", "d", {"out": made})
+
+    worker = threading.Thread(target=first)
+    worker.start()
+    while not seen:
+        time.sleep(0.01)
+    with tool_cache.claimed("k", "d") as stored:
+        seen.append(stored)
+    worker.join()
+    assert seen[0] is None and (seen[1] / "out").read_text() == "made once"

@@ -128,8 +128,9 @@ def test_worker_processes_give_the_serial_runs():
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed")
+    # a free port for the dashboard: each test worker may start its own cluster
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as c:
+                                  dashboard_address=":0") as c:
         yield c
 
 

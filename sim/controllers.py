@@ -10,6 +10,7 @@ import hashlib
 import importlib.util
 import os
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
@@ -37,25 +38,37 @@ def python_controller(generated: Path, n: int | None = None):  # noqa: ANN201
     return load_python_module(generated).BalanceController(n)
 
 
-def build_shared(generated: Path, double: bool = False, out_dir: Path | None = None) -> Path:
-    """Compile the generated C for the host, strictly, into a shared library."""
-    c_dir = generated / "c"
-    source = (c_dir / "balance.c").read_bytes() + (c_dir / "balance.h").read_bytes()
-    tag = hashlib.sha256(source + bytes([double])).hexdigest()[:16]
-    out_dir = out_dir or HOST_BUILD_DIR
-    out_dir.mkdir(parents=True, exist_ok=True)
-    lib = out_dir / f"libbalance-{tag}{'-double' if double else ''}.so"
+def host_library(stem: str, c_files: list[Path], inputs: list[Path], flags: list[str],
+                 includes: list[Path], compiler: Callable[[], str], out_dir: Path = HOST_BUILD_DIR
+                 ) -> Path:
+    """c_files compiled for the host into out_dir/lib<stem>-<hash>.so, once per content: the
+    hash covers the flags and every input's name and bytes (not where the inputs lie), and
+    the library is written beside and renamed into place. `compiler` is asked for only
+    when there is something to build."""
+    digest = hashlib.sha256("\0".join(flags).encode())
+    for path in inputs:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    lib = out_dir / f"lib{stem}-{digest.hexdigest()[:16]}.so"
     if not lib.exists():
-        gcc = require_tool("gcc", "gcc", "the simulator compiles the generated C for the host")
-        flags = [*HOST_CFLAGS, *(["-DBALANCE_DOUBLE"] if double else [])]
+        gcc = compiler()
+        out_dir.mkdir(parents=True, exist_ok=True)
         tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        run = subprocess.run([gcc, *flags, "-I", str(c_dir), str(c_dir / "balance.c"), "-o",
+        run = subprocess.run([gcc, *flags, *(f"-I{d}" for d in includes), *map(str, c_files), "-o",
                               str(tmp), "-lm"], capture_output=True, text=True)
         if run.returncode != 0:
             first = (run.stderr.strip().splitlines() or ["no output"])[0]
-            raise ToolFailure(f"{c_dir / 'balance.c'}: the host build failed: {first}")
+            raise ToolFailure(f"{c_files[0]}: the host build failed: {first}")
         tmp.replace(lib)
     return lib
+
+
+def build_shared(generated: Path, double: bool = False, out_dir: Path | None = None) -> Path:
+    """Compile the generated C for the host, strictly, into a shared library."""
+    c_dir = generated / "c"
+    return host_library("balance", [c_dir / "balance.c"], [c_dir / "balance.c", c_dir / "balance.h"],
+                        [*HOST_CFLAGS, *(["-DBALANCE_DOUBLE"] if double else [])], [c_dir],
+                        lambda: require_tool("gcc", "gcc", "the simulator compiles the generated C "
+                                             "for the host"), out_dir or HOST_BUILD_DIR)
 
 
 def _state_struct(real: type, generated: Path) -> type:

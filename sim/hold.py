@@ -14,10 +14,8 @@ with BALANCE_HOLD=numpy.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import shutil
-import subprocess
 from collections.abc import Mapping
 from functools import cache
 from pathlib import Path
@@ -26,9 +24,8 @@ import numpy as np
 
 from codegen.paths import GENERATED_DIR
 from codegen.programs import plant_c_sources, plant_module
-from derive.errors import ToolFailure
 from derive.program import ROBOT_INPUTS
-from sim.controllers import HOST_BUILD_DIR, HOST_CFLAGS
+from sim.controllers import HOST_CFLAGS, host_library
 from sim.hardware import CART_STICTION_SPEED, Servo
 
 SOURCE = Path(__file__).parent / "csrc" / "hold.c"
@@ -58,22 +55,8 @@ def build() -> Path | None:
     if gcc is None:
         return None
     sources = _sources()
-    flags = [*HOST_CFLAGS, "-I", str(PROGRAM_DIR)]
-    digest = hashlib.sha256(" ".join(flags[:-1]).encode())
-    for path in sources:
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    lib = HOST_BUILD_DIR / f"libhold-{digest.hexdigest()[:16]}.so"
-    if not lib.exists():
-        HOST_BUILD_DIR.mkdir(parents=True, exist_ok=True)
-        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        c_files = [str(path) for path in sources if path.suffix == ".c"]
-        run = subprocess.run([gcc, *flags, *c_files, "-o", str(tmp), "-lm"],
-                             capture_output=True, text=True)
-        if run.returncode != 0:
-            first = (run.stderr.strip().splitlines() or ["no output"])[0]
-            raise ToolFailure(f"{SOURCE}: the host build failed: {first}")
-        tmp.replace(lib)
-    return lib
+    return host_library("hold", [path for path in sources if path.suffix == ".c"], sources,
+                        HOST_CFLAGS, [PROGRAM_DIR], lambda: gcc)
 
 
 @cache

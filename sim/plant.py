@@ -46,8 +46,9 @@ class Plant:
     def cascade(self, x: np.ndarray, u: np.ndarray, y_ref: np.ndarray,
                 tau: np.ndarray | float = 0.0) -> np.ndarray:
         """The paper's cascade: the pendulum sees the cart exactly at y_ref (held, so y_dd = 0
-        between samples; the jump at a sample is applied by `cascade_kick`); the real cart is
-        driven by u_c and feels the pendulum, but never acts back on it."""
+        between samples; at a sample the tilt takes Eq. 12's feed-through of the new y_ref,
+        sim/simulate.py _simultaneous_step); the real cart is driven by u_c and feels the
+        pendulum, but never acts back on it."""
         ideal = np.column_stack([x[:, 0], x[:, 1], y_ref, np.zeros_like(y_ref)])
         M11, M12, M21, M22, f1, f2 = self.terms(ideal, u, tau)
         theta_dd = f1 / M11

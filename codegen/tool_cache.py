@@ -1,12 +1,13 @@
 """A content-addressed store of what the external tools made (the cross compiler's images,
-cppcheck's MISRA reports), so that the tests and `balance report` do not build or analyse the
-same bytes twice.
+cppcheck's MISRA reports) and of the symbolic derivation's program files, so that the tests
+and `balance report` do not build, analyse or derive the same bytes twice.
 
 A key is the sha256 of everything the tool's output depends on: the input files' names and
 bytes, the tool's version line, its flags and the code that drives it. Only a run that
 succeeded is stored, and an entry appears whole or not at all (written beside, then renamed
-into place). The store lives in build/cache/ (`make clean` empties it); BALANCE_TOOL_CACHE=off
-turns it off.
+into place); a process making an entry holds its key (`claimed`), so that another asking for
+it meanwhile waits for it rather than making it too. The store lives in build/cache/ (`make
+clean` empties it); BALANCE_TOOL_CACHE=off turns it off.
 """
 
 from __future__ import annotations

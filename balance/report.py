@@ -235,8 +235,7 @@ def hil_table(progress: Callable[[str], None]) -> str:
             rows.append([path.stem, design, "falls" if r["fell"] else "stands", r["t_fall"],
                          r["sim_t_fall"], r["theta_final"], r["settling_time"], r["steps"],
                          r["max_abs_diff_vs_sim"], r["instructions_per_step"], same,
-                         u["max_abs_diff_vs_sim"], sum(v for k, v in u["link_counters"].items()
-                                                       if k != "overruns")])
+                         u["max_abs_diff_vs_sim"], sum(u["link_counters"].values())])
     return _table(["scenario", "design", "10 s from 2 degrees", "t_fall (s)",
                    "t_fall in balance simulate (s)", "theta at the end (rad)", "settling (s)",
                    "steps", "max abs theta diff vs simulate (rad)", "M4F instructions/step",
@@ -277,18 +276,19 @@ def uart_table(progress: Callable[[str], None]) -> str:
         progress(f"report: HIL over the UART, {label}")
         with tempfile.TemporaryDirectory(prefix="balance-report-uart-") as tmp:
             r = hil(setup, Path(tmp), io="uart", **extra)
-        # overruns depend on how fast the host answers, not on the fault: left out
         counted = ", ".join(f"{k} {v}" for k, v in r["link_counters"].items()
                             if v and k != "overruns") or "-"
-        bits = [b for b in r["faults"][0]["status_bits"] if b != "OVERRUN"] if r["faults"] else []
-        what = ", ".join(bits) or "-"
+        what = ", ".join(r["faults"][0]["status_bits"]) if r["faults"] else "-"
+        what = what or "-"
         write = r["param_writes"][0] if r["param_writes"] else None
         board = (f"{write['result']}" + (f", swapped in at sample {write['swap_sample']}"
                                          if write["swap_sample"] is not None else "")) if write else what
-        rows.append([label, counted, board, "falls" if r["fell"] else "stands",
-                     r["compared_samples"], r["max_abs_diff_vs_sim"]])
-    return _table(["at 1 s", "the board counted", "status bits from then on, or the write's fate",
-                   "3 s run", "samples compared with the host C", "max abs theta diff (rad)"], rows)
+        rows.append([label, counted, r["link_counters"]["overruns"], board,
+                     "falls" if r["fell"] else "stands", r["compared_samples"],
+                     r["max_abs_diff_vs_sim"]])
+    return _table(["at 1 s", "the board counted", "overruns", "status bits from then on, or the "
+                   "write's fate", "3 s run", "samples compared with the host C",
+                   "max abs theta diff (rad)"], rows)
 
 
 def board_table(progress: Callable[[str], None]) -> str:
@@ -902,7 +902,7 @@ TITLES = {
            "(`balance hil`: the HIL image with hal_sim.c over semihosting; and `--io uart`: the "
            "flight image itself, the STM32F405 board file on USART1 and USART2)",
     "uart": "HIL over the emulated UART (`balance hil --io uart`): wire faults and live parameter "
-            "writes, ankle-assist, scenario 1 (overruns left out: they depend on the host's speed)",
+            "writes, ankle-assist, scenario 1, in lockstep (the overruns are the board's own)",
     "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
     "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/link.py)",
     "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "

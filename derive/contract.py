@@ -131,7 +131,11 @@ LINK_FRAMES = (
 )
 # The experiment's maximal-length shift registers: bits -> the tap of x^bits + x^tap + 1
 PRBS_TAPS = {9: 5, 10: 7, 11: 9}
-LINK_REQUEST = {"hello": 1, "hil": 2}
+# hil: the sensors from the link, the board waiting LINK_WAIT_TICKS for each frame (a real
+# board on the bench); hil_lockstep: the board resets into a HIL whose clock stops while it
+# waits for the host's turn, which the host ends with sync (the emulated board: whatever the
+# host's speed, the board sees what it would on the robot)
+LINK_REQUEST = {"hello": 1, "hil": 2, "hil_lockstep": 3, "sync": 4}
 # param_value's result: what the board did with a param_get or param_set
 PARAM_RESULT = {"read": 0, "staged": 1, "out_of_bounds": 2, "bad_crc": 3, "unknown": 4}
 # board_status bits (hello and telemetry): what the board file found about itself
@@ -143,7 +147,9 @@ BOARD_STATUS = (("HSE_FAILED", 0x1, "the crystal did not start: the PLL runs fro
                 ("EXPERIMENT_STOPPED", 0x20, "the last experiment left its bounds or the board "
                  "disarmed, and was stopped before its end"),
                 ("EXPERIMENT_REFUSED", 0x40, "the last experiment plan sent is one the board "
-                 "cannot run (nothing was staged)"))
+                 "cannot run (nothing was staged)"),
+                ("LOCKSTEP", 0x80, "HIL in lockstep: the board booted into it, and its tick "
+                 "clock stops while it waits for the host's sync"))
 LINK_FRAME_OVERHEAD = 5    # kind, seq, crc
 
 
@@ -154,12 +160,13 @@ def link_type_size(kind: str) -> int:
 
 
 def link_schema() -> int:
-    """A 32-bit hash of the frame table, the board status bits and the experiment's shift
-    registers: both ends compare it in the handshake."""
+    """A 32-bit hash of the frame table, the board status bits, the requests and the
+    experiment's shift registers: both ends compare it in the handshake."""
     import hashlib
 
     text = ";".join(f"{name}:{code}:" + ",".join(f"{f}/{t}" for f, t in fields)
                     for name, code, _, _, fields in LINK_FRAMES)
     text += ";" + ",".join(f"{name}={value}" for name, value, _ in BOARD_STATUS)
+    text += ";" + ",".join(f"{name}={value}" for name, value in LINK_REQUEST.items())
     text += ";" + ",".join(f"{bits}:{tap}" for bits, tap in sorted(PRBS_TAPS.items()))
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")

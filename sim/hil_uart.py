@@ -2,18 +2,26 @@
 under QEMU's netduinoplus2, and the host on its USART1 (the link) and USART2 (the wCK servo
 bus), each a QEMU pipe chardev.
 
-The host asks the board to take its sensors from the link (the HIL request, which the board
-takes only while disarmed), checks the hello's schema and build ID, then, every sample, sends
-one sensor frame and reads the tick's telemetry frame: the commands the robot gets. It answers
-the board's wCK position command as the ankle servo does. Frame faults are real bytes on the
-wire: a flipped byte, a frame not sent, a frame sent twice."""
+The run is in lockstep, so that its bytes are the same whatever the host's load: after the
+board's boot hello the host sends the lockstep request (taken only while disarmed), the board
+resets into lockstep and says so in its next boot hello, and the host checks that hello's
+schema and build ID. Then every sample is one turn: the servo's answer to the board's last
+wCK command, drained from its pipe before anything is sent on the link; any live parameter
+write; the sensor frame; the sync that ends the turn. The board's tick clock stops from the
+start of its sensor wait until the sync, so the host's time never reaches the board: it sees
+what it would on the robot, whose sensors answer within the tick. Its telemetry frame for the
+tick carries the commands the robot gets. Frame faults are real bytes on the wire: a flipped
+byte, a frame not sent, a frame sent twice; the sync still ends the turn, as a real board's
+bounded wait would end it."""
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import select
 import subprocess
+import termios
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +34,7 @@ from derive.errors import ToolFailure, UsageError
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.hardware import Servo
 from sim.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
-from sim.link import REQUEST_REPEAT_S, SCHEMA, Frame, Receiver, encode
+from sim.link import SCHEMA, Frame, Receiver, encode
 from sim.live_params import RESULT_NAME, f32, table_crc
 from sim.pil import qemu
 
@@ -141,9 +149,32 @@ class _Pipe:
             ready, _, _ = select.select([self.rx], [], [], 0)
         return data
 
+    def drain(self, deadline: float) -> None:
+        """Wait until QEMU has taken every byte written (it takes one at a time, as the
+        guest's USART reads them): what the board has by then comes before what follows."""
+        while _unread(self.tx):
+            if time.monotonic() > deadline:
+                raise UartFailure("the board did not read the servo's reply")
+            select.select([], [], [], 0.0002)
+
     def close(self) -> None:
         os.close(self.tx)
         os.close(self.rx)
+
+
+def _unread(fd: int) -> int:
+    return int.from_bytes(fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"), "little")
+
+
+def start_board(image: Image, workdir: Path) -> tuple[subprocess.Popen, _Pipe, _Pipe]:
+    """The image under QEMU, its USART1 (the link) and USART2 (the servo bus) on pipes in
+    `workdir`, opened before QEMU starts so that no byte the board sends is missed."""
+    link, servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
+    proc = subprocess.Popen(
+        [qemu(), "-M", target(image.target).machine, "-nographic", "-monitor", "none",
+         "-kernel", str(image.elf), *ICOUNT, "-serial", "pipe:link", "-serial", "pipe:servo"],
+        cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return proc, link, servo
 
 
 class UartLink:
@@ -158,11 +189,7 @@ class UartLink:
         self.arming_limit = ARMING_LIMIT
         self.ankle_servo = servo  # a position design's servo; None: the board file's stand-in
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
-        self.link, self.servo = _Pipe(workdir, "link"), _Pipe(workdir, "servo")
-        self.proc = subprocess.Popen(
-            [qemu(), "-M", target(image.target).machine, "-nographic", "-monitor", "none",
-             "-kernel", str(image.elf), *ICOUNT, "-serial", "pipe:link", "-serial", "pipe:servo"],
-            cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.proc, self.link, self.servo = start_board(image, workdir)
         self.receiver = Receiver()
         self.pending: list[Frame] = []
         self.seq = 0
@@ -185,7 +212,6 @@ class UartLink:
         self.param_sent: list[dict[str, object]] = []
         self.param_seq = 0
         self.hello = self._handshake()
-        self.baseline: dict[str, int] = {}
         if experiment is not None:  # staged now; the board starts it at its first armed tick
             self.param_seq += 1
             os.write(self.link.tx, encode("experiment", self.param_seq, **experiment))
@@ -212,24 +238,16 @@ class UartLink:
             self._frames(0.2)
 
     def _handshake(self) -> dict[str, object]:
-        """The HIL request, repeated until the hello says the board took it: bytes that
-        arrive before the board has enabled its USART are lost, as on a real board."""
-        deadline = time.monotonic() + REPLY_TIMEOUT_S
-        hello, resend = None, 0.0
-        while hello is None:
-            now = time.monotonic()
-            if now > deadline:
-                raise UartFailure(f"no hello from the board within {REPLY_TIMEOUT_S:.0f} s of "
-                                  "the HIL request")
-            if now >= resend:  # at most every REQUEST_REPEAT_S: the board reads them one by one
-                os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil"]))
-                resend = now + REQUEST_REPEAT_S
-            self._frames(0.05)
-            taken = [f for f in self.pending if f.kind == "hello"
-                     and f.values["board_status"] & BOARD_BIT["SENSORS_FROM_LINK"]]
-            if taken:
-                hello = taken[0]
-                self.pending = self.pending[self.pending.index(hello) + 1:]
+        """The lockstep request, sent once the boot hello shows the board's USART is on (so
+        no byte of it is lost), and the hello of the boot into lockstep it answers with."""
+        self._next("hello")
+        os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil_lockstep"]))
+        hello = self._next("hello")
+        wanted = BOARD_BIT["SENSORS_FROM_LINK"] | BOARD_BIT["LOCKSTEP"]
+        bits = int(hello.values["board_status"])
+        if bits & wanted != wanted:
+            said = ", ".join(n for n, b in BOARD_BIT.items() if bits & b) or "no status bit"
+            raise UartFailure(f"the board did not take the lockstep request (its hello: {said})")
         v = hello.values
         if v["schema"] != SCHEMA:
             raise UartFailure(f"the board's link schema 0x{v['schema']:08x} is not the host's "
@@ -243,13 +261,20 @@ class UartLink:
     def _fault_at(self, kind: str, k: int) -> bool:
         return any(f.kind == kind and k == int(round(f.t / self.Ts)) for f in self.faults)
 
-    def _send_sensors(self, k: int, values: tuple[float, float, float]) -> bool:
-        """The sample's sensor frame as the fault plan has it; True when the board should
-        find a fresh frame."""
+    def _send_turn(self, k: int, values: tuple[float, float, float]) -> bool:
+        """The sample's turn, ended by the sync; True when the board should find a fresh
+        sensor frame in it."""
         self._answer_servo()
         for write in self.param_writes:
             if k == int(round(write.t / self.Ts)) and self.telemetry:
                 self._send_param(k, write)
+        fresh = self._send_sensors(k, values)
+        os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["sync"]))
+        return fresh
+
+    def _send_sensors(self, k: int, values: tuple[float, float, float]) -> bool:
+        """The sample's sensor frame as the fault plan has it; True when the board should
+        find a fresh frame."""
         self.seq = (self.seq + 1) & 0xFFFF
         frame = encode("sensors", self.seq, **dict(zip(("theta", "y", "y_dot"), values, strict=True)))
         lost = any(f.kind == "lost" and 0 <= k - int(round(f.t / self.Ts)) < LOST_FRAMES
@@ -337,6 +362,7 @@ class UartLink:
         position = 0xFF if bad else wck_count(angle, resolution)
         self.servo_replies.append(None if bad else position)
         os.write(self.servo.tx, bytes([0, position]))
+        self.servo.drain(time.monotonic() + REPLY_TIMEOUT_S)
 
     # --- a position servo driven over the bus (sim/simulate.py _ankle_command) ---
     def servo_reading(self, theta: np.ndarray) -> None:
@@ -352,15 +378,12 @@ class UartLink:
         return (self.servo_commands[-1][2] - BOARD_SERVO["SERVO_CENTRE_COUNT"]) * servo.resolution
 
     def _exchange(self, k: int, values: tuple[float, float, float]) -> dict[str, object]:
-        fresh = self._send_sensors(k, values)
+        fresh = self._send_turn(k, values)
         seq = self.seq
-        tele = self._next("telemetry", lambda f: (not self.telemetry and f.values["sensor_seq"] == seq)
-                          or bool(self.telemetry))
-        if fresh and tele.values["sensor_seq"] != seq:
+        tele = self._next("telemetry")
+        if fresh and tele.values["sensor_seq"] != seq:  # lockstep makes this a board fault
             raise UartFailure(f"board and host out of step at step {self.steps}: telemetry for "
                               f"sensor frame {tele.values['sensor_seq']}, sent {seq}")
-        if not self.baseline:
-            self.baseline = {n: int(tele.values[n]) for n in COUNTERS}
         self.telemetry.append(tele.values)
         self._settle_params()
         self._servo(k, values[0])
@@ -395,9 +418,9 @@ class UartLink:
         return self.last_gains
 
     def counters(self) -> dict[str, int]:
-        """The board's link and servo counters since the first sensor frame."""
+        """The board's link and servo counters: since its boot into lockstep, the run's."""
         last = self.telemetry[-1] if self.telemetry else {}
-        out = {n: int(last.get(n, 0)) - self.baseline.get(n, 0) for n in COUNTERS}
+        out = {n: int(last.get(n, 0)) for n in COUNTERS}
         return out | {"host_frames_bad": self.receiver.bad,
                       "servo_checksum_errors": self.servo_checksum_errors}
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from derive.contract import LINK_FRAMES, link_schema, link_type_size
 
 SCHEMA = link_schema()
-REQUEST_REPEAT_S = 0.25  # s between repeats of an unanswered request (the HIL request, the hello)
+REQUEST_REPEAT_S = 0.25  # s between repeats of an unanswered request (balance telemetry's hello)
 _CODES = {"f32": "f", "u32": "I", "u16": "H", "u8": "B"}
 
 

@@ -2,6 +2,8 @@
 on its USART1 (link frames) and USART2 (the wCK ankle servo), in lockstep."""
 
 import re
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -44,9 +46,9 @@ def test_the_handshake_names_the_image_and_the_emulated_clock(run):
     """QEMU leaves RCC unimplemented: HSERDY and PLLRDY never rise, and the board says so."""
     hello = run["hello"]
     assert hello["build_id"] == run["build_id"]
-    assert set(hello["board_status"]) - {"SERVO_SILENT"} == {"HSE_FAILED", "PLL_FAILED",
-                                                             "SENSORS_FROM_LINK"}
-    # SERVO_SILENT: before the HIL request, nobody answers the servo commands
+    # the hello of the boot into lockstep: before any servo command, so no SERVO_SILENT
+    assert set(hello["board_status"]) == {"HSE_FAILED", "PLL_FAILED", "SENSORS_FROM_LINK",
+                                          "LOCKSTEP"}
     assert hello["core_clock_hz"] == 16_000_000
 
 
@@ -54,7 +56,8 @@ def test_a_clean_run_has_no_link_or_servo_fault(run):
     counters = run["link_counters"]
     assert all(counters[k] == 0 for k in ("frames_bad", "frames_duplicate", "frames_lost",
                                           "servo_missing", "servo_bad", "host_frames_bad",
-                                          "servo_checksum_errors"))
+                                          "servo_checksum_errors", "overruns"))
+    assert run["overruns"] == 0
 
 
 def test_the_servo_bus_carries_the_commanded_torque(run):
@@ -98,6 +101,7 @@ def test_a_frame_fault_is_counted_and_the_supervisor_takes_over(faulted, kind, c
     assert counters["frames_lost"] == 1  # the tick's own frame never arrived whole
     outcome = run["faults"][0]
     assert "FRAME_LOST" in outcome["status_bits"] and outcome["samples_to_safe"] == 0
+    assert "OVERRUN" not in outcome["status_bits"] and counters["overruns"] == 0
     assert outcome["recovered"] and not run["fell"]
     assert run["max_abs_diff_vs_sim"] == 0.0  # compared up to the fault
 
@@ -107,8 +111,78 @@ def test_a_frame_fault_is_counted_and_the_supervisor_takes_over(faulted, kind, c
 def test_a_servo_fault_is_counted(faulted, kind, counter):
     run = faulted[kind]
     assert run["link_counters"][counter] == 1 and not run["fell"]
+    assert run["link_counters"]["overruns"] == 0  # the board does not wait for a reply that is not coming
     other = {"servo_missing", "servo_bad"} - {counter}
     assert run["link_counters"][other.pop()] == 0
+
+
+def test_a_run_beside_two_busy_processes_is_the_run_alone_byte_for_byte(tmp_path):
+    """Lockstep keeps the host's speed from the board: a run with a lost frame and a silent
+    servo, once alone and once beside two processes that keep both cores busy, gives the same
+    telemetry log and the same outcomes, the board's ticks and overruns included."""
+    setup = _setup("ankle-assist", duration=1.5)
+    faults = (Fault.parse("drop@0.5"), Fault.parse("servo-silent@0.7"))
+
+    def run(name: str) -> dict:
+        return hil(setup, tmp_path / name, io="uart", faults=faults, log=tmp_path / f"{name}.csv")
+
+    alone = run("alone")
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        loaded = run("loaded")
+    finally:
+        for proc in busy:
+            proc.kill()
+            proc.wait()
+    assert (tmp_path / "alone.csv").read_bytes() == (tmp_path / "loaded.csv").read_bytes()
+    where = {"wall_s", "log", "elf", "flight_elf"}  # the run's time and its paths
+    assert {k: v for k, v in alone.items() if k not in where} == \
+        {k: v for k, v in loaded.items() if k not in where}
+    assert alone["link_counters"]["frames_lost"] == 1 and alone["link_counters"]["servo_missing"] == 1
+
+
+def test_the_bounded_hil_request_costs_a_silent_host_link_wait_ticks_a_frame(tmp_path):
+    """The plain HIL request, a real board's on the bench: the board waits for each sensor
+    frame up to BALANCE_LINK_WAIT_TICKS ticks, then for the servo's reply up to one more, and
+    goes on without them. A host that sends nothing after the request is one whose timing
+    cannot matter: every tick of the board's is then its own."""
+    import os
+    import time
+
+    from derive.contract import LINK_REQUEST, LINK_WAIT_TICKS
+    from derive.safety import SUPERVISOR_BIT
+    from sim.hil_uart import BOARD_BIT, start_board
+    from sim.link import Receiver, encode
+
+    def taken(f) -> bool:  # noqa: ANN001
+        return f.kind == "hello" and bool(f.values["board_status"] & BOARD_BIT["SENSORS_FROM_LINK"])
+
+    image = build(_folder_of("ankle-assist"), tmp_path / "fw")
+    proc, link, servo = start_board(image, tmp_path)
+    receiver, frames = Receiver(), []
+    try:
+        deadline = time.monotonic() + 60
+        while not any(f.kind == "hello" for f in frames) and time.monotonic() < deadline:
+            frames += receiver.feed(link.read_available(0.1))
+        os.write(link.tx, encode("request", 0, what=LINK_REQUEST["hil"]))
+        while time.monotonic() < deadline:
+            hello = next((i for i, f in enumerate(frames) if taken(f)), None)
+            if hello is not None and sum(f.kind == "telemetry" for f in frames[hello:]) >= 7:
+                break
+            frames += receiver.feed(link.read_available(0.1))
+    finally:
+        proc.kill()
+        proc.wait()
+        link.close()
+        servo.close()
+    assert hello is not None and not frames[hello].values["board_status"] & BOARD_BIT["LOCKSTEP"]
+    waited = [f.values for f in frames[hello:] if f.kind == "telemetry"][2:]
+    assert len(waited) >= 5
+    for before, after in zip(waited, waited[1:], strict=False):
+        assert after["tick"] - before["tick"] == LINK_WAIT_TICKS + 1
+        assert after["overruns"] == before["overruns"] + 1
+        assert after["servo_missing"] == before["servo_missing"] + 1
+        assert after["status"] & SUPERVISOR_BIT["DISARMED"]
 
 
 def test_the_semihosting_only_fault_is_refused_over_the_uart(tmp_path):

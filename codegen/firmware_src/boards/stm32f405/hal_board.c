@@ -10,8 +10,13 @@
  *   board status (hello and telemetry frames), and the tick and baud rates follow the
  *   clock the part really has.
  * - Link, USART1 (PA9 TX, PA10 RX) at BALANCE_LINK_BAUD: every tick a telemetry frame; a
- *   hello at start-up and on request; with the HIL request, taken only while disarmed,
- *   the sensors come from the host's sensor frames instead of the IMU and encoder.
+ *   hello at start-up and on request; with a HIL request, taken only while disarmed,
+ *   the sensors come from the host's sensor frames instead of the IMU and encoder. With
+ *   the HIL request the board waits up to BALANCE_LINK_WAIT_TICKS for each frame (a real
+ *   board on the bench); the lockstep request resets the part into a HIL whose tick clock
+ *   stops while it waits for the host's sync (the emulated board: the same run whatever
+ *   the host's speed). The IWDG does not stop: on a real part a host slower than
+ *   BALANCE_WATCHDOG_MS resets the board out of lockstep, with both outputs off.
  * - Ankle servo, USART2 (PA2 TX, PA3 RX) at 115,200 bps: one wCK position command a tick
  *   (wck.h); its 2-byte reply is read the next tick, and missing or bad replies are counted.
  * - IMU: an MPU-6000 on SPI1 (PA5-PA7, CS PA4); tilt from a complementary filter.
@@ -380,6 +385,34 @@ static uint16_t sensor_seq;
 static uint16_t frames_duplicate;
 static uint16_t frames_lost;
 static balance_link_sensors_t link_sensors;
+static bool lockstep;
+static bool host_turn_over;     /* lockstep: the host's sync arrived */
+
+/* The linker's last 8 bytes of RAM, which a system reset leaves as they were: the lockstep
+ * request, across the reset it asks for. A word and its complement, so that power-up
+ * contents do not pass for it. */
+extern uint32_t _reset_words[2];
+#define LOCKSTEP_WORD 0x4C4F434Bu
+
+static void reset_into_lockstep(void)
+{
+    _reset_words[0] = LOCKSTEP_WORD;
+    _reset_words[1] = ~LOCKSTEP_WORD;
+    __asm volatile("dsb" ::: "memory");
+    SCB_AIRCR = SCB_AIRCR_SYSRESETREQ;
+    __asm volatile("dsb" ::: "memory");
+    for (;;) {
+    }
+}
+
+/* True once after a reset into lockstep: the words are cleared as they are read. */
+static bool lockstep_requested(void)
+{
+    bool requested = (_reset_words[0] == LOCKSTEP_WORD) && (_reset_words[1] == ~LOCKSTEP_WORD);
+    _reset_words[0] = 0u;
+    _reset_words[1] = 0u;
+    return requested;
+}
 
 static void link_send(uint8_t kind, const uint8_t *payload, uint32_t n)
 {
@@ -430,10 +463,14 @@ static void handle_request(const link_frame_t *frame)
     balance_link_unpack_request(frame->payload, &request);
     if (request.what == BALANCE_LINK_REQUEST_HELLO) {
         send_hello();
-    } else if ((request.what == BALANCE_LINK_REQUEST_HIL) && !armed_once) {
+    } else if (request.what == BALANCE_LINK_REQUEST_SYNC) {
+        host_turn_over = true;
+    } else if ((request.what == BALANCE_LINK_REQUEST_HIL) && !armed_once && !lockstep) {
         sensors_from_link = true;
         board_status |= BALANCE_BOARD_SENSORS_FROM_LINK;
         send_hello();
+    } else if ((request.what == BALANCE_LINK_REQUEST_HIL_LOCKSTEP) && !armed_once && !lockstep) {
+        reset_into_lockstep(); /* the boot hello answers it */
     } else {
         /* a request the board does not take (HIL once armed): the hello says so */
         send_hello();
@@ -504,6 +541,28 @@ static bool link_sensors_wait(void)
     return got;
 }
 
+/* HIL lockstep: this tick's clock stops until the host ends its turn with the sync, after
+ * the tick's sensor frame or in its place (a frame lost on the wire). The host has sent the
+ * servo's reply before its turn on the link, so the reply is in by then too. */
+static bool link_lockstep_wait(void)
+{
+    SYST_CSR &= ~SYST_CSR_ENABLE;
+    host_turn_over = false;
+    bool got = link_poll();
+    while (!host_turn_over) {
+        /* Sleep until a byte comes: with interrupts masked, a byte that lands between the
+         * check and the WFI still wakes it (the interrupt is pending), and is taken at cpsie. */
+        __asm volatile("cpsid i" ::: "memory");
+        if (link_port.rx.head == link_port.rx.tail) {
+            __asm volatile("wfi");
+        }
+        __asm volatile("cpsie i" ::: "memory");
+        got = link_poll() || got;
+    }
+    SYST_CSR |= SYST_CSR_ENABLE;
+    return got;
+}
+
 /* --- the ankle servo (USART2, wCK) --- */
 static bool servo_commanded;
 static uint16_t servo_missing;
@@ -566,6 +625,9 @@ static void servo_reply_wait(void)
 /* --- the HAL --- */
 void hal_init(uint32_t control_hz)
 {
+    lockstep = lockstep_requested();
+    sensors_from_link = lockstep;
+    board_status = lockstep ? (BALANCE_BOARD_SENSORS_FROM_LINK | BALANCE_BOARD_LOCKSTEP) : 0u;
     clock_init();
     pins_init();
     RCC_APB2ENR |= RCC_APB2ENR_USART1EN;
@@ -592,8 +654,12 @@ bool hal_read_sensors(balance_input_t *in)
 {
     bool fresh;
     if (sensors_from_link) {
-        fresh = link_sensors_wait();
-        servo_reply_wait();
+        if (lockstep) {
+            fresh = link_lockstep_wait();
+        } else {
+            fresh = link_sensors_wait();
+            servo_reply_wait();
+        }
         if (fresh) {
             in->theta = link_sensors.theta;
             in->y = link_sensors.y;

@@ -125,10 +125,13 @@
 #define SYST_RVR REG32(0xE000E014u)
 #define SYST_CVR REG32(0xE000E018u)
 #define SYST_CSR_ENABLE_TICKINT_CORE 0x7u
+#define SYST_CSR_ENABLE 0x1u
 #define SYST_CSR_COUNTFLAG 0x00010000u
 #define NVIC_ISER(n) REG32(0xE000E100u + (4u * (n)))
 #define NVIC_ISPR(n) REG32(0xE000E200u + (4u * (n)))
 #define NVIC_IPR_BYTE(irq) (*(volatile uint8_t *)(0xE000E400u + (irq)))
+#define SCB_AIRCR REG32(0xE000ED0Cu)
+#define SCB_AIRCR_SYSRESETREQ 0x05FA0004u          /* VECTKEY and SYSRESETREQ */
 
 /* Device interrupt numbers (RM0090 table 61) */
 #define USART1_IRQN 37u

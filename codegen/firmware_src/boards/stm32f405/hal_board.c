@@ -627,7 +627,10 @@ void hal_init(uint32_t control_hz)
 {
     lockstep = lockstep_requested();
     sensors_from_link = lockstep;
-    board_status = lockstep ? (BALANCE_BOARD_SENSORS_FROM_LINK | BALANCE_BOARD_LOCKSTEP) : 0u;
+    if (lockstep) {
+        board_status |= BALANCE_BOARD_SENSORS_FROM_LINK;
+        board_status |= BALANCE_BOARD_LOCKSTEP;
+    }
     clock_init();
     pins_init();
     RCC_APB2ENR |= RCC_APB2ENR_USART1EN;

@@ -83,8 +83,8 @@ flash: setup
 CACHED_BYTECODE := env -u PYTHONDONTWRITEBYTECODE
 # The report check runs beside the tests, at the lowest priority, and its log is printed after
 # them: it takes the cores the tests leave idle (their start, their end, a test waiting on
-# QEMU), and the tests run as they would alone (the HIL's board waits a bounded time for the
-# host's sensor frame, so a test's host must not be starved).
+# QEMU). Being starved makes it slower, never different: no check depends on the host's speed
+# (the HIL over the UART runs in lockstep, the semihosting HIL stops the guest for each call).
 test: setup
 	$(VENV)/bin/ruff check balance derive codegen sim tests bench examples
 	@mkdir -p build; \

@@ -13,6 +13,7 @@ and `--long` refreshes it.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import json
 import re
 import tempfile
@@ -334,11 +335,13 @@ def params_table() -> str:
 
 def misra_table(progress: Callable[[str], None]) -> str:
     """The deviation record: each rule cppcheck's misra addon still reports, summed over the
-    twelve generated C folders (tests/codegen/test_misra.py checks every one)."""
+    shipped parameter files' generated C folders (tests/codegen/test_misra.py checks every one;
+    a user's own generated/<design>/<robot>/ is not the report's)."""
     from codegen import misra
+    from codegen.paths import shipped_folders
 
     found: dict[str, int] = {}
-    folders = sorted(GENERATED_DIR.glob("*/*/c"))
+    folders = [folder / "c" for folder in shipped_folders()]
     for c_dir in folders:
         progress(f"report: MISRA, {c_dir.parent.parent.name}/{c_dir.parent.name}")
         for rule, n in misra.violations(c_dir).items():
@@ -719,30 +722,36 @@ def robustness_table(progress: Callable[[str], None]) -> str:
 # it generates (the committed program, the code generator, the templates), the plant and the
 # simulator modules it calls. Its parameter file and the [hardware] defaults are hashed as
 # values.
-NOISE_INPUT_FILES = (
-    "generated/program/design_ankle_assist.py", "generated/program/plant_derived.py",
-    "generated/program/plant_derived.c", "generated/program/plant_derived.h",
-    "codegen/generate.py", "codegen/kernels.py", "codegen/printers.py", "codegen/programs.py",
-    "codegen/provenance.py", "derive/contract.py", "derive/controller.py", "derive/design.py",
-    "derive/designs/ankle_assist.py", "derive/designs/spec.py", "derive/groups.py",
-    "derive/program.py", "derive/safety.py",
-    "sim/simulate.py", "sim/plant.py", "sim/hardware.py", "sim/controllers.py", "sim/hold.py",
-    "sim/csrc/hold.c", "sim/noise_study.py")
+NOISE_PROBE_S = 5.0  # s: the short run of the noise study whose numbers key its record
 
 
-def _noise_inputs_hash(repo: Path = REPO) -> str:
-    """sha256 over exactly what the noise study's numbers depend on (NOISE_INPUT_FILES, the
-    templates, params/scenario1.toml and the parameter schema's defaults)."""
-    templates = sorted(str(p.relative_to(repo)) for p in (repo / "codegen" / "templates").glob("*.jinja"))
-    digest = report_identify.files_digest((*NOISE_INPUT_FILES, *templates), repo)
-    digest.update((repo / "params" / "scenario1.toml").read_bytes())
-    digest.update(report_identify.schema_bytes())
-    return digest.hexdigest()
+def _noise_probe() -> str:
+    """sha256 of what a short noise study (NOISE_PROBE_S, both laws, the record's settings)
+    prints, floats to 10 significant digits: the record is stale when the code it runs would
+    give other numbers, not when a file it reads was edited."""
+    from derive.params import load
+    from sim.noise_study import Study, noise_study
+
+    study = noise_study(Study(params=load(shipped_params()[0]), duration=NOISE_PROBE_S),
+                        parallel=False)
+    study.pop("params")  # the checkout's path
+    text = json.dumps({"durations": NOISE_DURATIONS_S, "study": _rounded(study)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _rounded(value: object) -> object:
+    if isinstance(value, float):
+        return float(f"{value:.10g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v) for v in value]
+    return value
 
 
 def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, object]:
-    """The noise studies (600 s and 3600 s, too long for CI), stored with the hash of what
-    they depend on; `refresh` reruns them."""
+    """The noise studies (600 s and 3600 s, too long for CI), stored with the hash of a short
+    run's numbers (_noise_probe); `refresh` reruns them."""
     from derive.params import load
     from sim.noise_study import Study, noise_study
 
@@ -753,7 +762,7 @@ def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, ob
             progress(f"report: the {duration:.0f} s noise study (long)")
             runs[f"{duration:.0f}"] = noise_study(Study(params=load(shipped_params()[0]),
                                                         duration=duration))
-        record = {"inputs_sha256": _noise_inputs_hash(), "command": "balance report --long",
+        record = {"probe_sha256": _noise_probe(), "command": "balance report --long",
                   "runs": runs}
         write({NOISE_RECORD: json.dumps(record, indent=2) + "\n"}, REPO)
     if not path.exists():
@@ -770,7 +779,7 @@ def noise_table(record: dict[str, object]) -> str:
             rows.append([f"{duration} s", r["adaptation"], r["max_gain_offset"]["k_x2"],
                          r["drift_per_hour_at_end"]["k_x2"], r["fell"], r["theta_rms_about_steady"],
                          f"{r['steady_window_s'][0]:.0f}-{r['steady_window_s'][1]:.0f} s"])
-    stale = record["inputs_sha256"] != _noise_inputs_hash()
+    stale = record.get("probe_sha256") != _noise_probe()
     note = ("\n**The record is stale**: the code it was produced with has changed since; "
             "run `balance report --long`.\n" if stale else "")
     return _table(["run", "law", "max abs(k_x2 - k_x2*)", "k_x2 drift at the end (per hour)",

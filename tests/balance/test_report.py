@@ -41,26 +41,15 @@ def test_a_linked_figure_that_is_missing_or_redrawn_differently_fails_the_check(
                         "build/report-figures-test/gone.png: linked but missing"]
 
 
-def test_the_noise_record_hashes_what_its_numbers_depend_on_and_nothing_else(tmp_path, monkeypatch):
-    import shutil
-
+def test_the_noise_record_is_keyed_by_a_short_runs_numbers_not_by_files(monkeypatch):
+    """The same code gives the same probe; an edit the study does not run (here the link's
+    requests) leaves it; a change to what it simulates (the default tilt noise) moves it."""
     from balance import report
-    from derive import params
+    from derive import contract, params
 
-    repo = tmp_path / "repo"
-    for rel in (*report.NOISE_INPUT_FILES, "params/scenario1.toml", "sim/hil.py", "sim/figures.py"):
-        (repo / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(report.REPO / rel, repo / rel)
-    shutil.copytree(report.REPO / "codegen" / "templates", repo / "codegen" / "templates")
-    before = report._noise_inputs_hash(repo)
-    assert before == report._noise_inputs_hash(report.REPO)
-    (repo / "sim" / "hil.py").write_text("# a change the noise study does not run\n")
-    (repo / "sim" / "figures.py").write_text("")
-    assert report._noise_inputs_hash(repo) == before
-    hardware = {**params.SCHEMA["hardware"], "theta_noise": 2e-3}
-    monkeypatch.setitem(params.SCHEMA, "hardware", hardware)
-    assert report._noise_inputs_hash(repo) != before
-    monkeypatch.undo()
-    (repo / "sim" / "plant.py").write_text((repo / "sim" / "plant.py").read_text() + "\n")
-    assert report._noise_inputs_hash(repo) != before
+    before = report._noise_probe()
+    monkeypatch.setattr(contract, "LINK_REQUEST", {**contract.LINK_REQUEST, "another": 9})
+    assert report._noise_probe() == before
+    monkeypatch.setitem(params.SCHEMA, "hardware", {**params.SCHEMA["hardware"], "theta_noise": 2e-3})
+    assert report._noise_probe() != before
 

@@ -10,6 +10,7 @@ import pytest
 
 from codegen import generate as gen
 from codegen.programs import design
+from codegen.provenance import PROGRAM_DIR
 from derive.designs import DESIGNS, spec
 from derive.params import load
 from sim.controllers import CController, load_python_module, python_controller
@@ -145,13 +146,23 @@ def test_bad_params_leave_output_untouched(tmp_path):
     assert gen.tree_text(out) == before
 
 
+def _split_shared(tree: dict[str, str]) -> tuple[dict[str, str], dict[str, str]]:
+    """(the design folders, generated/program/ and generated/link/), which every parameter
+    file shares."""
+    shared = {k: v for k, v in tree.items() if k.split("/")[0] in (PROGRAM_DIR, gen.LINK_DIR)}
+    return {k: v for k, v in tree.items() if k not in shared}, shared
+
+
 def test_golden_fixture(tmp_path, update_golden):
+    """The fixture's design folders against their golden copies; the program and the link it
+    generates are the committed generated/'s, which `balance check` guards (no golden copy)."""
     gen.generate([FIXTURE], tmp_path)
-    fresh = gen.tree_text(tmp_path)
+    fresh, shared = _split_shared(gen.tree_text(tmp_path))
     if update_golden:
         shutil.rmtree(GOLDEN, ignore_errors=True)
         gen.write_tree(GOLDEN, fresh)
     assert gen.tree_text(GOLDEN) == fresh, "golden files differ: rerun with --update-golden"
+    assert shared == _split_shared(gen.tree_text(REPO / "generated"))[1]
 
 
 def test_design_json_is_written(generated):

@@ -5,18 +5,21 @@ import subprocess
 import pytest
 
 from codegen import misra
+from codegen.paths import shipped_folders, shipped_params
+from derive.designs import DESIGNS
 
 from ..conftest import REPO
 
 pytestmark = pytest.mark.toolchain
 
-C_DIRS = sorted((REPO / "generated").glob("*/*/c"))
+C_DIRS = [folder / "c" for folder in shipped_folders()]
 CLANG = ["clang", "-std=c99", "-Weverything", "-Wno-declaration-after-statement",
          "-Wno-padded", "-Werror", "-fsyntax-only"]
 
 
 def test_every_design_and_scenario_is_checked():
-    assert len(C_DIRS) == 12
+    assert len(C_DIRS) == len(DESIGNS) * len(shipped_params()) == 12
+    assert all((c_dir / "balance.c").is_file() for c_dir in C_DIRS)
 
 
 @pytest.mark.parametrize("c_dir", C_DIRS, ids=lambda p: f"{p.parent.parent.name}/{p.parent.name}")

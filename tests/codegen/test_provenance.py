@@ -21,7 +21,7 @@ from ..conftest import PARAMS, REPO
 @pytest.fixture()
 def robot(tmp_path):
     """A robot of the user's own, generated (ankle-assist) into its own generated/ folder."""
-    path = tmp_path / "mybot.toml"
+    path = tmp_path / "pytest-robot-not-yours.toml"
     shutil.copyfile(PARAMS[0], path)
     root = tmp_path / "generated"
     generate([path], root, ("ankle-assist",))
@@ -48,7 +48,7 @@ def test_a_changed_key_is_named_with_old_and_new_values_and_the_fix(robot):
     with pytest.raises(StaleController) as info:
         fresh_folder(path, "ankle-assist", root)
     line = str(info.value)
-    assert "ankle-assist/mybot/ is stale" in line and str(path) in line
+    assert "ankle-assist/pytest-robot-not-yours/ is stale" in line and str(path) in line
     assert "robot.m 4.1 -> 3.0" in line and "robot.b 4.0 -> 5.0" in line
     assert f"balance generate --params {path} --design ankle-assist" in line
 
@@ -58,12 +58,12 @@ def test_comments_and_the_hardware_table_do_not_make_a_controller_stale(robot):
     path, root = robot
     assert "hardware" in SCHEMA and "hardware" not in provenance.CONTROLLER_TABLES
     path.write_text(path.read_text() + "\n# a note\n[hardware]\ndelay_steps = 3\n")
-    assert fresh_folder(path, "ankle-assist", root) == root / "ankle-assist" / "mybot"
+    assert fresh_folder(path, "ankle-assist", root) == root / "ankle-assist" / "pytest-robot-not-yours"
 
 
 def test_another_producer_is_stale(robot):
     path, root = robot
-    manifest = root / "ankle-assist" / "mybot" / "design.json"
+    manifest = root / "ankle-assist" / "pytest-robot-not-yours" / "design.json"
     data = json.loads(manifest.read_text())
     data["provenance"]["producer"] = "0" * 64
     manifest.write_text(json.dumps(data))
@@ -73,13 +73,13 @@ def test_another_producer_is_stale(robot):
 
 @pytest.mark.slow
 def test_a_folder_never_generated_is_one_line(tmp_path):
-    mine = tmp_path / "mybot.toml"
+    mine = tmp_path / "pytest-robot-not-yours.toml"
     shutil.copyfile(PARAMS[0], mine)
     for command in (("simulate",), ("sil",), ("margins",), ("firmware",), ("pil",), ("hil",),
                     ("sweep", "--runs", "2"), ("recoverable", "--runs", "2"),
                     ("animate", "--out", str(tmp_path / "a.gif")), ("flash", "--dry-run")):
         line = _one_line(_balance(command[0], "--params", str(mine), *command[1:]), 2)
-        assert "generated/ankle-assist/mybot/: never generated" in line, command
+        assert "generated/ankle-assist/pytest-robot-not-yours/: never generated" in line, command
         assert f"balance generate --params {mine} --design ankle-assist" in line
 
 

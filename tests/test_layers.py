@@ -4,8 +4,12 @@ module's source, function-level imports included, and dynamic loads too
 so a cycle cannot hide inside a function or behind a loader."""
 
 import ast
+from pathlib import Path
 
 import pytest
+
+from codegen.paths import shipped_folders
+from derive.designs import DESIGNS
 
 from .conftest import REPO
 
@@ -60,10 +64,20 @@ def _imports(path, own: str | None = None) -> set[str]:  # noqa: ANN001
     return imported
 
 
+SHIPPED = set(shipped_folders())
+
+
+def _users_own(path: Path) -> bool:
+    """A module of generated/<design>/<robot>/ that no shipped parameter file makes."""
+    parts = path.relative_to(REPO).parts
+    return (parts[0] == "generated" and parts[1] in DESIGNS and len(parts) > 3
+            and REPO.joinpath(*parts[:3]) not in SHIPPED)
+
+
 def _modules() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for layer in LAYERS:
-        for path in sorted((REPO / layer).rglob("*.py")):
+        for path in sorted(p for p in (REPO / layer).rglob("*.py") if not _users_own(p)):
             graph[_module_name(path)] = {m for m in _imports(path) if m.split(".")[0] in LAYERS}
     known = set(graph)
 

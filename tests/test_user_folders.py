@@ -22,7 +22,8 @@ def _run(copy, *command: str) -> subprocess.CompletedProcess:  # noqa: ANN001
 
 
 def _collected(copy) -> list[str]:  # noqa: ANN001
-    done = _run(copy, "-m", "pytest", "--collect-only", "-q", "-p", "no:xdist", "-p", "no:cacheprovider")
+    done = _run(copy, "-m", "pytest", "--collect-only", "-q", "-o", "addopts=", "-p", "no:xdist",
+                "-p", "no:cacheprovider")
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr
     return [line for line in done.stdout.splitlines() if "::" in line]
 

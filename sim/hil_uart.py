@@ -179,7 +179,7 @@ def start_board(image: Image, workdir: Path) -> tuple[subprocess.Popen, _Pipe, _
 
 class UartLink:
     """The flight image under QEMU as the controller of one run (the interface of
-    sim/hil.py HilLink): step() sends a sensor frame and returns the outputs of the tick's
+    sim/hil.py HilLink): step() plays the sample's turn and returns the outputs of the tick's
     telemetry frame; gains() the adaptive gains it carries."""
 
     def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
@@ -243,11 +243,6 @@ class UartLink:
         self._next("hello")
         os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil_lockstep"]))
         hello = self._next("hello")
-        wanted = BOARD_BIT["SENSORS_FROM_LINK"] | BOARD_BIT["LOCKSTEP"]
-        bits = int(hello.values["board_status"])
-        if bits & wanted != wanted:
-            said = ", ".join(n for n, b in BOARD_BIT.items() if bits & b) or "no status bit"
-            raise UartFailure(f"the board did not take the lockstep request (its hello: {said})")
         v = hello.values
         if v["schema"] != SCHEMA:
             raise UartFailure(f"the board's link schema 0x{v['schema']:08x} is not the host's "
@@ -255,6 +250,11 @@ class UartLink:
         if bytes(v["build_id"]) != self.image.build_id:
             raise UartFailure(f"the board's build ID {bytes(v['build_id']).hex()} is not the "
                               f"image's {self.image.build_id.hex()}")
+        wanted = BOARD_BIT["SENSORS_FROM_LINK"] | BOARD_BIT["LOCKSTEP"]
+        bits = int(v["board_status"])
+        if bits & wanted != wanted:
+            said = ", ".join(n for n, b in BOARD_BIT.items() if bits & b) or "no status bit"
+            raise UartFailure(f"the board did not take the lockstep request (its hello: {said})")
         return {"build_id": bytes(v["build_id"]).hex(), "core_clock_hz": v["core_clock_hz"],
                 "board_status": [n for n, b in BOARD_BIT.items() if v["board_status"] & b]}
 

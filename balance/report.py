@@ -12,7 +12,6 @@ and `--long` refreshes it.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import json
 import re
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from balance import report_identify
-from codegen.generate import generate_params
+from codegen.generate import generate_params, tree_diff
 from codegen.paths import GENERATED_DIR, REPO, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UserError
@@ -1008,13 +1007,8 @@ def check_figures(files: dict[str, str], progress: Callable[[str], None], docs: 
 
 
 def check(files: dict[str, str]) -> str:
-    diff: list[str] = []
-    for rel, fresh in files.items():
-        path = REPO / rel
-        old = path.read_text() if path.exists() else ""
-        diff += difflib.unified_diff(old.splitlines(True), fresh.splitlines(True),
-                                     f"committed/{rel}", f"regenerated/{rel}")
-    return "".join(diff)
+    old = {rel: (REPO / rel).read_text() for rel in files if (REPO / rel).exists()}
+    return tree_diff(old, files)
 
 
 

@@ -369,6 +369,12 @@ def drift(param_files: list[Path], committed: Path, designs: tuple[str, ...] = D
             fresh |= {str(rel / k): v for k, v in tree_text(out).items()}
             if (committed / rel).exists():
                 old |= {str(rel / k): v for k, v in tree_text(committed / rel).items()}
+    return tree_diff(old, fresh)
+
+
+def tree_diff(old: dict[str, str], fresh: dict[str, str]) -> str:
+    """The unified diff of two trees of text, file by file ('' if equal); a file missing from
+    one side is empty there."""
     diff: list[str] = []
     for rel in sorted(set(old) | set(fresh)):
         diff += difflib.unified_diff(old.get(rel, "").splitlines(True),

@@ -40,7 +40,7 @@ from sim.pil import qemu
 
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
-REPLY_TIMEOUT_S = 60.0  # s: a board that has stopped answering (a hang guard: lockstep waits as long as the host takes)
+REPLY_TIMEOUT_S = 60.0  # s: a board that stopped answering (a hang guard; a turn takes what the host takes)
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 @dataclass(frozen=True)
 class ParamWrite:

@@ -95,12 +95,17 @@ def cmd_sil(args: argparse.Namespace) -> int:
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from derive.params import load
     from sim.hardware import Hardware
-    from sim.simulate import Setup, loop_problem
+    from sim.simulate import CASCADE_DESIGNS, Setup
 
     _check_options(args)
-    problem = loop_problem(args.plant, args.loop, args.design, args.noise_theta > 0 or args.noise_y > 0)
-    if problem:
-        raise UsageError(problem)
+    if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
+        raise UsageError(f"--loop cascade is the paper's Eq. 12 construction; "
+                         f"--design {args.design} runs --loop coupled")
+    if args.loop == "cascade" and (args.noise_theta > 0 or args.noise_y > 0):
+        raise UsageError("--loop cascade is the paper's noise-free construction on ideal "
+                         "hardware; --noise-theta and --noise-y run in --loop coupled")
+    if args.plant == "mujoco" and args.loop == "cascade":
+        raise UsageError("--plant mujoco runs --loop coupled (the cascade is the paper's construction)")
     if args.foot != "free" and args.plant != "mujoco":
         raise UsageError(f"--foot {args.foot}: only the mujoco plant has a foot of its own")
     robot, hardware = robot_overrides(args.robot)

@@ -230,31 +230,20 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_l
     return theta, ctrl.step(theta, y_meas, y_dot_meas), solves.sum(axis=0) > 1
 
 
-def loop_problem(plant: str, loop: str, design: str, noisy: bool) -> str | None:
-    """Why a run cannot close the loop asked for (None when it can), in the command's words:
-    the one list of these checks, for simulate() and for balance's options."""
-    if loop != "cascade":
-        return None
-    if design not in CASCADE_DESIGNS:
-        return (f"--loop cascade is the paper's Eq. 12 construction; --design {design} runs "
-                "--loop coupled")
-    if noisy:
-        return ("--loop cascade is the paper's noise-free construction on ideal hardware; "
-                "--noise-theta and --noise-y run in --loop coupled")
-    if plant == "mujoco":
-        return "--plant mujoco runs --loop coupled (the cascade is the paper's construction)"
-    return None
-
-
 def simulate(setup: Setup) -> Result:
     design = json.loads((setup.generated / "design.json").read_text())
+    if setup.plant == "mujoco" and setup.loop != "coupled":
+        raise ValueError("the mujoco plant runs the coupled loop (the cascade is the paper's "
+                         "construction)")
     if setup.foot not in FEET:
         raise ValueError(f"foot: {setup.foot!r} is none of {', '.join(FEET)}")
-    problem = loop_problem(setup.plant, setup.loop, design["design"],
-                           setup.noise_theta_deg > 0 or setup.noise_y > 0)
-    if problem:
-        raise ValueError(problem)
     if setup.loop == "cascade":
+        if design["design"] not in CASCADE_DESIGNS:
+            raise ValueError(f"the cascade loop is the paper's Eq. 12 construction; the "
+                             f"{design['design']} design runs --loop coupled")
+        if setup.noise_theta_deg > 0 or setup.noise_y > 0:
+            raise ValueError("the cascade is the paper's noise-free construction; sensor noise "
+                             "runs in --loop coupled")
         return _cascade(setup, design)
     return _coupled(setup, design)
 

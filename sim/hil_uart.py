@@ -254,7 +254,9 @@ class UartLink:
         bits = int(v["board_status"])
         if bits & wanted != wanted:
             said = ", ".join(n for n, b in BOARD_BIT.items() if bits & b) or "no status bit"
-            raise UartFailure(f"the board did not take the lockstep request (its hello: {said})")
+            raise UartFailure(f"the board did not take the lockstep request (its hello: {said}): "
+                              "a board file older than it needs the lockstep request and wait of "
+                              "codegen/firmware_src/boards/stm32f405/hal_board.c")
         return {"build_id": bytes(v["build_id"]).hex(), "core_clock_hz": v["core_clock_hz"],
                 "board_status": [n for n, b in BOARD_BIT.items() if v["board_status"] & b]}
 

@@ -185,6 +185,19 @@ def test_the_bounded_hil_request_costs_a_silent_host_link_wait_ticks_a_frame(tmp
         assert after["status"] & SUPERVISOR_BIT["DISARMED"]
 
 
+def test_a_board_file_without_the_lockstep_request_is_named_not_run(tmp_path):
+    """A board file made before lockstep answers the request with a plain hello: the host
+    stops at the handshake and says where the lockstep request lives."""
+    from sim.hil_uart import UartFailure
+
+    old = tmp_path / "hal_board.c"
+    text = BOARD_START.read_text()
+    assert "(request.what == BALANCE_LINK_REQUEST_HIL_LOCKSTEP)" in text
+    old.write_text(text.replace("(request.what == BALANCE_LINK_REQUEST_HIL_LOCKSTEP)", "false"))
+    with pytest.raises(UartFailure, match="did not take the lockstep request .* older than it"):
+        hil(_setup("ankle-assist", duration=0.2), tmp_path / "run", io="uart", board=old)
+
+
 def test_the_semihosting_only_fault_is_refused_over_the_uart(tmp_path):
     from derive.errors import UsageError
 

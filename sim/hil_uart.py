@@ -40,7 +40,7 @@ from sim.pil import qemu
 
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
-REPLY_TIMEOUT_S = 60.0  # s: a board that stopped answering (a hang guard; a turn takes what the host takes)
+REPLY_TIMEOUT_S = 20.0  # s: a board that stopped answering (a hang guard, not a deadline of the run)
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 @dataclass(frozen=True)
 class ParamWrite:
@@ -240,7 +240,12 @@ class UartLink:
     def _handshake(self) -> dict[str, object]:
         """The lockstep request, sent once the boot hello shows the board's USART is on (so
         no byte of it is lost), and the hello of the boot into lockstep it answers with."""
-        self._next("hello")
+        try:
+            self._next("hello")
+        except UartFailure:
+            raise UartFailure(f"no boot hello from the board within {REPLY_TIMEOUT_S:.0f} s: its "
+                              "board file sends none on USART1 (the generic start has no link; "
+                              "the STM32F405 board support has)") from None
         os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil_lockstep"]))
         hello = self._next("hello")
         v = hello.values

@@ -211,7 +211,11 @@ class UartLink:
         self.param_replies: list[dict[str, object]] = []
         self.param_sent: list[dict[str, object]] = []
         self.param_seq = 0
-        self.hello = self._handshake()
+        try:
+            self.hello = self._handshake()
+        except BaseException:
+            self.close()  # no QEMU is left running behind a refused handshake
+            raise
         if experiment is not None:  # staged now; the board starts it at its first armed tick
             self.param_seq += 1
             os.write(self.link.tx, encode("experiment", self.param_seq, **experiment))

@@ -196,6 +196,8 @@ def test_a_board_file_without_the_lockstep_request_is_named_not_run(tmp_path):
     old.write_text(text.replace("(request.what == BALANCE_LINK_REQUEST_HIL_LOCKSTEP)", "false"))
     with pytest.raises(UartFailure, match="did not take the lockstep request .* older than it"):
         hil(_setup("ankle-assist", duration=0.2), tmp_path / "run", io="uart", board=old)
+    left = subprocess.run(["pgrep", "-f", str(tmp_path / "run")], capture_output=True, text=True)
+    assert left.stdout == "", "a QEMU was left running"
 
 
 def test_the_semihosting_only_fault_is_refused_over_the_uart(tmp_path):

@@ -12,7 +12,6 @@ and `--long` refreshes it.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import re
 import tempfile
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from balance import report_identify
+from balance.records import NOISE_DURATIONS_S, NOISE_RECORD, noise_probe
 from codegen.generate import generate_params, tree_diff
 from codegen.paths import GENERATED_DIR, REPO, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
@@ -29,11 +29,8 @@ from derive.errors import UserError
 
 DOCS = Path("docs")  # relative to the repository unless given absolute (--out)
 README = "README.md"
-RECORDS = "docs/records"
-NOISE_RECORD = f"{RECORDS}/noise-study.json"
 MARKER = re.compile(r"(<!-- report:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /report:(?P=name) -->)", re.S)
 ROBUSTNESS_RUNS = {"ankle-assist": 100, "ankle-assist, cop_margin = 1.0": 100, "paper": 20}
-NOISE_DURATIONS_S = (600.0, 3600.0)
 
 
 def _fmt(x: object, digits: int = 3) -> str:
@@ -717,40 +714,9 @@ def robustness_table(progress: Callable[[str], None]) -> str:
     return _table(header, rows)
 
 
-# What the long noise study runs, and so what its stored numbers depend on: the controller
-# it generates (the committed program, the code generator, the templates), the plant and the
-# simulator modules it calls. Its parameter file and the [hardware] defaults are hashed as
-# values.
-NOISE_PROBE_S = 5.0  # s: the short run of the noise study whose numbers key its record
-
-
-def _noise_probe() -> str:
-    """sha256 of what a short noise study (NOISE_PROBE_S, both laws, the record's settings)
-    prints, floats to 10 significant digits: the record is stale when the code it runs would
-    give other numbers, not when a file it reads was edited."""
-    from derive.params import load
-    from sim.noise_study import Study, noise_study
-
-    study = noise_study(Study(params=load(shipped_params()[0]), duration=NOISE_PROBE_S),
-                        parallel=False)
-    study.pop("params")  # the checkout's path
-    text = json.dumps({"durations": NOISE_DURATIONS_S, "study": _rounded(study)}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _rounded(value: object) -> object:
-    if isinstance(value, float):
-        return float(f"{value:.10g}")
-    if isinstance(value, dict):
-        return {k: _rounded(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_rounded(v) for v in value]
-    return value
-
-
 def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, object]:
-    """The noise studies (600 s and 3600 s, too long for CI), stored with the hash of a short
-    run's numbers (_noise_probe); `refresh` reruns them."""
+    """The noise studies (600 s and 3600 s, too long for CI), keyed by their probe; `refresh`
+    reruns them."""
     from derive.params import load
     from sim.noise_study import Study, noise_study
 
@@ -761,7 +727,7 @@ def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, ob
             progress(f"report: the {duration:.0f} s noise study (long)")
             runs[f"{duration:.0f}"] = noise_study(Study(params=load(shipped_params()[0]),
                                                         duration=duration))
-        record = {"probe_sha256": _noise_probe(), "command": "balance report --long",
+        record = {"probe_sha256": noise_probe(), "command": "balance report --long",
                   "runs": runs}
         write({NOISE_RECORD: json.dumps(record, indent=2) + "\n"}, REPO)
     if not path.exists():
@@ -778,7 +744,7 @@ def noise_table(record: dict[str, object]) -> str:
             rows.append([f"{duration} s", r["adaptation"], r["max_gain_offset"]["k_x2"],
                          r["drift_per_hour_at_end"]["k_x2"], r["fell"], r["theta_rms_about_steady"],
                          f"{r['steady_window_s'][0]:.0f}-{r['steady_window_s'][1]:.0f} s"])
-    stale = record.get("probe_sha256") != _noise_probe()
+    stale = record.get("probe_sha256") != noise_probe()
     note = ("\n**The record is stale**: the code it was produced with has changed since; "
             "run `balance report --long`.\n" if stale else "")
     return _table(["run", "law", "max abs(k_x2 - k_x2*)", "k_x2 drift at the end (per hour)",

@@ -19,7 +19,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from balance.report_identify import COVERAGE_RECORD, inputs_hash  # noqa: E402
+from balance.records import COVERAGE_RECORD, PROBES  # noqa: E402
 from codegen.outputs import generated_folder  # noqa: E402
 from codegen.paths import shipped_params  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
@@ -47,7 +47,7 @@ def main() -> int:
                           progress=lambda line: print(line, file=sys.stderr, flush=True))
     record = {"command": "python bench/identify_coverage.py "
                          f"--trials {args.trials} --seed {args.seed} --workers {args.workers}",
-              "inputs_sha256": inputs_hash(COVERAGE_RECORD),
+              "probe_sha256": PROBES[COVERAGE_RECORD](),
               "params": path.name, "design": DEFAULT_DESIGN, "plan": plan.to_json(),
               "robots_drawn": drawn, "robots_safe": len(trials), "workers": args.workers,
               "summary": judge(trials), "trials": trials,

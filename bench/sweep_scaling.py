@@ -20,7 +20,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from balance.report_identify import SCALING_RECORD, inputs_hash  # noqa: E402
+from balance.records import PROBES, SCALING_RECORD  # noqa: E402
 from codegen.outputs import generated_folder  # noqa: E402
 from codegen.paths import shipped_params  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
@@ -64,7 +64,7 @@ def main() -> int:
     chunks = math.ceil(CLUSTER["runs"] / CHUNK)
     hours = math.ceil(chunks / CLUSTER["cores"]) * per_chunk / 3600
     record = {"command": f"python bench/sweep_scaling.py --runs {args.runs}",
-              "inputs_sha256": inputs_hash(SCALING_RECORD), "chunk": CHUNK,
+              "probe_sha256": PROBES[SCALING_RECORD](), "chunk": CHUNK,
               "duration_s": setup.duration, "seconds_per_chunk": round(per_chunk, 2), "rows": rows,
               "projection": {**CLUSTER, "chunks": chunks, "hours": round(hours, 2)}}
     out = REPO / SCALING_RECORD

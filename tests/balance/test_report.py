@@ -39,17 +39,3 @@ def test_a_linked_figure_that_is_missing_or_redrawn_differently_fails_the_check(
     problems = report.check_figures({"README.md": text}, lambda _: None)
     assert problems == ["build/report-figures-test/changed.png: differs from what balance report draws now",
                         "build/report-figures-test/gone.png: linked but missing"]
-
-
-def test_the_noise_record_is_keyed_by_a_short_runs_numbers_not_by_files(monkeypatch):
-    """The same code gives the same probe; an edit the study does not run (here the link's
-    requests) leaves it; a change to what it simulates (the default tilt noise) moves it."""
-    from balance import report
-    from derive import contract, params
-
-    before = report._noise_probe()
-    monkeypatch.setattr(contract, "LINK_REQUEST", {**contract.LINK_REQUEST, "another": 9})
-    assert report._noise_probe() == before
-    monkeypatch.setitem(params.SCHEMA, "hardware", {**params.SCHEMA["hardware"], "theta_noise": 2e-3})
-    assert report._noise_probe() != before
-

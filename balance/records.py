@@ -1,0 +1,86 @@
+"""The stored records, whose studies are too long for CI: the noise study, the interval
+coverage of `balance identify`, and the sweep's speed-up. Each is keyed by the numbers of a
+short run of its own study (its probe), floats to 10 significant digits: a record is stale
+when the code it runs would print other numbers, not when a file it reads was edited."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+
+from codegen.paths import GENERATED_DIR, shipped_params
+from derive.designs import DEFAULT_DESIGN
+
+RECORDS = "docs/records"
+NOISE_RECORD = f"{RECORDS}/noise-study.json"
+COVERAGE_RECORD = f"{RECORDS}/identify-coverage.json"
+SCALING_RECORD = f"{RECORDS}/sweep-scaling.json"
+
+NOISE_DURATIONS_S = (600.0, 3600.0)
+NOISE_PROBE_S = 5.0     # s: the short noise study
+COVERAGE_PROBE_S = 8.0  # s: the plan of the short coverage study, one robot
+SCALING_PROBE_RUNS = 40  # runs of the short sweep
+
+
+def rounded(value: object) -> object:
+    if isinstance(value, float):
+        return float(f"{value:.10g}")
+    if isinstance(value, dict):
+        return {k: rounded(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [rounded(v) for v in value]
+    return value
+
+
+def _digest(numbers: object) -> str:
+    return hashlib.sha256(json.dumps(rounded(numbers), sort_keys=True).encode()).hexdigest()
+
+
+def setup(**changes):  # noqa: ANN201 (sim.simulate.Setup, imported late)
+    """Scenario 1 with the default design: what every record studies."""
+    from derive.params import load
+    from sim.simulate import Setup
+
+    path = shipped_params()[0]
+    return Setup(params=load(path), generated=GENERATED_DIR / DEFAULT_DESIGN / path.stem,
+                 **changes)
+
+
+def noise_probe() -> str:
+    """A noise study of NOISE_PROBE_S, both laws, the record's settings."""
+    from derive.params import load
+    from sim.noise_study import Study, noise_study
+
+    study = noise_study(Study(params=load(shipped_params()[0]), duration=NOISE_PROBE_S),
+                        parallel=False)
+    study.pop("params")  # the checkout's path
+    return _digest({"durations": NOISE_DURATIONS_S, "study": study})
+
+
+def coverage_probe() -> str:
+    """The first robot of bench/identify_coverage.py's stream 0, through a plan of
+    COVERAGE_PROBE_S designed as the bench designs its 60 s one, fitted and judged."""
+    from sim.experiment import design
+    from sim.identify_study import attempt
+
+    robot = setup(theta0_deg=0.5)
+    trial = attempt(robot, design(robot, DEFAULT_DESIGN, COVERAGE_PROBE_S), seed=0, index=0)
+    if trial is not None:
+        trial.pop("seconds")
+    return _digest(trial)
+
+
+def scaling_probe() -> str:
+    """The sweep's outcome over SCALING_PROBE_RUNS runs in one process (what the bench
+    checks every other way of running it against)."""
+    from sim.sweep import sweep
+
+    result = sweep(setup(), SCALING_PROBE_RUNS, seed=0)
+    result.pop("peak_rss_bytes")
+    return _digest(result)
+
+
+PROBES: dict[str, Callable[[], str]] = {NOISE_RECORD: noise_probe,
+                                        COVERAGE_RECORD: coverage_probe,
+                                        SCALING_RECORD: scaling_probe}

@@ -23,6 +23,7 @@ import numpy as np
 from balance import report_identify
 from balance.records import NOISE_DURATIONS_S, NOISE_RECORD, noise_probe
 from codegen.generate import generate_params, tree_diff
+from codegen.outputs import record_of
 from codegen.paths import GENERATED_DIR, REPO, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UserError
@@ -90,9 +91,9 @@ def design_table() -> str:
     for path in shipped_params():
         for name in DESIGNS:
             d = design_json(load(path), name)
-            s = d["sensitivity"]
-            rows.append([path.stem, name, d["K"], d["K_d"], d["Ke_d"], s["peak"], s["lower_bound"],
-                         s["rhp_zero"], s["rhp_pole"], d["y_eq"]])
+            s, gains = d["sensitivity"], d["loop"]["gains"]
+            rows.append([path.stem, name, gains["K"], gains["K_d"], gains["Ke_d"], s["peak"],
+                         s["lower_bound"], s["rhp_zero"], s["rhp_pole"], d["linear"]["y_eq"]])
     return _table(["scenario", "design", "K (continuous)", "K_d (discrete)", "K_e,d",
                    "sensitivity peak", "RHP-zero bound", "RHP zero (rad/s)", "unstable pole (rad/s)",
                    "y_eq (m)"], rows, 4)
@@ -176,11 +177,11 @@ def code_table(progress: Callable[[str], None]) -> str:
     for design in DESIGNS:
         progress(f"report: generated code, {design}")
         folder = _folder(design, "scenario1")
-        meta = json.loads((folder / "design.json").read_text())
+        rec = record_of(folder)
         with tempfile.TemporaryDirectory(prefix="balance-report-pil-") as tmp:
-            target = pil(folder, meta["y_eq"], Path(tmp))
-        sil = compare(folder, meta["y_eq"])
-        rows.append([design, meta["operations_per_step"], target["instructions_per_step"],
+            target = pil(folder, rec.y_eq, Path(tmp))
+        sil = compare(folder, rec.y_eq)
+        rows.append([design, rec.operations_per_step, target["instructions_per_step"],
                      target["controller_flash_bytes"], target["state_bytes"],
                      f"{target['text']} / {target['bss']}", target["bit_exact_vs_host"],
                      target["max_abs_diff_vs_python"], max(sil["max_rel_diff"].values()),
@@ -199,7 +200,7 @@ def target_table(progress: Callable[[str], None]) -> str:
     from sim.pil import pil
 
     folder = _folder("ankle-assist", "scenario1")
-    y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
+    y_eq = record_of(folder).y_eq
     rows = []
     for name, t in TARGETS.items():
         progress(f"report: PIL on {name}")
@@ -319,11 +320,9 @@ def board_table(progress: Callable[[str], None]) -> str:
 
 
 def params_table() -> str:
-    import json
-
     rows = []
     for design in ("ankle-assist", "corrected"):
-        for t in json.loads((_folder(design, "scenario1") / "design.json").read_text())["tunables"]:
+        for t in record_of(_folder(design, "scenario1")).tunables:
             rows.append([design, t["index"], t["name"], t["unit"], t["default"], t["lo"], t["hi"],
                          t["what"]])
     return _table(["design", "index", "name", "unit", "default", "lo", "hi", "what"], rows, 4)
@@ -531,9 +530,9 @@ def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict])
                 setup = Setup(params=p, generated=where)
                 m = m if m is not None else margins(setup)
                 s = summary(simulate(setup), 0, setup.theta0_deg)
-                tau_max = json.loads((where / "design.json").read_text()).get("ankle", {}).get("tau_max")
+                tau_max = record_of(where).bounds["tau"]
                 margin = m["margins"]
-                rows.append([design, label, "-" if tau_max is None else tau_max,
+                rows.append([design, label, tau_max or "-",
                              f"falls at {s['t_fall']} s ({s['fall_reason']})" if s["fell"] else "stands",
                              recoverable_tilt(setup)["recoverable_tilt_deg"],
                              *(("falls at the defaults" if margin[k] is None else margin[k])

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
-from codegen.outputs import generated_folder
+from codegen.outputs import generated_folder, record_of
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UsageError
@@ -86,7 +86,7 @@ def cmd_sil(args: argparse.Namespace) -> int:
     from sim.sil import compare
 
     folder = generated_folder(args.params, args.design)
-    y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
+    y_eq = record_of(folder).y_eq
     result = compare(folder, y_eq, double=args.double)
     _emit(result, args.json)
     return 0
@@ -374,7 +374,7 @@ def cmd_pil(args: argparse.Namespace) -> int:
     from sim.pil import pil
 
     folder = generated_folder(args.params, args.design)
-    y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
+    y_eq = record_of(folder).y_eq
     result = pil(folder, y_eq, BUILD_DIR / args.design / folder.name / "pil" / args.target,
                  target_name=args.target)
     _emit(result, args.json)

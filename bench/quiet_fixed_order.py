@@ -32,8 +32,9 @@ sys.path.insert(0, str(REPO / "bench"))
 
 from quiet_frontier import add_plant_arguments, loop_of  # noqa: E402
 
+from derive.record import LinearModel  # noqa: E402
 from sim.hardware import Hardware  # noqa: E402
-from sim.linear import _modes, controller_noise_rms, loop_figures, open_loops  # noqa: E402
+from sim.linear import controller_noise_rms, loop_figures, loop_modes, open_loops  # noqa: E402
 
 NOISE_BOUNDS_NM = (0.05, np.inf)
 KEPT = 6  # the best stable starts, each refined
@@ -53,24 +54,24 @@ def controller(x: np.ndarray, Ts: float) -> tuple[np.ndarray, ...]:
     return E[:2, :2], Bc, Cc, Dc
 
 
-def figures(design: dict, hw: Hardware, Ts: float, omega: np.ndarray, x: np.ndarray
+def figures(model: LinearModel, hw: Hardware, Ts: float, omega: np.ndarray, x: np.ndarray
             ) -> tuple[float, float] | None:
     """(alpha bound, tau noise rms), or None when the loop is unstable."""
     c = controller(x, Ts)
-    commands = open_loops(design, hw, c, Ts)["commands"]
-    if not _modes(commands)["stable"]:
+    commands = open_loops(model, hw, c, Ts)["commands"]
+    if not loop_modes(commands)["stable"]:
         return None
     G = commands.response(omega)[:, :2, :2]
     S = np.linalg.inv(np.eye(2) - G)
     peak = np.linalg.svd(S - 0.5 * np.eye(2), compute_uv=False)[:, 0].max()
-    return 1.0 / peak, controller_noise_rms(design, hw, c, Ts)["tau"]
+    return 1.0 / peak, controller_noise_rms(model, hw, c, Ts)["tau"]
 
 
-def search(design: dict, hw: Hardware, Ts: float, bound: float, starts: int, seed: int) -> np.ndarray:
+def search(model: LinearModel, hw: Hardware, Ts: float, bound: float, starts: int, seed: int) -> np.ndarray:
     omega = np.logspace(-3, np.log10(np.pi / Ts * (1 - 1e-9)), 1500)
 
     def cost(x: np.ndarray) -> float:
-        f = figures(design, hw, Ts, omega, x)
+        f = figures(model, hw, Ts, omega, x)
         if f is None:
             return 10.0
         alpha, tau = f
@@ -98,12 +99,12 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=40, help="random starts per bound")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    p, hw, design = loop_of(args, "quiet_fixed_order.py")
+    p, hw, model = loop_of(args, "quiet_fixed_order.py")
     print("tau rms bound (N m) | MIMO disk margin (dB, deg) | tau rms (N m) | u_c rms (N) | "
           "delay limit, friction 0 (samples) | slowest mode (1/s) | w_f (rad/s)")
     for bound in NOISE_BOUNDS_NM:
-        x = search(design, hw, p.Ts, bound, args.starts, args.seed)
-        r = loop_figures(design, hw, controller(x, p.Ts), p.Ts)
+        x = search(model, hw, p.Ts, bound, args.starts, args.seed)
+        r = loop_figures(model, hw, controller(x, p.Ts), p.Ts)
         d, noise = r["mimo_disk_margin"], r["noise_rms"]
         print(f"{bound:g} | +-{d['disk_gain_db']:.2f} dB / +-{d['disk_phase_deg']:.1f} deg | "
               f"{noise['tau']:.4f} | {noise['u_c']:.4f} | {r['delay_steps_stable_up_to']} | "

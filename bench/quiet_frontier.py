@@ -3,7 +3,7 @@ never asserted). Issue 20's section 3 asks, at the default hardware, for a stead
 of at most 0.05 N m rms with a MIMO disk margin of at least +-6 dB / +-35 degrees.
 
 A grid of LQG controllers (LQR on the coupled loop's linear plant with its lags, IMU filter and
-delay line, sim/linear.py _plant; a Kalman predictor from the IMU's and the encoder's noise, so
+delay line, sim/linear.py sampled_plant; a Kalman predictor from the IMU's and the encoder's noise, so
 the commands have no direct feed-through of the noisy tilt) is judged by the same analysis as
 the shipped designs (sim/linear.py loop_figures). It prints every stable design, and the
 frontier: the best disk margin found below each torque-noise bound.
@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 from pathlib import Path
 
@@ -25,9 +24,11 @@ import scipy.linalg as la
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from codegen.outputs import Generated  # noqa: E402
 from derive.params import Params, load  # noqa: E402
+from derive.record import LinearModel  # noqa: E402
 from sim.hardware import Hardware  # noqa: E402
-from sim.linear import _plant, delayed, loop_figures  # noqa: E402
+from sim.linear import delayed, loop_figures, sampled_plant  # noqa: E402
 
 # LQR: theta, y - y_eq; r_u, r_tau on the commands. Kalman: process noise at the actuators.
 GRID = {"q_theta": (1e2, 1e3), "q_y": (1e1, 1e2, 1e3), "r_u": (1e-3, 1e-2, 1e-1),
@@ -35,10 +36,10 @@ GRID = {"q_theta": (1e2, 1e3), "q_y": (1e1, 1e2, 1e3), "r_u": (1e-3, 1e-2, 1e-1)
 NOISE_BOUNDS_NM = (0.05, 0.1, 0.15, 0.2, 0.3, 0.5)
 
 
-def delayed_plant(design: dict, hw: Hardware, Ts: float) -> tuple[np.ndarray, ...]:
+def delayed_plant(model: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarray, ...]:
     """(A, B, C, Gamma): the plant with its delay line (sim/linear.py delayed); C gives the
     IMU-filtered tilt and the encoder's y; Gamma the plant's own input matrix (the disturbances)."""
-    Phi, Gam, Cm = _plant(design, hw, Ts)
+    Phi, Gam, Cm = sampled_plant(model, hw, Ts)
     A, B = delayed(Phi, Gam, int(hw.delay_steps))
     n_p, n = Phi.shape[0], A.shape[0]
     C = np.zeros((2, n))
@@ -66,25 +67,25 @@ def lqg(plant: tuple[np.ndarray, ...], hw: Hardware, w: dict[str, float]) -> tup
 
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--params", type=Path, default=REPO / "params" / "scenario1.toml")
-    parser.add_argument("--design", default="ankle-assist", help="whose design.json gives the plant")
+    parser.add_argument("--design", default="ankle-assist", help="whose record gives the plant")
 
 
-def loop_of(args: argparse.Namespace, bench: str) -> tuple[Params, Hardware, dict]:
-    """The parameter file, its [hardware] and the design.json whose linear plant the quiet
+def loop_of(args: argparse.Namespace, bench: str) -> tuple[Params, Hardware, LinearModel]:
+    """The parameter file, its [hardware] and the generated design whose linear plant the quiet
     benches search on; a position-servo ankle is refused (they model a torque command)."""
     p = load(args.params)
     hw = Hardware.of(p)
     if hw.servo is not None:
         raise SystemExit(f"bench/{bench} models a torque-commanded ankle; this file's "
                          "ankle_interface is position")
-    return p, hw, json.loads((REPO / "generated" / args.design / p.stem / "design.json").read_text())
+    return p, hw, Generated.fresh(args.params, args.design).record.linear
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_plant_arguments(parser)
-    p, hw, design = loop_of(parser.parse_args(), "quiet_frontier.py")
-    plant = delayed_plant(design, hw, p.Ts)
+    p, hw, model = loop_of(parser.parse_args(), "quiet_frontier.py")
+    plant = delayed_plant(model, hw, p.Ts)
     found = []
     print("q_theta q_y r_u r_tau w_tau w_u | tau rms (N m)  u_c rms (N)  MIMO disk (dB, deg)  "
           "slowest (1/s)")
@@ -92,7 +93,7 @@ def main() -> None:
         w = dict(zip(GRID, values, strict=True))
         try:
             controller = lqg(plant, hw, w)
-            r = loop_figures(design, hw, controller, p.Ts, delay_limit=False)
+            r = loop_figures(model, hw, controller, p.Ts, delay_limit=False)
         except (np.linalg.LinAlgError, ValueError):
             continue
         if not r["stable"]:
@@ -110,7 +111,7 @@ def main() -> None:
             print(f"{bound:g} | none")
             continue
         best = max(under, key=lambda f: f[1])
-        limit = loop_figures(design, hw, best[3], p.Ts)["delay_steps_stable_up_to"]
+        limit = loop_figures(model, hw, best[3], p.Ts)["delay_steps_stable_up_to"]
         print(f"{bound:g} | +-{best[1]:.2f} dB / +-{best[2]:.1f} deg | {best[0]:.4f}, {limit}")
 
 

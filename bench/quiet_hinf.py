@@ -33,6 +33,7 @@ sys.path.insert(0, str(REPO / "bench"))
 
 from quiet_frontier import add_plant_arguments, delayed_plant, loop_of  # noqa: E402
 
+from derive.record import LinearModel  # noqa: E402
 from sim.linear import loop_figures  # noqa: E402
 
 Y_NOISE = 1e-3  # the encoder channel's regularising noise
@@ -93,8 +94,8 @@ def synthesise(plant: tuple[np.ndarray, ...], sigma: float, Ts: float,
     return float(gamma), (Ak, np.hstack([Bk, no_rate]), Ck, np.hstack([Dk, np.zeros((2, 1))]))
 
 
-def row(label: str, design: dict, hw, Ts: float, gamma: float, controller: tuple) -> str:  # noqa: ANN001
-    r = loop_figures(design, hw, controller, Ts)
+def row(label: str, model: LinearModel, hw, Ts: float, gamma: float, controller: tuple) -> str:  # noqa: ANN001
+    r = loop_figures(model, hw, controller, Ts)
     if not r["stable"]:
         return f"{label} | {gamma:.3f} | unstable at the discrete plant"
     d, noise = r["mimo_disk_margin"], r["noise_rms"]
@@ -112,20 +113,20 @@ def main() -> None:
                         help="gains of the rising torque weight, comma-separated (N m per N m)")
     parser.add_argument("--corner", type=float, default=10.0, help="the torque weight's corner (rad/s)")
     args = parser.parse_args()
-    p, hw, design = loop_of(args, "quiet_hinf.py")
-    plant = delayed_plant(design, hw, p.Ts)
+    p, hw, model = loop_of(args, "quiet_hinf.py")
+    plant = delayed_plant(model, hw, p.Ts)
     columns = ("gamma (alpha bound) | MIMO disk margin (dB, deg) | tau rms (N m) | u_c rms (N) | "
                "delay limit, friction 0 | slowest mode (1/s) | controller order")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the bilinear map of a near-integrator is ill-conditioned
         print(f"A flat weight on the IMU noise\nsigma | {columns}")
         for sigma in (float(s) for s in args.sigma.split(",")):
-            print(row(f"{sigma:g}", design, hw, p.Ts, *synthesise(plant, sigma, p.Ts)))
+            print(row(f"{sigma:g}", model, hw, p.Ts, *synthesise(plant, sigma, p.Ts)))
         print(f"\nsigma {SIGMA_WEIGHTED:g}, the torque through W(s) = rho (s/{args.corner:g} + 1)/"
               f"(s/{WEIGHT_POLE:g} + 1)\nrho | {columns}")
         for rho in (float(s) for s in args.rho.split(",")):
             found = synthesise(plant, SIGMA_WEIGHTED, p.Ts, (rho, args.corner))
-            print(row(f"{rho:g}", design, hw, p.Ts, *found))
+            print(row(f"{rho:g}", model, hw, p.Ts, *found))
 
 
 if __name__ == "__main__":

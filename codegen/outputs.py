@@ -1,4 +1,5 @@
-"""A parameter file's generated controller: generated/<design>/<stem>/, checked fresh.
+"""A parameter file's generated controller: generated/<design>/<stem>/, checked fresh, and
+read through one class.
 
 Light to import (no sympy, no CasADi). Every command that uses a generated controller
 finds it here; a folder that was never generated, or was generated from another version of
@@ -8,12 +9,65 @@ naming the command that fixes it (codegen/provenance.py). Nothing is generated o
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
+from types import ModuleType
 
 from codegen.paths import GENERATED_DIR
-from codegen.provenance import fresh_folder
+from codegen.provenance import fresh_folder, repo_relative
+from derive.record import ControllerRecord, RecordError
+
+RECORD_FILE = "design.json"
+PYTHON_FILE = "python/balance_controller.py"
+C_DIR = "c"
 
 
 def generated_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
     """The controller `balance generate --params params --design design` wrote, if still fresh."""
     return fresh_folder(params, design, root)
+
+
+@dataclass(frozen=True)
+class Generated:
+    """One generated folder: its record (design.json), its Python controller and its C."""
+
+    folder: Path
+
+    @classmethod
+    def fresh(cls, params: Path, design: str, root: Path = GENERATED_DIR) -> Generated:
+        return cls(generated_folder(params, design, root))
+
+    @cached_property
+    def record(self) -> ControllerRecord:
+        path = self.folder / RECORD_FILE
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise RecordError(f"{repo_relative(path)}: unreadable ({exc.strerror})") from None
+        return ControllerRecord.from_json(text, repo_relative(path))
+
+    @property
+    def c_dir(self) -> Path:
+        return self.folder / C_DIR
+
+    @property
+    def c_sources(self) -> list[Path]:
+        return sorted(self.c_dir.glob("*"))
+
+    def python_module(self) -> ModuleType:
+        """python/balance_controller.py, loaded under a name of its own path."""
+        path = self.folder / PYTHON_FILE
+        name = f"balance_controller_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        if spec is None or spec.loader is None:
+            raise FileNotFoundError(path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+
+def record_of(folder: Path) -> ControllerRecord:
+    return Generated(folder).record

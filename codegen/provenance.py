@@ -19,6 +19,7 @@ from pathlib import Path
 from codegen.paths import GENERATED_DIR, REPO, folder
 from derive.errors import UserError
 from derive.params import CONTROLLER_TABLES, Params, load, values
+from derive.record import ControllerRecord, RecordError
 
 TEMPLATES = Path(__file__).parent / "templates"
 PRODUCERS = ("codegen/kernels.py", "codegen/printers.py")  # the printer: sympy -> CasADi -> text
@@ -125,12 +126,11 @@ def fresh_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
         raise StaleController(f"{repo_relative(out)}/: never generated for {params} ({design} design); "
                               f"run `{fix}`")
     try:
-        recorded = json.loads(manifest.read_text()).get("provenance")
-    except (OSError, json.JSONDecodeError) as exc:
+        recorded = ControllerRecord.from_json(manifest.read_text(), repo_relative(manifest)).provenance
+    except OSError as exc:
         raise StaleController(f"{repo_relative(manifest)}: unreadable ({exc}); run `{fix}`") from None
-    if not isinstance(recorded, dict):
-        raise StaleController(f"{repo_relative(manifest)}: records no provenance (made by an older "
-                              f"toolchain); run `{fix}`")
+    except RecordError as exc:
+        raise StaleController(f"{exc} (`{fix}`)") from None
     owner = recorded.get("params_path")
     if owner and owner != params_path(params):
         raise StaleController(f"{repo_relative(out)}/ was generated for {owner}, not for {params}: "

@@ -3,13 +3,15 @@ program evaluated into typed groups, plus checks."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, is_dataclass
+from pathlib import Path
 
 import numpy as np
 
 from derive.designs import DesignSpec
 from derive.groups import AnkleLoop, FirstSubsystem, HeldLoop, Linearisation, Mrac, TiltLoop
 from derive.params import ParamError, Params
+from derive.record import LinearModel, LoopRecord, MracRecord
 
 # A tilt-loop design (paper, corrected) is refused as near singular where the algebraic
 # loop X1 = theta - lam*v, v = -K x_hat has |1 - lam*(k1 + k2*K_e)| < LOOP_MARGIN (its
@@ -89,51 +91,53 @@ class Design:
                 "peak": sensitivity.peak(self.tilt_loop, self.params.Ts, f.lam),
                 **sensitivity.rhp_bound(f.c, f.alpha, f.beta)}
 
-    def ankle_json(self) -> dict[str, object]:
-        p, a = self.params, self.ankle_loop
-        return {"half_width": p.half_width, "cop_margin": p.cop_margin, "tau_max": a.tau_max,
-                "balance_pole": p.ankle_balance_pole, "c": a.c, "b_tau": a.b_tau,
-                "J0": a.J0, "k_b": a.k_b, "B_tau": self.linearisation.B_tau.tolist()}
-
-    def tilt_loop_json(self) -> dict[str, object]:
+    def loop_record(self) -> LoopRecord:
         """The gains of the loop that holds theta: Eq. 12-16 on X1 through the cart, or, for
         ankle-assist, the same construction on theta through the ankle (no X1, lambda = 0)."""
+        p = self.params
         if self.ankle_loop is not None:
             a = self.ankle_loop
-            return {"gains_loop": "ankle: tau = -K [theta, theta_dot_hat] (N m/rad, N m s/rad)",
-                    "lambda": 0.0, "K": a.K, "Ke": a.K_e, "K_d": a.K_d, "Ke_d": a.K_e_d,
-                    "poles": list(self.params.ankle_poles),
-                    "observer_pole": self.params.ankle_observer_pole}
+            return LoopRecord(self.spec.loop.kind, "ankle: tau = -K [theta, theta_dot_hat] "
+                              "(N m/rad, N m s/rad)", {
+                                  "lambda": 0.0, "K": a.K, "Ke": a.K_e, "K_d": a.K_d,
+                                  "Ke_d": a.K_e_d, "poles": list(p.ankle_poles),
+                                  "observer_pole": p.ankle_observer_pole,
+                                  "half_width": p.half_width, "cop_margin": p.cop_margin,
+                                  "balance_pole": p.ankle_balance_pole, "c": a.c,
+                                  "b_tau": a.b_tau, "J0": a.J0, "k_b": a.k_b})
         f, t = self.first, self.tilt_loop
-        return {"gains_loop": "first subsystem: v = -K [X1, X2_hat] (Eq. 16)",
-                "delta": f.delta, "a": f.a, "b": f.b, "lambda": f.lam,
-                "K": t.K, "Ke": t.K_e, "K_d": t.K_d, "Ke_d": t.K_e_d,
-                "loop_denominator": t.loop_c, "loop_denominator_d": t.loop_d,
-                "poles": list(self.params.poles), "observer_pole": self.params.observer_pole}
+        return LoopRecord(self.spec.loop.kind, "first subsystem: v = -K [X1, X2_hat] (Eq. 16)", {
+            "delta": f.delta, "a": f.a, "b": f.b, "lambda": f.lam, "K": t.K, "Ke": t.K_e,
+            "K_d": t.K_d, "Ke_d": t.K_e_d, "loop_denominator": t.loop_c,
+            "loop_denominator_d": t.loop_d, "poles": list(p.poles),
+            "observer_pole": p.observer_pole})
+
+    def linear_model(self) -> LinearModel:
+        """Both input columns; tau's is zero without an ankle loop."""
+        A, B = self.linear()
+        B_tau = self.linearisation.B_tau
+        return LinearModel.of(self.first.y_eq, self.first.alpha, A,
+                              np.column_stack([B[:, 0], np.zeros(4) if B_tau is None else B_tau]))
+
+    def mrac_record(self) -> MracRecord:
+        m = self.mrac
+        return MracRecord(tuple(m.K_x), m.K_r, tuple(tuple(row) for row in m.P),
+                          tuple(tuple(float(v) for v in row) for row in m.A_m),
+                          tuple(float(v) for v in m.B_m.ravel()),
+                          reference_dc_gain(m.A_m, m.B_m), self.adaptation())
+
+    def record_parts(self) -> dict[str, object]:
+        """The parts of its ControllerRecord (derive/record.py) that the design alone makes."""
+        p = self.params
+        return {"design": self.name, "model": self.model, "params": Path(p.path).name,
+                "Ts": p.Ts, "linear": self.linear_model(), "loop": self.loop_record(),
+                "bounds": {"u_c": p.F_max,
+                           "tau": self.ankle_loop.tau_max if self.ankle_loop is not None else 0.0},
+                "mrac": self.mrac_record(), "sensitivity": self.sensitivity()}
 
     def to_json(self) -> dict[str, object]:
-        A, B = self.linear()
-        p, m = self.params, self.mrac
-        out = {
-            "params": p.path, "design": self.name, "model": self.model,
-            "y_eq": self.first.y_eq, "alpha": self.first.alpha, **self.tilt_loop_json(),
-            "Kx": list(m.K_x), "Kr": m.K_r, "P": [list(row) for row in m.P],
-            "A_m": m.A_m.tolist(), "B_m": m.B_m.ravel().tolist(),
-            "reference_dc_gain": reference_dc_gain(m.A_m, m.B_m),
-            "Ts": p.Ts,
-            "linear": {"state": ["theta", "theta_dot", "y", "y_dot"], "input": ["u_c"],
-                       "A": A.tolist(), "B": B.tolist(),
-                       "eigenvalues": _eig_list(A)},
-            "adaptation": self.adaptation(),
-            "sensitivity": self.sensitivity(),
-        }
-        if self.ankle_loop is not None:
-            out["ankle"] = self.ankle_json()
-        return out
-
-
-def _eig_list(A: np.ndarray) -> list[list[float]]:
-    return [[float(e.real), float(e.imag)] for e in sorted(np.linalg.eigvals(A), key=np.real)]
+        """record_parts() as design.json writes them (`balance design`)."""
+        return {k: asdict(v) if is_dataclass(v) else v for k, v in self.record_parts().items()}
 
 
 def reference_dc_gain(A_m: np.ndarray, B_m: np.ndarray) -> float:

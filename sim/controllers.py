@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import importlib.util
 import os
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
+from codegen.outputs import Generated
 from codegen.paths import BUILD_DIR
 from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, require_tool
@@ -24,14 +24,7 @@ HOST_CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdouble
 
 
 def load_python_module(generated: Path) -> ModuleType:
-    path = generated / "python" / "balance_controller.py"
-    name = f"balance_controller_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:
-        raise FileNotFoundError(path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return Generated(generated).python_module()
 
 
 def python_controller(generated: Path, n: int | None = None):  # noqa: ANN201

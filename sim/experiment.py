@@ -14,12 +14,12 @@ what the check found, so a plan run on the robot carries its own evidence."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from codegen.outputs import record_of
 from derive.contract import OUTPUT_NAMES, PRBS_TAPS, STATUS_BIT
 from derive.errors import UserError
 from sim.controllers import python_controller
@@ -140,8 +140,7 @@ def frame_fields(plan: Plan, y_range: tuple[float, float]) -> dict[str, float | 
 
 
 def _tau_max(setup: Setup) -> float:
-    d = json.loads((setup.generated / "design.json").read_text())
-    return float((d.get("ankle") or {}).get("tau_max", 0.0))
+    return float(record_of(setup.generated).bounds["tau"])
 
 
 def run(setup: Setup, plan: Plan):  # noqa: ANN201 (sim.simulate.Result)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.outputs import record_of
 from derive.designs import DEFAULT_DESIGN
 from derive.params import Params
 from sim.simulate import FALL_DEG, Result, Setup
@@ -50,15 +51,11 @@ def _physical_tilt(ax, theta_deg: np.ndarray) -> None:  # noqa: ANN001
 
 
 def _limits(setup: Setup) -> dict[str, float]:
-    """The design's actuator bounds and the foot's tipping limit, from design.json."""
-    import json
-
-    d = json.loads((setup.generated / "design.json").read_text())
-    p = setup.params
-    ankle = d.get("ankle") or {}
-    return {"F_max": p.F_max, "tau_max": float(ankle.get("tau_max", 0.0)),
-            "tip": float(d["safety"]["fall_tip_tau_nm"]) if "safety" in d else 0.0,
-            "lambda": float(d.get("lambda", 0.0))}
+    """The design's actuator bounds and the foot's tipping limit, from its record."""
+    rec = record_of(setup.generated)
+    return {"F_max": setup.params.F_max, "tau_max": float(rec.bounds["tau"]),
+            "tip": float(rec.safety["fall_tip_tau_nm"]),
+            "lambda": float(rec.loop.gains["lambda"])}
 
 
 def _bounds(ax, values: tuple[float, ...], label: str, style: str = ":", color: str = "grey") -> None:  # noqa: ANN001

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import os
 import select
 import struct
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.firmware import DEFAULT_TARGET, Image, build, controller_functions
+from codegen.outputs import record_of
 from derive.contract import INPUT_NAMES, OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, UsageError
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_BIT, decode, overruns, safety_constants
@@ -285,7 +285,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         if io == "uart":
             from sim.hil_uart import UartLink
 
-            tunables = json.loads((setup.generated / "design.json").read_text())["tunables"]
+            tunables = [dict(t) for t in record_of(setup.generated).tunables]
             p = setup.params
             link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
                             arm_samples=arm, tunables=tunables, param_writes=param_writes,

@@ -2,7 +2,7 @@
 and its margins: what a control engineer checks before the robot.
 
 The loop, sample by sample at T_s, as sim/simulate.py runs it:
-- the plant: the full model linearised about y_eq (design.json's A, B and B_tau), with the
+- the plant: the full model linearised about y_eq (the record's A and B, both columns), with the
   actuators' first-order lags and the IMU filter as states, held over the sample (exact
   zero-order hold); a position servo at the ankle (sim/hardware.py Servo) aims its torque at
   k (q_cmd - q) - d q_dot, with the driver's q_cmd = q + tau/k taken at the command's sample;
@@ -31,15 +31,16 @@ hidden_modes, not as instability.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.linalg import expm
 
+from codegen.outputs import record_of
 from derive.contract import GAINS, VALUE_OUTPUTS
 from derive.params import Params
+from derive.record import COMMANDS, LinearModel
 from sim.controllers import load_python_module
 from sim.hardware import Hardware
 
@@ -47,7 +48,6 @@ GRID = 4000           # frequency points on (0, pi/T_s), log-spaced, before refi
 FD_STEP = 1e-6        # central-difference step of the controller linearisation
 MAX_DELAY = 20        # samples: the delay search's bound, as sim/margins.py SEARCH
 HIDDEN = 1e-9         # a mode the robot's state and the commands do not see (relative size)
-COMMANDS = ("u_c", "tau")
 BREAKS = {"u_c": "the cart force command, at the plant input",
           "tau": "the ankle torque command, at the plant input",
           "theta": "the measured tilt, at the controller input"}
@@ -107,12 +107,11 @@ def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = ()
     return Ac, Bc, Cc, Dc
 
 
-def _plant(design: dict, hw: Hardware, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Phi, Gamma, C_meas): the plant with its lags and IMU filter over one held sample;
     inputs (u_c, tau) as applied after the delay; rows of C_meas: theta seen, y, y_dot."""
-    A = np.array(design["linear"]["A"])
-    B = np.array(design["linear"]["B"])[:, 0]
-    B_tau = np.array(design["ankle"]["B_tau"]) if "ankle" in design else np.zeros(4)
+    A = np.array(plant.A)
+    B, B_tau = plant.column("u_c"), plant.column("tau")
     lags = [("cart_lag", B), ("ankle_lag", B_tau)]
     n = 4 + sum(float(getattr(hw, k)) > 0 for k, _ in lags) + (float(hw.theta_lag) > 0)
     Ac, Bc = np.zeros((n, n)), np.zeros((n, 2))
@@ -140,11 +139,11 @@ def _plant(design: dict, hw: Hardware, Ts: float) -> tuple[np.ndarray, np.ndarra
     return E[:n, :n], E[:n, n:], C
 
 
-def open_loops(design: dict, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
                ) -> dict[str, System]:
     """The loop broken at the commands (inputs and outputs u_c, tau) and at the measured
     tilt (input: what the controller sees, output: what the sensor gives)."""
-    Phi, Gam, Cm = _plant(design, hw, Ts)
+    Phi, Gam, Cm = sampled_plant(plant, hw, Ts)
     Ac, Bc, Cc, Dc = controller
     n_p, n_c, d = Phi.shape[0], Ac.shape[0], int(hw.delay_steps)
     differenced = float(hw.encoder_resolution) > 0
@@ -261,8 +260,8 @@ def stable_with(params: Params, generated: Path, tuned: dict[str, float],
     """Whether the loop linearised at `hw` (default: the file's [hardware]) stays stable with
     the live parameters `tuned`: its slowest mode, and the design's for comparison."""
     hw = hw if hw is not None else Hardware.of(params)
-    design = json.loads((generated / "design.json").read_text())
-    modes = [_modes(open_loops(design, hw, controller_matrices(generated, design["y_eq"],
+    rec = record_of(generated)
+    modes = [loop_modes(open_loops(rec.linear, hw, controller_matrices(generated, rec.y_eq,
                                                                 tuned=t), params.Ts)["commands"])
              for t in ({}, tuned)]
     return {"stable": modes[1]["stable"], "slowest_mode_per_s": modes[1]["slowest"],
@@ -274,22 +273,18 @@ def analyse(params: Params, generated: Path, hw: Hardware | None = None,
     """The linear loop at `hw` (default: the file's [hardware]): closed-loop eigenvalues,
     each break point's margins and the MIMO disk margin at the plant inputs. The plant is the
     one `generated` was designed for, or that of the generated folder `robot` (another
-    robot's design.json: the controller of `generated` on that robot)."""
+    robot's record: the controller of `generated` on that robot)."""
     hw = hw if hw is not None else Hardware.of(params)
-    design = json.loads((generated / "design.json").read_text())
-    if robot is not None:
-        plant = json.loads((robot / "design.json").read_text())
-        design = {**design, "linear": plant["linear"],
-                  **({"ankle": {**design["ankle"], "B_tau": plant["ankle"]["B_tau"]}}
-                     if "ankle" in design else {})}
+    rec = record_of(generated)
+    plant = record_of(robot).linear if robot is not None else rec.linear
     Ts = params.Ts
-    controller = controller_matrices(generated, design["y_eq"])
-    loops = open_loops(design, hw, controller, Ts)
+    controller = controller_matrices(generated, rec.y_eq)
+    loops = open_loops(plant, hw, controller, Ts)
     commands = loops["commands"]
-    modes = _modes(commands)
-    held = _modes(open_loops(design, hw, controller_matrices(generated, design["y_eq"], GAINS),
+    modes = loop_modes(commands)
+    held = loop_modes(open_loops(plant, hw, controller_matrices(generated, rec.y_eq, GAINS),
                              Ts)["commands"])
-    used = [c for c in COMMANDS if c == "u_c" or "ankle" in design]
+    used = [c for c in COMMANDS if rec.bounds[c] > 0]  # a command with no authority is not a loop
     omega = frequencies(Ts)
     out: dict[str, object] = {
         "hardware": {k: v for k, v in hw.to_json().items()
@@ -300,7 +295,7 @@ def analyse(params: Params, generated: Path, hw: Hardware | None = None,
         "stable": modes["stable"], "slowest_mode_per_s": modes["slowest"],
         "slowest_mode_gains_held_per_s": held["slowest"],
         "eigenvalues_per_s": modes["eigenvalues"], "hidden_modes": modes["hidden"],
-        "delay_steps_stable_up_to": _delay_limit(design, hw, controller, Ts),
+        "delay_steps_stable_up_to": _delay_limit(plant, hw, controller, Ts),
         "loops": {},
     }
     for i, name in enumerate(COMMANDS):
@@ -316,18 +311,18 @@ def analyse(params: Params, generated: Path, hw: Hardware | None = None,
     return out
 
 
-def _delay_limit(design: dict, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+def _delay_limit(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
                  ) -> int | None:
     """The most whole samples of delay_steps (both commands, as the simulator delays them)
     at which the linear loop is still stable; None if it is unstable without delay."""
     for d in range(MAX_DELAY + 1):
-        loops = open_loops(design, hw.with_values(delay_steps=d), controller, Ts)
-        if not _modes(loops["commands"])["stable"]:
+        loops = open_loops(plant, hw.with_values(delay_steps=d), controller, Ts)
+        if not loop_modes(loops["commands"])["stable"]:
             return d - 1 if d > 0 else None
     return MAX_DELAY
 
 
-def _modes(commands: System) -> dict[str, object]:
+def loop_modes(commands: System) -> dict[str, object]:
     """The closed loop's modes that the robot's state or the commands see, as s = ln(z)/T_s."""
     z, vectors = np.linalg.eig(commands.A + commands.B @ commands.C)
     seen = np.linalg.norm(commands.physical @ vectors, axis=0) > HIDDEN * np.linalg.norm(vectors, axis=0)
@@ -395,41 +390,41 @@ def noise_rms(params: Params, generated: Path, hw: Hardware | None = None) -> di
     """Steady rms of u_c and tau driven by the IMU's white noise alone (theta_noise, 1 sigma
     per sample, added to the measured tilt), from the closed loop's discrete Lyapunov equation."""
     hw = hw if hw is not None else Hardware.of(params)
-    design = json.loads((generated / "design.json").read_text())
-    return controller_noise_rms(design, hw, controller_matrices(generated, design["y_eq"]), params.Ts)
+    rec = record_of(generated)
+    return controller_noise_rms(rec.linear, hw, controller_matrices(generated, rec.y_eq), params.Ts)
 
 
-def loop_figures(design: dict, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float,
+def loop_figures(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float,
                  delay_limit: bool = True) -> dict[str, object]:
     """Any linear controller (Ac, Bc, Cc, Dc; inputs theta, y, y_dot; outputs u_c, tau) on the
-    plant of design.json at `hw`: stability, MIMO disk margin at both inputs, the delay limit
+    plant of a record at `hw`: stability, MIMO disk margin at both inputs, the delay limit
     (the linear loop has no Coulomb friction; None when not asked for, the slow part) and the
     IMU-noise rms of both commands."""
-    commands = open_loops(design, hw, controller, Ts)["commands"]
-    modes = _modes(commands)
+    commands = open_loops(plant, hw, controller, Ts)["commands"]
+    modes = loop_modes(commands)
     if not modes["stable"]:
         return {"stable": False}
     G = commands.response(frequencies(Ts))[:, :2, :2]
     S = np.linalg.inv(np.eye(2) - G)
     return {"stable": True, "slowest_mode_per_s": modes["slowest"],
             "mimo_disk_margin": _disk(mu_peak(S - 0.5 * np.eye(2))),
-            "delay_steps_stable_up_to": _delay_limit(design, hw, controller, Ts) if delay_limit else None,
-            "noise_rms": controller_noise_rms(design, hw, controller, Ts)}
+            "delay_steps_stable_up_to": _delay_limit(plant, hw, controller, Ts) if delay_limit else None,
+            "noise_rms": controller_noise_rms(plant, hw, controller, Ts)}
 
 
-def controller_noise_rms(design: dict, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
                          ) -> dict[str, float]:
     """noise_rms for any linear controller (as loop_figures takes it)."""
     from scipy.linalg import solve_discrete_lyapunov
 
-    c = open_loops(design, hw, controller, Ts)["commands"]
+    c = open_loops(plant, hw, controller, Ts)["commands"]
     Ac, Bc, Cc, Dc = controller
     n, n_c = c.A.shape[0], Ac.shape[0]
     E_K = np.vstack([np.zeros((n - n_c, n_c)), np.eye(n_c)])
     closed = c.A + c.B @ c.C
     B_n = (E_K @ Bc[:, :1] + c.B @ Dc[:, :1]) * float(hw.theta_noise)
     C_n, D_n = c.C, Dc[:, :1] * float(hw.theta_noise)
-    seen = _modes(c)
+    seen = loop_modes(c)
     if not seen["stable"]:
         return {"u_c": float("inf"), "tau": float("inf")}
     P = solve_discrete_lyapunov(closed, B_n @ B_n.T)

@@ -4,12 +4,12 @@ and the param_get and param_set exchanges over a link."""
 
 from __future__ import annotations
 
-import json
 import math
 import struct
 import time
 from pathlib import Path
 
+from codegen.outputs import record_of
 from derive.contract import PARAM_RESULT
 from derive.errors import ToolFailure, UsageError
 from sim.link import Receiver, crc16, encode
@@ -20,7 +20,7 @@ REPLY_TIMEOUT_S = 2.0
 
 def table(generated: Path) -> list[dict[str, object]]:
     """The design's live parameters, in index order (design.json's tunables)."""
-    return json.loads((generated / "design.json").read_text())["tunables"]
+    return [dict(t) for t in record_of(generated).tunables]
 
 
 def entry(generated: Path, name: str) -> dict[str, object]:

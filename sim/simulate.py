@@ -17,7 +17,6 @@ construction of Eq. 12 and exists for the paper and corrected designs only.
 from __future__ import annotations
 
 import ctypes
-import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
@@ -25,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.outputs import record_of
 from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
 from derive.params import Params
@@ -231,21 +231,21 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_l
 
 
 def simulate(setup: Setup) -> Result:
-    design = json.loads((setup.generated / "design.json").read_text())
+    record = record_of(setup.generated)
     if setup.plant == "mujoco" and setup.loop != "coupled":
         raise ValueError("the mujoco plant runs the coupled loop (the cascade is the paper's "
                          "construction)")
     if setup.foot not in FEET:
         raise ValueError(f"foot: {setup.foot!r} is none of {', '.join(FEET)}")
     if setup.loop == "cascade":
-        if design["design"] not in CASCADE_DESIGNS:
+        if record.design not in CASCADE_DESIGNS:
             raise ValueError(f"the cascade loop is the paper's Eq. 12 construction; the "
-                             f"{design['design']} design runs --loop coupled")
+                             f"{record.design} design runs --loop coupled")
         if setup.noise_theta_deg > 0 or setup.noise_y > 0:
             raise ValueError("the cascade is the paper's noise-free construction; sensor noise "
                              "runs in --loop coupled")
-        return _cascade(setup, design)
-    return _coupled(setup, design)
+        return _cascade(setup, record.loop.gains["lambda"])
+    return _coupled(setup, record.loop.gains["lambda"])
 
 
 def _start(setup: Setup) -> tuple[dict[str, np.ndarray], Plant | MujocoPlant, np.ndarray, np.ndarray]:
@@ -344,7 +344,7 @@ def _hold(setup: Setup, draws: _Draws, k: int) -> np.ndarray:
     return Ts + np.clip(setup.jitter * draws(k, 2), -0.5 * Ts, 0.5 * Ts)
 
 
-def _cascade(setup: Setup, design: dict) -> Result:
+def _cascade(setup: Setup, lam: float) -> Result:
     """The paper's cascade, on ideal hardware. theta(0) is the initial tilt exactly: the first
     sample sets X1(0) = theta0 - lam*v(0), so the feed-through of Eq. 12 does not add to it."""
     p, n = setup.params, setup.runs
@@ -377,7 +377,7 @@ def _cascade(setup: Setup, design: dict) -> Result:
         for _ in range(SUBSTEPS):
             x = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x, dt)  # noqa: B023
         rec.judge(k, x, p, tau, sole)
-    result = rec.result(p.Ts, design["lambda"], hold_fallen=False)
+    result = rec.result(p.Ts, lam, hold_fallen=False)
     result.several_roots = several
     return result
 
@@ -406,7 +406,7 @@ def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
     return out
 
 
-def _coupled(setup: Setup, design: dict) -> Result:
+def _coupled(setup: Setup, lam: float) -> Result:
     """The real closed loop through the hardware models (sim/hardware.py): the sensor sees
     the IMU-filtered, biased, noisy tilt and the encoder's counts; the commands reach the
     plant delay_steps samples later through the actuators' lags and slew limit."""
@@ -456,7 +456,7 @@ def _coupled(setup: Setup, design: dict) -> Result:
         alive &= ~rec.fell | ((k + 1) * p.Ts < rec.t_fall + setup.after_fall - 1e-9)
         if not alive.any():
             break
-    return rec.result(p.Ts, design["lambda"], hold_fallen=setup.after_fall <= 0)
+    return rec.result(p.Ts, lam, hold_fallen=setup.after_fall <= 0)
 
 
 def measured_tilt(z: np.ndarray, hw: dict[str, np.ndarray]) -> np.ndarray:

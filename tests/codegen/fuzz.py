@@ -19,6 +19,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from codegen.outputs import record_of
+
 HARNESS = Path(__file__).with_name("fuzz_harness.c")
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
 CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
@@ -77,7 +79,6 @@ def fuzz(generated: Path, y_eq: float, examples: int, seed: int | None = None) -
 
 
 def main(argv: list[str] | None = None) -> int:
-    import json
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--generated", type=Path, nargs="+", required=True,
@@ -85,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--examples", type=int, default=5000)
     args = parser.parse_args(argv)
     for folder in args.generated:
-        y_eq = json.loads((folder / "design.json").read_text())["y_eq"]
+        y_eq = record_of(folder).y_eq
         n = fuzz(folder, y_eq, args.examples)
         print(f"{folder}: {n} sequences, no sanitizer report, every invariant held")
     return 0

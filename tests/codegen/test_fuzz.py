@@ -1,6 +1,7 @@
-import json
 
 import pytest
+
+from codegen.outputs import record_of
 
 from ..conftest import REPO
 from .fuzz import fuzz
@@ -12,7 +13,7 @@ FOLDERS = ["paper/scenario1", "corrected/scenario1", "ankle-assist/scenario2"]
 def test_sanitized_controller_survives_fuzzing(folder):
     """ASan + UBSan build; NaN, Inf, extreme and out-of-range inputs, mixed with motion."""
     generated = REPO / "generated" / folder
-    y_eq = json.loads((generated / "design.json").read_text())["y_eq"]
+    y_eq = record_of(generated).y_eq
     assert fuzz(generated, y_eq, examples=60, seed=0) == 60
 
 

@@ -1,4 +1,3 @@
-import json
 import os
 import shutil
 import subprocess
@@ -9,10 +8,12 @@ import numpy as np
 import pytest
 
 from codegen import generate as gen
+from codegen.outputs import record_of
 from codegen.programs import design
 from codegen.provenance import PROGRAM_DIR
 from derive.designs import DESIGNS, spec
 from derive.params import load
+from derive.record import ControllerRecord
 from sim.controllers import CController, load_python_module, python_controller
 from sim.sil import VALUES, run
 
@@ -166,8 +167,10 @@ def test_golden_fixture(tmp_path, update_golden):
 
 
 def test_design_json_is_written(generated):
-    data = json.loads((generated / "paper" / "scenario1" / "design.json").read_text())
-    assert data["operations_per_step"] > 0 and len(data["K_d"]) == 2
+    rec = record_of(generated / "paper" / "scenario1")
+    assert rec.operations_per_step > 0 and len(rec.loop.gains["K_d"]) == 2
+    assert rec.linear.inputs == ("u_c", "tau") and not rec.linear.column("tau").any()
+    assert ControllerRecord.from_json(rec.to_json()) == rec
 
 
 VARIANTS = [{"dead_zone": 0.002}, {"projection": False}, {"freeze_when_saturated": False},

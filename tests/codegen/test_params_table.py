@@ -1,12 +1,12 @@
 """The live parameter table (balance_params_t): generated from the design's tunables, the
 same in the C and the Python module, bounded, and kept through a STATE_RESET."""
 
-import json
 import math
 
 import numpy as np
 import pytest
 
+from codegen.outputs import record_of
 from derive.designs import DESIGNS
 from sim.controllers import CController, load_python_module
 
@@ -19,7 +19,7 @@ def _folder(design: str):
 
 @pytest.mark.parametrize("design", DESIGNS)
 def test_the_table_is_the_designs_tunables_in_c_and_python(design):
-    rows = json.loads((_folder(design) / "design.json").read_text())["tunables"]
+    rows = record_of(_folder(design)).tunables
     module = load_python_module(_folder(design))
     assert list(module.PARAMS) == [r["name"] for r in rows]
     c = CController(_folder(design), double=True)
@@ -52,7 +52,7 @@ def test_a_changed_gain_changes_c_and_python_alike(design):
     module = load_python_module(_folder(design))
     name = _gain(design)
     value = module.PARAMS[name][0] * 1.3
-    y_eq = json.loads((_folder(design) / "design.json").read_text())["y_eq"]
+    y_eq = record_of(_folder(design)).y_eq
     runs = {}
     for tuned in (False, True):
         c, py = CController(_folder(design), double=True), module.BalanceController()

@@ -71,6 +71,20 @@ def test_another_producer_is_stale(robot):
         fresh_folder(path, "ankle-assist", root)
 
 
+def test_a_record_of_an_older_toolchain_is_stale_with_the_fix(robot):
+    """design.json before the record had a schema (no "schema" key): one line, the command."""
+    path, root = robot
+    manifest = root / "ankle-assist" / "pytest-robot-not-yours" / "design.json"
+    data = json.loads(manifest.read_text())
+    data.pop("schema")
+    manifest.write_text(json.dumps(data))
+    with pytest.raises(StaleController) as info:
+        fresh_folder(path, "ankle-assist", root)
+    line = str(info.value)
+    assert "record schema None, this toolchain reads 1" in line and "\n" not in line
+    assert f"balance generate --params {path} --design ankle-assist" in line
+
+
 @pytest.mark.slow
 def test_a_folder_never_generated_is_one_line(tmp_path):
     mine = tmp_path / "pytest-robot-not-yours.toml"

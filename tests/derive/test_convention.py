@@ -77,10 +77,13 @@ def test_committed_linearisation_is_in_the_papers_convention(path):
     """Tilting toward the cart and moving the cart outward both tip the robot further toward
     the cart (Eq. 1's +M g L sin(theta) and +M g y cos(theta)); pushing the cart outward
     tips it back (the reaction of M y_ddot on the rail)."""
-    A_ind, B_ind, _ = _kane_linearisation(load(path).robot())
+    A_ind, B_ind, Bt_ind = _kane_linearisation(load(path).robot())
     for design_name in ("corrected", "ankle-assist"):
         linear = json.loads((REPO / "generated" / design_name / path.stem / "design.json")
                             .read_text())["linear"]
         np.testing.assert_allclose(linear["A"], A_ind, rtol=1e-10, atol=1e-12)
-        np.testing.assert_allclose(linear["B"], B_ind, rtol=1e-10, atol=1e-12)
+        B = np.array(linear["B"])  # columns u_c, tau; tau's zero without an ankle loop
+        np.testing.assert_allclose(B[:, :1], B_ind, rtol=1e-10, atol=1e-12)
+        tau = Bt_ind.ravel() if design_name == "ankle-assist" else np.zeros(4)
+        np.testing.assert_allclose(B[:, 1], tau, rtol=1e-10, atol=1e-12)
     assert A_ind[1, 0] > 0 and A_ind[1, 2] > 0 and B_ind[1, 0] < 0

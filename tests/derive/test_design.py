@@ -85,9 +85,9 @@ def test_matching_conditions_hold():
 
 def test_paper_reference_model_has_negative_dc_gain():
     """Eq. 18 as printed steers the cart to -(b/M) r: a finding, kept as published."""
-    d = design(load(PARAMS[0]), "paper").to_json()
-    assert d["reference_dc_gain"] == pytest.approx(d["Kr"] / load(PARAMS[0]).M)
-    assert d["reference_dc_gain"] < 0
+    m = design(load(PARAMS[0]), "paper").to_json()["mrac"]
+    assert m["reference_dc_gain"] == pytest.approx(m["K_r"] / load(PARAMS[0]).M)
+    assert m["reference_dc_gain"] < 0
 
 
 @pytest.mark.parametrize("path", PARAMS, ids=lambda p: p.stem)
@@ -137,7 +137,7 @@ def _ankle_closed_loop(d) -> np.ndarray:
     """Continuous linear closed loop [theta, theta_dot, y, y_dot, xi] with full-state ankle
     feedback, the matched cart controller and xi_dot = k_b*tau."""
     A, B = d.linear()
-    B_tau = np.array(d.ankle_json()["B_tau"])[:, None]
+    B_tau = d.linear_model().column("tau")[:, None]
     K_a = np.array([[d.ankle_loop.k1, d.ankle_loop.k2, 0.0, 0.0, 0.0]])
     K_u = np.array([[0.0, 0.0, d.mrac.K_x[0], d.mrac.K_x[1], d.mrac.K_r]])  # r = y_eq + xi, y about y_eq
     A5 = np.zeros((5, 5))
@@ -159,7 +159,7 @@ def test_balance_gain_gives_the_balance_pole(path):
     """Quasi-static: with theta held by the ankle, tau = G*(y - y_eq) and tau_dot = p_b*tau."""
     d = design(load(path), "ankle-assist")
     A, B = d.linear()  # the full linearisation, not the subsystem the gain was derived from
-    B_tau, k1 = np.array(d.ankle_json()["B_tau"]), d.ankle_loop.k1
+    B_tau, k1 = d.linear_model().column("tau"), d.ankle_loop.k1
     # at rest, theta_dd = y_dd = 0 for a cart offset dy = 1, tau = -k1*theta, u_c holding y
     rows = [1, 3]
     lhs = np.column_stack([A[rows, 0] - k1 * B_tau[rows], B[rows, 0]])
@@ -169,9 +169,9 @@ def test_balance_gain_gives_the_balance_pole(path):
 
 
 def test_corrected_reference_model_has_unit_dc_gain():
-    d = design(load(PARAMS[0]), "corrected").to_json()
-    assert d["reference_dc_gain"] == pytest.approx(1.0)
-    assert d["adaptation"]["projection"] is True
+    m = design(load(PARAMS[0]), "corrected").to_json()["mrac"]
+    assert m["reference_dc_gain"] == pytest.approx(1.0)
+    assert m["adaptation"]["projection"] is True
 
 
 @pytest.mark.parametrize("name", ["paper", "corrected", "ankle-assist"])

@@ -72,7 +72,7 @@ def test_a_fourth_design_is_one_new_file(tmp_path):
     balance("generate", "--params", "params/scenario1.toml", "--design", "toy-plain")
     folder = repo / "generated" / "toy-plain" / "scenario1"
     data = json.loads((folder / "design.json").read_text())
-    assert data["design"] == "toy-plain" and data["adaptation"] == {"law": "Eq. 37 as published"}
+    assert data["design"] == "toy-plain" and data["mrac"]["adaptation"] == {"law": "Eq. 37 as published"}
     assert (repo / "generated" / "program" / "design_toy_plain.py").is_file()
     sil = json.loads(balance("sil", "--params", "params/scenario1.toml", "--design", "toy-plain",
                              "--json"))

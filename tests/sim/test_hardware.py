@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from codegen.outputs import record_of
 from sim.hardware import Servo
 
 WCK = Servo(stiffness=17.0, damping=0.05, resolution=0.0185, stall_torque=1.27, no_load_speed=6.98,
@@ -27,7 +28,6 @@ def test_torque_is_stiffness_times_error_within_the_derated_stall():
 @pytest.mark.slow
 def test_ankle_assist_with_the_wck_preset(tmp_path):
     """The design's torque bound is the servo's stall torque, below the sole's; the robot stands."""
-    import json
 
     from codegen.generate import generate_params
     from derive.params import load
@@ -40,6 +40,6 @@ def test_ankle_assist_with_the_wck_preset(tmp_path):
     path.write_text(PARAMS[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
     p = load(path)
     folder = generate_params([p], tmp_path / "generated", ("ankle-assist",))[0]
-    assert json.loads((folder / "design.json").read_text())["ankle"]["tau_max"] == 1.27
+    assert record_of(folder).bounds["tau"] == 1.27
     r = simulate(Setup(params=p, generated=folder, duration=4.0))
     assert not r.fell[0] and np.abs(r.tau).max() <= 1.27 + 1e-6

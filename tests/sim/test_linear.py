@@ -3,13 +3,13 @@ same matrices and against the nonlinear simulator's delay margin."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 
 import control
 import numpy as np
 import pytest
 
+from codegen.outputs import record_of
 from derive.params import load
 from sim import linear
 from sim.hardware import Hardware
@@ -24,9 +24,9 @@ FOLDER = REPO / "generated" / "ankle-assist" / "scenario1"
 @pytest.fixture(scope="module")
 def loops():
     p = load(PARAMS[0])
-    design = json.loads((FOLDER / "design.json").read_text())
-    controller = linear.controller_matrices(FOLDER, design["y_eq"])
-    return p, linear.open_loops(design, Hardware.of(p), controller, p.Ts)
+    rec = record_of(FOLDER)
+    controller = linear.controller_matrices(FOLDER, rec.y_eq)
+    return p, linear.open_loops(rec.linear, Hardware.of(p), controller, p.Ts)
 
 
 @pytest.fixture(scope="module")
@@ -161,14 +161,13 @@ def test_a_position_servo_that_meets_its_torque_is_the_torque_ankle():
 def test_the_live_parameter_check_uses_the_tuned_controller():
     """sim/linear.py stable_with: ankle-assist stays stable across its gains' bounds at
     scenario 1's [hardware]; the corrected design is not stable there to begin with."""
-    import json
 
     from derive.params import load as load_params
     from sim.linear import stable_with
 
     p = load_params(REPO / "params" / "scenario1.toml")
     ankle = REPO / "generated" / "ankle-assist" / "scenario1"
-    rows = {r["name"]: r for r in json.loads((ankle / "design.json").read_text())["tunables"]}
+    rows = {r["name"]: r for r in record_of(ankle).tunables}
     for name in ("k1_a", "k2_a"):
         for bound in ("lo", "hi"):
             assert stable_with(p, ankle, {name: rows[name][bound]})["stable"]

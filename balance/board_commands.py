@@ -47,8 +47,6 @@ def _size(kind: str) -> int:
 
 
 def cmd_plot_log(args: argparse.Namespace) -> int:
-    from codegen.outputs import generated_folder
-    from derive.params import load
     from sim.figures import plot_log
     from sim.log import read_log
     from sim.simulate import Setup
@@ -56,7 +54,7 @@ def cmd_plot_log(args: argparse.Namespace) -> int:
 
     checked_out_dir(args.out, "--out")
     log = read_log(args.log, extra=COLUMNS)
-    setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design))
+    setup = Setup.fresh(args.params, args.design)
     print(plot_log(log, setup, args.out, args.log.stem, args.design))
     return 0
 

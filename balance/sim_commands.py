@@ -11,7 +11,7 @@ from pathlib import Path
 
 from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
-from codegen.outputs import generated_folder, record_of
+from codegen.outputs import Generated, generated_folder, record_of
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UsageError
@@ -93,7 +93,6 @@ def cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
-    from derive.params import load
     from sim.hardware import Hardware
     from sim.simulate import CASCADE_DESIGNS, Setup
 
@@ -113,8 +112,9 @@ def _setup(args: argparse.Namespace):  # noqa: ANN202
     if ideal and hardware:
         raise UsageError(f"--robot {', '.join(hardware)}: a hardware value, but --ideal (or the "
                          "cascade) runs without hardware")
-    params = load(args.params)
-    return Setup(params=params, generated=generated_folder(args.params, args.design),
+    controller = Generated.fresh(args.params, args.design)
+    params = controller.params
+    return Setup(params=params, generated=controller.folder,
                  plant=args.plant, foot=args.foot, loop=args.loop, duration=args.duration,
                  theta0_deg=args.theta0, controller=args.controller,
                  noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
@@ -215,8 +215,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
             for loop in LOOPS:
                 if loop == "cascade" and args.design not in CASCADE_DESIGNS:
                     continue
-                setup = Setup(params=load(path), generated=generated_folder(path, args.design),
-                              plant=plant, loop=loop, duration=args.duration)
+                setup = Setup.fresh(path, args.design, plant=plant, loop=loop,
+                                    duration=args.duration)
                 print(plot_run(simulate(setup), setup, args.out, design=args.design))
     if args.paper:
         from sim.figures import paper_figure
@@ -229,15 +229,14 @@ def cmd_figures(args: argparse.Namespace) -> int:
         for path in shipped_params():
             runs = {}
             for name in DESIGNS:
-                setup = Setup(params=load(path), generated=generated_folder(path, name),
-                              plant="derived", loop="coupled", duration=args.duration)
+                setup = Setup.fresh(path, name, plant="derived", loop="coupled",
+                                    duration=args.duration)
                 runs[name] = simulate(setup)
             print(plot_comparison(runs, load(path), args.out))
     return 0
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    from derive.params import load
     from sim.figures import animate
     from sim.simulate import Setup, simulate
 
@@ -245,9 +244,9 @@ def cmd_animate(args: argparse.Namespace) -> int:
     if args.out.suffix.lower() != ".gif":
         raise UsageError(f"--out {args.out}: the animation is a GIF (name it .gif)")
     checked_out_dir(args.out.parent, "--out", args.out)
-    p = load(args.params)
-    setup = Setup(params=p, generated=generated_folder(args.params, args.design), plant=args.plant,
-                  duration=args.duration, theta0_deg=args.theta0)
+    setup = Setup.fresh(args.params, args.design, plant=args.plant, duration=args.duration,
+                        theta0_deg=args.theta0)
+    p = setup.params
     result = simulate(setup)
     title = f"{p.stem}, {args.design} design, {args.plant} plant, coupled loop"
     try:
@@ -304,11 +303,10 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
-    from derive.params import load
     from sim.margins import margins
     from sim.simulate import Setup
 
-    setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design))
+    setup = Setup.fresh(args.params, args.design)
     result = {"params": str(args.params), "design": args.design,
               **margins(setup, progress=progress_printer())}
     if args.json:
@@ -382,7 +380,6 @@ def cmd_pil(args: argparse.Namespace) -> int:
 
 
 def cmd_hil(args: argparse.Namespace) -> int:
-    from derive.params import load
     from derive.safety import ARM_THETA_DEG
     from sim.hil import Fault, hil
     from sim.simulate import Setup
@@ -395,7 +392,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
     for f in faults:
         if f.t >= args.duration:
             raise UsageError(f"--fault {f.kind}@{f.t}: T must be inside the run (--duration {args.duration})")
-    setup = Setup(params=load(args.params), generated=generated_folder(args.params, args.design),
+    setup = Setup.fresh(args.params, args.design,
                   duration=args.duration, theta0_deg=args.theta0)
     if args.log is not None and args.io != "uart":
         raise UsageError("--log: the telemetry log needs --io uart (the semihosting board "

@@ -18,6 +18,7 @@ from types import ModuleType
 
 from codegen.paths import GENERATED_DIR
 from codegen.provenance import fresh_folder, repo_relative
+from derive.params import Params, load
 from derive.record import ControllerRecord, RecordError
 
 RECORD_FILE = "design.json"
@@ -35,10 +36,13 @@ class Generated:
     """One generated folder: its record (design.json), its Python controller and its C."""
 
     folder: Path
+    params: Params | None = None  # the parameter file it was checked fresh against
 
     @classmethod
     def fresh(cls, params: Path, design: str, root: Path = GENERATED_DIR) -> Generated:
-        return cls(generated_folder(params, design, root))
+        """The folder of `params` and `design`, checked fresh; the file is read once."""
+        p = load(params)
+        return cls(fresh_folder(params, design, root, loaded=p), p)
 
     @cached_property
     def record(self) -> ControllerRecord:

@@ -115,10 +115,12 @@ def fix_command(params: Path, design: str) -> str:
     return f"balance generate --params {params} --design {design}"
 
 
-def fresh_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
+def fresh_folder(params: Path, design: str, root: Path = GENERATED_DIR,
+                 loaded: Params | None = None) -> Path:
     """<root>/<design>/<stem>/ when it was generated from `params` as the file is now and from
-    today's program, templates and printer; else StaleController, one line that says why."""
-    p = load(params)
+    today's program, templates and printer; else StaleController, one line that says why.
+    `loaded`: the file, if the caller has read it already."""
+    p = loaded if loaded is not None else load(params)
     out = root / folder(p.stem, design)
     fix = fix_command(params, design)
     manifest = out / "design.json"

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.outputs import record_of
+from codegen.outputs import Generated, record_of
 from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
 from derive.params import Params
@@ -68,6 +68,13 @@ class Setup:
     run_seeds: np.ndarray | None = None  # per-run noise streams (default: the run's index)
     external: object | None = None  # a controller outside this process (sim/hil.py), one run
     after_fall: float = 0.0  # s a fallen coupled run goes on (HIL faults: what the board did)
+
+    @classmethod
+    def fresh(cls, params: Path, design: str, **settings: object) -> Setup:
+        """A run of the controller generated for `params` and `design`, checked fresh; the
+        parameter file is read once."""
+        controller = Generated.fresh(params, design)
+        return cls(params=controller.params, generated=controller.folder, **settings)
 
 
 @dataclass

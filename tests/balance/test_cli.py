@@ -4,6 +4,7 @@ line each, never a traceback."""
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -114,21 +115,43 @@ def test_every_option_of_every_command_says_what_it_is():
     assert silent == []
 
 
+# The check, stopped by itself (SIGSTOP) as it enters its temporary folder's block: the test
+# then knows it is inside the block, whatever the load, when SIGTERM arrives.
+STOPPED_IN_CHECK = """
+import os, runpy, signal, sys, tempfile
+entered = tempfile.TemporaryDirectory.__enter__
+def enter(self):
+    if os.path.basename(self.name).startswith("balance-check-"):
+        os.kill(os.getpid(), signal.SIGSTOP)
+    return entered(self)
+tempfile.TemporaryDirectory.__enter__ = enter
+sys.argv = ["balance", *sys.argv[1:]]
+runpy.run_module("balance", run_name="__main__")
+"""
+
+
+def _state(pid: int) -> str:
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+
+
 def test_a_terminated_command_leaves_no_temporary_folder(tmp_path):
-    """SIGTERM mid-derivation (balance check works in a temporary folder): exit 143, nothing left."""
+    """SIGTERM mid-check (balance check works in a temporary folder): exit 143, nothing left."""
     import signal
     import time
 
     tmp = tmp_path / "tmp"
     tmp.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "balance", "check", "--params", str(PARAMS[0]),
-                             "--design", "paper"], cwd=REPO, env={**os.environ, "TMPDIR": str(tmp)},
+    proc = subprocess.Popen([sys.executable, "-c", STOPPED_IN_CHECK, "check", "--params",
+                             str(PARAMS[0]), "--design", "paper"], cwd=REPO,
+                            env={**os.environ, "TMPDIR": str(tmp)},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 30
-    while not any(tmp.iterdir()) and time.monotonic() < deadline:
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and _state(proc.pid) != "T" and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert any(tmp.iterdir()), "balance check made no temporary folder"
+    assert proc.poll() is None and _state(proc.pid) == "T", "balance check never made its folder"
+    assert [p.name[:len("balance-check-")] for p in tmp.iterdir()] == ["balance-check-"]
     proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signal.SIGCONT)
     assert proc.wait(timeout=60) == 128 + signal.SIGTERM
     assert list(tmp.iterdir()) == []
 

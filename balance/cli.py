@@ -51,10 +51,13 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(result)
     else:
-        keys = ("design", "gains_loop", "y_eq", "K", "Ke", "K_d", "Ke_d", "Kx", "Kr", "P",
-                "sensitivity", "ankle")
-        for key in (k for k in keys if k in result):
-            print(f"{key:>11} = {result[key]}")
+        mrac = result["mrac"]
+        shown = {"design": result["design"], "loop": result["loop"]["what"],
+                 "y_eq": result["linear"]["y_eq"], **result["loop"]["gains"],
+                 "K_x": mrac["K_x"], "K_r": mrac["K_r"], "P": mrac["P"],
+                 "bounds": result["bounds"], "sensitivity": result["sensitivity"]}
+        for key, value in shown.items():
+            print(f"{key:>18} = {value}")
     return 0
 
 

@@ -25,7 +25,7 @@ from balance.records import NOISE_DURATIONS_S, NOISE_RECORD, noise_probe
 from codegen.generate import generate_params, tree_diff
 from codegen.outputs import record_of
 from codegen.paths import GENERATED_DIR, REPO, shipped_params
-from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
+from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.errors import UserError
 
 DOCS = Path("docs")  # relative to the repository unless given absolute (--out)
@@ -524,7 +524,7 @@ def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict])
         for i, design in enumerate(DESIGNS):
             cases = [("torque (default)", p_default, _folder(design, "scenario1"), default_margins[design])]
             cases += [(name, p, folders[i], None) for name, (p, folders) in variants.items()
-                      if "stall" not in name or REGISTRY[design].ankle]
+                      if "stall" not in name or record_of(folders[i]).bounds["tau"] > 0]
             for label, p, where, m in cases:
                 progress(f"report: wCK, {design}, {label}")
                 setup = Setup(params=p, generated=where)

@@ -207,7 +207,7 @@ def _design_source(design: DesignSpec) -> str:
     groups: dict[str, list[str]] = {}
     for group, name, expr in lines(design):
         body.append(f"    {name} = {sp.pycode(expr, fully_qualified_modules=True)}")
-        groups.setdefault(group, []).append(f"'{result_key(group, name)}': {name}")
+        groups.setdefault(group, []).append(f"'{result_key(design, group, name)}': {name}")
     body.append("    return {")
     body += [f"        '{group}': {{{', '.join(items)}}}," for group, items in groups.items()]
     body.append("    }")

@@ -56,28 +56,34 @@ class Block:
         return tuple(name for name, _ in self.assignments)
 
 
-def _clamp(x: sp.Expr, lo: float | sp.Expr, hi: float | sp.Expr) -> sp.Expr:
+def clamp(x: sp.Expr, lo: float | sp.Expr, hi: float | sp.Expr) -> sp.Expr:
     def real(v: float | sp.Expr) -> sp.Expr:
-        return v if isinstance(v, sp.Expr) else _f(v)
+        return v if isinstance(v, sp.Expr) else num(v)
 
     return sp.Min(sp.Max(x, real(lo)), real(hi))
 
 
-def _f(x: float) -> sp.Float:
+def num(x: float) -> sp.Float:
     return sp.Float(x, 17)
 
 
-TUNABLE_NAMES = ("F_max", "Gamma_x11", "Gamma_x22", "Gamma_r", "k1_a", "k2_a", "tau_max", "k1", "k2")
-_SYMBOLS = ("eta", "eta_0", "started", "xi", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref",
-            "v_applied", "X1", "u_c", "u_raw", "ePB", "y_ref_raw", "tau", "tau_raw", "adapting",
-            "u_c_saturated", *(f"d_{k}" for k in GAINS), *TUNABLE_NAMES)
+TUNABLE_NAMES = ("F_max", "Gamma_x11", "Gamma_x22", "Gamma_r")  # the MRAC's; a loop kind adds its own
+_SYMBOLS = ("started", *MRAC_STATE, *INPUT_NAMES, "v", "y_ref", "u_c", "u_raw", "ePB",
+            "y_ref_raw", "tau", "adapting", "u_c_saturated", *(f"d_{k}" for k in GAINS),
+            *TUNABLE_NAMES)
 
 
 class _Symbols(dict):
-    """The controller's real symbols by name, made when first asked for."""
+    """The controller's real symbols by name, made when first asked for: the common ones
+    and those a loop kind declares (`allow`, before its blocks are built)."""
+
+    allowed: set[str] = set(_SYMBOLS)
+
+    def allow(self, names: tuple[str, ...]) -> None:
+        self.allowed.update(names)
 
     def __missing__(self, name: str) -> object:
-        if name not in _SYMBOLS:
+        if name not in self.allowed:
             raise KeyError(name)
         self[name] = sp.Symbol(name, real=True)
         return self[name]
@@ -104,7 +110,7 @@ class Tunable:
 LIMIT_RANGE, RATE_RANGE, GAIN_RANGE = (0.1, 1.0), (0.0, 10.0), (0.5, 2.0)
 
 
-def _tunable(name: str, unit: str, value: float, factors: tuple[float, float], what: str) -> Tunable:
+def tunable(name: str, unit: str, value: float, factors: tuple[float, float], what: str) -> Tunable:
     lo, hi = sorted((value * factors[0], value * factors[1]))
     return Tunable(name, unit, value, lo, hi, what)
 
@@ -112,20 +118,11 @@ def _tunable(name: str, unit: str, value: float, factors: tuple[float, float], w
 def tunables(d: Design) -> tuple[Tunable, ...]:
     """The design's live parameter table, in balance_params_t order."""
     p = d.params
-    rows = [_tunable("F_max", "N", p.F_max, LIMIT_RANGE, "bound on the cart force u_c (Eq. 20)"),
-            _tunable("Gamma_x11", "-", p.Gamma_x[0][0], RATE_RANGE, "Eq. 37 rate of k_x1 on y"),
-            _tunable("Gamma_x22", "-", p.Gamma_x[1][1], RATE_RANGE, "Eq. 37 rate of k_x2 on y_dot"),
-            _tunable("Gamma_r", "-", p.Gamma_r, RATE_RANGE, "Eq. 37 rate of k_r")]
-    if d.spec.loop.kind == "ankle":
-        a = d.ankle_loop
-        rows += [_tunable("k1_a", "N m/rad", a.k1_d, GAIN_RANGE, "ankle gain on theta (Eq. 12)"),
-                 _tunable("k2_a", "N m s/rad", a.k2_d, GAIN_RANGE, "ankle gain on theta_dot_hat"),
-                 _tunable("tau_max", "N m", a.tau_max, LIMIT_RANGE,
-                          "bound on the ankle torque tau, inside the sole")]
-    else:
-        t = d.tilt_loop
-        rows += [_tunable("k1", "-", t.k1_d, GAIN_RANGE, "tilt-loop gain on X1 (Eq. 16)"),
-                 _tunable("k2", "s", t.k2_d, GAIN_RANGE, "tilt-loop gain on X2_hat (Eq. 16)")]
+    rows = [tunable("F_max", "N", p.F_max, LIMIT_RANGE, "bound on the cart force u_c (Eq. 20)"),
+            tunable("Gamma_x11", "-", p.Gamma_x[0][0], RATE_RANGE, "Eq. 37 rate of k_x1 on y"),
+            tunable("Gamma_x22", "-", p.Gamma_x[1][1], RATE_RANGE, "Eq. 37 rate of k_x2 on y_dot"),
+            tunable("Gamma_r", "-", p.Gamma_r, RATE_RANGE, "Eq. 37 rate of k_r")]
+    rows += d.spec.loop.tunables(d)
     return tuple(rows)
 
 
@@ -133,12 +130,12 @@ def tunable_names(d: Design) -> tuple[str, ...]:
     return tuple(t.name for t in tunables(d))
 
 
-def _cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
+def cart_reference(d: Design, raw: sp.Expr) -> tuple[tuple[str, sp.Expr], ...]:
     """y_ref saturated to the travel, and the flag that says it was."""
     p = d.params
     return (("y_ref_raw", raw),
-            ("y_ref", _clamp(S["y_ref_raw"], p.y_min, p.y_max)),
-            ("y_ref_saturated", sp.Or(S["y_ref_raw"] < _f(p.y_min), S["y_ref_raw"] > _f(p.y_max))))
+            ("y_ref", clamp(S["y_ref_raw"], p.y_min, p.y_max)),
+            ("y_ref_saturated", sp.Or(S["y_ref_raw"] < num(p.y_min), S["y_ref_raw"] > num(p.y_max))))
 
 
 def initial_state(d: Design) -> dict[str, float]:
@@ -150,72 +147,25 @@ def initial_state(d: Design) -> dict[str, float]:
 
 
 def blocks(d: Design) -> list[Block]:
-    """The design's loop (its spec's kind picks the builder), then the MRAC of the cart."""
-    return [*LOOP_BLOCKS[d.spec.loop.kind](d), *_mrac_blocks(d)]
+    """The design's loop (its kind's blocks, derive/designs/loops/), then the MRAC of the cart."""
+    S.allow(d.spec.loop.symbols)
+    return [*d.spec.loop.blocks(d), *_mrac_blocks(d)]
 
 
-def _observer_start(start: float) -> Block:
+def observer_start(start: float) -> Block:
     return Block("14 (start)", "bumpless start: before the first valid sample, eta makes X2_hat = 0", (
-        ("eta_0", sp.Piecewise((S["eta"], S["started"] > _f(0.5)), (_f(start) * S["theta"], True))),
+        ("eta_0", sp.Piecewise((S["eta"], S["started"] > num(0.5)), (num(start) * S["theta"], True))),
         ("started_next", sp.Integer(1)),
     ))
 
 
-def _backstepping_blocks(d: Design) -> list[Block]:
-    f, t = d.first, d.tilt_loop
-    k1, k2, K_e = S["k1"], S["k2"], t.K_e_d  # k1, k2 live (tunables)
-    feedback = k1 + k2 * _f(K_e)
-    loop = 1 - _f(f.lam) * feedback
-    return [
-        _observer_start(t.eta_start_d),
-        Block("11, 16", "state feedback v = -K x_hat with X1 = theta - lam*v solved for v", (
-            ("v", (-feedback * S["theta"] - k2 * S["eta_0"]) / loop),
-            ("tau", sp.Integer(0)),
-            ("tau_saturated", sp.false),
-        )),
-        Block("7, 10", "cart reference from v = alpha*(y - y_eq), saturated to the travel", (
-            *_cart_reference(d, _f(f.y_eq) + S["v"] / _f(f.alpha)),
-            ("v_applied", _f(f.alpha) * (S["y_ref"] - _f(f.y_eq))),
-        )),
-        Block("13-15", "minimum-order observer update (Ogata, no measurement derivative)", (
-            ("X1", S["theta"] - _f(f.lam) * S["v_applied"]),
-            ("eta_next", _f(t.obs_x2) * (S["eta_0"] + _f(K_e) * S["X1"])
-             + _f(t.obs_x1) * S["X1"] + _f(t.obs_v) * S["v_applied"]),
-        )),
-    ]
-
-
-def _ankle_blocks(d: Design) -> list[Block]:
-    p, a, f = d.params, d.ankle_loop, d.first
-    tau_max = S["tau_max"]
-    xi_lo, xi_hi = p.y_min - f.y_eq, p.y_max - f.y_eq
-    return [
-        _observer_start(a.eta_start_d),
-        Block("12, 16 (ankle)", "ankle torque tau = -K_a [theta, theta_dot_hat], inside the sole", (
-            ("tau_raw", -S["k1_a"] * S["theta"]
-             - S["k2_a"] * (S["eta_0"] + _f(a.K_e_d) * S["theta"])),
-            ("tau", _clamp(S["tau_raw"], -tau_max, tau_max)),
-            ("tau_saturated", sp.Abs(S["tau_raw"]) > tau_max),
-        )),
-        Block("13-15 (ankle)", "minimum-order observer of theta_dot (Ogata)", (
-            ("eta_next", _f(a.obs_x2) * (S["eta_0"] + _f(a.K_e_d) * S["theta"])
-             + _f(a.obs_x1) * S["theta"] + _f(a.obs_v) * S["tau"]),
-        )),
-        Block("7", "static balance: xi integrates the ankle torque into y_ref = y_eq + xi", (
-            *_cart_reference(d, _f(f.y_eq) + S["xi"]),
-            ("v", _f(f.alpha) * (S["y_ref"] - _f(f.y_eq))),
-            ("xi_next", _clamp(S["xi"] + _f(p.Ts * a.k_b) * S["tau"], xi_lo, xi_hi)),
-        )),
-    ]
-
-
 def _mrac_blocks(d: Design) -> list[Block]:
     p = d.params
-    r, Ts = S["y_ref"], _f(p.Ts)
+    r, Ts = S["y_ref"], num(p.Ts)
     Phi_m, Gamma_m = d.Phi_m, d.Gamma_m
-    g11, g12, g22 = S["Gamma_x11"], _f(p.Gamma_x[0][1]), S["Gamma_x22"]  # g11, g22 live
+    g11, g12, g22 = S["Gamma_x11"], num(p.Gamma_x[0][1]), S["Gamma_x22"]  # g11, g22 live
     (_, P12), (_, P22) = d.mrac.P
-    ePB = (_f(P12) * (S["y"] - S["x_m1"]) + _f(P22) * (S["y_dot"] - S["x_m2"])) / _f(p.M)
+    ePB = (num(P12) * (S["y"] - S["x_m1"]) + num(P22) * (S["y_dot"] - S["x_m2"])) / num(p.M)
     increments = {  # Eq. 37 integrated over one sample
         "k_x1": -Ts * (g11 * S["y"] + g12 * S["y_dot"]) * S["ePB"],
         "k_x2": -Ts * (g12 * S["y"] + g22 * S["y_dot"]) * S["ePB"],
@@ -224,7 +174,7 @@ def _mrac_blocks(d: Design) -> list[Block]:
     return [
         Block("20", "MRAC control u_c = K_x^T X + K_r r, saturated to +-F_max", (
             ("u_raw", S["k_x1"] * S["y"] + S["k_x2"] * S["y_dot"] + S["k_r"] * r),
-            ("u_c", _clamp(S["u_raw"], -S["F_max"], S["F_max"])),
+            ("u_c", clamp(S["u_raw"], -S["F_max"], S["F_max"])),
             ("u_c_saturated", sp.Abs(S["u_raw"]) > S["F_max"]),
         )),
         Block("37", f"adaptive laws, forward Euler over T_s ({d.adaptation()['law']})", (
@@ -232,15 +182,12 @@ def _mrac_blocks(d: Design) -> list[Block]:
             *_adaptation(d, increments),
         )),
         Block("18", "reference model, exact zero-order hold", (
-            ("x_m1_next", _f(Phi_m[0, 0]) * S["x_m1"] + _f(Phi_m[0, 1]) * S["x_m2"]
-             + _f(Gamma_m[0, 0]) * r),
-            ("x_m2_next", _f(Phi_m[1, 0]) * S["x_m1"] + _f(Phi_m[1, 1]) * S["x_m2"]
-             + _f(Gamma_m[1, 0]) * r),
+            ("x_m1_next", num(Phi_m[0, 0]) * S["x_m1"] + num(Phi_m[0, 1]) * S["x_m2"]
+             + num(Gamma_m[0, 0]) * r),
+            ("x_m2_next", num(Phi_m[1, 0]) * S["x_m1"] + num(Phi_m[1, 1]) * S["x_m2"]
+             + num(Gamma_m[1, 0]) * r),
         )),
     ]
-
-
-LOOP_BLOCKS = {"cart-tilt": _backstepping_blocks, "ankle": _ankle_blocks}  # by the spec's loop
 
 
 def _adaptation(d: Design, increments: dict[str, sp.Expr]) -> list[tuple[str, sp.Expr]]:
@@ -251,15 +198,15 @@ def _adaptation(d: Design, increments: dict[str, sp.Expr]) -> list[tuple[str, sp
     if p.freeze_when_saturated:
         conditions.append(sp.Not(S["u_c_saturated"]))
     if p.dead_zone > 0.0:
-        conditions.append(sp.Abs(S["y"] - S["x_m1"]) >= _f(p.dead_zone))
+        conditions.append(sp.Abs(S["y"] - S["x_m1"]) >= num(p.dead_zone))
     out: list[tuple[str, sp.Basic]] = [("adapting", sp.And(*conditions))] if conditions else []
     centres = initial_state(d)
     for k, bound in zip(GAINS, p.gain_bounds, strict=True):
         step = sp.Piecewise((increments[k], S["adapting"]), (0, True)) if conditions else increments[k]
         if p.projection:
             centre = centres[k]
-            out.append((f"d_{k}", _projected(S[k] - _f(centre), step, bound, p.projection_epsilon)))
-            out.append((f"{k}_next", _clamp(S[k] + S[f"d_{k}"], centre - bound, centre + bound)))
+            out.append((f"d_{k}", _projected(S[k] - num(centre), step, bound, p.projection_epsilon)))
+            out.append((f"{k}_next", clamp(S[k] + S[f"d_{k}"], centre - bound, centre + bound)))
         else:
             out.append((f"{k}_next", S[k] + step))
     return out

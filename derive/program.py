@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from functools import cache
 
-from derive.designs import DesignSpec
+from derive.designs.spec import DesignSpec
 
 MODELS = ("paper", "derived")
 INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", "T_s",
@@ -20,14 +20,13 @@ INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", 
                "cop_margin")
 
 
-GROUPS = ("first_subsystem", "tilt_loop", "mrac", "ankle_loop", "linearisation")
 Line = tuple[str, str, object]  # (group, name in the program, sympy expression)
 
 
 def lines(design: DesignSpec) -> list[Line]:
     """The program of one design, as its spec (derive/designs/) says: the model and its
-    simplification, the first subsystem's pole placement, the reference model and, with an
-    ankle loop, the ankle's; then the linearisation of the full model."""
+    simplification, the first subsystem's pole placement and the reference model; then its
+    loop kind's lines (derive/designs/loops/), the full model's linearisation among them."""
     import sympy as sp
 
     from derive import mrac, observer
@@ -48,7 +47,7 @@ def lines(design: DesignSpec) -> list[Line]:
         lines.append((group, name, sp.sympify(expr).subs(rename, simultaneous=True)))
 
     add("first_subsystem", "omega", sp.sqrt(-a))
-    _pole_placement(lambda n, e: add("tilt_loop", n, e), "", {})
+    pole_placement(lambda n, e: add("tilt_loop", n, e), "", {})
     _, loop = observer.algebraic_loop()
     k1, k2, ke = observer.k1, observer.k2, observer.K_e
     add("tilt_loop", "loop_c", loop)
@@ -63,14 +62,10 @@ def lines(design: DesignSpec) -> list[Line]:
                        ("P12", P[0, 1]), ("P22", P[1, 1]), ("Am10", A_m[1, 0]),
                        ("Am11", A_m[1, 1]), ("Bm1", B_m[1])):
         add("mrac", name, expr)
-    if design.loop.kind == "ankle":
-        lines += _ankle_lines()
-    else:
-        lines += _linearisation(mech, fs.y_eq, with_tau=False)
-    return lines
+    return lines + design.loop.lines(mech, fs.y_eq)
 
 
-def _pole_placement(add: Callable[[str, object], None], suffix: str,
+def pole_placement(add: Callable[[str, object], None], suffix: str,
                     subs: dict) -> None:
     """Continuous gains, ZOH of Eq. 12, direct discrete gains, the observer coefficients;
     names carry `suffix` and `subs` maps Eq. 12's symbols onto another loop's."""
@@ -119,37 +114,7 @@ def _discrete_gains_of_names() -> tuple[object, object]:
     return sp.ImmutableMatrix([sp.factor(k) for k in K_d]), K_e_d
 
 
-ANKLE_SUFFIX = "_a"  # the ankle loop's names in the program; its group drops the suffix
-
-
-def _ankle_lines() -> list[Line]:
-    import sympy as sp
-
-    from derive import ankle, observer
-    from derive.lagrange import derived_model
-    from derive.symbols import mu1, mu2, s_o
-
-    mech = derived_model(ankle=True)
-    s = ankle.ankle_subsystem(mech)
-    lines: list[Line] = [("ankle_loop", name, expr) for name, expr in (
-        ("c_a", s.c), ("alpha_a", s.alpha), ("beta_a", s.beta), ("b_tau", s.b_tau), ("J0", s.J0),
-        ("omega_a", sp.sqrt(sp.Symbol("c_a"))), ("tau_max", ankle.torque_limit()))]
-    subs = {observer.omega: sp.Symbol("omega_a"), observer.b: sp.Symbol("b_tau"),
-            mu1: ankle.mu_a1, mu2: ankle.mu_a2, s_o: ankle.s_a,
-            observer.a: -sp.Symbol("c_a")}
-    _pole_placement(lambda n, e: lines.append(("ankle_loop", n, e)), ANKLE_SUFFIX, subs)
-    start = observer.observer_start().subs(
-        {observer.lam: 0, observer.k1: sp.Symbol("k1_d_a"), observer.K_e: sp.Symbol("K_e_d_a")},
-        simultaneous=True)
-    lines.append(("ankle_loop", "eta_start_d_a", start))  # no algebraic loop here: lam = 0
-    k_b = ankle.balance_gain(ankle.AnkleSubsystem(*(sp.Symbol(n) for n in (
-        "c_a", "alpha_a", "beta_a", "b_tau", "y_eq", "J0"))), sp.Symbol("k1_a"))
-    lines.append(("ankle_loop", "k_b", k_b))
-    lines += _linearisation(mech, s.y_eq, with_tau=True)
-    return lines
-
-
-def _linearisation(mech: object, y_eq: object, with_tau: bool) -> list[Line]:
+def linearisation(mech: object, y_eq: object, with_tau: bool) -> list[Line]:
     """A (4x4), B (u_c) and, with the ankle, B_tau of the full model about its equilibrium."""
     import sympy as sp
 
@@ -168,10 +133,12 @@ def _linearisation(mech: object, y_eq: object, with_tau: bool) -> list[Line]:
 RESULT_NAMES = {"b12": "b"}  # b is the friction in the program; its group names Eq. 11's b
 
 
-def result_key(group: str, name: str) -> str:
-    """A program name as its group returns it: the ankle loop's k1_a is ankle_loop['k1']."""
-    if group == "ankle_loop" and name.endswith(ANKLE_SUFFIX):
-        return name[: -len(ANKLE_SUFFIX)]
+def result_key(design: DesignSpec, group: str, name: str) -> str:
+    """A program name as its group returns it: the loop kind's own group drops its suffix
+    (the ankle loop's k1_a is ankle_loop['k1'])."""
+    loop = design.loop
+    if group == loop.group and loop.suffix and name.endswith(loop.suffix):
+        return name[: -len(loop.suffix)]
     return RESULT_NAMES.get(name, name)
 
 

@@ -37,12 +37,12 @@ def plant(d: Design):  # noqa: ANN201
 def controller_matrices(d: Design) -> tuple[np.ndarray, ...]:
     """(A, B, C, D) of the held loop's compensator, theta -> command, state eta
     (derive/sensitivity.py compensator)."""
-    A, B, C, D = compensator(d.held_loop, 0.0 if d.ankle else d.first.lam)
+    A, B, C, D = compensator(d.held_loop, d.held_lambda)
     return np.array([[A]]), np.array([[B]]), np.array([[C]]), np.array([[D]])
 
 
 def controller(d: Design):  # noqa: ANN201
-    output = "tau" if d.ankle else "v"
+    output = d.spec.loop.held_output
     A, B, C, D = controller_matrices(d)
     return _control().ss(A, B, C, D, d.params.Ts, inputs=["theta"], outputs=[output],
                          states=["eta"], name=f"{d.name} {output} from theta")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from derive.designs.spec import DesignSpec
 
-NOT_DESIGNS = {"spec"}
+NOT_DESIGNS = {"spec", "loops"}
 DEFAULT_DESIGN = "ankle-assist"  # what the commands and `balance flash` use unless told
 
 

@@ -1,11 +1,12 @@
 """The derived model with the ankle torque (derive/ankle.py): the ankle loop holds theta,
 the cart integrates the ankle torque into its reference, the MRAC drives the cart."""
 
-from derive.designs.spec import ANKLE, DesignSpec
+from derive.designs.loops.ankle import LOOP
+from derive.designs.spec import DesignSpec
 
 SPEC = DesignSpec(
     name="ankle-assist", order=3, summary="ankle torque holds theta, the cart re-centres it",
     model="derived", paper_simplification=False, ignored_robot_keys=(),
-    loop=ANKLE, reference_model="own", adaptation="robust",
+    loop=LOOP, reference_model="own", adaptation="robust",
     float_rtol=5e-5,
 )

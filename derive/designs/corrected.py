@@ -1,11 +1,12 @@
 """The paper's method on the Euler-Lagrange model linearised about its equilibrium, with a
 unit-DC-gain reference model and the robust adaptive law."""
 
-from derive.designs.spec import CART_TILT, DesignSpec
+from derive.designs.loops.cart_tilt import LOOP
+from derive.designs.spec import DesignSpec
 
 SPEC = DesignSpec(
     name="corrected", order=2, summary="the paper's method on the derived model",
     model="derived", paper_simplification=False, ignored_robot_keys=(),
-    loop=CART_TILT, reference_model="own", adaptation="robust",
+    loop=LOOP, reference_model="own", adaptation="robust",
     float_rtol=5e-5,
 )

@@ -4,10 +4,9 @@ uses. Everything that builds or judges a design reads it from here (derive/desig
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 Model = Literal["paper", "derived"]
-LoopKind = Literal["cart-tilt", "ankle"]
 ReferenceModel = Literal["paper", "own"]
 Adaptation = Literal["published", "robust"]
 
@@ -16,19 +15,58 @@ MRAC_STATE = ("x_m1", "x_m2", "k_x1", "k_x2", "k_r")
 
 @dataclass(frozen=True)
 class Loop:
-    """The loop that holds theta: the block builders (derive/controller.py) and the program
-    lines (derive/program.py) are chosen by its kind."""
+    """A loop kind: what holds theta. Each kind is a plug-in, one module in
+    derive/designs/loops/ that subclasses this and says everything the kind means: its
+    program lines, its typed group, its checks, its blocks, its live parameters, its part
+    of the record and its held loop for the sensitivity and the export. Nothing outside the
+    plug-ins asks which kind a design has. The methods take the design (derive/design.py
+    Design) or its parts; the heavy modules are imported inside them."""
 
-    kind: LoopKind
+    kind: str
     what: str
     state: tuple[str, ...]  # its own fields of balance_state_t, before the MRAC's
     cascade: bool           # Eq. 12's construction, so the cascade simulation applies
+    group: str | None = None  # the program group it adds to the common ones, if any
+    suffix: str = ""        # its group's names carry it in the program; the group drops it
+    symbols: tuple[str, ...] = ()  # its own controller symbols: locals and live parameters
+    poles_key: str = "design.poles"  # the parameter key a non-finite group of its own blames
+    held_output: str = "v"  # what its held loop commands from theta (an OUTPUTS name)
 
+    def lines(self, mech: Any, y_eq: Any) -> list[tuple[str, str, Any]]:  # noqa: ANN401
+        """The program lines after the MRAC's, the full model's linearisation included
+        (derive/program.py linearisation)."""
+        raise NotImplementedError
 
-CART_TILT = Loop("cart-tilt", "first subsystem (y_ref from theta): Eq. 11-16 through the cart",
-                 ("eta",), cascade=True)
-ANKLE = Loop("ankle", "ankle (tau from theta), the cart integrating tau into y_ref",
-             ("eta", "xi"), cascade=False)
+    def own(self, p: Any, numbers: dict[str, float] | None) -> Any:  # noqa: ANN401
+        """Its group, typed (None without one); `p` the parameter file."""
+        return None
+
+    def check(self, p: Any, groups: dict[str, dict[str, float]]) -> None:  # noqa: ANN401
+        """Refuse a design its numbers make unsafe (ParamError naming the key)."""
+
+    def blocks(self, d: Any) -> list[Any]:  # noqa: ANN401
+        """The controller's blocks before the MRAC's (derive/controller.py Block)."""
+        raise NotImplementedError
+
+    def tunables(self, d: Any) -> list[Any]:  # noqa: ANN401
+        """Its live parameters, after the MRAC's (derive/controller.py Tunable)."""
+        return []
+
+    def gains(self, d: Any) -> tuple[str, dict[str, Any]]:  # noqa: ANN401
+        """Its part of the record: what the gains are, and the gains, poles and constants."""
+        raise NotImplementedError
+
+    def tau_max(self, d: Any) -> float:  # noqa: ANN401
+        """N m: the bound on the ankle torque it commands (0: none)."""
+        return 0.0
+
+    def held_loop(self, d: Any) -> tuple[Any, float]:  # noqa: ANN401
+        """The loop of Eq. 12's form that holds theta (a HeldLoop group) and its lambda."""
+        raise NotImplementedError
+
+    def sensitivity(self, d: Any) -> dict[str, Any]:  # noqa: ANN401
+        """The output sensitivity of the loop that holds theta (derive/sensitivity.py)."""
+        raise NotImplementedError
 
 
 @dataclass(frozen=True)
@@ -49,10 +87,6 @@ class DesignSpec:
         """The fields of balance_state_t, in order; `started` is 0 until the observer has
         taken its first valid sample."""
         return (*self.loop.state, *MRAC_STATE, "started")
-
-    @property
-    def ankle(self) -> bool:
-        return self.loop.kind == "ankle"
 
     @property
     def cascade(self) -> bool:

@@ -43,8 +43,8 @@ def _state(ctrl, design_name: str) -> dict[str, float]:
 def _first_command(design_name: str, theta: float) -> float:
     """What the controller asks for at a first sample with the estimated rate at zero."""
     d = design(load(PARAMS[0]), design_name)
-    if d.ankle:
-        a = d.ankle_loop
+    if (d.spec.loop.kind == "ankle"):
+        a = d.own_loop
         return float(np.clip(-a.k1_d * theta, -a.tau_max, a.tau_max))
     return -d.tilt_loop.k1_d * theta / (1.0 - d.first.lam * d.tilt_loop.k1_d)
 
@@ -84,7 +84,7 @@ def test_one_degree_start_of_the_ankle_design_is_not_saturated():
     d = design(load(PARAMS[0]), "ankle-assist")
     for ctrl in _controllers("ankle-assist"):
         out = ctrl.step(math.radians(1.0), d.first.y_eq, 0.0)
-        assert not out[3] & 0x20 and abs(out[4]) < d.ankle_loop.tau_max
+        assert not out[3] & 0x20 and abs(out[4]) < d.own_loop.tau_max
 
 
 @pytest.mark.parametrize("design_name", DESIGNS)

@@ -116,21 +116,21 @@ def _ankle_design(draw: dict):
 def test_ankle_loop_places_its_poles(draw):
     """theta_dd = c*theta + b_tau*tau: place the poles, then check the eigenvalues."""
     d = _ankle_design(draw)
-    A = np.array([[0.0, 1.0], [d.ankle_loop.c, 0.0]])
-    B = np.array([[0.0], [d.ankle_loop.b_tau]])
-    K = np.array([[d.ankle_loop.k1, d.ankle_loop.k2]])
+    A = np.array([[0.0, 1.0], [d.own_loop.c, 0.0]])
+    B = np.array([[0.0], [d.own_loop.b_tau]])
+    K = np.array([[d.own_loop.k1, d.own_loop.k2]])
     assert np.sort(np.linalg.eigvals(A - B @ K).real) == pytest.approx(
         sorted([draw["mu_a1"], draw["mu_a2"]]), rel=1e-4, abs=1e-4)
     Ts = draw["Ts"]
     sysd = control.c2d(control.ss(A, B, np.eye(2), np.zeros((2, 1))), Ts, method="zoh")
     Phi, Gamma = np.asarray(sysd.A), np.asarray(sysd.B)
-    K_d = np.array([[d.ankle_loop.k1_d, d.ankle_loop.k2_d]])
+    K_d = np.array([[d.own_loop.k1_d, d.own_loop.k2_d]])
     z = np.sort(np.linalg.eigvals(Phi - Gamma @ K_d).real)
     assert z == pytest.approx(np.sort(np.exp(np.array([draw["mu_a1"], draw["mu_a2"]]) * Ts)),
                               abs=1e-6)
-    assert d.ankle_loop.obs_x2 == pytest.approx(np.exp(draw["s_a"] * Ts), rel=1e-9)
+    assert d.own_loop.obs_x2 == pytest.approx(np.exp(draw["s_a"] * Ts), rel=1e-9)
     p = d.params
-    assert d.ankle_loop.tau_max == pytest.approx(p.cop_margin * (p.m + p.M) * p.g * draw["half_width"])
+    assert d.own_loop.tau_max == pytest.approx(p.cop_margin * (p.m + p.M) * p.g * draw["half_width"])
 
 
 def _ankle_closed_loop(d) -> np.ndarray:
@@ -138,12 +138,12 @@ def _ankle_closed_loop(d) -> np.ndarray:
     feedback, the matched cart controller and xi_dot = k_b*tau."""
     A, B = d.linear()
     B_tau = d.linear_model().column("tau")[:, None]
-    K_a = np.array([[d.ankle_loop.k1, d.ankle_loop.k2, 0.0, 0.0, 0.0]])
+    K_a = np.array([[d.own_loop.k1, d.own_loop.k2, 0.0, 0.0, 0.0]])
     K_u = np.array([[0.0, 0.0, d.mrac.K_x[0], d.mrac.K_x[1], d.mrac.K_r]])  # r = y_eq + xi, y about y_eq
     A5 = np.zeros((5, 5))
     A5[:4, :4] = A
     A5[:4] += -B_tau @ K_a + B @ K_u
-    A5[4] = -d.ankle_loop.k_b * K_a[0]
+    A5[4] = -d.own_loop.k_b * K_a[0]
     return A5
 
 
@@ -159,13 +159,13 @@ def test_balance_gain_gives_the_balance_pole(path):
     """Quasi-static: with theta held by the ankle, tau = G*(y - y_eq) and tau_dot = p_b*tau."""
     d = design(load(path), "ankle-assist")
     A, B = d.linear()  # the full linearisation, not the subsystem the gain was derived from
-    B_tau, k1 = d.linear_model().column("tau"), d.ankle_loop.k1
+    B_tau, k1 = d.linear_model().column("tau"), d.own_loop.k1
     # at rest, theta_dd = y_dd = 0 for a cart offset dy = 1, tau = -k1*theta, u_c holding y
     rows = [1, 3]
     lhs = np.column_stack([A[rows, 0] - k1 * B_tau[rows], B[rows, 0]])
     theta, _ = np.linalg.solve(lhs, -A[rows, 2])
     G = -k1 * theta
-    assert G * d.ankle_loop.k_b == pytest.approx(d.params.ankle_balance_pole, rel=1e-9)
+    assert G * d.own_loop.k_b == pytest.approx(d.params.ankle_balance_pole, rel=1e-9)
 
 
 def test_corrected_reference_model_has_unit_dc_gain():
@@ -180,7 +180,7 @@ def test_sensitivity_peak_matches_python_control(name):
     The ankle loop is the same construction with v = tau, X1 = theta and lam = 0."""
     d = design(load(PARAMS[0]), name)
     v = d.held_loop
-    Ts, lam = d.params.Ts, 0.0 if d.ankle else d.first.lam
+    Ts, lam = d.params.Ts, 0.0 if (d.spec.loop.kind == "ankle") else d.first.lam
     Phi = np.array([[v.Phi_aa, v.Phi_ab], [v.Phi_ba, v.Phi_bb]])
     Gam = np.array([[v.Gamma_a], [v.Gamma_b]])
     P = control.ss(Phi, Gam, [[1.0, 0.0]], [[lam]], Ts)

@@ -16,12 +16,13 @@ from ..conftest import REPO
 
 TOY = '''"""A toy fourth design: the corrected design with the plain Eq. 37 law."""
 
-from derive.designs.spec import CART_TILT, DesignSpec
+from derive.designs.loops.cart_tilt import LOOP
+from derive.designs.spec import DesignSpec
 
 SPEC = DesignSpec(
     name="toy-plain", order=4, summary="corrected, with the plain adaptive law",
     model="derived", paper_simplification=False, ignored_robot_keys=(),
-    loop=CART_TILT, reference_model="own", adaptation="published", float_rtol=5e-5,
+    loop=LOOP, reference_model="own", adaptation="published", float_rtol=5e-5,
 )
 '''
 

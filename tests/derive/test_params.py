@@ -89,7 +89,7 @@ def test_a_near_singular_loop_is_refused_below_the_margin():
     """|1 - lam*(k1 + k2*K_e)| a little under LOOP_MARGIN is refused; the shipped paper
     scenario 4 (0.066) is not."""
     from codegen.programs import design
-    from derive.design import LOOP_MARGIN
+    from derive.designs.loops.cart_tilt import LOOP_MARGIN
 
     p = load(PARAMS[0])
     d0 = design(p, "paper")

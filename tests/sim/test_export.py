@@ -26,7 +26,7 @@ def test_the_exported_controller_is_the_generated_one_while_nothing_saturates(na
     ctrl.reset()
     rng = np.random.default_rng(3)
     theta = 1e-4 * np.cumsum(rng.normal(size=200))
-    column = 4 if d.ankle else 2   # OUTPUTS: u_c, y_ref, v, status, tau
+    column = 4 if (d.spec.loop.kind == "ankle") else 2   # OUTPUTS: u_c, y_ref, v, status, tau
     out = np.array([ctrl.step(float(t), d.first.y_eq, 0.0) for t in theta])
     saturated = (out[:, 3].astype(int) & (STATUS_BIT["Y_REF_SATURATED"] | STATUS_BIT["TAU_SATURATED"])) != 0
     n = int(np.argmax(saturated)) if saturated.any() else len(theta)
@@ -45,4 +45,4 @@ def test_the_exported_plant_is_the_linearisation(name):
     A, B = d.linear()
     np.testing.assert_array_equal(plant.A, A)
     np.testing.assert_array_equal(plant.B[:, :1], B)
-    assert plant.ninputs == (2 if d.ankle else 1) and plant.isctime()
+    assert plant.ninputs == (2 if (d.spec.loop.kind == "ankle") else 1) and plant.isctime()

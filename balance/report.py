@@ -92,8 +92,9 @@ def design_table() -> str:
         for name in DESIGNS:
             d = design_json(load(path), name)
             s, gains = d["sensitivity"], d["loop"]["gains"]
-            rows.append([path.stem, name, gains["K"], gains["K_d"], gains["Ke_d"], s["peak"],
-                         s["lower_bound"], s["rhp_zero"], s["rhp_pole"], d["linear"]["y_eq"]])
+            rows.append([path.stem, name, *(gains.get(k) for k in ("K", "K_d", "Ke_d")),
+                         s["peak"], s["lower_bound"], s["rhp_zero"], s["rhp_pole"],
+                         d["linear"]["y_eq"]])
     return _table(["scenario", "design", "K (continuous)", "K_d (discrete)", "K_e,d",
                    "sensitivity peak", "RHP-zero bound", "RHP zero (rad/s)", "unstable pole (rad/s)",
                    "y_eq (m)"], rows, 4)

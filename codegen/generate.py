@@ -76,6 +76,7 @@ class PrintedBlock:
     python: list[str]
     kinds: dict[str, str]  # output -> REAL or BOOL
     functions: frozenset[str]
+    inputs: tuple[str, ...]
 
 
 @cache
@@ -111,7 +112,7 @@ def print_blocks(all_blocks: list[Block], state: tuple[str, ...]) -> list[Printe
         out_kinds = dict(zip(outputs, c.output_kinds, strict=True))
         kinds |= out_kinds
         printed.append(PrintedBlock(block.equation, block.title, c.operations, c.statements,
-                                    py.statements, out_kinds, c.functions))
+                                    py.statements, out_kinds, c.functions, block.inputs))
     return printed
 
 
@@ -175,6 +176,7 @@ def context(rec: ControllerRecord, printed: list[PrintedBlock], state: tuple[str
     return {
         "banner": banner, "operations": rec.operations_per_step, "params_name": rec.params,
         "design": rec.design, "state": list(state), **io_context(rec.y_eq, p),
+        "state_read": [n for n in state if any(n in block.inputs for block in printed)],
         "real_locals": sorted(n for n, k in kinds.items() if k == REAL),
         "bool_locals": sorted(n for n, k in kinds.items() if k == BOOL),
         "functions": sorted(set().union(*(block.functions for block in printed))),
@@ -344,7 +346,9 @@ def compile_check(*c_dirs: Path, source: str = "balance.c") -> None:
     for source, run in runs:
         _, stderr = run.communicate()
         if run.returncode != 0 and failed is None:
-            failed = f"{source}: does not compile: {(stderr.strip().splitlines() or ['?'])[0]}"
+            lines = stderr.strip().splitlines() or ["?"]
+            first = next((line for line in lines if "error" in line), lines[0])
+            failed = f"{source}: does not compile: {first}"
     if failed:
         raise CompileError(failed)
 

@@ -135,3 +135,38 @@ def test_a_loader_in_derive_would_be_caught(tmp_path):
     path = tmp_path / "loader.py"
     path.write_text(source)
     assert "generated.program.*" in _imports(path, own="derive.loader")
+
+
+PLUG_INS = "derive.designs.loops."
+
+
+def test_loop_plug_ins_import_the_spec_never_the_reverse():
+    plug_ins = [m for m in GRAPH if m.startswith(PLUG_INS)]
+    assert {"derive.designs.loops.ankle", "derive.designs.loops.cart_tilt"} <= set(plug_ins)
+    assert all("derive.designs.spec" in GRAPH[m] for m in plug_ins)
+    for module in ("derive.designs.spec", "derive.design", "derive.controller", "derive.program"):
+        assert not {m for m in GRAPH[module] if m.startswith(PLUG_INS)}, module
+
+
+def _kind_comparisons(path: Path) -> list[str]:
+    """Comparisons with a loop kind's name or with `<...>.loop.kind`: a branch on the kind."""
+    from derive.designs.loops import LOOPS
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Compare):
+            for side in (node.left, *node.comparators):
+                owner = side.value if isinstance(side, ast.Attribute) else None
+                if (isinstance(side, ast.Constant) and side.value in LOOPS) or (
+                        owner is not None and side.attr == "kind"
+                        and (getattr(owner, "attr", None) == "loop"
+                                                 or getattr(owner, "id", None) == "loop")):
+                    found.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    return found
+
+
+def test_nothing_outside_the_plug_ins_branches_on_a_loop_kind():
+    outside = [p for layer in ("derive", "codegen", "sim", "balance", "bench")
+               for p in sorted((REPO / layer).rglob("*.py"))
+               if "loops" not in p.relative_to(REPO).parts and not _users_own(p)]
+    assert [hit for p in outside for hit in _kind_comparisons(p)] == []

@@ -282,10 +282,10 @@ def write_tree(root: Path, files: dict[str, str]) -> None:
         path.write_text(text)
 
 
-def generate(param_files: list[Path], out: Path, designs: tuple[str, ...] = DESIGNS,
+def generate(param_files: list[str | Path], out: str | Path, designs: tuple[str, ...] = DESIGNS,
              derive: bool = False) -> list[Path]:
     """Render everything first; replace the output folders only when every stage succeeded."""
-    return generate_params([load(path) for path in param_files], out, designs, derive)
+    return generate_params([load(path) for path in param_files], Path(out), designs, derive)
 
 
 def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = DESIGNS,

@@ -26,9 +26,9 @@ PYTHON_FILE = "python/balance_controller.py"
 C_DIR = "c"
 
 
-def generated_folder(params: Path, design: str, root: Path = GENERATED_DIR) -> Path:
+def generated_folder(params: str | Path, design: str, root: str | Path = GENERATED_DIR) -> Path:
     """The controller `balance generate --params params --design design` wrote, if still fresh."""
-    return fresh_folder(params, design, root)
+    return fresh_folder(Path(params), design, Path(root))
 
 
 @dataclass(frozen=True)
@@ -38,11 +38,14 @@ class Generated:
     folder: Path
     params: Params | None = None  # the parameter file it was checked fresh against
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "folder", Path(self.folder))
+
     @classmethod
-    def fresh(cls, params: Path, design: str, root: Path = GENERATED_DIR) -> Generated:
+    def fresh(cls, params: str | Path, design: str, root: str | Path = GENERATED_DIR) -> Generated:
         """The folder of `params` and `design`, checked fresh; the file is read once."""
         p = load(params)
-        return cls(fresh_folder(params, design, root, loaded=p), p)
+        return cls(fresh_folder(Path(params), design, Path(root), loaded=p), p)
 
     @cached_property
     def record(self) -> ControllerRecord:
@@ -73,5 +76,5 @@ class Generated:
         return module
 
 
-def record_of(folder: Path) -> ControllerRecord:
+def record_of(folder: str | Path) -> ControllerRecord:
     return Generated(folder).record

@@ -46,9 +46,12 @@ def main() -> None:
 
     print("plot:", plot_run(result, setup, args.out, design=d.name))
 
-    plant, ctrl = export.plant(d), export.controller(d)
-    print("plant poles (1/s):", sorted(round(float(s.real), 3) for s in control.poles(plant)))
-    print(f"controller {ctrl.name}: DC gain {control.dcgain(ctrl):.1f} N m/rad at Ts = {ctrl.dt} s")
+    print("plant poles (1/s):", sorted(round(float(s.real), 3)
+                                       for s in control.poles(export.continuous_plant(folder))))
+    plant, ctrl = export.plant(p, folder), export.controller(folder)
+    loop = control.feedback(plant, ctrl, sign=1)       # the loop `balance margins` analyses
+    print(f"{ctrl.name}: {ctrl.ninputs} measurements to {ctrl.noutputs} commands at Ts = "
+          f"{ctrl.dt} s; closed loop of {loop.nstates} states")
 
 
 if __name__ == "__main__":

@@ -1,21 +1,30 @@
-"""A design as python-control objects, for your own analysis (python-control is a dev
-dependency: `pip install control`):
+"""A generated controller and the robot it runs on as python-control objects, for your own
+analysis (python-control is a dev dependency: `pip install control`). They are the discrete
+loop `balance margins` analyses (sim/linear.py), so `control.feedback(plant, controller,
+sign=1)` closes what it does:
 
-- `plant(d)`: the full model linearised about its equilibrium (derive/lagrange.py), continuous,
-  state [theta, theta_dot, y - y_eq, y_dot], inputs u_c and, with an ankle loop, tau;
-- `controller(d)`: the loop that holds theta as generated, discrete at T_s, unsaturated:
-  theta -> v (Eq. 16, cart-tilt designs) or theta -> tau (the ankle loop), state eta.
+- `plant(params, folder, hardware=None)`: the robot at T_s about its equilibrium with the
+  hardware's lags, delay and IMU filter (default: the file's [hardware]); inputs the
+  commands u_c and tau as the controller computes them, outputs what it measures (theta, y,
+  y_dot);
+- `controller(folder)`: the generated controller linearised about rest, unsaturated and
+  started; inputs (theta, y, y_dot) as deviations, outputs (u_c, tau);
+- `continuous_plant(folder)`: the full model linearised, continuous, state [theta,
+  theta_dot, y - y_eq, y_dot], inputs u_c and tau (the record's A and B).
 """
 
 from __future__ import annotations
 
-import numpy as np
+from pathlib import Path
 
-from derive.design import Design
+from codegen.outputs import record_of
 from derive.errors import ToolchainMissing
-from derive.sensitivity import compensator
+from derive.params import Params, load
+from derive.record import COMMANDS, STATE
+from sim.hardware import Hardware
+from sim.linear import controller_matrices, measured_plant
 
-STATE = ["theta", "theta_dot", "y", "y_dot"]
+MEASUREMENTS = ["theta", "y", "y_dot"]
 
 
 def _control():  # noqa: ANN202
@@ -26,23 +35,27 @@ def _control():  # noqa: ANN202
     return control
 
 
-def plant(d: Design):  # noqa: ANN201
-    lin = d.linearisation
-    inputs = ["u_c"] if lin.B_tau is None else ["u_c", "tau"]
-    B = lin.B if lin.B_tau is None else np.column_stack([lin.B[:, 0], lin.B_tau])
-    return _control().ss(lin.A, B, np.eye(4), np.zeros((4, len(inputs))),
-                         inputs=inputs, outputs=STATE, states=STATE, name=f"{d.name} plant")
+def _params(params: Params | str | Path) -> Params:
+    return params if isinstance(params, Params) else load(Path(params))
 
 
-def controller_matrices(d: Design) -> tuple[np.ndarray, ...]:
-    """(A, B, C, D) of the held loop's compensator, theta -> command, state eta
-    (derive/sensitivity.py compensator)."""
-    A, B, C, D = compensator(d.held_loop, d.held_lambda)
-    return np.array([[A]]), np.array([[B]]), np.array([[C]]), np.array([[D]])
+def plant(params: Params | str | Path, folder: str | Path, hardware: Hardware | None = None):  # noqa: ANN201
+    p = _params(params)
+    hw = hardware if hardware is not None else Hardware.of(p)
+    A, B, C = measured_plant(record_of(Path(folder)).linear, hw, p.Ts)
+    return _control().ss(A, B, C, 0.0, p.Ts, inputs=list(COMMANDS), outputs=MEASUREMENTS,
+                         name=f"{Path(folder).parent.name} plant")
 
 
-def controller(d: Design):  # noqa: ANN201
-    output = d.spec.loop.held_output
-    A, B, C, D = controller_matrices(d)
-    return _control().ss(A, B, C, D, d.params.Ts, inputs=["theta"], outputs=[output],
-                         states=["eta"], name=f"{d.name} {output} from theta")
+def controller(folder: str | Path):  # noqa: ANN201
+    folder = Path(folder)
+    A, B, C, D = controller_matrices(folder, record_of(folder).y_eq)
+    return _control().ss(A, B, C, D, record_of(folder).Ts, inputs=MEASUREMENTS,
+                         outputs=list(COMMANDS), name=f"{folder.parent.name} controller")
+
+
+def continuous_plant(folder: str | Path):  # noqa: ANN201
+    A, B = record_of(Path(folder)).linear.matrices()
+    return _control().ss(A, B, [[float(i == j) for j in range(4)] for i in range(4)], 0.0,
+                         inputs=list(COMMANDS), outputs=list(STATE), states=list(STATE),
+                         name=f"{Path(folder).parent.name} linearisation")

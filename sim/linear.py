@@ -139,33 +139,46 @@ def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarr
     return E[:n, :n], E[:n, n:], C
 
 
-def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
-               ) -> dict[str, System]:
-    """The loop broken at the commands (inputs and outputs u_c, tau) and at the measured
-    tilt (input: what the controller sees, output: what the sensor gives)."""
+def measured_plant(plant: LinearModel, hw: Hardware, Ts: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the plant as the controller sees it at T_s: state [plant, delay line
+    (u_c then tau, newest first), y_prev]; inputs the commands (u_c, tau) as computed;
+    outputs the measurements (theta, y, y_dot), y_dot differenced from the encoder."""
     Phi, Gam, Cm = sampled_plant(plant, hw, Ts)
-    Ac, Bc, Cc, Dc = controller
-    n_p, n_c, d = Phi.shape[0], Ac.shape[0], int(hw.delay_steps)
-    differenced = float(hw.encoder_resolution) > 0
-    # state [plant, delay line (u_c then tau, newest first), y_prev, controller]
-    n_q, n_s = 2 * d, 1
-    n = n_p + n_q + n_s + n_c
-    P, S, K = slice(0, n_p), slice(n_p + n_q, n_p + n_q + n_s), slice(n_p + n_q + n_s, n)
-    meas_x = np.zeros((3, n))        # m = meas_x @ x (no feed-through from the commands)
-    meas_x[:, P] = Cm
-    if differenced:                  # y_dot = (y - y_prev)/Ts
-        meas_x[2, P] = Cm[1] / Ts
-        meas_x[2, S] = -1.0 / Ts
-    A = np.zeros((n, n))
-    W = np.zeros((n, 2))             # where the commands w enter
-    Q = slice(0, n_p + n_q)
-    A[Q, Q], W[Q, :] = delayed(Phi, Gam, d)
+    n_p, d = Phi.shape[0], int(hw.delay_steps)
+    n = n_p + 2 * d + 1
+    P, S = slice(0, n_p), n_p + 2 * d
+    C = np.zeros((3, n))             # m = C @ x (no feed-through from the commands)
+    C[:, P] = Cm
+    if float(hw.encoder_resolution) > 0:  # y_dot = (y - y_prev)/Ts
+        C[2, P] = Cm[1] / Ts
+        C[2, S] = -1.0 / Ts
+    A, B = np.zeros((n, n)), np.zeros((n, 2))
+    Q = slice(0, S)
+    A[Q, Q], B[Q, :] = delayed(Phi, Gam, d)
     if hw.servo is not None:  # the driver's q_cmd = q + tau/k: the channel carries k q_cmd
         if d == 0:
             A[P, 0] += Gam[:, 1] * hw.servo.stiffness
         else:
             A[n_p + d, 0] += hw.servo.stiffness
     A[S, P] = Cm[1]
+    return A, B, C
+
+
+def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+               ) -> dict[str, System]:
+    """The loop broken at the commands (inputs and outputs u_c, tau) and at the measured
+    tilt (input: what the controller sees, output: what the sensor gives)."""
+    A_p, W_p, meas_p = measured_plant(plant, hw, Ts)
+    Ac, Bc, Cc, Dc = controller
+    n_m, n_c = A_p.shape[0], Ac.shape[0]
+    n = n_m + n_c
+    K = slice(n_m, n)
+    meas_x = np.zeros((3, n))
+    meas_x[:, :n_m] = meas_p
+    A = np.zeros((n, n))
+    W = np.zeros((n, 2))             # where the commands w enter
+    A[:n_m, :n_m], W[:n_m] = A_p, W_p
     A[K, :] += Bc @ meas_x
     A[K, K] += Ac
     cmd_x = Cc @ np.eye(n)[K] + Dc @ meas_x  # commands = cmd_x @ x

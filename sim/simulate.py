@@ -69,8 +69,11 @@ class Setup:
     external: object | None = None  # a controller outside this process (sim/hil.py), one run
     after_fall: float = 0.0  # s a fallen coupled run goes on (HIL faults: what the board did)
 
+    def __post_init__(self) -> None:
+        self.generated = Path(self.generated)  # a string is a path too (the Python API)
+
     @classmethod
-    def fresh(cls, params: Path, design: str, **settings: object) -> Setup:
+    def fresh(cls, params: str | Path, design: str, **settings: object) -> Setup:
         """A run of the controller generated for `params` and `design`, checked fresh; the
         parameter file is read once."""
         controller = Generated.fresh(params, design)

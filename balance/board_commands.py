@@ -15,7 +15,7 @@ from derive.errors import UsageError
 
 def cmd_telemetry(args: argparse.Namespace) -> int:
     from derive.contract import LINK_FRAMES
-    from sim.telemetry import COLUMNS, listen, write
+    from sim.board.telemetry import COLUMNS, listen, write
 
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise UsageError(f"--duration {args.duration}: must be a positive time in s")
@@ -47,10 +47,10 @@ def _size(kind: str) -> int:
 
 
 def cmd_plot_log(args: argparse.Namespace) -> int:
-    from sim.figures import plot_log
-    from sim.log import read_log
-    from sim.simulate import Setup
-    from sim.telemetry import COLUMNS
+    from sim.board.telemetry import COLUMNS
+    from sim.ident.log import read_log
+    from sim.loop.simulate import Setup
+    from sim.study.figures import plot_log
 
     checked_out_dir(args.out, "--out")
     log = read_log(args.log, extra=COLUMNS)
@@ -65,9 +65,9 @@ def cmd_param(args: argparse.Namespace) -> int:
     from codegen.outputs import generated_folder
     from derive.errors import UserError
     from derive.params import load
-    from sim.linear import stable_with
-    from sim.live_params import ParamPort, assignment, entry, f32, table, table_crc
-    from sim.telemetry import board_build_id, open_port
+    from sim.board.live_params import ParamPort, assignment, entry, f32, table, table_crc
+    from sim.board.telemetry import board_build_id, open_port
+    from sim.study.linear import stable_with
 
     generated = generated_folder(args.params, args.design)
     rows = table(generated)

@@ -13,7 +13,7 @@ from derive.errors import UsageError
 
 
 def free_keys(text: str | None) -> tuple[str, ...]:
-    from sim.identify import DEFAULT_FREE, UNKNOWNS
+    from sim.ident.identify import DEFAULT_FREE, UNKNOWNS
 
     if text is None:
         return DEFAULT_FREE
@@ -38,7 +38,7 @@ def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...], out: 
                  ) -> tuple[dict[str, object], object]:
     """The fit as JSON (and the Fit), and the identified file written to `out` if given."""
     from derive.params import load
-    from sim.identify import identify, read, to_json, write_identified
+    from sim.ident.identify import identify, read, to_json, write_identified
 
     params = load(params_path)
     log, log_hash = read(log_path)
@@ -57,7 +57,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         checked_out_dir(args.plot, "--plot")
     result, fit = run_identify(args.log, args.params, free, args.out)
     if args.plot is not None:
-        from sim.figures import plot_fit
+        from sim.ident.fit_figure import plot_fit
 
         result["plot"] = str(plot_fit(fit, args.plot, args.log.stem))
     if args.json:
@@ -104,15 +104,15 @@ ROWS = (  # retune's table: key, label, format
 
 def cmd_retune(args: argparse.Namespace) -> int:
     """identify, generate, check, then the file's controller and the regenerated one judged on
-    the identified robot (sim/retune.py)."""
+    the identified robot (sim/ident/retune.py)."""
     import time
 
     from codegen.generate import drift, generate
     from codegen.outputs import generated_folder
     from derive.errors import BalanceError
     from derive.params import load
-    from sim.retune import numbers, uncertainty
-    from sim.simulate import Setup
+    from sim.ident.retune import numbers, uncertainty
+    from sim.loop.simulate import Setup
 
     began = time.perf_counter()
     free = free_keys(args.free)
@@ -152,7 +152,7 @@ def cmd_retune(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
-    from sim.identify import DEFAULT_FREE, UNKNOWNS
+    from sim.ident.identify import DEFAULT_FREE, UNKNOWNS
 
     p = add(sub, "identify", cmd_identify,
             "fit the robot's physical parameters to a log (grey-box, on the derived plant), "

@@ -5,8 +5,8 @@
 3 simulate   it stands on the file's [hardware] from 2 degrees and from 80 % of its
              recoverable tilt
 4 margins    every [hardware] margin at least its GATE factor beyond the file's value
-             (sim/margins.py), and the loop linearised at the file's [hardware] stable
-             (sim/linear.py)
+             (sim/study/margins.py), and the loop linearised at the file's [hardware] stable
+             (sim/study/linear.py)
 5 hil        the flight image's objects stand under QEMU in HIL; the sha256 of the image to
              program and of the one that ran
 6 flash      the image's build ID (its ELF note) is the checkout's; openocd programs and
@@ -61,7 +61,7 @@ class Gate:
 
     def setup(self, theta0_deg: float = START_DEG):  # noqa: ANN201
         from derive.params import load
-        from sim.simulate import Setup
+        from sim.loop.simulate import Setup
 
         return Setup(params=load(self.params), generated=self.generated, duration=DURATION_S,
                      theta0_deg=theta0_deg)
@@ -88,8 +88,8 @@ class Gate:
         self.line("board", f"{repo_relative(self.board)} is filled in")
 
     def simulate(self) -> None:
-        from sim.simulate import simulate, summary
-        from sim.sweep import recoverable_tilt
+        from sim.loop.simulate import simulate, summary
+        from sim.study.sweep import recoverable_tilt
 
         recoverable = recoverable_tilt(self.setup())["recoverable_tilt_deg"]
         starts = (START_DEG, RECOVERABLE_SHARE * recoverable)
@@ -104,12 +104,12 @@ class Gate:
                               f"{recoverable:.3g}), the file's [hardware]")
 
     def margins(self) -> None:
-        from sim.margins import gate_required, gate_shortfalls, margins
+        from sim.study.margins import gate_required, gate_shortfalls, margins
 
         result = margins(self.setup())
         short = gate_shortfalls(result)
         if short:
-            self.refuse("margins", "short of the gate's factors (sim/margins.py GATE): "
+            self.refuse("margins", "short of the gate's factors (sim/study/margins.py GATE): "
                         + ", ".join(short))
         self.line("margins", f"all {len(result['margins'])} [hardware] keys at least their factor "
                              "beyond the file's values (delay_steps "
@@ -119,7 +119,7 @@ class Gate:
                              f"{result['linear']['at_hardware']['slowest_mode_per_s']:.3g} 1/s)")
 
     def hil(self) -> None:
-        from sim.hil import hil
+        from sim.board.hil import hil
 
         out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target
         r = hil(self.setup(), out, self.target, self.board)
@@ -160,7 +160,7 @@ class Gate:
             self.verify_board(ident)
 
     def verify_board(self, ident: bytes) -> None:
-        from sim.telemetry import board_build_id
+        from sim.board.telemetry import board_build_id
 
         found = board_build_id(self.port)
         if found == ident:

@@ -37,10 +37,10 @@ def _digest(numbers: object) -> str:
     return hashlib.sha256(json.dumps(rounded(numbers), sort_keys=True).encode()).hexdigest()
 
 
-def setup(**changes):  # noqa: ANN201 (sim.simulate.Setup, imported late)
+def setup(**changes):  # noqa: ANN201 (sim.loop.simulate.Setup, imported late)
     """Scenario 1 with the default design: what every record studies."""
     from derive.params import load
-    from sim.simulate import Setup
+    from sim.loop.simulate import Setup
 
     path = shipped_params()[0]
     return Setup(params=load(path), generated=GENERATED_DIR / DEFAULT_DESIGN / path.stem,
@@ -50,7 +50,7 @@ def setup(**changes):  # noqa: ANN201 (sim.simulate.Setup, imported late)
 def noise_probe() -> str:
     """A noise study of NOISE_PROBE_S, both laws, the record's settings."""
     from derive.params import load
-    from sim.noise_study import Study, noise_study
+    from sim.study.noise_study import Study, noise_study
 
     study = noise_study(Study(params=load(shipped_params()[0]), duration=NOISE_PROBE_S),
                         parallel=False)
@@ -61,8 +61,8 @@ def noise_probe() -> str:
 def coverage_probe() -> str:
     """The first robot of bench/identify_coverage.py's stream 0, through a plan of
     COVERAGE_PROBE_S designed as the bench designs its 60 s one, fitted and judged."""
-    from sim.experiment import design
-    from sim.identify_study import attempt
+    from sim.ident.experiment import design
+    from sim.ident.identify_study import attempt
 
     robot = setup(theta0_deg=0.5)
     trial = attempt(robot, design(robot, DEFAULT_DESIGN, COVERAGE_PROBE_S), seed=0, index=0)
@@ -74,7 +74,7 @@ def coverage_probe() -> str:
 def scaling_probe() -> str:
     """The sweep's outcome over SCALING_PROBE_RUNS runs in one process (what the bench
     checks every other way of running it against)."""
-    from sim.sweep import sweep
+    from sim.study.sweep import sweep
 
     result = sweep(setup(), SCALING_PROBE_RUNS, seed=0)
     result.pop("peak_rss_bytes")

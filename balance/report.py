@@ -64,7 +64,7 @@ def _folder(design: str, stem: str) -> Path:
 
 def hardware_table() -> str:
     from derive.params import SCHEMA
-    from sim.hardware import KEYS, REASONS, UNITS
+    from sim.loop.hardware import KEYS, REASONS, UNITS
 
     return _table(["key", "default", "unit", "why"],
                   [[k, SCHEMA["hardware"][k], UNITS[k], REASONS[k]] for k in KEYS])
@@ -104,7 +104,7 @@ def _closed_loop_cases() -> list[tuple[str, str, str, bool]]:
     """(design, plant, loop, ideal hardware): the cascade on ideal hardware as the paper ran
     it, the coupled loop on the default hardware, and the ankle design on ideal hardware too
     (what its effort would be without the hardware's noise, delay and lags)."""
-    from sim.simulate import CASCADE_DESIGNS, DERIVED_PLANTS, LOOPS
+    from sim.loop.simulate import CASCADE_DESIGNS, DERIVED_PLANTS, LOOPS
 
     cases = [(d, plant, loop, loop == "cascade") for d in DESIGNS for plant in DERIVED_PLANTS
              for loop in LOOPS if loop == "coupled" or d in CASCADE_DESIGNS]
@@ -120,9 +120,9 @@ def closed_loop_runs(progress: Callable[[str], None], paths: list[Path] | None =
                      ) -> list[tuple[list[object], dict]]:
     """(scenario, design, plant, loop, hardware) and the run's summary, for every case."""
     from derive.params import load
-    from sim.hardware import Hardware
-    from sim.linear import analyse
-    from sim.simulate import Setup, simulate, summary
+    from sim.loop.hardware import Hardware
+    from sim.loop.simulate import Setup, simulate, summary
+    from sim.study.linear import analyse
 
     runs = []
     for path in shipped_params() if paths is None else paths:
@@ -144,7 +144,7 @@ def closed_loop_rows(runs: list[tuple[list[object], dict]]) -> list[list[object]
         lin = s.get("linear")
         if s["fell"]:
             outcome = f"falls at {s['t_fall']:.2f} s ({s['fall_reason']})"
-        else:  # standing needs the linearised loop stable too (sim/linear.py)
+        else:  # standing needs the linearised loop stable too (sim/study/linear.py)
             outcome = "stands" if lin is None or lin["stable"] else "up for 10 s, linear loop unstable"
         mode = "-" if lin is None else f"{_fmt(lin['slowest_mode_gains_held_per_s'])}" + (
             "" if lin["stable"] else " (unstable)")
@@ -159,7 +159,7 @@ EFFORT_HEADER = ["scenario", "design", "plant", "loop", "hardware",
 
 
 def effort_rows(runs: list[tuple[list[object], dict]]) -> list[list[object]]:
-    """The standing runs' actuator effort over the second half of the run (sim/simulate.py)."""
+    """The standing runs' actuator effort over the second half of the run (sim/loop/simulate.py)."""
     rows = []
     for case, s in runs:
         e = s["effort"]
@@ -171,8 +171,8 @@ def effort_rows(runs: list[tuple[list[object], dict]]) -> list[list[object]]:
 
 
 def code_table(progress: Callable[[str], None]) -> str:
-    from sim.pil import pil
-    from sim.sil import compare
+    from sim.board.pil import pil
+    from sim.loop.sil import compare
 
     rows = []
     for design in DESIGNS:
@@ -198,7 +198,7 @@ def target_table(progress: Callable[[str], None]) -> str:
     """PIL of ankle-assist (scenario 1) on every target; the period share assumes one
     instruction per cycle, a lower bound (soft-float calls and flash wait states add cycles)."""
     from codegen.firmware import TARGETS
-    from sim.pil import pil
+    from sim.board.pil import pil
 
     folder = _folder("ankle-assist", "scenario1")
     y_eq = record_of(folder).y_eq
@@ -219,8 +219,8 @@ def target_table(progress: Callable[[str], None]) -> str:
 def hil_table(progress: Callable[[str], None]) -> str:
     """`balance hil` for paper and ankle-assist on every scenario, default target."""
     from derive.params import load
-    from sim.hil import hil
-    from sim.simulate import Setup
+    from sim.board.hil import hil
+    from sim.loop.simulate import Setup
 
     rows = []
     for path in shipped_params():
@@ -259,9 +259,9 @@ def uart_table(progress: Callable[[str], None]) -> str:
     """`balance hil --io uart` with one wire fault or live parameter write each, ankle-assist,
     scenario 1, 3 s: what the board counted and did."""
     from derive.params import load
-    from sim.hil import WIRE_FAULTS, Fault, hil
-    from sim.hil_uart import ParamWrite
-    from sim.simulate import Setup
+    from sim.board.hil import WIRE_FAULTS, Fault, hil
+    from sim.board.hil_uart import ParamWrite
+    from sim.loop.simulate import Setup
 
     setup = Setup(params=load(shipped_params()[0]), generated=_folder("ankle-assist", "scenario1"),
                   duration=3.0)
@@ -295,8 +295,8 @@ def board_table(progress: Callable[[str], None]) -> str:
     what it says about itself under QEMU (balance hil --io uart's handshake)."""
     from codegen.firmware import BOARD_GENERIC, BOARD_START, build
     from derive.params import load
-    from sim.hil import hil
-    from sim.simulate import Setup
+    from sim.board.hil import hil
+    from sim.loop.simulate import Setup
 
     rows = []
     for design in ("ankle-assist", "paper"):
@@ -412,8 +412,8 @@ def gate_text(progress: Callable[[str], None]) -> str:
 def fault_table(progress: Callable[[str], None]) -> str:
     """`balance hil --fault KIND@2 --duration 4`, ankle-assist, scenario 1, one run per fault."""
     from derive.params import load
-    from sim.hil import FAULTS, WIRE_FAULTS, Fault, hil
-    from sim.simulate import Setup
+    from sim.board.hil import FAULTS, WIRE_FAULTS, Fault, hil
+    from sim.loop.simulate import Setup
 
     rows = []
     for kind in (k for k in FAULTS if k not in WIRE_FAULTS):  # the wire's: uart_table
@@ -470,9 +470,9 @@ def refusals_table(progress: Callable[[str], None]) -> str:
 def margins_table(progress: Callable[[str], None]) -> tuple[str, str, str]:
     """The simulated margins, and the linear analysis beside them (`balance margins`)."""
     from derive.params import load
-    from sim.hardware import KEYS
-    from sim.margins import margins
-    from sim.simulate import Setup
+    from sim.loop.hardware import KEYS
+    from sim.loop.simulate import Setup
+    from sim.study.margins import margins
 
     results, analyses = {}, {}
     for design in DESIGNS:
@@ -505,9 +505,9 @@ def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict])
     preset with the stall torque raised to the sole's bound: outcome, torque bound,
     recoverable tilt and the simulated margins."""
     from derive.params import load
-    from sim.margins import margins
-    from sim.simulate import Setup, simulate, summary
-    from sim.sweep import recoverable_tilt
+    from sim.loop.simulate import Setup, simulate, summary
+    from sim.study.margins import margins
+    from sim.study.sweep import recoverable_tilt
 
     p_default = load(shipped_params()[0])
     sole = p_default.cop_margin * (p_default.M + p_default.m) * p_default.g * p_default.half_width
@@ -576,15 +576,15 @@ TRADEOFF_MASS_RUNS = 100                        # as the robustness table's "mas
 
 def tradeoff_table(progress: Callable[[str], None]) -> str:
     """The ankle loop's trade-off on scenario 1 at its [hardware]: IMU-noise torque, MIMO
-    disk margin and delay limit (linear, sim/linear.py) for each pole pair and observer pole,
+    disk margin and delay limit (linear, sim/study/linear.py) for each pole pair and observer pole,
     each controller generated for real; the shipped pole's row also simulated."""
     from codegen.generate import generate_params
     from derive.designs import DEFAULT_DESIGN
     from derive.params import load
-    from sim.hardware import Hardware
-    from sim.linear import analyse, noise_rms
-    from sim.simulate import Setup, simulate, summary
-    from sim.sweep import recoverable_tilt, trouble
+    from sim.loop.hardware import Hardware
+    from sim.loop.simulate import Setup, simulate, summary
+    from sim.study.linear import analyse, noise_rms
+    from sim.study.sweep import recoverable_tilt, trouble
 
     base = load(shipped_params()[0])
     rows = []
@@ -621,10 +621,10 @@ def tradeoff_table(progress: Callable[[str], None]) -> str:
 
 
 def push_table(progress: Callable[[str], None]) -> str:
-    """sim/sweep.py push_recovery per design, scenario 1 at its [hardware]."""
+    """sim/study/sweep.py push_recovery per design, scenario 1 at its [hardware]."""
     from derive.params import load
-    from sim.simulate import Setup
-    from sim.sweep import push_recovery
+    from sim.loop.simulate import Setup
+    from sim.study.sweep import push_recovery
 
     rows = []
     for design in DESIGNS:
@@ -641,13 +641,13 @@ MUJOCO_FEET = (("derived", "free", "derived plant, tipping-onset rule"),
 
 
 def mujoco_table(progress: Callable[[str], None]) -> str:
-    """The derived plant against MuJoCo (sim/mujoco_plant.py), scenario 1 at its [hardware]:
+    """The derived plant against MuJoCo (sim/loop/mujoco_plant.py), scenario 1 at its [hardware]:
     the open-loop agreement, each design's outcome, and the body mass that stands."""
     from derive.params import load
-    from sim.mujoco_plant import open_loop
-    from sim.plant import ROBOT_KEYS
-    from sim.simulate import Setup, simulate, summary
-    from sim.sweep import standing_range
+    from sim.loop.mujoco_plant import open_loop
+    from sim.loop.plant import ROBOT_KEYS
+    from sim.loop.simulate import Setup, simulate, summary
+    from sim.study.sweep import standing_range
 
     p = load(shipped_params()[0])
     robot = {k: np.array([float(getattr(p, k))]) for k in ROBOT_KEYS}
@@ -671,10 +671,10 @@ def mujoco_table(progress: Callable[[str], None]) -> str:
         f"Open loop, foot pinned, {agreement['duration_s']:g} s from 2 degrees with u_c = 1.5 N and "
         f"tau = 0.2 N m held (the robot falls {np.rad2deg(agreement['theta_travel_rad']):.3g} degrees): "
         f"max |theta_derived - theta_MuJoCo| = {agreement['max_theta_difference_rad']:.2g} rad "
-        "(tests/sim/test_mujoco_plant.py holds it under 1e-6).\n",
+        "(tests/sim/loop/test_mujoco_plant.py holds it under 1e-6).\n",
         _table(["design", "plant", "10 s from 2 degrees", "theta at the end (rad)"], rows),
         f"The body mass m (designed {p.m} kg) inside which {DEFAULT_DESIGN} stands, every run "
-        "with the same noise (sim/sweep.py standing_range, bisection):\n",
+        "with the same noise (sim/study/sweep.py standing_range, bisection):\n",
         _table(["plant and fall rule", "lightest that stands (kg)", "heaviest that stands (kg)",
                 "bisection resolution (kg)"], ranges)])
 
@@ -690,8 +690,8 @@ def _robustness_setups(tmp: Path) -> dict[str, tuple[Path, str]]:
 
 def robustness_table(progress: Callable[[str], None]) -> str:
     from derive.params import load
-    from sim.simulate import Setup
-    from sim.sweep import KINDS, robustness
+    from sim.loop.simulate import Setup
+    from sim.study.sweep import KINDS, robustness
 
     columns = {}
     with tempfile.TemporaryDirectory(prefix="balance-report-gen-") as tmp:
@@ -718,7 +718,7 @@ def noise_record(refresh: bool, progress: Callable[[str], None]) -> dict[str, ob
     """The noise studies (600 s and 3600 s, too long for CI), keyed by their probe; `refresh`
     reruns them."""
     from derive.params import load
-    from sim.noise_study import Study, noise_study
+    from sim.study.noise_study import Study, noise_study
 
     path = REPO / NOISE_RECORD
     if refresh:
@@ -754,8 +754,8 @@ def noise_table(record: dict[str, object]) -> str:
 def figures(progress: Callable[[str], None], docs: Path = DOCS, out: Path | None = None) -> list[Path]:
     """The figures the README and docs/results.md show, into docs/figures (or `out`)."""
     from derive.params import load
-    from sim.figures import animate, paper_figure, plot_comparison
-    from sim.simulate import Setup, simulate
+    from sim.loop.simulate import Setup, simulate
+    from sim.study.figures import animate, paper_figure, plot_comparison
 
     out = out or REPO / docs / "figures"
     written = []
@@ -846,7 +846,7 @@ def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path =
     figures as a third job for whichever finishes first."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from sim.parallel import one_blas_thread
+    from sim.study.parallel import one_blas_thread
 
     noise = noise_table(noise_record(long, progress))
     with ProcessPoolExecutor(max_workers=len(GROUPS), initializer=one_blas_thread) as pool:
@@ -878,7 +878,7 @@ TITLES = {
     "uart": "HIL over the emulated UART (`balance hil --io uart`): wire faults and live parameter "
             "writes, ankle-assist, scenario 1, in lockstep (the overruns are the board's own)",
     "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
-    "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/link.py)",
+    "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/board/link.py)",
     "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "
               "`balance param`), scenario 1",
     "misra": "MISRA C:2012, cppcheck's misra addon on the generated C: the deviation record",
@@ -889,7 +889,7 @@ TITLES = {
               "scenario 1",
     "refusals": "Refusals: one line, exit 2",
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
-    "linear-margins": "The coupled loop linearised, scenario 1 (`balance margins`, sim/linear.py): "
+    "linear-margins": "The coupled loop linearised, scenario 1 (`balance margins`, sim/study/linear.py): "
                       "as designed (ideal hardware) and at the file's `[hardware]`",
     "wck": "The ankle servo the UXA-90 likely has: the wCK-1413 preset (params/hardware/wck-1413.toml, "
            "a position servo) beside the default torque-commanded ankle, scenario 1 (`balance margins`, "
@@ -897,7 +897,7 @@ TITLES = {
     "ankle-tradeoff": "The ankle loop's trade-off, scenario 1 at its `[hardware]` "
                       "(bench/ankle_tradeoff.py prints the linear columns for any grid)",
     "pushes": "The largest sideways push recovered from upright, scenario 1 at its `[hardware]`: "
-              "an impulse at the body's height, 0.1 s long, 1 s into the run (sim/sweep.py "
+              "an impulse at the body's height, 0.1 s long, 1 s into the run (sim/study/sweep.py "
               "push_recovery)",
     "mujoco": "An independent physics engine: MuJoCo from the parameter file (`balance simulate "
               "--plant mujoco [--foot pinned]`), scenario 1 at its `[hardware]`",

@@ -37,8 +37,8 @@ def _setup(**changes):  # noqa: ANN202
 def experiment_table(progress: Callable[[str], None], fmt, table) -> str:  # noqa: ANN001
     """The 60 s plan `balance experiment` makes for scenario 1, and a 3 s cut of it run by
     the flight image over the emulated UART (`balance hil --io uart --plan`)."""
-    from sim.experiment import design
-    from sim.hil import hil
+    from sim.board.hil import hil
+    from sim.ident.experiment import design
 
     progress("report: the experiment plan, and on the board")
     setup = _setup()
@@ -63,16 +63,16 @@ def experiment_table(progress: Callable[[str], None], fmt, table) -> str:  # noq
 
 def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, str]:  # noqa: ANN001
     """The three SHOWCASE robots fitted from 60 s logs (truth, estimate, interval), and
-    robot B retuned (sim/retune.py's numbers before and after)."""
+    robot B retuned (sim/ident/retune.py's numbers before and after)."""
     from codegen.generate import generate_params
     from codegen.outputs import generated_folder
     from derive.params import load
-    from sim.experiment import design, run
-    from sim.identify import DEFAULT_FREE, identify, write_identified
-    from sim.identify_study import SHOWCASE, on_robot
-    from sim.log import log_of, write_columns
-    from sim.retune import numbers, uncertainty
-    from sim.simulate import Setup
+    from sim.ident.experiment import design, run
+    from sim.ident.identify import DEFAULT_FREE, identify, write_identified
+    from sim.ident.identify_study import SHOWCASE, on_robot
+    from sim.ident.log import log_of, write_columns
+    from sim.ident.retune import numbers, uncertainty
+    from sim.loop.simulate import Setup
 
     setup = _setup()
     plan = design(setup, DEFAULT_DESIGN, 60.0)
@@ -118,7 +118,7 @@ def _calibration(trials: list[dict], key: str) -> tuple[int, float]:
     standardised error (estimate - truth) / sigma: 1 for intervals of the right width."""
     import numpy as np
 
-    from sim.identify import Z95
+    from sim.ident.identify import Z95
 
     z = []
     for t in trials:

@@ -21,8 +21,8 @@ from derive.params import MAX_DELAY_STEPS, check_scalar
 def robot_overrides(pairs: list[str] | None) -> tuple[dict[str, float], dict[str, float]]:
     """--robot KEY=VALUE: the simulated robot differs from the one the design assumed, in its
     body (robot keys) or in its hardware (the [hardware] table's numbers)."""
-    from sim.hardware import KEYS as HARDWARE_KEYS
-    from sim.plant import ROBOT_KEYS
+    from sim.loop.hardware import KEYS as HARDWARE_KEYS
+    from sim.loop.plant import ROBOT_KEYS
 
     robot: dict[str, float] = {}
     hardware: dict[str, float] = {}
@@ -49,7 +49,7 @@ MAX_RUNS = 10_000_000
 
 def _check_options(args: argparse.Namespace) -> None:
     """Every numeric option, refused with one line before anything runs."""
-    from sim.simulate import FALL_DEG
+    from sim.loop.simulate import FALL_DEG
 
     def finite(name: str) -> float:
         value = getattr(args, name, None)
@@ -83,7 +83,7 @@ def _emit(result: dict[str, object], as_json: bool) -> None:
 
 
 def cmd_sil(args: argparse.Namespace) -> int:
-    from sim.sil import compare
+    from sim.loop.sil import compare
 
     folder = generated_folder(args.params, args.design)
     y_eq = record_of(folder).y_eq
@@ -93,8 +93,8 @@ def cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
-    from sim.hardware import Hardware
-    from sim.simulate import CASCADE_DESIGNS, Setup
+    from sim.loop.hardware import Hardware
+    from sim.loop.simulate import CASCADE_DESIGNS, Setup
 
     _check_options(args)
     if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
@@ -124,14 +124,14 @@ def _setup(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _hardware_json(setup) -> dict[str, object]:  # noqa: ANN001
-    from sim.hardware import Hardware
+    from sim.loop.hardware import Hardware
 
     hw = setup.hardware or Hardware.of(setup.params)
     return {"ideal": hw.is_ideal(), **hw.to_json()}
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from sim.simulate import series, simulate, summary
+    from sim.loop.simulate import series, simulate, summary
 
     if args.plot:
         checked_out_dir(args.plot, "--plot")
@@ -147,11 +147,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.series:
         out["series"] = series(result)
     if args.log is not None:
-        from sim.log import write_log
+        from sim.ident.log import write_log
 
         out["log"] = str(write_log(args.log, result))
     if args.plot:
-        from sim.figures import plot_run
+        from sim.study.figures import plot_run
 
         out["plot"] = str(plot_run(result, setup, args.plot, design=args.design))
     _emit(out, args.json)
@@ -160,8 +160,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """A plan (.json), or with --simulate its run's log (.csv) on the simulated robot."""
-    from sim.experiment import check, design, run
-    from sim.log import write_log
+    from sim.ident.experiment import check, design, run
+    from sim.ident.log import write_log
 
     _check_options(args)
     suffix = args.out.suffix
@@ -192,7 +192,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 def _read_plan(path: Path, params):  # noqa: ANN001, ANN202
     """An experiment plan file, made for this parameter file's sample time."""
-    from sim.experiment import Plan
+    from sim.ident.experiment import Plan
 
     try:
         plan = Plan.from_json(json.loads(path.read_text()))
@@ -207,8 +207,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
     _check_options(args)
     checked_out_dir(args.out, "--out")
     from derive.params import load
-    from sim.figures import plot_run
-    from sim.simulate import CASCADE_DESIGNS, DERIVED_PLANTS, LOOPS, Setup, simulate
+    from sim.loop.simulate import CASCADE_DESIGNS, DERIVED_PLANTS, LOOPS, Setup, simulate
+    from sim.study.figures import plot_run
 
     for path in shipped_params():
         for plant in DERIVED_PLANTS:
@@ -219,12 +219,12 @@ def cmd_figures(args: argparse.Namespace) -> int:
                                     duration=args.duration)
                 print(plot_run(simulate(setup), setup, args.out, design=args.design))
     if args.paper:
-        from sim.figures import paper_figure
+        from sim.study.figures import paper_figure
 
         for path in shipped_params():
             print(paper_figure(load(path), generated_folder(path, "paper"), args.out))
     if args.compare:
-        from sim.figures import plot_comparison
+        from sim.study.figures import plot_comparison
 
         for path in shipped_params():
             runs = {}
@@ -237,8 +237,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    from sim.figures import animate
-    from sim.simulate import Setup, simulate
+    from sim.loop.simulate import Setup, simulate
+    from sim.study.figures import animate
 
     _check_options(args)
     if args.out.suffix.lower() != ".gif":
@@ -257,7 +257,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from sim.sweep import CHUNK, robustness, sweep
+    from sim.study.sweep import CHUNK, robustness, sweep
 
     setup = _setup(args)
     if args.report and args.runs > CHUNK:
@@ -292,7 +292,7 @@ def _robustness_lines(result: dict[str, object]) -> None:
 
 
 def cmd_recoverable(args: argparse.Namespace) -> int:
-    from sim.sweep import recoverable_tilt
+    from sim.study.sweep import recoverable_tilt
 
     setup = _setup(args)
     progress_printer()(f"recoverable: one batch of {args.runs} runs, {setup.duration} s each")
@@ -303,8 +303,8 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
-    from sim.margins import margins
-    from sim.simulate import Setup
+    from sim.loop.simulate import Setup
+    from sim.study.margins import margins
 
     setup = Setup.fresh(args.params, args.design)
     result = {"params": str(args.params), "design": args.design,
@@ -350,7 +350,7 @@ def _print_linear(label: str, r: dict) -> None:  # noqa: ANN001
 def cmd_noise_study(args: argparse.Namespace) -> int:
     _check_options(args)
     from derive.params import load
-    from sim.noise_study import Study, noise_study
+    from sim.study.noise_study import Study, noise_study
 
     study = Study(params=load(args.params), design=args.design, duration=args.duration,
                   noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
@@ -369,7 +369,7 @@ def cmd_noise_study(args: argparse.Namespace) -> int:
 
 
 def cmd_pil(args: argparse.Namespace) -> int:
-    from sim.pil import pil
+    from sim.board.pil import pil
 
     folder = generated_folder(args.params, args.design)
     y_eq = record_of(folder).y_eq
@@ -381,8 +381,8 @@ def cmd_pil(args: argparse.Namespace) -> int:
 
 def cmd_hil(args: argparse.Namespace) -> int:
     from derive.safety import ARM_THETA_DEG
-    from sim.hil import Fault, hil
-    from sim.simulate import Setup
+    from sim.board.hil import Fault, hil
+    from sim.loop.simulate import Setup
 
     _check_options(args)
     faults = tuple(Fault.parse(text) for text in args.fault or [])
@@ -401,7 +401,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
     board = args.board if args.board is not None else default_board
     if board is not None and not board.is_file():
         raise UsageError(f"--board {board}: no such board file")
-    from sim.hil_uart import ParamWrite
+    from sim.board.hil_uart import ParamWrite
 
     writes = tuple(ParamWrite.parse(text) for text in args.set or [])
     plan = _read_plan(args.plan, setup.params) if args.plan is not None else None
@@ -414,8 +414,8 @@ def cmd_hil(args: argparse.Namespace) -> int:
 
 
 def _add_sim_options(p: argparse.ArgumentParser) -> None:
-    from sim.mujoco_plant import FEET
-    from sim.simulate import LOOPS, PLANTS
+    from sim.loop.mujoco_plant import FEET
+    from sim.loop.simulate import LOOPS, PLANTS
 
     p.add_argument("--params", type=Path, required=True)
     add_design(p)
@@ -484,7 +484,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     add_target(p)
     p.add_argument("--json", action="store_true")
 
-    from sim.hil import IOS
+    from sim.board.hil import IOS
 
     p = add(sub, "hil", cmd_hil, "close the loop with the flight image under QEMU: the "
             "simulated robot (derived plant, [hardware]) in lockstep with the board")

@@ -1,6 +1,6 @@
 """The ankle loop's trade-off (numbers printed, never asserted): for a grid of ankle poles
 and observer poles, scenario 1 at its [hardware], the linearised loop's IMU-noise torque (rms),
-MIMO disk margin and delay limit (sim/linear.py), each controller generated for real.
+MIMO disk margin and delay limit (sim/study/linear.py), each controller generated for real.
 
     .venv/bin/python bench/ankle_tradeoff.py [--poles -4 -6 -8] [--observer -10 -20 -40]
 """
@@ -18,8 +18,8 @@ sys.path.insert(0, str(REPO))
 from codegen.generate import generate_params  # noqa: E402
 from derive.errors import UserError  # noqa: E402
 from derive.params import load  # noqa: E402
-from sim.hardware import Hardware  # noqa: E402
-from sim.linear import analyse, noise_rms  # noqa: E402
+from sim.loop.hardware import Hardware  # noqa: E402
+from sim.study.linear import analyse, noise_rms  # noqa: E402
 
 
 def main() -> None:

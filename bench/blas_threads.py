@@ -21,10 +21,10 @@ FIT = """
 import json, sys, time
 sys.path.insert(0, {repo!r})
 from balance.report_identify import DEFAULT_DESIGN, _setup
-from sim.experiment import design, run
-from sim.identify import identify
-from sim.identify_study import SHOWCASE, on_robot
-from sim.log import log_of
+from sim.ident.experiment import design, run
+from sim.ident.identify import identify
+from sim.ident.identify_study import SHOWCASE, on_robot
+from sim.ident.log import log_of
 setup = _setup()
 truth = SHOWCASE["A"]
 log = log_of(run(on_robot(setup, truth, seed=10), design(setup, DEFAULT_DESIGN, 60.0)))

@@ -20,8 +20,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from derive.params import load  # noqa: E402
-from sim import simulate as sim  # noqa: E402
-from sim.hardware import Hardware  # noqa: E402
+from sim.loop import simulate as sim  # noqa: E402
+from sim.loop.hardware import Hardware  # noqa: E402
 
 COUNTS = (1, 2, 4, 10)
 REFERENCE = 64
@@ -30,7 +30,7 @@ REFERENCE = 64
 def run(setup: sim.Setup, substeps: int) -> tuple[np.ndarray, float]:
     sim.SUBSTEPS = substeps
     start = time.perf_counter()
-    theta = sim.simulate(setup).theta[:, 0]
+    theta = sim.loop.simulate(setup).theta[:, 0]
     return theta, time.perf_counter() - start
 
 

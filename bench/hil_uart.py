@@ -15,8 +15,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from derive.params import load  # noqa: E402
-from sim.hil import hil  # noqa: E402
-from sim.simulate import Setup  # noqa: E402
+from sim.board.hil import hil  # noqa: E402
+from sim.loop.simulate import Setup  # noqa: E402
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""The simulator's hold step compiled (sim/hold.py) against the numpy hold_step it replaces:
+"""The simulator's hold step compiled (sim/loop/hold.py) against the numpy hold_step it replaces:
 the wall time of one coupled run of 10 s, ankle-assist on scenario 1 with the default
 hardware, at 1, 50 and 2000 runs in a batch, and the largest difference in theta between
 the two (numbers printed, never asserted).
@@ -19,8 +19,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from derive.params import load  # noqa: E402
-from sim import hold  # noqa: E402
-from sim.simulate import Setup, simulate  # noqa: E402
+from sim.loop import hold  # noqa: E402
+from sim.loop.simulate import Setup, simulate  # noqa: E402
 
 REPEATS = 3
 

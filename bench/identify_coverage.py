@@ -1,7 +1,7 @@
 """Interval coverage of `balance identify` (issue 22 section 3), too long for the tests:
 TRIALS robots drawn within +-30 % of the file in every fitted parameter (a delay of 1 or 2
 samples), each run through the experiment plan with its own noise stream, fitted, and
-judged (sim/identify_study.py); --workers runs the robots in parallel, the same trials.
+judged (sim/ident/identify_study.py); --workers runs the robots in parallel, the same trials.
 Writes docs/records/identify-coverage.json, which
 `balance report` turns into a table.
 
@@ -24,9 +24,9 @@ from codegen.outputs import generated_folder  # noqa: E402
 from codegen.paths import shipped_params  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
 from derive.params import load  # noqa: E402
-from sim.experiment import design  # noqa: E402
-from sim.identify_study import judge, study  # noqa: E402
-from sim.simulate import Setup  # noqa: E402
+from sim.ident.experiment import design  # noqa: E402
+from sim.ident.identify_study import judge, study  # noqa: E402
+from sim.loop.simulate import Setup  # noqa: E402
 
 RECORD = REPO / COVERAGE_RECORD
 

@@ -10,7 +10,7 @@ y_dot feed the cart force directly. So no command sees the noisy tilt without th
   u_c = -(c_p theta_f + c_d theta_f_dot + c_y (y - y_eq) + c_v y_dot)
 Nelder-Mead maximises the disk margin's alpha (1 / max sigma_max(S - I/2) on a grid, an upper
 bound of the mu the shipped analysis computes) with a penalty above the torque-noise bound,
-from seeded random starts; the best point is then judged by sim/linear.py loop_figures, the
+from seeded random starts; the best point is then judged by sim/study/linear.py loop_figures, the
 analysis of the shipped designs.
 
     .venv/bin/python bench/quiet_fixed_order.py [--params params/scenario1.toml] [--starts 40]
@@ -33,8 +33,8 @@ sys.path.insert(0, str(REPO / "bench"))
 from quiet_frontier import add_plant_arguments, loop_of  # noqa: E402
 
 from derive.record import LinearModel  # noqa: E402
-from sim.hardware import Hardware  # noqa: E402
-from sim.linear import controller_noise_rms, loop_figures, loop_modes, open_loops  # noqa: E402
+from sim.loop.hardware import Hardware  # noqa: E402
+from sim.study.linear import controller_noise_rms, loop_figures, loop_modes, open_loops  # noqa: E402
 
 NOISE_BOUNDS_NM = (0.05, np.inf)
 KEPT = 6  # the best stable starts, each refined

@@ -3,9 +3,9 @@ never asserted). Issue 20's section 3 asks, at the default hardware, for a stead
 of at most 0.05 N m rms with a MIMO disk margin of at least +-6 dB / +-35 degrees.
 
 A grid of LQG controllers (LQR on the coupled loop's linear plant with its lags, IMU filter and
-delay line, sim/linear.py sampled_plant; a Kalman predictor from the IMU's and the encoder's noise, so
+delay line, sim/study/linear.py sampled_plant; a Kalman predictor from the IMU's and the encoder's noise, so
 the commands have no direct feed-through of the noisy tilt) is judged by the same analysis as
-the shipped designs (sim/linear.py loop_figures). It prints every stable design, and the
+the shipped designs (sim/study/linear.py loop_figures). It prints every stable design, and the
 frontier: the best disk margin found below each torque-noise bound.
 
     .venv/bin/python bench/quiet_frontier.py [--params params/scenario1.toml] [--design ankle-assist]
@@ -27,8 +27,8 @@ sys.path.insert(0, str(REPO))
 from codegen.outputs import Generated  # noqa: E402
 from derive.params import Params, load  # noqa: E402
 from derive.record import LinearModel  # noqa: E402
-from sim.hardware import Hardware  # noqa: E402
-from sim.linear import delayed, loop_figures, sampled_plant  # noqa: E402
+from sim.loop.hardware import Hardware  # noqa: E402
+from sim.study.linear import delayed, loop_figures, sampled_plant  # noqa: E402
 
 # LQR: theta, y - y_eq; r_u, r_tau on the commands. Kalman: process noise at the actuators.
 GRID = {"q_theta": (1e2, 1e3), "q_y": (1e1, 1e2, 1e3), "r_u": (1e-3, 1e-2, 1e-1),
@@ -37,7 +37,7 @@ NOISE_BOUNDS_NM = (0.05, 0.1, 0.15, 0.2, 0.3, 0.5)
 
 
 def delayed_plant(model: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarray, ...]:
-    """(A, B, C, Gamma): the plant with its delay line (sim/linear.py delayed); C gives the
+    """(A, B, C, Gamma): the plant with its delay line (sim/study/linear.py delayed); C gives the
     IMU-filtered tilt and the encoder's y; Gamma the plant's own input matrix (the disturbances)."""
     Phi, Gam, Cm = sampled_plant(model, hw, Ts)
     A, B = delayed(Phi, Gam, int(hw.delay_steps))

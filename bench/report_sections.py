@@ -19,7 +19,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from balance import report  # noqa: E402
-from sim.parallel import one_blas_thread  # noqa: E402
+from sim.study.parallel import one_blas_thread  # noqa: E402
 
 
 def _quiet(_: str) -> None:

@@ -40,8 +40,8 @@ def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
     at once), each integrated on its own with solve_ivp between samples."""
     from scipy.integrate import solve_ivp
 
-    from sim.controllers import python_controller
-    from sim.plant import Plant
+    from sim.loop.controllers import python_controller
+    from sim.loop.plant import Plant
 
     p = setup.params
     start = time.perf_counter()
@@ -128,8 +128,8 @@ def _staleness(params: Path) -> None:
 
 def _simulator(params: Path, runs: int, ivp_runs: int) -> None:
     from derive.params import load
-    from sim.hardware import Hardware
-    from sim.simulate import Setup, simulate
+    from sim.loop.hardware import Hardware
+    from sim.loop.simulate import Setup, simulate
 
     ankle = REPO / "generated" / "ankle-assist" / "scenario1"
     simulate(Setup(params=load(params), generated=ankle, duration=0.1, runs=2))  # warm up

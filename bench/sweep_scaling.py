@@ -25,8 +25,8 @@ from codegen.outputs import generated_folder  # noqa: E402
 from codegen.paths import shipped_params  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
 from derive.params import load  # noqa: E402
-from sim.simulate import Setup  # noqa: E402
-from sim.sweep import CHUNK, chunk, sweep  # noqa: E402
+from sim.loop.simulate import Setup  # noqa: E402
+from sim.study.sweep import CHUNK, chunk, sweep  # noqa: E402
 
 CLUSTER = {"runs": 10_000_000, "cores": 64}
 

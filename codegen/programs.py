@@ -95,7 +95,7 @@ def _c_printer():  # noqa: ANN202
 
 def _plant_c_sources(model: str, hoisted: dict[str, Hoisted]) -> dict[str, str]:
     """The plant's dynamics in C (double, for the host: the simulator's compiled hold step,
-    sim/hold.py), the numpy plant's expressions in the same order.
+    sim/loop/hold.py), the numpy plant's expressions in the same order.
     plant_<model>_constants(robot, c) works out what depends on the robot alone, once;
     plant_<model>_dynamics(robot, c, state, u_c, tau, out) gives M11, M12, M21, M22, f1, f2."""
     import sympy as sp

@@ -89,7 +89,7 @@ def io_json() -> dict[str, object]:
 
 # The serial link between the board and a host (telemetry, HIL, the handshake): frames of
 # [kind u8][seq u16][payload][crc u16], little-endian, CRC-16/CCITT-FALSE over everything
-# before it, COBS-encoded and ended by a 0x00 byte. balance_link.{h,c} and sim/link.py are
+# before it, COBS-encoded and ended by a 0x00 byte. balance_link.{h,c} and sim/board/link.py are
 # generated from / built on this table; LINK_SCHEMA hashes it, and the handshake carries it.
 # Field types: f32, u32, u16, u8, or u8[N].
 LINK_BAUD = 921_600        # USART1: 1 Mbit/s class, so a telemetry frame fits a 1 ms slot
@@ -121,7 +121,7 @@ LINK_FRAMES = (
      "(result: PARAM_RESULT)",
      (("index", "u8"), ("value", "f32"), ("lo", "f32"), ("hi", "f32"), ("result", "u8"),
       ("table_crc", "u16"))),
-    ("experiment", 0x08, "host", "run an experiment plan (sim/experiment.py): from the first "
+    ("experiment", 0x08, "host", "run an experiment plan (sim/ident/experiment.py): from the first "
      "armed tick on, for `ticks` ticks, each command gets its PRBS; stopped for good if the "
      "measured tilt leaves +-theta_bound or the cart [y_low, y_high] (a zero-tick plan stops "
      "a running one)",

@@ -31,12 +31,12 @@ SCHEMA: dict[str, dict[str, object]] = {
              "projection_epsilon": 0.1, "dead_zone": 0.0, "freeze_when_saturated": True},
     "foot": {"half_width": 0.04, "cop_margin": 0.8},
     "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
-    # The robot's hardware in the simulated loop (sim/hardware.py). The defaults are typical
+    # The robot's hardware in the simulated loop (sim/loop/hardware.py). The defaults are typical
     # of a small servo-driven humanoid, the same for every file; README states each reason.
     "hardware": {"delay_steps": 1, "cart_lag": 0.02, "ankle_lag": 0.02, "cart_coulomb": 0.5,
                  "ankle_rate_max": 50.0, "theta_noise": 1e-3, "theta_bias": 5e-3,
                  "theta_lag": 5e-3, "encoder_resolution": 5e-5,
-                 # The ankle's interface (sim/hardware.py Servo): "torque", a current-controlled
+                 # The ankle's interface (sim/loop/hardware.py Servo): "torque", a current-controlled
                  # actuator, or "position", a position servo whose stiffness turns a position
                  # command into torque; `preset` names a file whose [hardware] fills in the keys
                  # this table leaves out (params/hardware/wck-1413.toml).

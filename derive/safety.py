@@ -1,6 +1,6 @@
 """What a fall is, and when the flight image may drive the actuators: defined once.
 
-The simulator judges its runs by FALL (sim/simulate.py), `balance report` quotes it, and
+The simulator judges its runs by FALL (sim/loop/simulate.py), `balance report` quotes it, and
 the flight image's supervisor (codegen/firmware_src/supervisor.c) cuts the actuators off
 by it, through the BALANCE_FALL_* and BALANCE_ARM_* constants that balance.h carries for
 each parameter file (safety_constants). The supervisor's status bits share balance.h's
@@ -16,7 +16,7 @@ A fall, any one of:
   With foot.cop_margin < 1 the controller's own clamp keeps the command inside the sole,
   so on the board this criterion trips only where cop_margin = 1.
 
-With a foot free on a floor (the MuJoCo plant, sim/mujoco_plant.py) the third criterion is
+With a foot free on a floor (the MuJoCo plant, sim/loop/mujoco_plant.py) the third criterion is
 the foot itself: rolled beyond FOOT_ROLL_FALL_DEG (reason "foot_roll"), past the angle at
 which the body's centre of mass, about 0.42 m up, crosses the 4 cm sole's edge (5.4 deg).
 """

@@ -16,10 +16,10 @@ from codegen.outputs import generated_folder
 from codegen.programs import design
 from derive.designs import DEFAULT_DESIGN
 from derive.params import load
-from sim import export
-from sim.figures import plot_run
-from sim.simulate import Setup, effort, simulate, summary
-from sim.sweep import recoverable_tilt, sweep
+from sim.loop.simulate import Setup, effort, simulate, summary
+from sim.study import export
+from sim.study.figures import plot_run
+from sim.study.sweep import recoverable_tilt, sweep
 
 PARAMS = Path("params/scenario1.toml")
 

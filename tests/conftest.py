@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.parallel import one_blas_thread
+from sim.study.parallel import one_blas_thread
 
 one_blas_thread()  # the test workers fill the cores: one BLAS thread in each, and in the commands they run
 
@@ -52,7 +52,7 @@ def qemu_board(elf: Path, port: int):  # noqa: ANN201 (subprocess.Popen)
     chardev at `port` (socket://127.0.0.1:PORT for pyserial), USART2 unconnected."""
     import subprocess
 
-    from sim.pil import qemu
+    from sim.board.pil import qemu
 
     return subprocess.Popen([qemu(), "-M", "netduinoplus2", "-nographic", "-monitor", "none",
                              "-kernel", str(elf), "-serial", f"tcp:127.0.0.1:{port},server=on,wait=off",

@@ -118,7 +118,8 @@ def test_no_import_cycle():
 
 
 def test_the_graph_is_read():
-    assert "derive.params" in GRAPH["codegen.generate"] and "sim.simulate" in GRAPH["balance.sim_commands"]
+    assert "derive.params" in GRAPH["codegen.generate"]
+    assert "sim.loop.simulate" in GRAPH["balance.sim_commands"]
     assert "derive.designs.spec" in GRAPH["derive.designs.paper"]
 
 
@@ -170,3 +171,23 @@ def test_nothing_outside_the_plug_ins_branches_on_a_loop_kind():
                for p in sorted((REPO / layer).rglob("*.py"))
                if "loops" not in p.relative_to(REPO).parts and not _users_own(p)]
     assert [hit for p in outside for hit in _kind_comparisons(p)] == []
+
+
+WINGS = ("loop", "study", "ident", "board")  # sim/'s wings; each may import only those before it
+
+
+def _wing(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if parts[0] == "sim" and len(parts) > 2 and parts[1] in WINGS else None
+
+
+def test_sim_is_in_wings_and_they_import_one_way():
+    loose = sorted(p.name for p in (REPO / "sim").glob("*.py") if p.name != "__init__.py")
+    assert loose == [], f"sim/ modules outside a wing: {loose}"
+    for module, deps in GRAPH.items():
+        wing = _wing(module)
+        if wing is None:
+            continue
+        allowed = set(WINGS[: WINGS.index(wing) + 1])
+        later = sorted(d for d in deps if _wing(d) is not None and _wing(d) not in allowed)
+        assert not later, f"{module} ({wing}) imports {later} from a later wing"

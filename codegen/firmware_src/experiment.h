@@ -1,6 +1,6 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design. */
 /* An identification experiment on the robot: the plan `balance experiment` makes and proves
- * in simulation (sim/experiment.py), sent in the link's experiment frame. From the first
+ * in simulation (sim/ident/experiment.py), sent in the link's experiment frame. From the first
  * armed tick after the frame arrives, each command gets its maximal-length PRBS (the same
  * sequence the simulator adds), within the command's bound, for the plan's ticks. It stops
  * for good, and says so in the board status, when the measured tilt leaves +-theta_bound,

@@ -5,7 +5,7 @@
  * tick, answers with the actuator frame {u_c, tau, status} (float32, float32, uint32) on
  * hil_out. Both are named pipes the host opened, reached through semihosting (SYS_OPEN,
  * SYS_READ, SYS_WRITE). When the host closes hil_in the run ends (SYS_EXIT, status 0).
- * The host injects faults through the flags (sim/hil.py): FRAME_LOST makes the read fail,
+ * The host injects faults through the flags (sim/board/hil.py): FRAME_LOST makes the read fail,
  * FRAME_LATE holds it until SysTick has wrapped (the tick overruns). A tick that reports
  * without having kicked the watchdog ends the run with an error. */
 #include <stdbool.h>

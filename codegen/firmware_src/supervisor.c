@@ -7,7 +7,7 @@
 #include <string.h>
 
 #define INPUT_FAULT (BALANCE_STATUS_INPUT_NONFINITE | BALANCE_STATUS_INPUT_RANGE)
-#define TIP_LEVEL (BALANCE_FALL_TIP_TAU_NM * (1.0f - 1.0e-6f)) /* as sim/simulate.py */
+#define TIP_LEVEL (BALANCE_FALL_TIP_TAU_NM * (1.0f - 1.0e-6f)) /* as sim/loop/simulate.py */
 
 static bool in_travel(float y)
 {

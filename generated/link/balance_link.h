@@ -137,7 +137,7 @@ typedef struct {
 void balance_link_pack_param_value(const balance_link_param_value_t *m, uint8_t *payload);
 void balance_link_unpack_param_value(const uint8_t *payload, balance_link_param_value_t *m);
 
-/* experiment (host -> board): run an experiment plan (sim/experiment.py): from the first armed tick on, for `ticks` ticks, each command gets its PRBS; stopped for good if the measured tilt leaves +-theta_bound or the cart [y_low, y_high] (a zero-tick plan stops a running one) */
+/* experiment (host -> board): run an experiment plan (sim/ident/experiment.py): from the first armed tick on, for `ticks` ticks, each command gets its PRBS; stopped for good if the measured tilt leaves +-theta_bound or the cart [y_low, y_high] (a zero-tick plan stops a running one) */
 #define BALANCE_LINK_EXPERIMENT 0x08u
 #define BALANCE_LINK_EXPERIMENT_SIZE 34u
 typedef struct {

@@ -80,7 +80,7 @@ def test_every_command_defaults_to_the_design_that_stands():
 
 def test_a_host_build_failure_is_one_error_not_a_traceback(tmp_path, monkeypatch):
     from derive.errors import ToolchainMissing, ToolFailure
-    from sim import controllers
+    from sim.loop import controllers
 
     c_dir = tmp_path / "broken" / "c"
     c_dir.mkdir(parents=True)
@@ -94,7 +94,7 @@ def test_a_host_build_failure_is_one_error_not_a_traceback(tmp_path, monkeypatch
 
 
 def test_sweep_report_prints_a_table_one_line_per_kind():
-    from sim.sweep import KINDS
+    from sim.study.sweep import KINDS
 
     run = _balance("sweep", "--params", str(PARAMS[0]), "--report", "--runs", "2", "--duration", "1")
     assert run.returncode == 0, run.stderr

@@ -3,7 +3,7 @@
 import pytest
 
 from codegen.firmware import BOARD_START, FILL_IN
-from sim.margins import GATE, gate_required, gate_shortfalls
+from sim.study.margins import GATE, gate_required, gate_shortfalls
 
 from ..conftest import PARAMS, free_port, qemu_board
 from .test_cli import _balance, _one_line

@@ -8,13 +8,13 @@ from dataclasses import replace
 import pytest
 
 from derive.params import load
-from sim.experiment import design, run
-from sim.identify_study import on_robot
-from sim.log import write_log
-from sim.simulate import Setup
+from sim.ident.experiment import design, run
+from sim.ident.identify_study import on_robot
+from sim.ident.log import write_log
+from sim.loop.simulate import Setup
 
 from ..conftest import REPO
-from ..sim.test_identify import TRUTH
+from ..sim.ident.test_identify import TRUTH
 from .test_cli import _balance, _one_line
 
 PARAMS = REPO / "params" / "scenario1.toml"

@@ -9,7 +9,7 @@ import pytest
 from codegen.programs import design
 from derive.designs import DESIGNS
 from derive.params import load
-from sim.controllers import CController, load_python_module, python_controller
+from sim.loop.controllers import CController, load_python_module, python_controller
 
 from ..conftest import PARAMS, REPO
 

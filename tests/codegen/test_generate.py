@@ -14,8 +14,8 @@ from codegen.provenance import PROGRAM_DIR
 from derive.designs import DESIGNS, spec
 from derive.params import load
 from derive.record import ControllerRecord
-from sim.controllers import CController, load_python_module, python_controller
-from sim.sil import VALUES, run
+from sim.loop.controllers import CController, load_python_module, python_controller
+from sim.loop.sil import VALUES, run
 
 from ..conftest import PARAMS, REPO
 from .reference import ReferenceController
@@ -233,11 +233,11 @@ def _wck_copy(tmp_path: Path) -> Path:
 
 def test_a_position_servo_is_driven_by_the_generated_controller(tmp_path):
     """With ankle_interface = "position" the generated C and Python command the servo position
-    q + tau/k from its reading q, tau within the stall torque, as sim/hardware.py's Servo does
+    q + tau/k from its reading q, tau within the stall torque, as sim/loop/hardware.py's Servo does
     before it rounds to the servo's counts; the C in float32 matches the Python."""
     import ctypes
 
-    from sim.hardware import Servo, quantise
+    from sim.loop.hardware import Servo, quantise
 
     p = load(_wck_copy(tmp_path))
     folder = gen.generate_params([p], tmp_path / "generated", ("ankle-assist",))[0]

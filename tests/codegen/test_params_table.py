@@ -8,7 +8,7 @@ import pytest
 
 from codegen.outputs import record_of
 from derive.designs import DESIGNS
-from sim.controllers import CController, load_python_module
+from sim.loop.controllers import CController, load_python_module
 
 from ..conftest import REPO
 

@@ -14,7 +14,7 @@ from ..conftest import REPO
 
 def test_the_simulator_and_the_firmware_code_import_no_sympy():
     code = ("import sys; import derive.contract, derive.params, derive.errors, derive.designs, "
-            "sim.simulate, sim.hil, sim.linear, codegen.firmware, codegen.programs; "
+            "sim.loop.simulate, sim.board.hil, sim.study.linear, codegen.firmware, codegen.programs; "
             "print(sorted(m for m in ('sympy', 'casadi', 'jinja2') if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr

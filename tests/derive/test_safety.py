@@ -7,7 +7,7 @@ import numpy as np
 
 from derive import safety
 from derive.params import load
-from sim import simulate as sim
+from sim.loop import simulate as sim
 
 from ..conftest import PARAMS, REPO
 

@@ -1,0 +1,69 @@
+"""The faults `balance hil` injects, for both links (sim/board/hil.py, sim/board/hil_uart.py)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from derive.errors import UsageError
+
+ARMING_LIMIT = 4  # times the arming samples: a board that has not armed by then never will
+# faults on the wire: --io uart only
+WIRE_FAULTS = {
+    "corrupt": "one sensor frame has one byte flipped on the wire (its CRC fails)",
+    "drop": "one sensor frame is not sent",
+    "duplicate": "the previous sensor frame is sent again in place of this one",
+    "servo-silent": "the ankle servo does not answer one command",
+    "servo-bad": "the ankle servo answers one command with a position above 254",
+}
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One fault `balance hil --fault KIND@T` injects at t = T s (FAULTS says what each does)."""
+
+    kind: str
+    t: float
+
+    @classmethod
+    def parse(cls, text: str) -> Fault:
+        kind, sep, when = text.partition("@")
+        if not sep or kind not in FAULTS:
+            raise UsageError(f"--fault {text}: expected KIND@T with KIND in {', '.join(FAULTS)}")
+        try:
+            t = float(when)
+        except ValueError:
+            raise UsageError(f"--fault {text}: {when!r} is not a time in s") from None
+        if not (math.isfinite(t) and t >= 0.0):
+            raise UsageError(f"--fault {text}: T must be a time in s, at least 0")
+        return cls(kind, t)
+
+
+LOST_FRAMES = 3            # lost: this many sensor frames in a row
+ENCODER_JUMP_M = 0.03      # encoder: the count jumps by this much and stays off
+PUSH = (0.3, 30.0)         # push: s, N on the body at hip height (the robot falls)
+FAULTS = {
+    "lost": f"{LOST_FRAMES} sensor frames in a row are not read (hal_read_sensors is false)",
+    "nan": "one sample's tilt is NaN",
+    "stuck": "the IMU sticks: the tilt stays at its value at T",
+    "encoder": f"the cart encoder jumps by {ENCODER_JUMP_M} m and stays off",
+    "late": "one sensor frame arrives after the next tick (the tick overruns)",
+    "push": f"a push of {PUSH[1]} N on the body for {PUSH[0]} s: the robot falls",
+    **WIRE_FAULTS,
+}
+
+
+def sensor_values(faults: tuple[Fault, ...], Ts: float, k: int, stuck: float | None,
+                  theta: float, y: float, y_dot: float) -> tuple[tuple[float, float, float], float | None]:
+    """Sample k's sensor readings with the value faults (nan, stuck, encoder) applied, and
+    the stuck tilt held since the stuck fault."""
+    for f in faults:
+        k0 = int(round(f.t / Ts))
+        if f.kind == "nan" and k == k0:
+            theta = math.nan
+        elif f.kind == "stuck" and k >= k0:
+            stuck = theta if stuck is None else stuck
+            theta = stuck
+        elif f.kind == "encoder" and k >= k0:
+            y += ENCODER_JUMP_M
+    return (theta, y, y_dot), stuck

@@ -1,0 +1,108 @@
+"""Processor in the loop: the generated controller on a target's instruction set under QEMU
+(codegen/firmware.py TARGETS: the Cortex-M4F of the netduinoplus2 by default), against the
+same C built for the host."""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from codegen.firmware import (
+    DEFAULT_TARGET,
+    PARAM_ROOTS,
+    Image,
+    build,
+    code_bytes,
+    controller_functions,
+    double_precision_routines,
+    target,
+)
+from derive.contract import OUTPUT_NAMES, OUTPUTS
+from derive.errors import ToolFailure, require_tool
+from sim.loop.controllers import CController, python_controller
+from sim.loop.sil import VALUES, input_sequence, run
+
+QEMU_OPTIONS = ["-nographic", "-monitor", "none", "-serial", "none", "-semihosting-config",
+                "enable=on,target=native"]
+TIMEOUT_S = 60
+# pil_main.c writes balance_output_t as it lies in memory: float32 and uint32 fields, no padding
+OUTPUT_DTYPE = np.dtype([(name, "<f4" if kind == "real" else "<u4") for name, kind, *_ in OUTPUTS])
+
+
+class PilFailure(ToolFailure):
+    """The image ran under QEMU and did not finish cleanly."""
+
+
+def qemu() -> str:
+    return require_tool("qemu-system-arm", "qemu-system-arm")
+
+
+def qemu_command(image: Image, extra: list[str]) -> list[str]:
+    return [qemu(), "-M", target(image.target).machine, *QEMU_OPTIONS, "-kernel", str(image.elf),
+            *extra]
+
+
+def _run_qemu(image: Image, workdir: Path, extra: list[str]) -> None:
+    elf = image.elf
+    try:
+        done = subprocess.run(qemu_command(image, extra), cwd=workdir,
+                              capture_output=True, text=True, timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        raise PilFailure(f"{elf.name}: no exit within {TIMEOUT_S} s under QEMU (hang)") from None
+    if done.returncode != 0:
+        raise PilFailure(f"{elf.name}: exit status {done.returncode} under QEMU (fault or error)"
+                         f" {done.stderr.strip()[:300]}")
+
+
+def run_on_target(image: Image, inputs: np.ndarray, workdir: Path) -> np.ndarray:
+    inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
+    _run_qemu(image, workdir, [])
+    rows = np.fromfile(workdir / "pil_out.bin", dtype=OUTPUT_DTYPE)
+    return np.column_stack([rows[name].astype(np.float64) for name in OUTPUT_NAMES])
+
+
+def instructions_per_step(image: Image, inputs: np.ndarray, workdir: Path) -> float:
+    """Instructions executed in balance_step and everything it calls, per step (QEMU's
+    single-step execution trace, filtered to those functions' addresses)."""
+    ranges = ",".join(f"{hex(addr & ~1)}+{hex(size)}"
+                      for addr, size in controller_functions(image).values())
+    inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
+    log = workdir / "exec.log"
+    _run_qemu(image, workdir, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
+                             "-D", str(log)])
+    with log.open() as fh:
+        executed = sum(1 for line in fh if line.startswith("Trace"))
+    return executed / len(inputs)
+
+
+def pil(generated: Path, y_eq: float, build_dir: Path,
+        duration: float = 10.0, target_name: str = DEFAULT_TARGET) -> dict[str, object]:
+    image = build(generated, build_dir, "pil", target_name)
+    flight = build(generated, build_dir / "flight", "flight", target_name)
+    inputs = input_sequence(y_eq, duration)
+    with tempfile.TemporaryDirectory(prefix="qemu-") as tmp:
+        on_target = run_on_target(image, inputs, Path(tmp))
+        count = instructions_per_step(image, inputs[:100], Path(tmp))
+    host = run(CController(generated, double=False), inputs.astype(np.float32))
+    py = run(python_controller(generated), inputs.astype(np.float32).astype(np.float64))
+    controller_flash = code_bytes(controller_functions(flight))
+    own = set(controller_functions(flight))
+    table_code = code_bytes({k: v for k, v in controller_functions(flight, PARAM_ROOTS).items()
+                             if k not in own})
+    module = python_controller(generated)
+    return {
+        "max_abs_diff_vs_host": float(np.abs(on_target - host).max()),
+        "max_abs_diff_vs_python": float(np.abs(on_target[:, VALUES] - py[:, VALUES]).max()),
+        "bit_exact_vs_host": bool(np.array_equal(on_target, host)),
+        "instructions_per_step": count, "steps": int(len(inputs)),
+        "target": target_name, "machine": target(target_name).machine,
+        "elf": str(flight.elf), "text": flight.text, "data": flight.data, "bss": flight.bss,
+        "controller_flash_bytes": controller_flash,
+        "param_table_flash_bytes": table_code,  # balance_param_get/set/bounds, the defaults
+        "state_bytes": 4 * (len(module.state()) + len(module.params)),  # balance_state_t
+        "double_precision_routines": double_precision_routines(image.elf)
+        + double_precision_routines(flight.elf),
+    }

@@ -1,0 +1,451 @@
+"""Grey-box identification of the robot's physical parameters from a log (`balance identify`,
+issue 22 section 3).
+
+The model fitted is the model simulated: the log's commands are replayed through the
+simulator's own plant and hardware step (sim/loop/simulate.py hold_stepper: the derived plant, the
+delay, the actuators' lags and slew limit, the cart's Coulomb friction, the IMU filter and
+its bias), so a log of the simulator is fitted by exactly the equations that made it.
+
+Multiple shooting: the log is cut into SEGMENT-sample segments, each with its own initial
+state (theta, theta_dot, y, y_dot) as unknowns, so the open-loop unstable robot is never
+replayed for long; the actuators' applied force and torque at a segment's start come from
+integrating their lags over the WARM_UP samples before it. Every segment is one run of the
+vectorised simulator, and so is every finite-difference column of the Jacobian.
+
+The solver is scipy's least_squares (trust-region reflective, exact trust-region steps):
+the residual is the simulator itself (numpy), which CasADi could not differentiate without
+a second, hand-kept copy of the hardware models; the bounds keep the lags and masses
+physical; and its Jacobian at the solution gives the covariance. The delay is a whole number
+of samples, chosen by the fit's cost over a range of candidates (a profile), then fixed.
+
+The 95 % intervals are +-1.96 sigma from (J^T W J)^-1 with the measurement noise of each
+channel re-estimated from the residuals. Only the log's t, theta, y, u_c and tau are read."""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from derive.errors import UserError
+from derive.params import Params
+from sim.ident.log import read_log
+from sim.loop.hardware import KEYS as HARDWARE_KEYS
+from sim.loop.hardware import Lag, direct
+from sim.loop.plant import ROBOT_KEYS, Plant, rk4
+from sim.loop.simulate import SUBSTEPS, hold_stepper, lags_of, measured_tilt
+
+SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
+WARM_UP = 50          # samples the actuator lags integrate before a segment starts
+DELAY_SCAN = 1000     # samples (from the start) the delay profile is fitted on
+FLOOR_FACTOR = 2.0    # a profile cost beyond this many times its noise floor is not conclusive,
+CLOSE = 3.0           # nor a second-best delay within this factor of the best
+Z95 = 1.959963984540054
+WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
+WARN_CORRELATION = 0.98
+STATE_SCALE = np.array([0.01, 0.05, 0.01, 0.05])  # rad, rad/s, m, m/s: unknowns of order one
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """A parameter the fit may free: its table, unit, the scale that makes it of order one,
+    its physical bounds and the excitation that identifies it."""
+
+    table: str
+    unit: str
+    scale: float          # absolute, or 0: the file's value
+    lower: float          # absolute, or relative to the file's value where `relative`
+    upper: float
+    helps: str
+    relative: bool = False
+
+
+UNKNOWNS: dict[str, Unknown] = {
+    "m": Unknown("robot", "kg", 0.0, 0.2, 5.0, "more tilt motion: a larger ankle-torque PRBS, or "
+                 "slower cart bits that swing the body", relative=True),
+    "M": Unknown("robot", "kg", 0.0, 0.2, 5.0, "more cart acceleration: a larger cart-force PRBS",
+                 relative=True),
+    "y_m": Unknown("robot", "m", 0.0, 0.2, 5.0, "the cart driven over more of its rail (the body's "
+                   "offset is the gravity torque the cart's position balances)", relative=True),
+    "b": Unknown("robot", "N s/m", 0.0, 0.0, 5.0, "more cart speed: longer cart PRBS bits",
+                 relative=True),
+    "L": Unknown("robot", "m", 0.0, 0.5, 2.0, "more tilt motion: a larger ankle-torque PRBS",
+                 relative=True),
+    "h": Unknown("robot", "m", 0.05, 0.0, 0.5, "fast cart accelerations while tilted"),
+    "I_c": Unknown("robot", "kg m^2", 0.01, 0.0, 0.5, "tilt accelerations at several cart "
+                   "positions: a larger ankle-torque PRBS"),
+    "cart_coulomb": Unknown("hardware", "N", 0.5, 0.0, 20.0, "cart reversals at low speed: a "
+                            "smaller cart PRBS as well as a large one"),
+    "theta_bias": Unknown("hardware", "rad", 0.01, -0.2, 0.2, "cart-force excitation (the cart's "
+                          "weight along the tilted rail shows the true tilt)"),
+    "cart_lag": Unknown("hardware", "s", 0.02, 2e-3, 0.1, "faster cart PRBS bits (hold 1-2 samples)"),
+    "ankle_lag": Unknown("hardware", "s", 0.02, 2e-3, 0.1, "faster ankle PRBS bits (hold 1-2 "
+                         "samples)"),
+}
+DEFAULT_FREE = ("m", "M", "y_m", "b", "cart_coulomb", "theta_bias", "cart_lag", "ankle_lag")
+DELAY_HELPS = "PRBS bit edges on both actuators (the delay shows as the lag of every edge)"
+
+
+@dataclass
+class Problem:
+    """A log cut into segments, the parameter file's values and what is free."""
+
+    params: Params
+    log: dict[str, np.ndarray]
+    free: tuple[str, ...]
+    starts: np.ndarray
+    sigma: np.ndarray                     # theta (rad), y (m): the residuals' weights
+    nominal: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_free(self) -> int:
+        return len(self.free)
+
+    def scale(self, key: str) -> float:
+        u = UNKNOWNS[key]
+        return u.scale or abs(self.nominal[key]) or 1.0
+
+    def values(self, x: np.ndarray) -> dict[str, float]:
+        return {k: self.nominal[k] + self.scale(k) * x[i] for i, k in enumerate(self.free)}
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = [], []
+        for k in self.free:
+            u, value = UNKNOWNS[k], self.nominal[k]
+            a, b = (u.lower * value, u.upper * value) if u.relative else (u.lower, u.upper)
+            lo.append((a - value) / self.scale(k))
+            hi.append((b - value) / self.scale(k))
+        n = 4 * len(self.starts)
+        return np.r_[lo, np.full(n, -np.inf)], np.r_[hi, np.full(n, np.inf)]
+
+
+def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
+            samples: int | None = None) -> Problem:
+    n = len(log["t"]) if samples is None else min(samples, len(log["t"]))
+    starts = np.arange(WARM_UP, n - SEGMENT + 1, SEGMENT)
+    if len(starts) < 2:
+        raise UserError(f"the log has {len(log['t'])} samples; identification needs at least "
+                        f"{WARM_UP + 2 * SEGMENT} ({(WARM_UP + 2 * SEGMENT) * params.Ts:g} s)")
+    nominal = {k: float(getattr(params, k)) for k in (*ROBOT_KEYS, *HARDWARE_KEYS)}
+    sigma = np.array([params.theta_noise or 1e-3,
+                      params.encoder_resolution / np.sqrt(12.0) or 1e-5])
+    return Problem(params, log, free, starts, sigma, nominal)
+
+
+def _initial_states(prob: Problem) -> np.ndarray:
+    """Each segment's start from the log: tilt less the file's bias, and rates from a
+    central difference over two samples either side."""
+    t, y, Ts = prob.log["theta"], prob.log["y"], prob.params.Ts
+    s = prob.starts
+    theta = t[s] - prob.nominal["theta_bias"]
+    theta_dot = (t[s + 2] - t[s - 2]) / (4 * Ts)
+    y_dot = (y[s + 2] - y[s - 2]) / (4 * Ts)
+    return np.column_stack([theta, theta_dot, y[s], y_dot]) / STATE_SCALE
+
+
+def _delayed(command: np.ndarray, k: np.ndarray, delay: int) -> np.ndarray:
+    """The command that reaches the actuator at sample k: the one sent `delay` samples
+    earlier (zero before the log's first)."""
+    i = k - delay
+    return np.where(i >= 0, command[np.maximum(i, 0)], 0.0)
+
+
+def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, delay: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """The noise-free measured tilt and cart position (SEGMENT, variants * segments) of each
+    variant's parameter values, from each segment's initial state (variants * segments, 4)."""
+    Ts, segs = prob.params.Ts, len(prob.starts)
+    n = len(values) * segs
+    runs = {k: np.repeat([v[k] if k in v else prob.nominal[k] for v in values], segs)
+            for k in prob.nominal}
+    hw = {k: runs[k] for k in HARDWARE_KEYS}
+    step = hold_stepper(Plant("derived", {k: runs[k] for k in ROBOT_KEYS}), hw)
+    lags = lags_of(hw)
+    hold = np.full(n, Ts)
+    starts = np.tile(prob.starts, len(values))
+    u, tau = prob.log["u_c"], prob.log["tau"]
+    applied = _warm_up(starts, u, tau, delay, lags[:2], hw, hold)
+    theta0 = states[:, 0]
+    imu0 = theta0 - hw["theta_lag"] * states[:, 1]
+    z = np.column_stack([states, applied, imu0])
+    theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
+    for j in range(SEGMENT):
+        k = starts + j
+        theta_m[j], y_m[j] = measured_tilt(z, hw), z[:, 2]
+        if j < SEGMENT - 1:
+            z, _ = step(z, (_delayed(u, k, delay), _delayed(tau, k, delay)), hold)
+    return theta_m, y_m
+
+
+def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lags: tuple[Lag, Lag],
+             hw: dict[str, np.ndarray], hold: np.ndarray) -> np.ndarray:
+    """The applied force and torque at each segment's start: the lags (and the ankle's slew
+    limit) integrated over the WARM_UP samples before it, as the simulator integrates them,
+    from the command that reached them then."""
+    cart, ankle = lags
+    k0 = starts - WARM_UP
+    a = np.column_stack([_delayed(u, k0 - 1, delay), _delayed(tau, k0 - 1, delay)])
+    dt = (hold / SUBSTEPS)[:, None]
+    for j in range(WARM_UP):
+        k = k0 + j
+        cmd_u, cmd_tau = _delayed(u, k, delay), _delayed(tau, k, delay)
+        a[:, 0] = direct(cmd_u, a[:, 0], hw["cart_lag"], hold)
+        a[:, 1] = direct(cmd_tau, a[:, 1], hw["ankle_lag"], hold, hw["ankle_rate_max"])
+
+        def rate(s: np.ndarray, cu: np.ndarray = cmd_u, ct: np.ndarray = cmd_tau) -> np.ndarray:
+            return np.column_stack([cart.rate(cu, s[:, 0]), ankle.rate(ct, s[:, 1])])
+
+        for _ in range(SUBSTEPS):
+            a = rk4(rate, a, dt)
+    return a
+
+
+def _measured(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
+    idx = prob.starts[None, :] + np.arange(SEGMENT)[:, None]
+    return prob.log["theta"][idx], prob.log["y"][idx]
+
+
+class Residuals:
+    """The weighted residuals and their finite-difference Jacobian, every column of which is
+    one batch of runs of the simulator."""
+
+    def __init__(self, prob: Problem, delay: int) -> None:
+        self.prob, self.delay = prob, delay
+        self.theta, self.y = _measured(prob)
+        self.segs = len(prob.starts)
+
+    def _split(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
+        g = self.prob.n_free
+        return self.prob.values(x[:g]), x[g:].reshape(self.segs, 4) * STATE_SCALE
+
+    def _weighted(self, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        r = np.concatenate([((theta - self.theta) / self.prob.sigma[0]).T,
+                            ((y - self.y) / self.prob.sigma[1]).T], axis=1).ravel()
+        return np.where(np.isfinite(r), r, 1e6)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        values, states = self._split(x)
+        return self._weighted(*predict(self.prob, [values], states, self.delay))
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        g, segs = self.prob.n_free, self.segs
+        step = 1e-6
+        variants = [x.copy()]
+        for i in range(g):
+            v = x.copy()
+            v[i] += step
+            variants.append(v)
+        for c in range(4):
+            v = x.copy()
+            v[g + c::4] += step
+            variants.append(v)
+        split = [self._split(v) for v in variants]
+        theta, y = predict(self.prob, [s[0] for s in split], np.concatenate([s[1] for s in split]),
+                           self.delay)
+        r = [self._weighted(theta[:, i * segs:(i + 1) * segs], y[:, i * segs:(i + 1) * segs])
+             for i in range(len(variants))]
+        J = np.zeros((len(r[0]), len(x)))
+        for i in range(g):
+            J[:, i] = (r[1 + i] - r[0]) / step
+        rows = 2 * SEGMENT
+        for c in range(4):
+            d = ((r[1 + g + c] - r[0]) / step).reshape(segs, rows)
+            for s in range(segs):
+                J[s * rows:(s + 1) * rows, g + 4 * s + c] = d[s]
+        return J
+
+
+def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # noqa: ANN202
+    from scipy.optimize import least_squares  # 0.4 s to import: not for every `balance` command
+
+    res = Residuals(prob, delay)
+    lo, hi = prob.bounds()
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+    return least_squares(res, x0, jac=res.jacobian, bounds=(lo, hi), method="trf",
+                         tr_solver="exact", x_scale=1.0, max_nfev=max_nfev, xtol=1e-10,
+                         ftol=1e-10, gtol=1e-10), res
+
+
+def _start(prob: Problem) -> np.ndarray:
+    return np.r_[np.zeros(prob.n_free), _initial_states(prob).ravel()]
+
+
+def delay_profile(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
+                  candidates: range) -> dict[int, float]:
+    """The fit's cost on the log's first DELAY_SCAN samples for each candidate delay."""
+    prob = problem(params, log, free, DELAY_SCAN)
+    return {d: float(_solve(prob, d, _start(prob), max_nfev=8)[0].cost) for d in candidates}
+
+
+def _finalists(costs: dict[int, float], params: Params, log: dict[str, np.ndarray],
+               free: tuple[str, ...]) -> list[int]:
+    """The delays to fit on the whole log: the profile's best, and the next as well when the
+    profile is not conclusive (its best fit is far above the noise floor, or the next came
+    close). A lag can stand in for a sample of delay on a short stretch, not on the whole log."""
+    ranked = sorted(costs, key=costs.get)
+    if len(ranked) == 1:
+        return ranked
+    floor = 0.5 * 2 * SEGMENT * len(problem(params, log, free, DELAY_SCAN).starts)  # E[cost]
+    best, second = costs[ranked[0]], costs[ranked[1]]
+    return ranked[:2] if best > FLOOR_FACTOR * floor or second < CLOSE * best else ranked[:1]
+
+
+@dataclass
+class Fit:
+    free: tuple[str, ...]
+    estimate: dict[str, float]
+    std: dict[str, float]
+    correlation: np.ndarray
+    delay: int
+    delay_costs: dict[int, float]
+    sigma: np.ndarray          # theta, y: the residuals' rms (the noise the log shows)
+    cost: float
+    iterations: int
+    seconds: float
+    segments: int
+    samples: int
+    prob: Problem
+    solution: np.ndarray       # the scaled unknowns: free parameters, then segment states
+
+    def interval(self, key: str) -> tuple[float, float]:
+        return (self.estimate[key] - Z95 * self.std[key], self.estimate[key] + Z95 * self.std[key])
+
+
+def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] = DEFAULT_FREE,
+             delays: range | None = None) -> Fit:
+    began = time.perf_counter()
+    unknown = [k for k in free if k not in UNKNOWNS]
+    if unknown:
+        raise UserError(f"--free {','.join(unknown)}: identify fits {', '.join(UNKNOWNS)}")
+    if params.ankle_interface != "torque":
+        raise UserError(f"{params.path}: identify replays an ankle that takes a torque command "
+                        f"(hardware.ankle_interface = \"torque\"), not \"{params.ankle_interface}\"")
+    _check_log(params, log)
+    file_delay = int(params.delay_steps)
+    delays = delays or range(max(0, file_delay - 2), max(3, file_delay + 2) + 1)
+    costs = delay_profile(params, log, free, delays) if len(delays) > 1 else {delays[0]: 0.0}
+    prob = problem(params, log, free)
+    fits = {d: _solve(prob, d, _start(prob)) for d in _finalists(costs, params, log, free)}
+    delay = min(fits, key=lambda d: fits[d][0].cost)
+    result, res = fits[delay]
+    # the noise each channel shows, then the fit again weighted by it
+    r = result.fun.reshape(len(prob.starts), 2, SEGMENT)
+    dof = max(r.size - len(result.x), 1) / r.size
+    prob.sigma = prob.sigma * np.sqrt((r ** 2).mean(axis=(0, 2)) / dof)
+    result, res = _solve(prob, delay, result.x, max_nfev=10)
+    J = res.jacobian(result.x)
+    cov = _covariance(J, prob.n_free)
+    g = prob.n_free
+    scales = np.array([prob.scale(k) for k in free])
+    std = np.sqrt(np.diag(cov)) * scales
+    corr = cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
+    return Fit(free, prob.values(result.x[:g]), dict(zip(free, std, strict=True)), corr, delay,
+               costs, prob.sigma.copy(), float(result.cost), int(result.nfev),
+               time.perf_counter() - began, len(prob.starts), len(log["t"]), prob, result.x)
+
+
+def _covariance(J: np.ndarray, g: int) -> np.ndarray:
+    """The free parameters' block of (J^T J)^-1 (the segment states eliminated)."""
+    info = J.T @ J
+    return np.linalg.pinv(info, rcond=1e-14, hermitian=True)[:g, :g]
+
+
+def _check_log(params: Params, log: dict[str, np.ndarray]) -> None:
+    Ts = float(np.mean(np.diff(log["t"])))
+    if abs(Ts - params.Ts) > 1e-6 * params.Ts:
+        raise UserError(f"the log's sample time is {Ts:g} s, the parameter file's Ts "
+                        f"{params.Ts:g} s: identify replays the log at the file's rate")
+
+
+def read(path: Path) -> tuple[dict[str, np.ndarray], str]:
+    """The log's columns and its SHA-256."""
+    log = read_log(path)
+    return log, hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def warnings_of(fit: Fit) -> list[str]:
+    """One line per parameter the log cannot pin down, naming the excitation that helps."""
+    out = []
+    for i, k in enumerate(fit.free):
+        value, half = fit.estimate[k], Z95 * fit.std[k]
+        ref = abs(value) if UNKNOWNS[k].relative else max(abs(value), UNKNOWNS[k].scale)
+        if half > WARN_RELATIVE * ref:
+            out.append(f"{k}: the 95 % interval is +-{half:.3g} {UNKNOWNS[k].unit} "
+                       f"({100 * half / ref:.0f} % of {ref:.3g}); the log does not identify it "
+                       f"well: {UNKNOWNS[k].helps}")
+        partners = [fit.free[j] for j in range(len(fit.free))
+                    if j != i and abs(fit.correlation[i, j]) > WARN_CORRELATION]
+        if partners:
+            out.append(f"{k}: correlated beyond {WARN_CORRELATION} with {', '.join(partners)} "
+                       f"(a near-singular information matrix): {UNKNOWNS[k].helps}")
+    ordered = sorted(fit.delay_costs.values())
+    if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:
+        out.append(f"delay_steps: the next best delay fits almost as well "
+                   f"(cost {ordered[1]:.4g} against {ordered[0]:.4g}): {DELAY_HELPS}")
+    return out
+
+
+def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
+    params = {}
+    for k in fit.free:
+        lo, hi = fit.interval(k)
+        params[k] = {"estimate": fit.estimate[k], "interval_95": [lo, hi], "std": fit.std[k],
+                     "unit": UNKNOWNS[k].unit, "file": fit.prob.nominal[k]}
+    return {"log": str(log_path), "log_sha256": log_hash, "samples": fit.samples,
+            "segments": fit.segments, "segment_samples": SEGMENT,
+            "delay_steps": {"estimate": fit.delay, "file": int(fit.prob.params.delay_steps),
+                            "cost_by_delay": {str(d): c for d, c in fit.delay_costs.items()}},
+            "parameters": params,
+            "correlation": {"keys": list(fit.free), "matrix": fit.correlation.tolist()},
+            "noise": {"theta_rms_rad": float(fit.sigma[0]), "y_rms_m": float(fit.sigma[1])},
+            "warnings": warnings_of(fit),
+            "fit": {"solver": "scipy.optimize.least_squares (trf, exact), multiple shooting",
+                    "cost": fit.cost, "evaluations": fit.iterations,
+                    "seconds": round(fit.seconds, 2)}}
+
+
+def simulated_fit(fit: Fit) -> dict[str, np.ndarray]:
+    """Measured and replayed theta and y with the fitted values and segment starts."""
+    res = Residuals(fit.prob, fit.delay)
+    values, states = res._split(fit.solution)
+    theta, y = predict(fit.prob, [values], states, fit.delay)
+    idx = fit.prob.starts[None, :] + np.arange(SEGMENT)[:, None]
+    log = fit.prob.log
+    return {"t": log["t"][idx].T.ravel(), "theta": log["theta"][idx].T.ravel(),
+            "y": log["y"][idx].T.ravel(), "theta_fit": theta.T.ravel(), "y_fit": y.T.ravel()}
+
+
+
+
+def write_identified(fit: Fit, params_path: Path, out: Path, log_path: Path, log_hash: str) -> Path:
+    """The parameter file `params_path` with the estimates in, validated before it replaces
+    `out`; its comments record the log's hash and each interval."""
+    from derive.params import load, rewrite
+
+    changes: dict[str, tuple[object, str]] = {}
+    header = [f"Identified by `balance identify` from {log_path.name} (sha256 {log_hash}),",
+              f"{fit.samples} samples, starting from {params_path.name}; 95 % intervals:"]
+    for k in fit.free:
+        lo, hi = fit.interval(k)
+        unit = UNKNOWNS[k].unit
+        changes[f"{UNKNOWNS[k].table}.{k}"] = (
+            float(fit.estimate[k]), f"{unit}, identified: 95 % [{lo:.5g}, {hi:.5g}] "
+                                    f"(was {fit.prob.nominal[k]:.5g})")
+        header.append(f"  {k} = {fit.estimate[k]:.6g} {unit}, [{lo:.5g}, {hi:.5g}]")
+    changes["hardware.delay_steps"] = (fit.delay, "samples, identified (cost profile over "
+                                       f"{', '.join(map(str, fit.delay_costs))})")
+    header.append(f"  delay_steps = {fit.delay} samples")
+    header += [f"  warning: {w}" for w in warnings_of(fit)]
+    text = rewrite(params_path, changes, header, out)
+    tmp = out.with_name(out.name + ".partial")
+    tmp.write_text(text, encoding="utf-8")
+    try:
+        load(tmp)
+    except UserError:
+        tmp.unlink()
+        raise
+    tmp.replace(out)
+    return out

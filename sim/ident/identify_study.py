@@ -1,0 +1,122 @@
+"""How well `balance identify` recovers a robot it did not design for: simulated experiments
+on robots that differ from the parameter file, fitted, and judged against the truth.
+
+A trial draws a robot within +-SPREAD of the file in each fitted parameter (and a delay of
+DELAYS samples), runs the experiment plan on it (sim/ident/experiment.py, with the trial's own
+noise stream), fits the log (sim/ident/identify.py) and compares. A robot the nominal controller
+cannot carry the plan out on is not a log anyone would fit: it is redrawn, and counted."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from sim.ident.experiment import Plan, judged, run
+from sim.ident.identify import DEFAULT_FREE, UNKNOWNS, identify
+from sim.ident.log import log_of
+from sim.loop.hardware import Hardware
+from sim.loop.simulate import Setup
+
+SPREAD = 0.30                 # relative, uniform, in each fitted parameter
+DELAYS = (1, 2)               # samples, drawn uniformly
+ACCURATE = ("m", "M", "y_m", "b")  # within TOLERANCE of the truth (issue 22 section 3)
+TOLERANCE = 0.05
+
+
+def draw_truth(setup: Setup, rng: np.random.Generator, free: tuple[str, ...] = DEFAULT_FREE
+               ) -> dict[str, float]:
+    p = setup.params
+    truth = {k: float(getattr(p, k)) * rng.uniform(1 - SPREAD, 1 + SPREAD) for k in free}
+    truth["delay_steps"] = int(rng.choice(DELAYS))
+    return truth
+
+
+def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:
+    """`setup` with the robot and hardware of `truth`, and noise stream `seed`."""
+    robot = {k: v for k, v in truth.items() if UNKNOWNS.get(k) and UNKNOWNS[k].table == "robot"}
+    hardware = {k: v for k, v in truth.items() if k not in robot}
+    return replace(setup, robot=robot, hardware=Hardware.of(setup.params).with_values(**hardware),
+                   seed=seed)
+
+
+def trial(setup: Setup, plan: Plan, truth: dict[str, float], seed: int,
+          free: tuple[str, ...] = DEFAULT_FREE, delays: range | None = None,
+          result=None) -> dict[str, object]:  # noqa: ANN001
+    """The fit of one simulated log of `truth`, judged against it (`delays`: the candidates
+    of the delay profile, identify's default range if None; `result`: the plan's run on
+    `truth` with noise stream `seed`, if already made)."""
+    result = result if result is not None else run(on_robot(setup, truth, seed), plan)
+    fit = identify(setup.params, log_of(result), free, delays)
+    rows = {}
+    for k in free:
+        lo, hi = fit.interval(k)
+        rows[k] = {"truth": truth[k], "estimate": fit.estimate[k], "interval_95": [lo, hi],
+                   "inside": bool(lo <= truth[k] <= hi),
+                   "error_relative": (fit.estimate[k] - truth[k]) / truth[k]}
+    return {"seed": seed, "parameters": rows,
+            "delay_steps": {"truth": truth["delay_steps"], "estimate": fit.delay},
+            "seconds": fit.seconds, "samples": fit.samples}
+
+
+def attempt(setup: Setup, plan: Plan, seed: int, index: int,
+            free: tuple[str, ...] = DEFAULT_FREE) -> dict[str, object] | None:
+    """Robot `index` of stream `seed`: its trial (noise stream 1000 + index) if the plan's run
+    on it was safe, else None (a log nobody would fit: the experiment failed)."""
+    truth = draw_truth(setup, np.random.default_rng([seed, index]), free)
+    robot = on_robot(setup, truth, 1000 + index)
+    result = run(robot, plan)
+    if not judged(robot, plan, result)["safe"]:
+        return None
+    return trial(setup, plan, truth, seed=1000 + index, free=free, result=result)
+
+
+def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
+          progress=None) -> tuple[list[dict[str, object]], int]:  # noqa: ANN001
+    """The trials of the first `count` robots of stream `seed` the plan is safe on, and how
+    many robots that took; the same whatever `workers` (robots are tried in waves)."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from sim.study.parallel import one_blas_thread
+
+    results: dict[int, dict | None] = {}
+    wave = 2 * workers
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                             initializer=one_blas_thread) as pool:
+        while sum(r is not None for r in results.values()) < count:
+            if len(results) > 20 * count:
+                raise RuntimeError(f"the plan is safe on too few of {len(results)} robots drawn")
+            first = len(results)
+            futures = {i: pool.submit(attempt, setup, plan, seed, i) for i in range(first, first + wave)}
+            results |= {i: f.result() for i, f in futures.items()}
+            if progress:
+                progress(f"{sum(r is not None for r in results.values())} of {count} safe "
+                         f"robots after {len(results)} drawn")
+    kept = [i for i in sorted(results) if results[i] is not None][:count]
+    return [results[i] for i in kept], kept[-1] + 1
+
+
+def judge(trials: list[dict[str, object]]) -> dict[str, object]:
+    """Coverage of each interval, the worst relative errors and whether the delay was exact."""
+    keys = list(trials[0]["parameters"])
+    inside = {k: float(np.mean([t["parameters"][k]["inside"] for t in trials])) for k in keys}
+    worst = {k: float(max(abs(t["parameters"][k]["error_relative"]) for t in trials)) for k in keys}
+    return {"trials": len(trials), "coverage_95": inside, "worst_error_relative": worst,
+            "accurate_within": TOLERANCE, "accurate": all(worst[k] <= TOLERANCE for k in ACCURATE
+                                                          if k in worst),
+            "delay_exact": all(t["delay_steps"]["truth"] == t["delay_steps"]["estimate"]
+                               for t in trials),
+            "seconds_max": float(max(t["seconds"] for t in trials))}
+
+
+# Three robots the report identifies (issue 22's closing note): within +-30 % of scenario 1
+# in every fitted parameter, each one the plan stays safe on; B has a delay of 2 samples.
+SHOWCASE = {
+    "A": {"m": 5.33, "M": 2.182, "y_m": 0.041209, "b": 3.844, "cart_coulomb": 0.6425,
+          "theta_bias": 0.006195, "cart_lag": 0.02414, "ankle_lag": 0.0187, "delay_steps": 1},
+    "B": {"m": 4.6494, "M": 2.37, "y_m": 0.038808, "b": 4.512, "cart_coulomb": 0.6045,
+          "theta_bias": 0.004705, "cart_lag": 0.02064, "ankle_lag": 0.01976, "delay_steps": 2},
+    "C": {"m": 3.2144, "M": 2.032, "y_m": 0.041895, "b": 3.98, "cart_coulomb": 0.516,
+          "theta_bias": 0.00382, "cart_lag": 0.02438, "ankle_lag": 0.01734, "delay_steps": 1},
+}

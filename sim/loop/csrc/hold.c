@@ -1,0 +1,191 @@
+/* The simulator's hold step, compiled: one controller sample of a derived plant through
+ * its hardware, for n runs (sim/loop/hold.py loads it). It is sim/loop/simulate.py hold_step written
+ * in C, operation for operation in numpy's order, and is proven against it
+ * (tests/sim/loop/test_hold.py): the same bits, except where numpy's tanh (the cart's Coulomb
+ * friction) and the C library's differ in the last place.
+ *
+ * z (n x HOLD_STATES): theta, theta_dot, y, y_dot, applied force, applied torque, IMU
+ * filter state. Host code in double; not for the board. */
+#include <math.h>
+#include <stddef.h>
+
+enum { Z_THETA, Z_THETA_DOT, Z_Y, Z_Y_DOT, Z_FORCE, Z_TORQUE, Z_IMU, HOLD_STATES };
+enum { T_M11, T_M12, T_M21, T_M22, T_F1, T_F2, HOLD_TERMS };
+
+typedef void (*plant_dynamics_t)(const double robot[], const double c[], double theta,
+                                 double theta_dot, double y, double y_dot, double u_c,
+                                 double tau, double out[]);
+
+/* One robot and its hardware per run (sim/loop/hold.py HoldModel: the same fields, in order). */
+typedef struct {
+    plant_dynamics_t dynamics;  /* generated/program/plant_<model>.c */
+    size_t robot_inputs;        /* robot[] per run */
+    size_t constants;           /* c[] per run (plant_<model>_constants) */
+    const double *robot;
+    const double *c;
+    const double *cart_lag;     /* s; 0: the command is applied at the sample */
+    const double *ankle_lag;    /* s */
+    const double *ankle_rate_max;  /* N m/s */
+    const double *theta_lag;    /* s, the IMU filter */
+    const double *cart_coulomb; /* N */
+    int servo;                  /* nonzero: the ankle command is a servo position */
+    double servo_stiffness;
+    double servo_damping;
+    double servo_stall_torque;
+    double servo_no_load_speed;
+    double stiction_speed;      /* m/s, sim/loop/hardware.py CART_STICTION_SPEED */
+    unsigned substeps;          /* RK4 steps per hold, sim/loop/simulate.py SUBSTEPS */
+} hold_model_t;
+
+/* What one run's rates need besides the state. */
+typedef struct {
+    const hold_model_t *m;
+    size_t i;
+    double u_cmd;
+    double ankle_cmd;
+    double push;
+    double disturbance;
+} hold_run_t;
+
+/* numpy's maximum and minimum: NaN if either is NaN. */
+static double np_maximum(double a, double b)
+{
+    return (isnan(a) || isnan(b)) ? (a + b) : ((a >= b) ? a : b);
+}
+
+static double np_minimum(double a, double b)
+{
+    return (isnan(a) || isnan(b)) ? (a + b) : ((a <= b) ? a : b);
+}
+
+static double np_clip(double x, double lo, double hi)
+{
+    return np_minimum(np_maximum(x, lo), hi);
+}
+
+/* sim/loop/hardware.py Lag.rate */
+static double lag_rate(double command, double applied, double lag, double rate_max)
+{
+    const double rate = (lag > 0.0) ? ((command - applied) / lag) : 0.0;
+    return np_minimum(np_maximum(rate, -rate_max), rate_max);
+}
+
+/* sim/loop/hardware.py direct */
+static double direct(double command, double applied, double lag, double hold, double rate_max)
+{
+    const double step = np_clip(command - applied, -rate_max * hold, rate_max * hold);
+    return (lag > 0.0) ? applied : (applied + step);
+}
+
+/* sim/loop/hardware.py Servo.torque */
+static double servo_torque(const hold_model_t *m, double q_cmd, double theta, double theta_dot)
+{
+    const double available = m->servo_stall_torque
+        * np_clip(1.0 - (fabs(theta_dot) / m->servo_no_load_speed), 0.0, 1.0);
+    const double wanted = (m->servo_stiffness * (q_cmd - theta)) - (m->servo_damping * theta_dot);
+    return np_clip(wanted, -available, available);
+}
+
+/* sim/loop/simulate.py _with_hardware: d/dt of z for one run. */
+static void rates(const hold_run_t *r, const double z[HOLD_STATES], double out[HOLD_STATES])
+{
+    const hold_model_t *m = r->m;
+    const size_t i = r->i;
+    const double coulomb = m->cart_coulomb[i] * tanh(z[Z_Y_DOT] / m->stiction_speed);
+    const double force = (z[Z_FORCE] - coulomb) + r->disturbance;
+    const double target = (m->servo != 0)
+        ? servo_torque(m, r->ankle_cmd, z[Z_THETA], z[Z_THETA_DOT]) : r->ankle_cmd;
+    double t[HOLD_TERMS];
+    double det;
+
+    m->dynamics(&m->robot[i * m->robot_inputs], &m->c[i * m->constants], z[Z_THETA],
+                z[Z_THETA_DOT], z[Z_Y], z[Z_Y_DOT], force, z[Z_TORQUE] + r->push, t);
+    det = (t[T_M11] * t[T_M22]) - (t[T_M12] * t[T_M21]);
+    out[Z_THETA] = z[Z_THETA_DOT];
+    out[Z_THETA_DOT] = ((t[T_M22] * t[T_F1]) - (t[T_M12] * t[T_F2])) / det;
+    out[Z_Y] = z[Z_Y_DOT];
+    out[Z_Y_DOT] = ((t[T_M11] * t[T_F2]) - (t[T_M21] * t[T_F1])) / det;
+    out[Z_FORCE] = lag_rate(r->u_cmd, z[Z_FORCE], m->cart_lag[i], INFINITY);
+    out[Z_TORQUE] = lag_rate(target, z[Z_TORQUE], m->ankle_lag[i], m->ankle_rate_max[i]);
+    out[Z_IMU] = lag_rate(z[Z_THETA], z[Z_IMU], m->theta_lag[i], INFINITY);
+}
+
+/* sim/loop/plant.py rk4, in place. */
+static void rk4(const hold_run_t *r, double x[HOLD_STATES], double dt)
+{
+    const double half = 0.5 * dt;
+    const double sixth = dt / 6.0;
+    double k1[HOLD_STATES];
+    double k2[HOLD_STATES];
+    double k3[HOLD_STATES];
+    double k4[HOLD_STATES];
+    double s[HOLD_STATES];
+    size_t j;
+
+    rates(r, x, k1);
+    for (j = 0U; j < (size_t)HOLD_STATES; j++) {
+        s[j] = x[j] + (half * k1[j]);
+    }
+    rates(r, s, k2);
+    for (j = 0U; j < (size_t)HOLD_STATES; j++) {
+        s[j] = x[j] + (half * k2[j]);
+    }
+    rates(r, s, k3);
+    for (j = 0U; j < (size_t)HOLD_STATES; j++) {
+        s[j] = x[j] + (dt * k3[j]);
+    }
+    rates(r, s, k4);
+    for (j = 0U; j < (size_t)HOLD_STATES; j++) {
+        x[j] = x[j] + (sixth * (((k1[j] + (2.0 * k2[j])) + (2.0 * k3[j])) + k4[j]));
+    }
+}
+
+/* sim/loop/simulate.py hold_step for n runs: z is changed at the sample where an actuator has
+ * no lag (as there); z_new receives the state after the hold and peak_tau the peak
+ * |applied torque| over it. push and disturbance step by their strides (0: one value). */
+void hold_step(const hold_model_t *m, size_t n, double *z, double *z_new, double *peak_tau,
+               const double *u_cmd, const double *ankle_cmd, const double *hold,
+               const double *push, size_t push_stride, const double *disturbance,
+               size_t disturbance_stride)
+{
+    size_t i;
+    size_t j;
+    size_t s;
+
+    for (i = 0U; i < n; i++) {
+        double *zi = &z[i * (size_t)HOLD_STATES];
+        double *xi = &z_new[i * (size_t)HOLD_STATES];
+        const hold_run_t run = {m, i, u_cmd[i], ankle_cmd[i], push[i * push_stride],
+                                disturbance[i * disturbance_stride]};
+        const double dt = hold[i] / (double)m->substeps;
+        double peak;
+
+        zi[Z_FORCE] = direct(u_cmd[i], zi[Z_FORCE], m->cart_lag[i], hold[i], INFINITY);
+        if (m->servo == 0) {
+            zi[Z_TORQUE] = direct(ankle_cmd[i], zi[Z_TORQUE], m->ankle_lag[i], hold[i],
+                                  m->ankle_rate_max[i]);
+        }
+        for (j = 0U; j < (size_t)HOLD_STATES; j++) {
+            xi[j] = zi[j];
+        }
+        peak = fabs(zi[Z_TORQUE]);
+        for (s = 0U; s < (size_t)m->substeps; s++) {
+            rk4(&run, xi, dt);
+            peak = np_maximum(peak, fabs(xi[Z_TORQUE]));
+        }
+        peak_tau[i] = peak;
+    }
+}
+
+typedef void (*plant_constants_t)(const double robot[], double c[]);
+
+/* plant_<model>_constants for n runs: c (n x constants) from robot (n x robot_inputs). */
+void hold_constants(plant_constants_t constants_of, size_t n, const double *robot,
+                    size_t robot_inputs, double *c, size_t constants)
+{
+    size_t i;
+
+    for (i = 0U; i < n; i++) {
+        constants_of(&robot[i * robot_inputs], &c[i * constants]);
+    }
+}

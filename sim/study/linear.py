@@ -1,0 +1,445 @@
+"""The coupled loop linearised about the balance point, at a [hardware] table's linear parts,
+and its margins: what a control engineer checks before the robot.
+
+The loop, sample by sample at T_s, as sim/loop/simulate.py runs it:
+- the plant: the full model linearised about y_eq (the record's A and B, both columns), with the
+  actuators' first-order lags and the IMU filter as states, held over the sample (exact
+  zero-order hold); a position servo at the ankle (sim/loop/hardware.py Servo) aims its torque at
+  k (q_cmd - q) - d q_dot, with the driver's q_cmd = q + tau/k taken at the command's sample;
+- the commands reach the plant delay_steps whole samples later;
+- the sensors: the IMU-filtered tilt, the encoder's y and, where the encoder has a
+  resolution, y_dot differenced from it;
+- the controller: the generated Python module's kernel, linearised about the balance point
+  (central differences: exact for its linear pieces), the MRAC's gains and reference model
+  included as states.
+What is left out is not linear: the Coulomb friction (near rest it acts as a stiff damper of
+cart_coulomb / CART_STICTION_SPEED, which is why the simulated delay margin depends on it),
+the torque slew limit, the saturations, the noise, the bias and the quantisation.
+
+Margins: each loop broken at one point with the others closed; L = -(the return transfer),
+S = 1/(1 + L), T = L/(1 + L). Gain and phase margins at every crossover, the delay margin in
+samples (the smallest phase margin / (crossover * T_s)), the peak |S| and |T|, the disk
+margin (skew 0: alpha = 1/max|S - 1/2|) and, at the plant inputs together, the MIMO disk
+margin (alpha = 1/max sigma_max(S - I/2)), the unstructured bound python-control's
+disk_margins computes.
+
+Stability counts the modes the robot's state or the commands see. The linearised MRAC has
+modes at exactly z = 1 that nothing sees (at the balance point y_dot = 0, so k_x2 does not
+move; k_x1 and k_r move together, so their difference does not either): they are reported as
+hidden_modes, not as instability.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import expm
+
+from codegen.outputs import record_of
+from derive.contract import GAINS, VALUE_OUTPUTS
+from derive.params import Params
+from derive.record import COMMANDS, LinearModel
+from sim.loop.controllers import load_python_module
+from sim.loop.hardware import Hardware
+
+GRID = 4000           # frequency points on (0, pi/T_s), log-spaced, before refinement
+FD_STEP = 1e-6        # central-difference step of the controller linearisation
+MAX_DELAY = 20        # samples: the delay search's bound, as sim/study/margins.py SEARCH
+HIDDEN = 1e-9         # a mode the robot's state and the commands do not see (relative size)
+BREAKS = {"u_c": "the cart force command, at the plant input",
+          "tau": "the ankle torque command, at the plant input",
+          "theta": "the measured tilt, at the controller input"}
+
+
+@dataclass(frozen=True)
+class System:
+    """x+ = A x + B w, z = C x + D w, discrete at Ts."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    Ts: float
+    physical: np.ndarray | None = None  # rows giving the robot's state and the commands
+
+    def response(self, omega: np.ndarray) -> np.ndarray:
+        """(len(omega), outputs, inputs) frequency response at z = exp(j omega Ts)."""
+        z = np.exp(1j * omega * self.Ts)
+        n = self.A.shape[0]
+        resolvent = z[:, None, None] * np.eye(n) - self.A
+        return self.C @ np.linalg.solve(resolvent, np.broadcast_to(self.B, (len(z), *self.B.shape))) + self.D
+
+
+def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = (),
+                        tuned: dict[str, float] | None = None) -> tuple[np.ndarray, ...]:
+    """(Ac, Bc, Cc, Dc) of the generated controller about the balance point: state its state
+    without `started` (held at 1) and without `held` (kept at the balance point's values),
+    inputs (theta, y, y_dot) as deviations, outputs (u_c, tau); `tuned` sets live parameters
+    (the module's PARAMS) away from their defaults."""
+    module = load_python_module(generated)
+    names = [n for n in module.STATE if n not in ("started", *held)]
+    point = {**module.INITIAL, "started": 1.0}
+    x0 = np.array([point[n] for n in names])
+    m0 = np.array([0.0, y_eq, 0.0])
+    picks = [VALUE_OUTPUTS.index(c) for c in COMMANDS]
+
+    def kernel(x: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        state = point | dict(zip(names, x, strict=True))
+        outs, new = module.kernel(*(state[n] for n in module.STATE), *m, **(tuned or {}))
+        nxt = dict(zip(module.STATE, new, strict=True))
+        return np.array([nxt[n] for n in names], dtype=float), np.array([outs[i] for i in picks], dtype=float)
+
+    def jacobian(wrt: str) -> tuple[np.ndarray, np.ndarray]:
+        size = len(x0) if wrt == "x" else len(m0)
+        dx, dy = np.zeros((len(x0), size)), np.zeros((len(COMMANDS), size))
+        for i in range(size):
+            step = np.zeros(size)
+            step[i] = FD_STEP * max(1.0, abs((x0 if wrt == "x" else m0)[i]))
+            plus = kernel(x0 + step, m0) if wrt == "x" else kernel(x0, m0 + step)
+            minus = kernel(x0 - step, m0) if wrt == "x" else kernel(x0, m0 - step)
+            dx[:, i] = (plus[0] - minus[0]) / (2 * step[i])
+            dy[:, i] = (plus[1] - minus[1]) / (2 * step[i])
+        return dx, dy
+
+    (Ac, Cc), (Bc, Dc) = jacobian("x"), jacobian("m")
+    return Ac, Bc, Cc, Dc
+
+
+def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Phi, Gamma, C_meas): the plant with its lags and IMU filter over one held sample;
+    inputs (u_c, tau) as applied after the delay; rows of C_meas: theta seen, y, y_dot."""
+    A = np.array(plant.A)
+    B, B_tau = plant.column("u_c"), plant.column("tau")
+    lags = [("cart_lag", B), ("ankle_lag", B_tau)]
+    n = 4 + sum(float(getattr(hw, k)) > 0 for k, _ in lags) + (float(hw.theta_lag) > 0)
+    Ac, Bc = np.zeros((n, n)), np.zeros((n, 2))
+    Ac[:4, :4] = A
+    i = 4
+    for j, (key, column) in enumerate(lags):
+        lag = float(getattr(hw, key))
+        if lag > 0:  # applied' = (command - applied)/lag, and the plant sees the applied one
+            Ac[:4, i], Ac[i, i], Bc[i, j] = column, -1.0 / lag, 1.0 / lag
+            if key == "ankle_lag" and hw.servo is not None:  # aims at k (q_cmd - q) - d q_dot
+                Ac[i, 0], Ac[i, 1] = -hw.servo.stiffness / lag, -hw.servo.damping / lag
+            i += 1
+        else:
+            Bc[:4, j] = column
+    C = np.zeros((3, n))
+    if float(hw.theta_lag) > 0:
+        Ac[i, 0], Ac[i, i] = 1.0 / hw.theta_lag, -1.0 / hw.theta_lag
+        C[0, i] = 1.0
+    else:
+        C[0, 0] = 1.0
+    C[1, 2], C[2, 3] = 1.0, 1.0
+    aug = np.zeros((n + 2, n + 2))
+    aug[:n, :n], aug[:n, n:] = Ac, Bc
+    E = expm(aug * Ts)
+    return E[:n, :n], E[:n, n:], C
+
+
+def measured_plant(plant: LinearModel, hw: Hardware, Ts: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of the plant as the controller sees it at T_s: state [plant, delay line
+    (u_c then tau, newest first), y_prev]; inputs the commands (u_c, tau) as computed;
+    outputs the measurements (theta, y, y_dot), y_dot differenced from the encoder."""
+    Phi, Gam, Cm = sampled_plant(plant, hw, Ts)
+    n_p, d = Phi.shape[0], int(hw.delay_steps)
+    n = n_p + 2 * d + 1
+    P, S = slice(0, n_p), n_p + 2 * d
+    C = np.zeros((3, n))             # m = C @ x (no feed-through from the commands)
+    C[:, P] = Cm
+    if float(hw.encoder_resolution) > 0:  # y_dot = (y - y_prev)/Ts
+        C[2, P] = Cm[1] / Ts
+        C[2, S] = -1.0 / Ts
+    A, B = np.zeros((n, n)), np.zeros((n, 2))
+    Q = slice(0, S)
+    A[Q, Q], B[Q, :] = delayed(Phi, Gam, d)
+    if hw.servo is not None:  # the driver's q_cmd = q + tau/k: the channel carries k q_cmd
+        if d == 0:
+            A[P, 0] += Gam[:, 1] * hw.servo.stiffness
+        else:
+            A[n_p + d, 0] += hw.servo.stiffness
+    A[S, P] = Cm[1]
+    return A, B, C
+
+
+def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+               ) -> dict[str, System]:
+    """The loop broken at the commands (inputs and outputs u_c, tau) and at the measured
+    tilt (input: what the controller sees, output: what the sensor gives)."""
+    A_p, W_p, meas_p = measured_plant(plant, hw, Ts)
+    Ac, Bc, Cc, Dc = controller
+    n_m, n_c = A_p.shape[0], Ac.shape[0]
+    n = n_m + n_c
+    K = slice(n_m, n)
+    meas_x = np.zeros((3, n))
+    meas_x[:, :n_m] = meas_p
+    A = np.zeros((n, n))
+    W = np.zeros((n, 2))             # where the commands w enter
+    A[:n_m, :n_m], W[:n_m] = A_p, W_p
+    A[K, :] += Bc @ meas_x
+    A[K, K] += Ac
+    cmd_x = Cc @ np.eye(n)[K] + Dc @ meas_x  # commands = cmd_x @ x
+    physical = np.vstack([np.eye(n)[:4], cmd_x])
+    loops = {"commands": System(A, W, cmd_x, np.zeros((2, 2)), Ts, physical)}
+    # the tilt loop: the commands fed back, the controller's theta input broken off
+    E_K = np.zeros((n, n_c))
+    E_K[K, :] = np.eye(n_c)
+    theta_row = meas_x[:1]
+    A_t = A - E_K @ Bc[:, :1] @ theta_row + W @ (cmd_x - Dc[:, :1] @ theta_row)
+    B_t = E_K @ Bc[:, :1] + W @ Dc[:, :1]
+    loops["theta"] = System(A_t, B_t, theta_row, np.zeros((1, 1)), Ts)
+    return loops
+
+
+def delayed(Phi: np.ndarray, Gam: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """The plant with a delay line of d samples per command: state [plant, u_c's line,
+    tau's line (newest first)], inputs the commands as computed."""
+    n_p = Phi.shape[0]
+    n = n_p + 2 * d
+    A, B = np.zeros((n, n)), np.zeros((n, 2))
+    A[:n_p, :n_p] = Phi
+    if d == 0:
+        B[:n_p, :] = Gam
+        return A, B
+    for ch in range(2):
+        first, last = n_p + ch * d, n_p + ch * d + d - 1
+        B[first, ch] = 1.0
+        for k in range(first + 1, last + 1):
+            A[k, k - 1] = 1.0
+        A[:n_p, last] = Gam[:, ch]
+    return A, B
+
+
+def _siso(L: System, omega: np.ndarray) -> dict[str, object]:
+    """Margins of a single loop L(z) (negative feedback)."""
+    def value(w: np.ndarray) -> np.ndarray:
+        return L.response(np.atleast_1d(w))[:, 0, 0]
+
+    def refine(f, a: float, b: float) -> float:  # noqa: ANN001
+        fa = f(a)
+        for _ in range(60):
+            m = 0.5 * (a + b)
+            fm = f(m)
+            if np.sign(fm) == np.sign(fa):
+                a, fa = m, fm
+            else:
+                b = m
+        return 0.5 * (a + b)
+
+    Lw = value(omega)
+    gain = np.log(np.abs(Lw))
+    crossings = [refine(lambda w: float(np.log(np.abs(value(w)[0]))), omega[i], omega[i + 1])
+                 for i in np.nonzero(np.diff(np.sign(gain)))[0]]
+    phase_margins = []
+    for w in crossings:
+        pm = float(np.degrees(np.angle(-value(w)[0])))  # angle from -1: 180 + arg L
+        phase_margins.append((w, pm))
+    imag = Lw.imag
+    phase_crossings = [refine(lambda w: float(value(w)[0].imag), omega[i], omega[i + 1])
+                       for i in np.nonzero(np.diff(np.sign(imag)))[0] if Lw[i].real < 0]
+    gm = [1.0 / abs(value(w)[0]) for w in phase_crossings if value(w)[0].real < 0]
+    up = [g for g in gm if g > 1.0]
+    down = [g for g in gm if g < 1.0]
+    delays = [np.radians(pm % 360.0) / (w * L.Ts) for w, pm in phase_margins]
+    S = 1.0 / (1.0 + Lw)
+    return {
+        "gain_margin_db": [20 * np.log10(max(down)) if down else None,
+                           20 * np.log10(min(up)) if up else None],
+        "phase_margin_deg": min((pm for _, pm in phase_margins), key=abs) if phase_margins else None,
+        "crossover_rad_s": [float(w) for w, _ in phase_margins],
+        "delay_margin_samples": float(min(delays)) if delays else None,
+        "peak_S": float(np.abs(S).max()), "peak_T": float(np.abs(1.0 - S).max()),
+        **_disk(np.abs(S - 0.5).max()),
+    }
+
+
+def _disk(peak: float) -> dict[str, float]:
+    """Disk margin of skew 0 from max |S - I/2| (sigma_max for several loops)."""
+    alpha = 1.0 / peak
+    gain = np.inf if alpha >= 2 else 20 * np.log10((2 + alpha) / (2 - alpha))
+    return {"disk_alpha": float(alpha), "disk_gain_db": float(gain),
+            "disk_phase_deg": float(np.degrees(2 * np.arctan(alpha / 2)))}
+
+
+def frequencies(Ts: float) -> np.ndarray:
+    return np.logspace(-3, np.log10(np.pi / Ts * (1 - 1e-9)), GRID)
+
+
+def stable_with(params: Params, generated: Path, tuned: dict[str, float],
+                hw: Hardware | None = None) -> dict[str, object]:
+    """Whether the loop linearised at `hw` (default: the file's [hardware]) stays stable with
+    the live parameters `tuned`: its slowest mode, and the design's for comparison."""
+    hw = hw if hw is not None else Hardware.of(params)
+    rec = record_of(generated)
+    modes = [loop_modes(open_loops(rec.linear, hw, controller_matrices(generated, rec.y_eq,
+                                                                tuned=t), params.Ts)["commands"])
+             for t in ({}, tuned)]
+    return {"stable": modes[1]["stable"], "slowest_mode_per_s": modes[1]["slowest"],
+            "design_slowest_mode_per_s": modes[0]["slowest"]}
+
+
+def analyse(params: Params, generated: Path, hw: Hardware | None = None,
+            robot: Path | None = None) -> dict[str, object]:
+    """The linear loop at `hw` (default: the file's [hardware]): closed-loop eigenvalues,
+    each break point's margins and the MIMO disk margin at the plant inputs. The plant is the
+    one `generated` was designed for, or that of the generated folder `robot` (another
+    robot's record: the controller of `generated` on that robot)."""
+    hw = hw if hw is not None else Hardware.of(params)
+    rec = record_of(generated)
+    plant = record_of(robot).linear if robot is not None else rec.linear
+    Ts = params.Ts
+    controller = controller_matrices(generated, rec.y_eq)
+    loops = open_loops(plant, hw, controller, Ts)
+    commands = loops["commands"]
+    modes = loop_modes(commands)
+    held = loop_modes(open_loops(plant, hw, controller_matrices(generated, rec.y_eq, GAINS),
+                             Ts)["commands"])
+    used = [c for c in COMMANDS if rec.bounds[c] > 0]  # a command with no authority is not a loop
+    omega = frequencies(Ts)
+    out: dict[str, object] = {
+        "hardware": {k: v for k, v in hw.to_json().items()
+                     if k in ("delay_steps", "cart_lag", "ankle_lag", "theta_lag", "encoder_resolution")},
+        "left_out": "Coulomb friction, torque slew limit, saturations, noise, bias, quantisation"
+                    + (" (the position servo's counts, stall torque and speed derating too)"
+                       if hw.servo else ""),
+        "stable": modes["stable"], "slowest_mode_per_s": modes["slowest"],
+        "slowest_mode_gains_held_per_s": held["slowest"],
+        "eigenvalues_per_s": modes["eigenvalues"], "hidden_modes": modes["hidden"],
+        "delay_steps_stable_up_to": _delay_limit(plant, hw, controller, Ts),
+        "loops": {},
+    }
+    for i, name in enumerate(COMMANDS):
+        if name not in used:
+            continue
+        single = _single(commands, i)
+        out["loops"][name] = {"where": BREAKS[name], **_siso(single, omega)}
+    out["loops"]["theta"] = {"where": BREAKS["theta"], **_siso(_negated(loops["theta"]), omega)}
+    G = commands.response(omega)[:, :len(used), :len(used)]
+    S = np.linalg.inv(np.eye(len(used)) - G)   # L = -G
+    out["mimo_disk_margin"] = {"where": "the plant inputs " + ", ".join(used) + ", together, "
+                               "each perturbed independently", **_disk(mu_peak(S - 0.5 * np.eye(len(used))))}
+    return out
+
+
+def _delay_limit(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+                 ) -> int | None:
+    """The most whole samples of delay_steps (both commands, as the simulator delays them)
+    at which the linear loop is still stable; None if it is unstable without delay."""
+    for d in range(MAX_DELAY + 1):
+        loops = open_loops(plant, hw.with_values(delay_steps=d), controller, Ts)
+        if not loop_modes(loops["commands"])["stable"]:
+            return d - 1 if d > 0 else None
+    return MAX_DELAY
+
+
+def loop_modes(commands: System) -> dict[str, object]:
+    """The closed loop's modes that the robot's state or the commands see, as s = ln(z)/T_s."""
+    z, vectors = np.linalg.eig(commands.A + commands.B @ commands.C)
+    seen = np.linalg.norm(commands.physical @ vectors, axis=0) > HIDDEN * np.linalg.norm(vectors, axis=0)
+    live = seen & (np.abs(z) > 1e-12)    # the delay line's zeros are no modes
+    s = np.log(z[live].astype(complex)) / commands.Ts
+    return {"stable": bool(np.abs(z[seen]).max() < 1.0), "slowest": float(s.real.max()),
+            "eigenvalues": sorted(([float(e.real), float(e.imag)] for e in s), key=lambda e: -e[0])[:8],
+            "hidden": int((~seen).sum())}
+
+
+def mu_peak(M: np.ndarray) -> float:
+    """max over frequency of mu(M) for diagonal complex scalar uncertainty: the D-scaled
+    bound inf_D sigma_max(D M D^-1), which is exact for up to three blocks. M: (freq, n, n),
+    n = 1 or 2."""
+    if M.shape[1] == 1:
+        return float(np.abs(M[:, 0, 0]).max())
+    logs = np.linspace(-8.0, 8.0, 161)
+
+    def scaled(log_d: np.ndarray) -> np.ndarray:  # sigma_max of diag(d, 1) M diag(1/d, 1)
+        d = np.exp(log_d)[:, None]
+        m = M[None, :, :, :].copy() * np.ones((len(log_d), 1, 1, 1))
+        m[:, :, 0, 1] *= d
+        m[:, :, 1, 0] /= d
+        return sigma_max_2x2(m)
+
+    values = scaled(logs)                       # (len(logs), freq)
+    best = np.argmin(values, axis=0)
+    lo, hi = logs[np.maximum(best - 1, 0)], logs[np.minimum(best + 1, len(logs) - 1)]
+    for _ in range(40):                         # golden section per frequency
+        a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+        fa, fb = _scaled_each(M, a), _scaled_each(M, b)
+        hi = np.where(fa < fb, b, hi)
+        lo = np.where(fa < fb, lo, a)
+    return float(_scaled_each(M, 0.5 * (lo + hi)).max())
+
+
+def _scaled_each(M: np.ndarray, log_d: np.ndarray) -> np.ndarray:
+    d = np.exp(log_d)
+    m = M.copy()
+    m[:, 0, 1] *= d
+    m[:, 1, 0] /= d
+    return sigma_max_2x2(m)
+
+
+def sigma_max_2x2(m: np.ndarray) -> np.ndarray:
+    """The largest singular value of each 2 x 2 matrix in m (..., 2, 2), in closed form: the
+    larger root of s^4 - |m|_F^2 s^2 + |det m|^2 = 0, in place of a batched SVD."""
+    frobenius = (np.abs(m) ** 2).sum(axis=(-2, -1))
+    det = np.abs(m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0])
+    return np.sqrt(0.5 * (frobenius + np.sqrt(np.maximum(frobenius ** 2 - 4.0 * det ** 2, 0.0))))
+
+
+def _negated(system: System) -> System:
+    return System(system.A, system.B, -system.C, -system.D, system.Ts)
+
+
+def _single(commands: System, i: int) -> System:
+    """Command i broken, the other command's loop closed: L = -(return from i to i)."""
+    other = 1 - i
+    A = commands.A + commands.B[:, [other]] @ commands.C[[other], :]
+    return System(A, commands.B[:, [i]], -commands.C[[i], :], np.zeros((1, 1)), commands.Ts)
+
+
+def noise_rms(params: Params, generated: Path, hw: Hardware | None = None) -> dict[str, float]:
+    """Steady rms of u_c and tau driven by the IMU's white noise alone (theta_noise, 1 sigma
+    per sample, added to the measured tilt), from the closed loop's discrete Lyapunov equation."""
+    hw = hw if hw is not None else Hardware.of(params)
+    rec = record_of(generated)
+    return controller_noise_rms(rec.linear, hw, controller_matrices(generated, rec.y_eq), params.Ts)
+
+
+def loop_figures(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float,
+                 delay_limit: bool = True) -> dict[str, object]:
+    """Any linear controller (Ac, Bc, Cc, Dc; inputs theta, y, y_dot; outputs u_c, tau) on the
+    plant of a record at `hw`: stability, MIMO disk margin at both inputs, the delay limit
+    (the linear loop has no Coulomb friction; None when not asked for, the slow part) and the
+    IMU-noise rms of both commands."""
+    commands = open_loops(plant, hw, controller, Ts)["commands"]
+    modes = loop_modes(commands)
+    if not modes["stable"]:
+        return {"stable": False}
+    G = commands.response(frequencies(Ts))[:, :2, :2]
+    S = np.linalg.inv(np.eye(2) - G)
+    return {"stable": True, "slowest_mode_per_s": modes["slowest"],
+            "mimo_disk_margin": _disk(mu_peak(S - 0.5 * np.eye(2))),
+            "delay_steps_stable_up_to": _delay_limit(plant, hw, controller, Ts) if delay_limit else None,
+            "noise_rms": controller_noise_rms(plant, hw, controller, Ts)}
+
+
+def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+                         ) -> dict[str, float]:
+    """noise_rms for any linear controller (as loop_figures takes it)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    c = open_loops(plant, hw, controller, Ts)["commands"]
+    Ac, Bc, Cc, Dc = controller
+    n, n_c = c.A.shape[0], Ac.shape[0]
+    E_K = np.vstack([np.zeros((n - n_c, n_c)), np.eye(n_c)])
+    closed = c.A + c.B @ c.C
+    B_n = (E_K @ Bc[:, :1] + c.B @ Dc[:, :1]) * float(hw.theta_noise)
+    C_n, D_n = c.C, Dc[:, :1] * float(hw.theta_noise)
+    seen = loop_modes(c)
+    if not seen["stable"]:
+        return {"u_c": float("inf"), "tau": float("inf")}
+    P = solve_discrete_lyapunov(closed, B_n @ B_n.T)
+    var = np.diag(C_n @ P @ C_n.T + D_n @ D_n.T)
+    return {"u_c": float(np.sqrt(var[0])), "tau": float(np.sqrt(var[1]))}

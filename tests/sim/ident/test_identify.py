@@ -1,0 +1,159 @@
+"""balance identify: the grey-box fit recovers a robot it was not given, with intervals that
+hold the truth as often as they say, and writes a parameter file ready for generate."""
+
+import hashlib
+import tomllib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from derive.params import load, rewrite
+from sim.ident.experiment import design
+from sim.ident.identify import DEFAULT_FREE, SEGMENT, WARM_UP, Z95, identify, write_identified
+from sim.ident.identify_study import on_robot, trial
+from sim.ident.log import log_of, write_columns
+from sim.loop.simulate import Setup
+
+from ...balance.test_cli import _balance, _one_line
+from ...conftest import REPO
+
+PARAMS = REPO / "params" / "scenario1.toml"
+# a robot within +-30 % of scenario 1 in every fitted parameter, with one more sample of delay
+TRUTH = {"m": 4.6494, "M": 2.37, "y_m": 0.038808, "b": 4.512, "cart_coulomb": 0.6045,
+         "theta_bias": 0.004705, "cart_lag": 0.02064, "ankle_lag": 0.01976, "delay_steps": 2}
+
+
+def _setup() -> Setup:
+    return Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                 theta0_deg=0.5)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return replace(design(_setup(), "ankle-assist", 20.0), duration=20.0)
+
+
+@pytest.fixture(scope="module")
+def fitted(plan):
+    """A 20 s log of TRUTH fitted from scenario 1's values, the delay by its profile."""
+    from sim.ident.experiment import run
+
+    log = log_of(run(on_robot(_setup(), TRUTH, seed=3), plan))
+    return log, identify(load(PARAMS), log)
+
+
+@pytest.mark.slow
+def test_the_fit_finds_the_robot_and_the_delay_exactly(fitted):
+    _, fit = fitted
+    assert fit.delay == TRUTH["delay_steps"]
+    costs = sorted(fit.delay_costs.values())
+    assert costs[1] > 10 * costs[0]  # the wrong delays are nowhere near
+    for key in ("m", "M", "y_m", "b"):
+        assert fit.estimate[key] == pytest.approx(TRUTH[key], rel=0.05)
+    for key in DEFAULT_FREE:  # and each is far closer than 5 %, inside its interval
+        lo, hi = fit.interval(key)
+        assert lo <= TRUTH[key] <= hi or abs(fit.estimate[key] - TRUTH[key]) < 3 * fit.std[key], key
+
+
+@pytest.mark.slow
+def test_the_noise_the_fit_shows_is_the_noise_simulated(fitted):
+    _, fit = fitted
+    params = load(PARAMS)
+    assert fit.sigma[0] == pytest.approx(params.theta_noise, rel=0.05)
+    assert fit.sigma[1] == pytest.approx(params.encoder_resolution / np.sqrt(12), rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_log_shorter_than_two_segments_is_one_clear_error(fitted):
+    log, _ = fitted
+    short = {k: v[:WARM_UP + SEGMENT] for k, v in log.items()}
+    with pytest.raises(Exception, match="identification needs at least"):
+        identify(load(PARAMS), short)
+
+
+@pytest.mark.slow
+def test_the_intervals_hold_the_truth_as_often_as_they_claim(plan):
+    """Six seeds, three parameters, fixed delay: the standardised errors (estimate - truth)
+    / sigma have a mean square near 1 (intervals neither too narrow nor too wide: 0.1 or 10
+    would fail), and at most 3 of the 18 intervals miss. The 50-seed run is
+    bench/identify_coverage.py (docs/records/identify-coverage.json)."""
+    setup = _setup()
+    short = replace(plan, duration=10.0)
+    z = []
+    for seed in range(6):  # what is not fitted is the file's (else the fit is biased, rightly)
+        truth = {k: float(getattr(setup.params, k)) for k in (*DEFAULT_FREE, "delay_steps")}
+        truth |= {"m": TRUTH["m"] * (1 + 0.03 * seed), "M": TRUTH["M"], "b": TRUTH["b"]}
+        result = trial(setup, short, truth, seed=100 + seed, free=("m", "M", "b"),
+                       delays=range(1, 2))
+        for key in ("m", "M", "b"):
+            p = result["parameters"][key]
+            sigma = (p["interval_95"][1] - p["interval_95"][0]) / (2 * Z95)
+            z.append((p["estimate"] - p["truth"]) / sigma)
+    z = np.array(z)
+    assert 0.3 < np.mean(z ** 2) < 3.0, z
+    assert np.sum(np.abs(z) > Z95) <= 3, z
+
+
+@pytest.mark.slow
+def test_the_identified_file_loads_and_records_the_log(fitted, tmp_path):
+    log, fit = fitted
+    log_path = write_columns(tmp_path / "run.csv", log)
+    digest = hashlib.sha256(log_path.read_bytes()).hexdigest()
+    out = write_identified(fit, PARAMS, tmp_path / "robot.toml", log_path, digest)
+    text = out.read_text()
+    assert digest in text
+    identified = load(out)
+    assert identified.m == pytest.approx(fit.estimate["m"], rel=1e-5)
+    assert identified.delay_steps == fit.delay
+    assert identified.poles == load(PARAMS).poles  # the design is the file's
+    lo, hi = fit.interval("M")
+    assert f"[{lo:.5g}, {hi:.5g}]" in text
+    assert not list(tmp_path.glob("*.partial"))
+
+
+def test_rewrite_replaces_adds_and_keeps_the_preset_reachable(tmp_path):
+    src = tmp_path / "a" / "robot.toml"
+    src.parent.mkdir()
+    (src.parent / "servo.toml").write_text("[hardware]\nankle_lag = 0.03\n")
+    src.write_text("[robot]\nm = 4.1  # kg\nM = 2.0\n\n[hardware]\npreset = \"servo.toml\"\n")
+    out = tmp_path / "b" / "out.toml"
+    out.parent.mkdir()
+    text = rewrite(src, {"robot.m": (5.5, "kg, fitted"), "robot.b": (3.0, "N s/m"),
+                         "hardware.cart_lag": (0.021, "s"), "foot.half_width": (0.05, "m")},
+                   ["made by a test"], out)
+    data = tomllib.loads(text)
+    assert text.startswith("# made by a test\n")
+    assert data["robot"] == {"m": 5.5, "M": 2.0, "b": 3.0}
+    assert data["hardware"]["cart_lag"] == 0.021
+    assert data["foot"] == {"half_width": 0.05}
+    assert (out.parent / data["hardware"]["preset"]).resolve() == (src.parent / "servo.toml").resolve()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--free", "m,mass"], "--free m,mass: a comma-separated list"),
+    (["--free", "m,m"], "--free m,m: a comma-separated list"),
+    (["--out", "robot.json"], "the identified parameter file is named .toml"),
+    (["--log", "/nonexistent.csv"], "cannot read"),
+])
+def test_bad_options_are_one_line_and_exit_2(argv, message, tmp_path):
+    log = tmp_path / "log.csv"
+    log.write_text("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n")
+    args = ["identify", "--params", str(PARAMS), "--log", str(log), *argv]
+    assert message in _one_line(_balance(*args), 2)
+
+
+@pytest.mark.slow
+def test_a_parameter_the_log_cannot_pin_down_is_named_with_the_excitation_that_helps(fitted):
+    from sim.ident.identify import UNKNOWNS, warnings_of
+
+    _, fit = fitted
+    assert warnings_of(fit) == []
+    wide = replace(fit, std={**fit.std, "M": 0.2 * fit.estimate["M"]})
+    (line,) = warnings_of(wide)
+    assert line.startswith("M: the 95 % interval") and UNKNOWNS["M"].helps in line
+    corr = fit.correlation.copy()
+    i, j = fit.free.index("m"), fit.free.index("y_m")
+    corr[i, j] = corr[j, i] = 0.995
+    lines = warnings_of(replace(fit, correlation=corr))
+    assert any(x.startswith("m: correlated beyond") and "y_m" in x for x in lines)

@@ -1,0 +1,57 @@
+"""The run log (sim/ident/log.py, derive/contract.py LOG_COLUMNS)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from derive.contract import LOG_COLUMNS
+from derive.errors import UserError
+from derive.params import load
+from sim.ident.log import read_log, write_log
+from sim.loop.simulate import Setup, simulate
+
+from ...conftest import PARAMS, REPO
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate(Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                          duration=1.0))
+
+
+def test_the_log_holds_what_the_sensors_measured_and_the_commands(run, tmp_path):
+    log = read_log(write_log(tmp_path / "run.csv", run))
+    assert tuple(log) == tuple(name for name, *_ in LOG_COLUMNS)
+    assert np.array_equal(log["t"], run.t) and np.array_equal(log["tau"], run.tau[:, 0])
+    assert np.array_equal(log["theta"], run.theta_measured[:, 0])
+    bias = load(PARAMS[0]).theta_bias
+    assert np.mean(log["theta"] - run.theta[:, 0]) == pytest.approx(bias, abs=3e-4)  # measured, not true
+    assert np.abs(log["y"] / 5e-5 - np.round(log["y"] / 5e-5)).max() < 1e-6        # encoder counts
+
+
+def test_extra_columns_are_ignored(tmp_path):
+    path = tmp_path / "board.csv"
+    path.write_text("status,t,tau,u_c,y,theta\n7,0.0,0.1,0.2,0.1,0.01\n7,0.01,0.1,0.2,0.1,0.02\n")
+    assert read_log(path)["theta"].tolist() == [0.01, 0.02]
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("", "empty"),
+    ("t,theta,y,u_c\n0,0,0,0\n", "no column tau"),
+    ("t,theta,y,u_c,tau\n0,0,0,0,x\n0.01,0,0,0,0\n", "not 5 numbers"),
+    ("t,theta,y,u_c,tau\n0,0,0,0,0\n", "at least two rows"),
+    ("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n0.03,0,0,0,0\n", "one sample time per row"),
+])
+def test_a_log_that_cannot_be_used_is_one_error(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(UserError, match=message):
+        read_log(path)
+
+
+def test_cli_log_into_a_missing_folder_is_refused(tmp_path):
+    argv = ["simulate", "--params", str(PARAMS[0]), "--log", str(tmp_path / "none" / "run.csv")]
+    r = subprocess.run([sys.executable, "-m", "balance", *argv], capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1

@@ -1,0 +1,86 @@
+"""MuJoCo, built from the parameter file alone, against the derived plant (sim/loop/mujoco_plant.py)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from derive.params import load
+from sim.loop.plant import ROBOT_KEYS
+from sim.loop.simulate import Setup, simulate
+
+from ...conftest import PARAMS, REPO
+
+pytest.importorskip("mujoco")
+
+from sim.loop.mujoco_plant import mjcf, open_loop  # noqa: E402
+
+OPEN_LOOP_S = 1.0
+THETA_AGREEMENT_RAD = 1e-6  # the issue's bound; measured 4.4e-10 rad (pytest -s prints it)
+
+
+def _robot(**changes: float) -> dict[str, np.ndarray]:
+    p = load(PARAMS[0])
+    robot = {k: np.array([float(getattr(p, k))]) for k in ROBOT_KEYS}
+    robot.update({k: np.array([v]) for k, v in changes.items()})
+    return robot
+
+
+@pytest.mark.parametrize("changes", [{}, {"I_c": 0.02, "h": 0.05}], ids=["file", "inertia-and-rail-height"])
+def test_open_loop_agrees_with_the_derived_plant(changes):
+    """Same state, same held inputs, foot pinned: theta agrees within 1e-6 rad over 1 s while
+    the robot falls through tens of degrees (every coupling term is exercised)."""
+    robot = _robot(**changes)
+    y_eq = float(robot["m"][0] * robot["y_m"][0] / robot["M"][0])
+    x0 = np.array([np.deg2rad(2.0), -0.02, y_eq + 0.01, 0.05])
+    r = open_loop(robot, load(PARAMS[0]).half_width, x0, OPEN_LOOP_S)
+    assert r["theta_travel_rad"] > np.deg2rad(5.0)  # it did move far
+    print(f"max |theta_derived - theta_mujoco| over {OPEN_LOOP_S} s: {r['max_theta_difference_rad']:.2e} rad")
+    assert r["max_theta_difference_rad"] < THETA_AGREEMENT_RAD
+
+
+def test_the_model_is_written_from_the_parameter_file():
+    text = mjcf({k: float(v[0]) for k, v in _robot(y_m=0.0539).items()}, 0.04, True, 1e-3)
+    assert 'pos="-0.0539 0 0.42"' in text and 'type="plane"' in text
+    assert 'type="plane"' not in mjcf({k: float(v[0]) for k, v in _robot().items()}, 0.04, False, 1e-3)
+
+
+def _outcome(design: str, **kw) -> tuple[bool, str | None]:
+    setup = Setup(params=load(PARAMS[0]), generated=REPO / "generated" / design / "scenario1",
+                  duration=4.0, **kw)
+    r = simulate(setup)
+    return bool(r.fell[0]), r.fall_reason[0]
+
+
+@pytest.mark.parametrize("design", ["paper", "corrected", "ankle-assist"])
+def test_closed_loop_outcome_is_the_same_on_both(design):
+    """Scenario 1 at its [hardware]: each design falls (and why) or stands alike on the
+    derived plant and on MuJoCo, with the foot pinned and with the foot free on the floor."""
+    derived = _outcome(design)
+    assert _outcome(design, plant="mujoco", foot="pinned") == derived
+    fell, reason = _outcome(design, plant="mujoco", foot="free")
+    assert fell == derived[0]
+    assert reason == (derived[1] if derived[1] != "tipping_onset" else "foot_roll")
+
+
+def test_a_foot_on_its_edge_is_not_a_fall():
+    """A body 46 % lighter than designed (2.2 kg): the ankle torque reaches the tipping limit, so the
+    conservative rule calls a fall; on a floor the foot rocks onto its edge and comes back."""
+    light = {"robot": {"m": np.array([2.2])}}
+    assert _outcome("ankle-assist", **light) == (True, "tipping_onset")
+    assert _outcome("ankle-assist", plant="mujoco", foot="free", **light) == (False, None)
+    assert _outcome("ankle-assist", plant="mujoco", foot="pinned", **light) == (True, "tipping_onset")
+
+
+def test_the_foot_rolled_over_is_a_fall():
+    fell, reason = _outcome("ankle-assist", plant="mujoco", foot="free", robot={"m": np.array([1.8])})
+    assert fell and reason == "foot_roll"
+
+
+def test_cli_refuses_a_foot_without_mujoco(tmp_path: Path):
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
+                          "--foot", "pinned"], capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "--foot" in run.stderr

@@ -94,19 +94,10 @@ def cmd_sil(args: argparse.Namespace) -> int:
 
 def _setup(args: argparse.Namespace):  # noqa: ANN202
     from sim.loop.hardware import Hardware
-    from sim.loop.simulate import CASCADE_DESIGNS, Setup
+    from sim.loop.simulate import Setup, check_setup
 
     _check_options(args)
-    if args.loop == "cascade" and args.design not in CASCADE_DESIGNS:
-        raise UsageError(f"--loop cascade is the paper's Eq. 12 construction; "
-                         f"--design {args.design} runs --loop coupled")
-    if args.loop == "cascade" and (args.noise_theta > 0 or args.noise_y > 0):
-        raise UsageError("--loop cascade is the paper's noise-free construction on ideal "
-                         "hardware; --noise-theta and --noise-y run in --loop coupled")
-    if args.plant == "mujoco" and args.loop == "cascade":
-        raise UsageError("--plant mujoco runs --loop coupled (the cascade is the paper's construction)")
-    if args.foot != "free" and args.plant != "mujoco":
-        raise UsageError(f"--foot {args.foot}: only the mujoco plant has a foot of its own")
+    check_setup(args.design, args.plant, args.foot, args.loop, args.noise_theta > 0 or args.noise_y > 0)
     robot, hardware = robot_overrides(args.robot)
     ideal = args.ideal or args.loop == "cascade"
     if ideal and hardware:
@@ -131,7 +122,7 @@ def _hardware_json(setup) -> dict[str, object]:  # noqa: ANN001
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from sim.loop.simulate import series, simulate, summary
+    from sim.loop.simulate import series, simulate, summary, verdict
 
     if args.plot:
         checked_out_dir(args.plot, "--plot")
@@ -144,6 +135,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
            "controller": args.controller, "duration": args.duration,
            "theta0_deg": args.theta0, "robot_overrides": {**setup.robot, **robot_overrides(args.robot)[1]},
            "hardware": _hardware_json(setup), **summary(result, 0, args.theta0)}
+    if not args.json:
+        print(verdict(out, args.duration, args.theta0))
     if args.series:
         out["series"] = series(result)
     if args.log is not None:

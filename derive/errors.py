@@ -18,6 +18,11 @@ class UsageError(UserError):
     """A command-line option that cannot be used."""
 
 
+class SetupError(UsageError, ValueError):
+    """A simulation that cannot run as asked: the same line from the Python API
+    (sim.loop.simulate) and from the command line, in the command line's words."""
+
+
 class ToolchainMissing(BalanceError):
     """A program the command needs is not installed; the message names the Debian package."""
 

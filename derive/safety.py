@@ -31,6 +31,12 @@ TIP_TIME_S = 0.02  # the foot may sit on its edge this long (two samples at 100 
 FOOT_ROLL_FALL_DEG = 10.0
 FOOT_ROLL_FALL_RAD = math.radians(FOOT_ROLL_FALL_DEG)
 FALL_REASONS = ("theta", "cart_travel", "tipping_onset", "foot_roll")
+FALL_WHY = {  # each reason as `balance simulate` says it
+    "theta": f"|theta| beyond {FALL_THETA_DEG:g} degrees",
+    "cart_travel": "the cart at a rail end (outside [limits.y_min, limits.y_max])",
+    "tipping_onset": f"the ankle torque at the sole's tipping limit for over {1e3 * TIP_TIME_S:g} ms",
+    "foot_roll": f"the foot rolled beyond {FOOT_ROLL_FALL_DEG:g} degrees",
+}
 
 # Arming: the actuators stay at zero until ARM_TIME_S of consecutive valid samples with
 # |theta| below ARM_THETA_DEG and the cart inside its travel (the robot held upright).

@@ -27,8 +27,9 @@ import numpy as np
 from codegen.outputs import Generated, record_of
 from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
+from derive.errors import SetupError
 from derive.params import Params
-from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
+from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FALL_WHY, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
 from sim.loop import hold as compiled_hold
 from sim.loop.controllers import CController, python_controller
 from sim.loop.hardware import Hardware, Lag, Servo, coulomb, direct, quantise
@@ -240,20 +241,28 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_l
     return theta, ctrl.step(theta, y_meas, y_dot_meas), solves.sum(axis=0) > 1
 
 
+def check_setup(design: str, plant: str, foot: str, loop: str, noisy: bool) -> None:
+    """SetupError, one line, where a run cannot be made as asked: stated once, for the
+    Python API (simulate) and for the commands (balance/sim_commands.py)."""
+    if loop == "cascade" and design not in CASCADE_DESIGNS:
+        raise SetupError(f"--loop cascade is the paper's Eq. 12 construction; --design {design} "
+                         "runs --loop coupled")
+    if loop == "cascade" and noisy:
+        raise SetupError("--loop cascade is the paper's noise-free construction on ideal "
+                         "hardware; --noise-theta and --noise-y run in --loop coupled")
+    if plant == "mujoco" and loop == "cascade":
+        raise SetupError("--plant mujoco runs --loop coupled (the cascade is the paper's construction)")
+    if foot not in FEET:
+        raise SetupError(f"--foot {foot}: none of {', '.join(FEET)}")
+    if foot != "free" and plant != "mujoco":
+        raise SetupError(f"--foot {foot}: only the mujoco plant has a foot of its own")
+
+
 def simulate(setup: Setup) -> Result:
     record = record_of(setup.generated)
-    if setup.plant == "mujoco" and setup.loop != "coupled":
-        raise ValueError("the mujoco plant runs the coupled loop (the cascade is the paper's "
-                         "construction)")
-    if setup.foot not in FEET:
-        raise ValueError(f"foot: {setup.foot!r} is none of {', '.join(FEET)}")
+    check_setup(record.design, setup.plant, setup.foot, setup.loop,
+                setup.noise_theta_deg > 0 or setup.noise_y > 0)
     if setup.loop == "cascade":
-        if record.design not in CASCADE_DESIGNS:
-            raise ValueError(f"the cascade loop is the paper's Eq. 12 construction; the "
-                             f"{record.design} design runs --loop coupled")
-        if setup.noise_theta_deg > 0 or setup.noise_y > 0:
-            raise ValueError("the cascade is the paper's noise-free construction; sensor noise "
-                             "runs in --loop coupled")
         return _cascade(setup, record.loop.gains["lambda"])
     return _coupled(setup, record.loop.gains["lambda"])
 
@@ -595,6 +604,18 @@ def effort(result: Result, run: int = 0) -> dict[str, object] | None:
                      "sign_changes_per_s": float(np.sum(sign[1:] * sign[:-1] < 0) / window),
                      "rate_rms": float(np.sqrt(np.mean((np.diff(x) / Ts) ** 2)))}
     return out
+
+
+def verdict(s: dict[str, object], duration: float, theta0_deg: float) -> str:
+    """One line: stands or falls, when and why, with units (a summary's)."""
+    if s["fell"]:
+        return (f"FALLS at {s['t_fall']:g} s of {duration:g} s from {theta0_deg:g} degrees: "
+                f"{FALL_WHY[s['fall_reason']]}")
+    settled = ("" if s["settling_time"] is None else
+               f", settled in {s['settling_time']:.3g} s to {np.rad2deg(s['theta_steady']):.3g} degrees")
+    return (f"STANDS for {duration:g} s from {theta0_deg:g} degrees{settled}; |theta| at most "
+            f"{np.rad2deg(s['max_abs_theta']):.3g} degrees, |u_c| {s['max_abs_u']:.3g} N, "
+            f"|tau| {s['max_abs_tau']:.3g} N m")
 
 
 def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, object]:

@@ -167,3 +167,12 @@ def test_every_command_s_help_renders():
     subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     for name, sub in subparsers.choices.items():
         assert sub.format_help(), name
+
+
+@pytest.mark.parametrize("design, first", [("ankle-assist", "STANDS for 1 s from 2 degrees"),
+                                           ("paper", "FALLS at 0.72 s of 1 s from 2 degrees: "
+                                                     "|theta| beyond 30 degrees")])
+def test_simulate_leads_with_its_verdict(design, first):
+    run = _balance("simulate", "--params", str(PARAMS[0]), "--design", design, "--duration", "1")
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines()[0].startswith(first)

@@ -283,18 +283,21 @@ def write_tree(root: Path, files: dict[str, str]) -> None:
 
 
 def generate(param_files: list[str | Path], out: str | Path, designs: tuple[str, ...] = DESIGNS,
-             derive: bool = False) -> list[Path]:
+             derive: bool = False, compile_c: bool = True) -> list[Path]:
     """Render everything first; replace the output folders only when every stage succeeded."""
-    return generate_params([load(path) for path in param_files], Path(out), designs, derive)
+    return generate_params([load(path) for path in param_files], Path(out), designs, derive,
+                           compile_c)
 
 
 def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = DESIGNS,
-                    derive: bool = False) -> list[Path]:
+                    derive: bool = False, compile_c: bool = True) -> list[Path]:
     """generate() for parameters already loaded (and possibly changed with Params.replace).
     With `derive`, the programs come fresh from the symbolic derivation (balance generate,
     balance check); otherwise from the committed generated/program/. Either way they are
-    written with the controllers."""
-    host_compiler()  # before any work: generation compiles the C before it writes anything
+    written with the controllers. Without `compile_c` the C is not compiled (`balance check`:
+    text equal to the committed, which compiled when it was generated, compiles too)."""
+    if compile_c:
+        host_compiler()  # before any work: generation compiles the C before it writes anything
     for p in loaded:
         for name in designs:
             check_owner(out / folder(p.stem, name), p)
@@ -311,10 +314,11 @@ def generate_params(loaded: list[Params], out: Path, designs: tuple[str, ...] = 
         write_tree(staging / "new" / LINK_DIR, render_link())
         for rel, files in rendered.items():
             write_tree(staging / "new" / rel, files)
-        compile_check(*(staging / "new" / rel / "c" for rel in rendered))
-        compile_check(staging / "new" / LINK_DIR, source="balance_link.c")
-        for plant_c in program.plant_c_sources():
-            compile_check(staging / "new" / PROGRAM_DIR, source=plant_c)
+        if compile_c:
+            compile_check(*(staging / "new" / rel / "c" for rel in rendered))
+            compile_check(staging / "new" / LINK_DIR, source="balance_link.c")
+            for plant_c in program.plant_c_sources():
+                compile_check(staging / "new" / PROGRAM_DIR, source=plant_c)
         _swap_in(staging, out, [Path(PROGRAM_DIR), Path(LINK_DIR), *rendered])
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -373,7 +377,7 @@ def drift(param_files: list[Path], committed: Path, designs: tuple[str, ...] = D
     old: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="balance-check-") as tmp:
         for out in [Path(tmp) / PROGRAM_DIR, Path(tmp) / LINK_DIR,
-                    *generate(param_files, Path(tmp), designs, derive=True)]:
+                    *generate(param_files, Path(tmp), designs, derive=True, compile_c=False)]:
             rel = out.relative_to(tmp)
             fresh |= {str(rel / k): v for k, v in tree_text(out).items()}
             if (committed / rel).exists():

@@ -32,7 +32,12 @@ class StaleController(UserError):
 
 def _code_text(path: Path) -> str:
     """A module's code without comments and docstrings (what it does, not what it says)."""
-    tree = ast.parse(path.read_text())
+    return _stripped(path.read_text())
+
+
+@cache
+def _stripped(source: str) -> str:  # by the text itself: an edited file is parsed afresh
+    tree = ast.parse(source)
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
         if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)

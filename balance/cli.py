@@ -160,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
 
     p = _add(sub, "report", cmd_report,
-             "run what README.md and docs/ quote and write it (docs/results.md, README tables)")
+             "run what README.md and docs/ quote and write it (docs/results.md, docs/guide.md's tables)")
     p.add_argument("--out", type=Path, default=Path("docs"),
                    help="docs folder, relative to the repository (default docs)")
     p.add_argument("--check", action="store_true",

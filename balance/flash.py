@@ -84,7 +84,7 @@ class Gate:
                                  f"--init-board {self.board}` writes the starting point)")
         if state != "filled in":
             self.refuse("board", f"{repo_relative(self.board)} is {state}: fill it in (README, "
-                                 "Put it on your robot)")
+                                 "Put it on your robot, step 6)")
         self.line("board", f"{repo_relative(self.board)} is filled in")
 
     def simulate(self) -> None:

@@ -1,7 +1,8 @@
 """`balance report`: run what README.md and docs/ quote, and write it.
 
 Writes docs/results.md (every table), docs/figures/ (the figures it refers to) and the
-README's tables between `<!-- report:NAME -->` and `<!-- /report:NAME -->` markers. Every
+tables of README.md and docs/guide.md between `<!-- report:NAME -->` and `<!-- /report:NAME
+-->` markers (MARKED). Every
 run is seeded, so the output is the same each time; `--check` renders into a temporary
 folder and fails with a diff where the committed text differs at its printed precision.
 
@@ -30,6 +31,8 @@ from derive.errors import UserError
 
 DOCS = Path("docs")  # relative to the repository unless given absolute (--out)
 README = "README.md"
+GUIDE = "docs/guide.md"  # the long form; its tables between markers, as README's would be
+MARKED = (README, GUIDE)
 MARKER = re.compile(r"(<!-- report:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /report:(?P=name) -->)", re.S)
 ROBUSTNESS_RUNS = {"ankle-assist": 100, "ankle-assist, cop_margin = 1.0": 100, "paper": 20}
 
@@ -858,7 +861,8 @@ def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path =
     found = {k: v for part in parts for k, v in part.items()} | {"noise": noise} | _loop_tables(runs)
     tables = {name: found[name] for name in ORDER}
     return ({str(docs / "results.md"): results_markdown(tables),
-             str(docs / "derivation.md"): found["derivation"], README: readme_with(tables)}, drawn)
+             str(docs / "derivation.md"): found["derivation"],
+             **{rel: with_tables(rel, tables) for rel in MARKED}}, drawn)
 
 
 TITLES = {
@@ -924,13 +928,14 @@ def results_markdown(tables: dict[str, str]) -> str:
     return "\n".join(parts)
 
 
-def readme_with(tables: dict[str, str]) -> str:
-    text = (REPO / README).read_text()
+def with_tables(rel: str, tables: dict[str, str]) -> str:
+    """The text of `rel` with every `<!-- report:NAME -->` block filled in."""
+    text = (REPO / rel).read_text()
 
     def fill(match: re.Match) -> str:
         name = match.group("name")
         if name not in tables:
-            raise UserError(f"README.md: unknown report marker {name!r}")
+            raise UserError(f"{rel}: unknown report marker {name!r}")
         return match.group(1) + tables[name] + match.group(4)
 
     return MARKER.sub(fill, text)

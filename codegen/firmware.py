@@ -34,7 +34,7 @@ class Target:
     flash: tuple[int, int]   # origin, length (bytes)
     ram: tuple[int, int]
     systick_hz: int          # the emulated part's SysTick clock (the HIL board file's tick)
-    usual_clock_hz: int      # a usual core clock of such a part (the README's target table)
+    usual_clock_hz: int      # a usual core clock of such a part (the target table in docs/results.md)
     part: str                # the real part the image is for (and QEMU's machine runs)
     openocd: str             # openocd's target script for such a part (balance flash)
     board: str | None = None  # firmware_src/boards/<board>/: the part's board support

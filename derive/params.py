@@ -32,7 +32,7 @@ SCHEMA: dict[str, dict[str, object]] = {
     "foot": {"half_width": 0.04, "cop_margin": 0.8},
     "ankle": {"poles": [-6.0, -6.0], "observer_pole": -40.0, "balance_pole": -0.5},
     # The robot's hardware in the simulated loop (sim/loop/hardware.py). The defaults are typical
-    # of a small servo-driven humanoid, the same for every file; README states each reason.
+    # of a small servo-driven humanoid, the same for every file; docs/guide.md states each reason.
     "hardware": {"delay_steps": 1, "cart_lag": 0.02, "ankle_lag": 0.02, "cart_coulomb": 0.5,
                  "ankle_rate_max": 50.0, "theta_noise": 1e-3, "theta_bias": 5e-3,
                  "theta_lag": 5e-3, "encoder_resolution": 5e-5,

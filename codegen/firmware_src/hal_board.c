@@ -1,6 +1,7 @@
 /* The board file: YOURS TO EDIT. `balance firmware --init-board FILE` writes this starting
  * point and nothing ever writes over it; `balance flash` refuses it while any FILL IN
- * mark is left. What a filled-in board file must do (README, "Put it on your robot"):
+ * mark is left. What a filled-in board file must do (docs/guide.md, "The pre-flash gate,
+ * the board file and the supervisor"):
  * - hal_init: clock tree first (CORE_CLOCK_HZ must be the resulting HCLK), then the IMU,
  *   the encoder timer and the motor drivers with both outputs off, then SysTick at
  *   control_hz, then the watchdog (below, written for the STM32F4's IWDG).

@@ -1,6 +1,6 @@
 """The registry of designs: every module in this folder with a SPEC is one design.
 
-Adding a design is adding a file here (see README, "Add a design"): the program, the
+Adding a design is adding a file here (see docs/guide.md, "Add a design"): the program, the
 generated code, the simulator, the report and the tests all take the spec from REGISTRY.
 """
 

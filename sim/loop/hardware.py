@@ -25,7 +25,8 @@ UNITS = {"delay_steps": "samples", "cart_lag": "s", "ankle_lag": "s", "cart_coul
          "ankle_rate_max": "N m/s", "theta_noise": "rad", "theta_bias": "rad", "theta_lag": "s",
          "encoder_resolution": "m per count"}
 # Why each default (derive/params.py SCHEMA["hardware"]) is typical of a small servo-driven
-# humanoid such as the UXA-90; `balance report` writes this table into the README.
+# humanoid such as the UXA-90; `balance report` writes this table into docs/guide.md and
+# docs/results.md.
 REASONS = {
     "delay_steps": "one sample: the sensors are read at a tick and the command reaches the "
                    "drivers at the next tick (bus servos and a 100 Hz loop)",

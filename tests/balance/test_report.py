@@ -5,17 +5,29 @@ from balance import report
 from ..conftest import REPO
 
 
-def test_every_readme_marker_is_a_table_the_report_writes():
-    names = {m.group("name") for m in report.MARKER.finditer((REPO / "README.md").read_text())}
+def test_every_marker_is_a_table_the_report_writes():
+    names = {m.group("name") for rel in report.MARKED
+             for m in report.MARKER.finditer((REPO / rel).read_text())}
     assert names and names <= set(report.TITLES)
 
 
 def test_markers_are_filled_and_kept():
     tables = {name: f"TABLE {name}\n" for name in report.TITLES}
-    text = report.readme_with(tables)
+    text = report.with_tables(report.GUIDE, tables)
     for name in {m.group("name") for m in report.MARKER.finditer(text)}:
         assert f"<!-- report:{name} -->\nTABLE {name}\n<!-- /report:{name} -->" in text
-    assert report.readme_with(tables) == report.MARKER.sub(lambda m: m.group(0), text)
+    assert report.with_tables(report.GUIDE, tables) == report.MARKER.sub(lambda m: m.group(0), text)
+
+
+def test_the_readme_is_one_a_newcomer_reads_to_the_end():
+    """What it is, what it needs, the two commands, the robot path, the designs and where
+    the results live, in at most about 300 lines (the tables are in docs/)."""
+    text = (REPO / "README.md").read_text()
+    assert len(text.splitlines()) <= 300
+    for heading in ("## What you need", "## The two commands", "## Put it on your robot",
+                    "## The designs", "## Where the results live"):
+        assert heading in text
+    assert "../shared" not in text and "Tran" in text
 
 
 def test_numbers_print_at_a_fixed_precision():

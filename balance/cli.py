@@ -12,8 +12,8 @@ from pathlib import Path
 from balance import board_commands, codegen_commands, fit_commands, flash, sim_commands
 from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.errors import BalanceError
+from derive.program import MODELS
 
-MODELS = ("paper", "derived")
 
 def _print_json(obj: object) -> None:
     print(json.dumps(obj, indent=2, sort_keys=False))

@@ -46,7 +46,7 @@ def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
     p = setup.params
     start = time.perf_counter()
     for i in range(runs):
-        robot = {k: np.array([getattr(p, k)]) for k in ("L", "m", "M", "y_m", "b", "g", "I_c", "h")}
+        robot = {k: np.array([v]) for k, v in p.robot().items()}
         plant = Plant("derived", robot)
         ctrl = python_controller(setup.generated)
         x = np.array([np.deg2rad(2.0 + 0.001 * i), 0.0, p.m * p.y_m / p.M, 0.0])

@@ -133,6 +133,7 @@ class Params:
         return Params(**fields)
 
 
+ROBOT_KEYS = tuple(SCHEMA["robot"])  # the robot's keys: the programs' and the plants' inputs
 CONTROLLER_TABLES = tuple(t for t in SCHEMA if t != "hardware")  # [hardware] is the simulated loop's
 
 

@@ -13,11 +13,11 @@ from collections.abc import Callable
 from functools import cache
 
 from derive.designs.spec import DesignSpec
+from derive.params import ROBOT_KEYS
 
-MODELS = ("paper", "derived")
-INPUT_NAMES = ("L", "m", "M", "y_m", "b", "g", "I_c", "h", "mu1", "mu2", "s_o", "T_s",
-               "q11", "q12", "q22", "omega_m", "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot",
-               "cop_margin")
+MODELS = ("paper", "derived")  # the plants derived here: Eq. 9 as printed, and Euler-Lagrange
+INPUT_NAMES = (*ROBOT_KEYS, "mu1", "mu2", "s_o", "T_s", "q11", "q12", "q22", "omega_m",
+               "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot", "cop_margin")
 
 
 Line = tuple[str, str, object]  # (group, name in the program, sympy expression)
@@ -142,7 +142,7 @@ def result_key(design: DesignSpec, group: str, name: str) -> str:
     return RESULT_NAMES.get(name, name)
 
 
-ROBOT_INPUTS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
+ROBOT_INPUTS = ROBOT_KEYS  # the plants' robot[] in their C
 DYNAMICS_INPUTS = ("theta", "theta_dot", "y", "y_dot", "u_c", "tau")
 ENERGY_INPUTS = ("theta", "theta_dot", "y", "y_dot")
 

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codegen.programs import plant
-
-ROBOT_KEYS = ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
+from derive.params import ROBOT_KEYS
 
 
 @dataclass

@@ -29,6 +29,7 @@ from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
 from derive.errors import SetupError
 from derive.params import Params
+from derive.program import MODELS
 from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FALL_WHY, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
 from sim.loop import hold as compiled_hold
 from sim.loop.controllers import CController, python_controller
@@ -41,7 +42,7 @@ FALL_THETA = FALL_THETA_RAD
 TIP_TOLERANCE = 1e-6  # relative: a torque clamped exactly at the limit counts as at it
 SUBSTEPS = 2  # RK4 steps per sample: bench/convergence.py, max theta error <= 2.2e-9 rad (ideal)
 LOOPS = ("cascade", "coupled")
-DERIVED_PLANTS = ("paper", "derived")  # derived in derive/, committed in generated/program/
+DERIVED_PLANTS = MODELS  # derived in derive/, committed in generated/program/
 PLANTS = (*DERIVED_PLANTS, "mujoco")   # mujoco: an independent engine (sim/loop/mujoco_plant.py)
 CASCADE_DESIGNS = tuple(n for n, s in REGISTRY.items() if s.cascade)  # Eq. 12's construction
 

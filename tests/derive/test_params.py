@@ -215,3 +215,15 @@ def test_a_preset_fills_the_hardware_table_and_the_file_wins(tmp_path):
 def test_bad_servo_tables_are_refused_by_key(tmp_path, table, preset, message):
     with pytest.raises(ParamError, match=re.escape(message)):
         load(_with_hardware(tmp_path, table, preset))
+
+
+def test_the_robot_keys_have_one_home():
+    """derive/params.py SCHEMA["robot"]: the programs' inputs, the plants' robot[] and the
+    sympy symbols are its keys, in its order."""
+    from derive import program, symbols
+    from derive.params import ROBOT_KEYS
+    from sim.loop.plant import ROBOT_KEYS as PLANT_KEYS
+
+    assert ROBOT_KEYS == ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
+    assert tuple(symbols.ROBOT) == ROBOT_KEYS == PLANT_KEYS == program.ROBOT_INPUTS
+    assert program.INPUT_NAMES[: len(ROBOT_KEYS)] == ROBOT_KEYS

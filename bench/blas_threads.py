@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parent.parent
 FIT = """
 import json, sys, time
 sys.path.insert(0, {repo!r})
-from balance.report_identify import DEFAULT_DESIGN, _setup
+from balance.report.identify import DEFAULT_DESIGN, _setup
 from sim.ident.experiment import design, run
 from sim.ident.identify import identify
 from sim.ident.identify_study import SHOWCASE, on_robot

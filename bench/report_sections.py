@@ -1,4 +1,4 @@
-"""Where `balance report` spends its time: each section of its two groups (balance/report.py
+"""Where `balance report` spends its time: each section of its two groups (balance/report/__init__.py
 GROUPS) and the figures, run as the report runs them (three processes on this machine's
 cores, one BLAS thread each), with the wall time and this process's CPU time of each (a
 section that drives QEMU, the cross compiler or cppcheck spends most of its time in them,

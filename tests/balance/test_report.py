@@ -51,3 +51,23 @@ def test_a_linked_figure_that_is_missing_or_redrawn_differently_fails_the_check(
     problems = report.check_figures({"README.md": text}, lambda _: None)
     assert problems == ["build/report-figures-test/changed.png: differs from what balance report draws now",
                         "build/report-figures-test/gone.png: linked but missing"]
+
+
+def test_every_table_comes_from_a_declared_section_over_registered_designs():
+    """The sections declare their tables, commands and designs (from the registry); the
+    noise table is built from its record. No design is named in the report's code."""
+    import ast
+
+    from derive.designs import DESIGNS
+    from derive.program import MODELS
+
+    declared = {t for group in report.GROUPS for section in group for t in section.tables}
+    assert set(report.ORDER) - declared == {"noise"}
+    for group in report.GROUPS:
+        for section in group:
+            assert section.commands and set(section.designs) <= set(DESIGNS)
+    names = set(DESIGNS) - set(MODELS)  # "paper" is a plant model's name too
+    for path in sorted((REPO / "balance" / "report").glob("*.py")):
+        constants = {n.value for n in ast.walk(ast.parse(path.read_text()))
+                     if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+        assert not constants & names, f"{path.name} names {sorted(constants & names)}"

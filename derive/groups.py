@@ -74,22 +74,6 @@ class TiltLoop(HeldLoop):
 
 
 @dataclass(frozen=True)
-class AnkleLoop(HeldLoop):
-    """theta_dd = c*theta + alpha*(y - y_eq) + beta*y_dd + b_tau*tau about y_eq
-    (derive/ankle.py), J0 the leg's inertia there, tau_max the sole's torque bound, k_b the
-    cart's integral gain on tau; omega = sqrt(c)."""
-
-    c: float
-    alpha: float
-    beta: float
-    b_tau: float
-    J0: float
-    omega: float
-    tau_max: float
-    k_b: float
-
-
-@dataclass(frozen=True)
 class Mrac:
     """Eq. 18's reference model (A_m, B_m), Eq. 23's matching gains and Eq. 31's P."""
 

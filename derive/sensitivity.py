@@ -35,7 +35,7 @@ def compensator(v: HeldLoop, lam: float) -> tuple[float, float, float, float]:
 
 def _loop_matrices(v: HeldLoop, lam: float) -> tuple[np.ndarray, ...]:
     """(A, B, C, D) of d -> theta_m; state [X1, X2, eta]; `v` is a loop's group of the design
-    program (tilt_loop or ankle_loop)."""
+    program (the tilt loop, or a loop kind's own, derive/designs/loops/)."""
     Phi = np.array([[v.Phi_aa, v.Phi_ab], [v.Phi_ba, v.Phi_bb]])
     Gam = np.array([v.Gamma_a, v.Gamma_b])
     A_c, B_c, C_c, D_c = compensator(v, lam)

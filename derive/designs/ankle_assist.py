@@ -9,4 +9,5 @@ SPEC = DesignSpec(
     model="derived", paper_simplification=False, ignored_robot_keys=(),
     loop=LOOP, reference_model="own", adaptation="robust",
     float_rtol=5e-5,
+    closed_loop_theta_atol=4e-7,  # measured 8.1e-8 rad
 )

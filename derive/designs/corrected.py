@@ -9,4 +9,5 @@ SPEC = DesignSpec(
     model="derived", paper_simplification=False, ignored_robot_keys=(),
     loop=LOOP, reference_model="own", adaptation="robust",
     float_rtol=5e-5,
+    closed_loop_theta_atol=1.3e-8,  # measured 2.6e-9 rad
 )

@@ -10,4 +10,5 @@ SPEC = DesignSpec(
     model="paper", paper_simplification=True, ignored_robot_keys=("I_c", "h"),
     loop=LOOP, reference_model="paper", adaptation="published",
     float_rtol=2e-3,  # the loop's gains reach 1e3, so float32 rounding is amplified
+    closed_loop_theta_atol=4.5e-8,  # measured 8.6e-9 rad
 )

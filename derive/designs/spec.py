@@ -81,6 +81,8 @@ class DesignSpec:
     reference_model: ReferenceModel  # "paper": Eq. 18 as printed; "own": unit DC gain
     adaptation: Adaptation           # "published": plain Eq. 37; "robust": projection, dead zone, freezing
     float_rtol: float                # float32 build against the double, relative to each output's scale
+    closed_loop_theta_atol: float = 1e-7  # rad: the float32 C against the Python module closing
+    # the loop, 3 s from 2 degrees on ideal hardware, max |theta_C - theta_Py| before a fall
 
     @property
     def state(self) -> tuple[str, ...]:

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from codegen.programs import design
-from derive.designs import DESIGNS
+from derive.contract import OUTPUT_NAMES
+from derive.designs import DESIGNS, spec
 from derive.params import load
 from sim.loop.controllers import CController, load_python_module, python_controller
 
@@ -64,7 +65,7 @@ def test_fault_stops_the_force_holds_the_state_and_restarts_the_observer(design_
         assert after == before | {"started": 0.0}  # only the observer is told to restart
         out = ctrl.step(*nxt)
         assert not out[3] & 0x03
-        command = out[4] if design_name == "ankle-assist" else out[2]
+        command = out[OUTPUT_NAMES.index(spec(design_name).loop.held_output)]
         assert command == pytest.approx(_first_command(design_name, nxt[0]), rel=2e-6)
 
 
@@ -76,7 +77,7 @@ def test_first_sample_has_zero_estimated_rate(design_name, theta0_deg):
     y_eq = design(load(PARAMS[0]), design_name).first.y_eq
     for ctrl in _controllers(design_name):
         out = ctrl.step(theta, y_eq, 0.0)
-        command = out[4] if design_name == "ankle-assist" else out[2]
+        command = out[OUTPUT_NAMES.index(spec(design_name).loop.held_output)]
         assert command == pytest.approx(_first_command(design_name, theta), rel=2e-6)
 
 

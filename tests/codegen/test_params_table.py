@@ -43,7 +43,8 @@ def test_a_value_outside_its_bounds_or_nan_changes_nothing(design):
 
 
 def _gain(design: str) -> str:
-    return "k1_a" if design == "ankle-assist" else "k1"
+    """The loop kind's first live gain: the table's first row after the MRAC's four."""
+    return record_of(_folder(design)).tunables[4]["name"]
 
 
 @pytest.mark.parametrize("design", DESIGNS)

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from derive.designs import DESIGNS
 from derive.params import load
 from sim.loop.plant import ROBOT_KEYS
 from sim.loop.simulate import Setup, simulate
@@ -52,7 +53,7 @@ def _outcome(design: str, **kw) -> tuple[bool, str | None]:
     return bool(r.fell[0]), r.fall_reason[0]
 
 
-@pytest.mark.parametrize("design", ["paper", "corrected", "ankle-assist"])
+@pytest.mark.parametrize("design", DESIGNS)
 def test_closed_loop_outcome_is_the_same_on_both(design):
     """Scenario 1 at its [hardware]: each design falls (and why) or stands alike on the
     derived plant and on MuJoCo, with the foot pinned and with the foot free on the floor."""

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from derive.designs import DESIGNS, spec
 from derive.params import load
 from sim.loop.hardware import Hardware
 from sim.loop.simulate import Setup, simulate, summary
@@ -15,9 +16,6 @@ from ...conftest import PARAMS, REPO
 
 GOLDEN = Path(__file__).parent / "golden" / "scenario1_cascade_paper.csv"
 COLUMNS = ("t", "theta", "X1", "y", "y_ref", "u_c")
-# max |theta_C - theta_Python| before the fall, 3 s from 2 degrees on ideal hardware;
-# measured 8.6e-9 (paper), 2.6e-9 (corrected), 8.1e-8 rad (ankle-assist)
-TOLERANCE_C_VS_PYTHON = {"paper": 4.5e-8, "corrected": 1.3e-8, "ankle-assist": 4e-7}
 
 
 def _scenario1(**kw) -> Setup:
@@ -87,7 +85,7 @@ def test_simulate_json_keys():
     assert len(s["series"]["t"]) == 50
 
 
-@pytest.mark.parametrize("design_name", ["paper", "corrected", "ankle-assist"])
+@pytest.mark.parametrize("design_name", DESIGNS)
 def test_closed_loop_with_the_c_controller(design_name):
     """The generated C (float32, through ctypes) closing the loop for every design, against the
     Python module on the same run: the same outcome and fall time on the default hardware,
@@ -101,7 +99,7 @@ def test_closed_loop_with_the_c_controller(design_name):
     c = simulate(Setup(**setup, controller="c", hardware=Hardware.ideal()))
     py = simulate(Setup(**setup, controller="python", hardware=Hardware.ideal()))
     alive = slice(0, int(round((summary(py)["t_fall"] or 3.0) / 0.01)) - 1)
-    assert np.abs(c.theta[alive] - py.theta[alive]).max() < TOLERANCE_C_VS_PYTHON[design_name]
+    assert np.abs(c.theta[alive] - py.theta[alive]).max() < spec(design_name).closed_loop_theta_atol
 
 
 def test_effort_counts_sign_changes_and_rates_over_the_second_half():

@@ -131,6 +131,8 @@ def io_context(y_eq: float, p: Params) -> dict[str, object]:
         "outputs": [{"name": n, "real": k == "real", "unit": u, "what": w,
                      "safe": _literal(safe[n]) if n in safe else None} for n, k, u, w in OUTPUTS],
         "faults": {name: {"what": f.when, "initial": f.state == "initial"} for name, f in FAULT.items()},
+        "input_faults": [{"status": f.status, "passes": f.passes} for f in FAULT.values()
+                         if f.state == "restart"],  # in precedence order (derive/contract.py)
         "value_outputs": list(VALUE_OUTPUTS),
         "status": [{"name": n, "hex": f"0x{v:02X}", "flag": flag, "what": w}
                    for n, v, flag, w in STATUS],

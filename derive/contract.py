@@ -66,15 +66,21 @@ class Fault:
     """One way balance_step refuses to run, or to keep, the blocks' result; earlier rows
     take precedence. `state` is "restart" (held, with RESTART_ON_FAULT set: the observer
     starts again bumplessly from the next valid sample) or "initial" (balance_init). The
-    outputs are safe_outputs() with the status bit; "initial" keeps the blocks' flags."""
+    outputs are safe_outputs() with the status bit; "initial" keeps the blocks' flags.
+    `passes`: for an input fault, the test of the inputs that rules it out (the generated
+    C's inputs_<passes>(), the Python module's <passes>); both render the order from here.
+    Each input fault's test implies the earlier ones' (in range implies finite: every
+    comparison is false for NaN), so the C tests from the last and runs the blocks on one."""
 
     status: str
     when: str
     state: str
+    passes: str = ""
 
 
-FAULTS = (Fault("INPUT_NONFINITE", "an input is NaN or Inf", "restart"),
-          Fault("INPUT_RANGE", "an input is finite and outside input_limits()", "restart"),
+FAULTS = (Fault("INPUT_NONFINITE", "an input is NaN or Inf", "restart", passes="finite"),
+          Fault("INPUT_RANGE", "an input is finite and outside input_limits()", "restart",
+                passes="in_range"),
           Fault("STATE_RESET", "the inputs are valid and the next state is not finite", "initial"))
 FAULT = {f.status: f for f in FAULTS}
 

@@ -49,8 +49,9 @@ def plant(params: Params | str | Path, folder: str | Path, hardware: Hardware | 
 
 def controller(folder: str | Path):  # noqa: ANN201
     folder = Path(folder)
-    A, B, C, D = controller_matrices(folder, record_of(folder).y_eq)
-    return _control().ss(A, B, C, D, record_of(folder).Ts, inputs=MEASUREMENTS,
+    rec = record_of(folder)
+    A, B, C, D = controller_matrices(folder, rec.y_eq)
+    return _control().ss(A, B, C, D, rec.Ts, inputs=MEASUREMENTS,
                          outputs=list(COMMANDS), name=f"{folder.parent.name} controller")
 
 

@@ -94,7 +94,7 @@ class ReferenceController:
 
     def _valid_step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
         d, p = self.d, self.p
-        y_ref, v, tau, status = (self._ankle if (d.spec.loop.kind == "ankle") else self._backstepping)(theta)
+        y_ref, v, tau, status = (self._ankle if d.spec.loop.kind == "ankle" else self._backstepping)(theta)
         self.started = 1.0
         X = np.array([y, y_dot])
         regressor = np.array([y, y_dot, y_ref])

@@ -44,7 +44,7 @@ def _state(ctrl, design_name: str) -> dict[str, float]:
 def _first_command(design_name: str, theta: float) -> float:
     """What the controller asks for at a first sample with the estimated rate at zero."""
     d = design(load(PARAMS[0]), design_name)
-    if (d.spec.loop.kind == "ankle"):
+    if d.spec.loop.kind == "ankle":
         a = d.own_loop
         return float(np.clip(-a.k1_d * theta, -a.tau_max, a.tau_max))
     return -d.tilt_loop.k1_d * theta / (1.0 - d.first.lam * d.tilt_loop.k1_d)

@@ -180,7 +180,7 @@ def test_sensitivity_peak_matches_python_control(name):
     The ankle loop is the same construction with v = tau, X1 = theta and lam = 0."""
     d = design(load(PARAMS[0]), name)
     v = d.held_loop
-    Ts, lam = d.params.Ts, 0.0 if (d.spec.loop.kind == "ankle") else d.first.lam
+    Ts, lam = d.params.Ts, d.held_lambda
     Phi = np.array([[v.Phi_aa, v.Phi_ab], [v.Phi_ba, v.Phi_bb]])
     Gam = np.array([[v.Gamma_a], [v.Gamma_b]])
     P = control.ss(Phi, Gam, [[1.0, 0.0]], [[lam]], Ts)

@@ -13,6 +13,7 @@ from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
 from codegen.outputs import Generated, generated_folder, record_of
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
+from derive.imu import MODELS as IMU_MODELS
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UsageError
 from derive.params import MAX_DELAY_STEPS, check_scalar
@@ -103,15 +104,19 @@ def _setup(args: argparse.Namespace):  # noqa: ANN202
     if ideal and hardware:
         raise UsageError(f"--robot {', '.join(hardware)}: a hardware value, but --ideal (or the "
                          "cascade) runs without hardware")
+    if ideal and args.imu:
+        raise UsageError(f"--imu {args.imu}: an IMU model, but --ideal (or the cascade) runs "
+                         "without hardware")
     controller = Generated.fresh(args.params, args.design)
     params = controller.params
+    sensed = params.replace(imu_model=args.imu) if args.imu else params
     return Setup(params=params, generated=controller.folder,
                  plant=args.plant, foot=args.foot, loop=args.loop, duration=args.duration,
                  theta0_deg=args.theta0, controller=args.controller,
                  noise_theta_deg=args.noise_theta, noise_y=args.noise_y,
                  disturbance=args.disturbance, robot=robot,
                  hardware=Hardware.ideal() if ideal else
-                 Hardware.of(params).with_values(**hardware) if hardware else None)
+                 Hardware.of(sensed).with_values(**hardware) if hardware or args.imu else None)
 
 
 def _hardware_json(setup) -> dict[str, object]:  # noqa: ANN001
@@ -299,7 +304,11 @@ def cmd_margins(args: argparse.Namespace) -> int:
     from sim.loop.simulate import Setup
     from sim.study.margins import margins
 
+    from sim.loop.hardware import Hardware
+
     setup = Setup.fresh(args.params, args.design)
+    if args.imu:
+        setup.hardware = Hardware.of(setup.params.replace(imu_model=args.imu))
     result = {"params": str(args.params), "design": args.design,
               **margins(setup, progress=progress_printer())}
     if args.json:
@@ -429,6 +438,14 @@ def _add_sim_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ideal", action="store_true",
                    help="ideal hardware: no delay, lag, friction, sensor noise, bias or "
                         "quantisation (default: the file's [hardware], or its defaults)")
+    _add_imu(p)
+
+
+def _add_imu(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--imu", choices=IMU_MODELS,
+                   help="the simulated IMU (derive/imu.py): mpu6000, the board's MPU-6000 at its "
+                        "mount height through the generated tilt filter, or white_tilt, the tilt "
+                        "with white noise (default: the file's [imu] model)")
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
@@ -522,6 +539,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
             "per [hardware] key, the worst value at which a design still stands (bisection)")
     p.add_argument("--params", type=Path, required=True)
     add_design(p)
+    _add_imu(p)
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "noise-study", cmd_noise_study,

@@ -183,7 +183,8 @@ def _sources(generated: Path, image: str, board: Path, target_name: str) -> list
     c = generated / "c"
     start = [FIRMWARE_SRC / "startup.c", vectors(target_name)]
     loop = [*start, *(FIRMWARE_SRC / name for name in LOOP_SOURCES[1:]), c / "balance.c",
-            link_dir(generated) / "balance_link.c", *(FIRMWARE_SRC / name for name in SUPPORT_SOURCES)]
+            c / "balance_imu.c", link_dir(generated) / "balance_link.c",
+            *(FIRMWARE_SRC / name for name in SUPPORT_SOURCES)]
     return {"flight": [*loop, board],
             "hil": [*loop, BOARD_SIM],
             "pil": [*start, c / "balance.c", FIRMWARE_SRC / "pil_main.c"]}[image]

@@ -22,6 +22,7 @@ from types import ModuleType
 import jinja2
 
 from codegen import programs as program
+from codegen.imu import context as imu_printed
 from codegen.kernels import block_function
 from codegen.paths import GENERATED_DIR, REPO, folder  # noqa: F401 (gen.folder in the tests)
 from codegen.printers import BOOL, C99, PYTHON, REAL, float32_text, print_function
@@ -55,12 +56,15 @@ from derive.controller import Block, blocks, initial_state, state_names, tunable
 from derive.design import Design
 from derive.designs import DESIGNS
 from derive.errors import ToolFailure, UserError, require_tool
+from derive.imu import ACCEL_LSB_PER_G, GYRO_LSB_PER_DPS, Imu, filter_program
 from derive.params import Params, load
 from derive.record import ControllerRecord
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_STATUS, safety_constants
 
 FILES = {"c/balance.h": "balance.h.jinja", "c/balance.c": "balance.c.jinja",
-         "python/balance_controller.py": "balance_controller.py.jinja"}
+         "python/balance_controller.py": "balance_controller.py.jinja",
+         "c/balance_imu.h": "balance_imu.h.jinja", "c/balance_imu.c": "balance_imu.c.jinja",
+         "python/balance_imu.py": "balance_imu.py.jinja"}
 # The link's frames are the same for every design and parameter file: written once, into
 # <out>/link/, beside program/.
 LINK_DIR = "link"
@@ -183,7 +187,7 @@ def context(rec: ControllerRecord, printed: list[PrintedBlock], state: tuple[str
         "bool_locals": sorted(n for n, k in kinds.items() if k == BOOL),
         "functions": sorted(set().union(*(block.functions for block in printed))),
         "blocks": printed, "tau_max": _literal(rec.bounds["tau"]),
-        "servo": _servo(p),
+        "servo": _servo(p), **imu_context(p),
         "initial": [(k, _literal(v)) for k, v in initial.items()],
         "restart_on_fault": [(k, _literal(v)) for k, v in RESTART_ON_FAULT.items()],
         "Ts": _literal(rec.Ts), "y_eq": _literal(rec.y_eq), "y_min": _literal(p.y_min),
@@ -192,6 +196,17 @@ def context(rec: ControllerRecord, printed: list[PrintedBlock], state: tuple[str
         "tunables": [{**t, "default_literal": _literal(t["default"]), "lo_literal": _literal(t["lo"]),
                       "hi_literal": _literal(t["hi"])} for t in rec.tunables],
     }
+
+
+def imu_context(p: Params) -> dict[str, object]:
+    """The board's tilt filter for this file's [imu] (derive/imu.py) and the MPU-6000
+    registers it assumes."""
+    model = Imu.of(p.imu(), p.g)
+    return {"imu": imu_printed(filter_program(model, p.Ts)), "imu_table": p.imu(),
+            "imu_registers": {"config": p.imu_dlpf,
+                              "gyro": list(GYRO_LSB_PER_DPS).index(p.imu_gyro_full_scale) << 3,
+                              "accel": list(ACCEL_LSB_PER_G).index(p.imu_accel_full_scale) << 3,
+                              "gyro_lsb": _literal(model.gyro_lsb)}}
 
 
 def _servo(p: Params) -> dict[str, str] | None:

@@ -112,8 +112,9 @@ def _run_cppcheck(files: list[Path], headers: list[Path]) -> Counter[str]:
 
 
 def violations(c_dir: Path) -> Counter[str]:
-    """Rule -> number of reports, for balance.c and balance.h of one generated c/ folder."""
-    return check_files([c_dir / "balance.c", c_dir / "balance.h"], [])
+    """Rule -> number of reports, over every C file of one generated c/ folder (the
+    controller, balance.{c,h}, and the board's tilt filter, balance_imu.{c,h})."""
+    return check_files(sorted(c_dir.glob("*.[ch]")), [])
 
 
 def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Counter[str]]:

@@ -23,6 +23,7 @@ from derive.record import ControllerRecord, RecordError
 
 RECORD_FILE = "design.json"
 PYTHON_FILE = "python/balance_controller.py"
+IMU_FILE = "python/balance_imu.py"  # the board's tilt filter
 C_DIR = "c"
 
 
@@ -66,14 +67,21 @@ class Generated:
 
     def python_module(self) -> ModuleType:
         """python/balance_controller.py, loaded under a name of its own path."""
-        path = self.folder / PYTHON_FILE
-        name = f"balance_controller_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            raise FileNotFoundError(path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
+        return _load(self.folder / PYTHON_FILE)
+
+    def imu_module(self) -> ModuleType:
+        """python/balance_imu.py: the board's tilt filter, as the firmware runs it."""
+        return _load(self.folder / IMU_FILE)
+
+
+def _load(path: Path) -> ModuleType:
+    name = f"{path.stem}_{hashlib.sha256(str(path).encode()).hexdigest()[:12]}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise FileNotFoundError(path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def record_of(folder: str | Path) -> ControllerRecord:

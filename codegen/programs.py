@@ -198,6 +198,35 @@ def plant_c_sources() -> tuple[str, ...]:
     return tuple(f"{plant_module(model)}.c" for model in MODELS)
 
 
+IMU_MODULE = "imu_readings"
+IMU_INPUTS = ("theta", "theta_dot", "theta_ddot", "r_imu", "d_imu", "g")
+
+
+def _imu_source() -> str:
+    """What the IMU reads (derive/imu.py) as numpy: specific_force(...) -> (f_y, f_z), and
+    accel_tilt_linear(r_imu, g) -> the accelerometer tilt's d/d theta and d/d theta_ddot."""
+
+    from sympy.printing.numpy import NumPyPrinter
+
+    from derive.imu import accel_tilt_linear, specific_force
+
+    printer = NumPyPrinter({"fully_qualified_modules": True})
+
+    def code(expr: object) -> str:
+        return printer.doprint(expr)
+
+    f_y, f_z = specific_force()
+    d_theta, d_theta_ddot = accel_tilt_linear()
+    return (f'{BANNER}\n"""What the board\'s IMU reads (derive/imu.py), printed from sympy."""\n\n'
+            "import numpy\n\n\n"
+            f"def specific_force({', '.join(IMU_INPUTS)}):\n"
+            '    """m/s^2 along the IMU\'s Y and Z axes at its mount point."""\n'
+            f"    return {code(f_y)}, {code(f_z)}\n\n\n"
+            "def accel_tilt_linear(r_imu, g):\n"
+            '    """atan2(f_y, f_z) to first order about rest: (d/d theta, d/d theta_ddot)."""\n'
+            f"    return {code(d_theta)}, {code(d_theta_ddot)}\n")
+
+
 def _design_source(design: DesignSpec) -> str:
     import sympy as sp
 
@@ -232,6 +261,7 @@ def sources() -> dict[str, str]:
         files = {"__init__.py": f'{BANNER}\n"""The derived design programs and plants."""\n'}
         for design in REGISTRY.values():
             files[f"{design.module}.py"] = _design_source(design)
+        files[f"{IMU_MODULE}.py"] = _imu_source()
         for model in MODELS:
             hoisted = _hoisted_plant(model)
             files[f"{plant_module(model)}.py"] = f"{BANNER}\n" + _plant_source(model, hoisted)

@@ -64,9 +64,14 @@ class MechanicalModel:
         return self.mass * sp.Matrix([theta_dd, y_dd]) - self.forcing
 
 
+def axes() -> tuple[sp.Matrix, sp.Matrix]:
+    """z2 along the leg and y2 across it toward the cart's side, in the frame (x, z) at D."""
+    return (sp.Matrix([sp.sin(theta_f), sp.cos(theta_f)]),
+            sp.Matrix([sp.cos(theta_f), -sp.sin(theta_f)]))
+
+
 def positions() -> tuple[sp.Matrix, sp.Matrix]:
-    e_z2 = sp.Matrix([sp.sin(theta_f), sp.cos(theta_f)])
-    e_y2 = sp.Matrix([sp.cos(theta_f), -sp.sin(theta_f)])
+    e_z2, e_y2 = axes()
     r_B = L * e_z2
     r_C = r_B - y_m * e_y2
     r_A = r_B + h * e_z2 + y_f * e_y2

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive import imu
 from derive.errors import UserError
 
 REQUIRED = object()
@@ -43,22 +44,28 @@ SCHEMA: dict[str, dict[str, object]] = {
                  "preset": "", "ankle_interface": "torque", "servo_stiffness": 0.0,
                  "servo_damping": 0.0, "servo_resolution": 0.0, "servo_stall_torque": 0.0,
                  "servo_no_load_speed": 0.0, "servo_bus_time": 0.0},
+    # The IMU as the board reads it (derive/imu.py TABLE: each number's source).
+    "imu": {key: default for key, (default, _, _) in imu.TABLE.items()},
 }
 ANKLE_INTERFACES = ("torque", "position")
 SERVO_KEYS = ("servo_stiffness", "servo_damping", "servo_resolution", "servo_stall_torque",
               "servo_no_load_speed", "servo_bus_time")
-STRINGS = {"hardware.preset", "hardware.ankle_interface"}
-PREFIXED = {"ankle"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
+STRINGS = {"hardware.preset", "hardware.ankle_interface", "imu.model"}
+PREFIXED = {"ankle", "imu"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
 
 POSITIVE = {"robot.L", "robot.m", "robot.M", "robot.y_m", "robot.g", "design.Ts",
             "limits.F_max", "mrac.Gamma_r", "mrac.omega_m", "mrac.zeta_m", "mrac.projection_epsilon",
-            "foot.half_width"}
+            "foot.half_width", "imu.mount_height", "imu.sample_rate", "imu.filter_time_constant"}
 NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h", "mrac.dead_zone", "hardware.cart_lag",
                 "hardware.ankle_lag", "hardware.cart_coulomb", "hardware.theta_noise",
                 "hardware.theta_lag", "hardware.encoder_resolution",
-                *(f"hardware.{k}" for k in SERVO_KEYS)}
+                *(f"hardware.{k}" for k in SERVO_KEYS), "imu.accel_noise_density",
+                "imu.gyro_noise_density"}
 POSITIVE_HARDWARE = {"hardware.ankle_rate_max"}
 INTEGERS = {"hardware.delay_steps"}
+CHOICES = {"imu.model": imu.MODELS, "imu.dlpf": tuple(imu.DLPF),
+           "imu.accel_full_scale": tuple(int(k) for k in imu.ACCEL_LSB_PER_G),
+           "imu.gyro_full_scale": tuple(int(k) for k in imu.GYRO_LSB_PER_DPS)}
 MAX_DELAY_STEPS = 100
 BOOLEANS = {"mrac.projection", "mrac.freeze_when_saturated"}
 NEGATIVE = {"design.observer_pole", "ankle.observer_pole", "ankle.balance_pole"}
@@ -124,9 +131,26 @@ class Params:
     servo_stall_torque: float = 0.0
     servo_no_load_speed: float = 0.0
     servo_bus_time: float = 0.0
+    imu_model: str = SCHEMA["imu"]["model"]  # type: ignore[assignment]
+    imu_mount_height: float = SCHEMA["imu"]["mount_height"]  # type: ignore[assignment]
+    imu_lateral_offset: float = SCHEMA["imu"]["lateral_offset"]  # type: ignore[assignment]
+    imu_accel_noise_density: float = SCHEMA["imu"]["accel_noise_density"]  # type: ignore[assignment]
+    imu_gyro_noise_density: float = SCHEMA["imu"]["gyro_noise_density"]  # type: ignore[assignment]
+    imu_accel_bias: float = SCHEMA["imu"]["accel_bias"]  # type: ignore[assignment]
+    imu_gyro_bias: float = SCHEMA["imu"]["gyro_bias"]  # type: ignore[assignment]
+    imu_gyro_bias_drift: float = SCHEMA["imu"]["gyro_bias_drift"]  # type: ignore[assignment]
+    imu_dlpf: int = SCHEMA["imu"]["dlpf"]  # type: ignore[assignment]
+    imu_accel_full_scale: int = SCHEMA["imu"]["accel_full_scale"]  # type: ignore[assignment]
+    imu_gyro_full_scale: int = SCHEMA["imu"]["gyro_full_scale"]  # type: ignore[assignment]
+    imu_sample_rate: float = SCHEMA["imu"]["sample_rate"]  # type: ignore[assignment]
+    imu_filter_time_constant: float = SCHEMA["imu"]["filter_time_constant"]  # type: ignore[assignment]
 
     def robot(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in SCHEMA["robot"]}
+
+    def imu(self) -> dict[str, object]:
+        """The [imu] table's values, by key."""
+        return {k: getattr(self, f"imu_{k}") for k in SCHEMA["imu"]}
 
     def replace(self, **changes: object) -> Params:
         fields = {**self.__dict__, **changes}
@@ -257,6 +281,10 @@ def _check_values(path: Path, values: dict[str, object]) -> None:
             values[key] = _bounds(path, key, value)
         elif key in INTEGERS:
             values[key] = _count(path, key, value)
+        elif key in CHOICES:
+            if isinstance(value, bool) or value not in CHOICES[key]:
+                raise ParamError(path, key, f"must be one of {', '.join(map(str, CHOICES[key]))}, "
+                                 f"got {value!r}")
         elif key in STRINGS:
             if not isinstance(value, str):
                 raise ParamError(path, key, f"must be a string, got {value!r}")

@@ -35,6 +35,7 @@ from balance.report.format import (  # noqa: F401 (write: balance/cli.py)
     write,
 )
 from balance.report.gate import fault_table, gate_text, refusals_table
+from balance.report.imu import imu_keys_table, imu_table
 from balance.report.margins import margins_table, tradeoff_table
 from balance.report.robustness import (
     mujoco_table,
@@ -101,13 +102,15 @@ GROUPS = (
      Section(("targets",), ("balance pil --target",), (DEFAULT,),
              lambda pr: {"targets": target_table(pr)}),
      Section(("code",), ("balance pil", "balance sil"), ALL, lambda pr: {"code": code_table(pr)}),
+     Section(("imu-keys", "imu"), ("balance simulate --imu", "balance margins --imu"), ALL,
+             lambda pr: {"imu-keys": imu_keys_table(), "imu": imu_table(pr)}),
      Section(("hardware", "audit", "design", "safety"), ("balance audit", "balance design --json"),
              ALL, lambda pr: {"hardware": hardware_table(), "audit": audit_table(),
                               "design": design_table(), "safety": safety_table()})),
 )
 
 
-ORDER = ("hardware", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
+ORDER = ("hardware", "imu-keys", "imu", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
@@ -157,6 +160,12 @@ def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path =
 
 TITLES = {
     "hardware": "The hardware defaults (`[hardware]`, derive/params.py)",
+    "imu-keys": "The IMU model (`[imu]`, derive/imu.py): the MPU-6000 the STM32F405 board reads, "
+                "and where each number comes from",
+    "imu": "Every design under each IMU model, scenario 1 at its `[hardware]` (`balance simulate "
+           "--imu`, `balance margins --imu`): white_tilt, the tilt with white noise; mpu6000, the "
+           "accelerometer's specific force and the gyro at the mount height through the board's "
+           "complementary filter; the linear loop with the IMU and the filter in it",
     "audit": "The audit: the paper's equations against the Euler-Lagrange model (`balance audit`)",
     "design": "Design numbers (`balance design --json`)",
     "closed-loop": "Closed loop (`balance simulate`; default hardware in the coupled loop, "

@@ -170,7 +170,7 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     applied = _warm_up(starts, u, tau, delay, lags[:2], hw, hold)
     theta0 = states[:, 0]
     imu0 = theta0 - hw["theta_lag"] * states[:, 1]
-    z = np.column_stack([states, applied, imu0])
+    z = np.column_stack([states, applied, imu0, states[:, 1]])
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
     for j in range(SEGMENT):
         k = starts + j

@@ -10,6 +10,13 @@ margin search tries many values in one vectorised batch.
 - theta_noise, theta_bias: rad, white noise (1 sigma per sample) and a constant offset;
 - theta_lag: s, the IMU filter's time constant;
 - encoder_resolution: m per count; y is quantised and y_dot is differenced from it.
+
+The tilt reaches the controller through one of the IMU models of derive/imu.py ([imu]
+model): "mpu6000" (`imu`: the accelerometer's specific force and the gyro's rate at the
+mount point, each with its noise, bias and counts, through the DLPF, then the board's
+generated complementary filter; theta_lag is then the DLPF and theta_noise, theta_bias
+are unused) or "white_tilt" (`imu` None: the filtered tilt plus theta_bias and white
+theta_noise).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from derive.imu import Imu
 from derive.params import SCHEMA, SERVO_KEYS, Params
 
 KEYS = tuple(k for k in SCHEMA["hardware"] if k not in (*SERVO_KEYS, "preset", "ankle_interface"))
@@ -92,6 +100,7 @@ class Hardware:
     theta_lag: float | np.ndarray = 0.0
     encoder_resolution: float | np.ndarray = 0.0
     servo: Servo | None = None  # None: the ankle takes a torque command
+    imu: Imu | None = None      # None: the white-noise tilt (white_tilt)
 
     @classmethod
     def ideal(cls) -> Hardware:
@@ -99,8 +108,13 @@ class Hardware:
 
     @classmethod
     def of(cls, p: Params) -> Hardware:
-        """The parameter file's [hardware] table (its defaults where a key is left out)."""
-        return cls(**{k: getattr(p, k) for k in KEYS}, servo=Servo.of(p))
+        """The parameter file's [hardware] and [imu] tables (defaults where a key is left out)."""
+        values = {k: getattr(p, k) for k in KEYS}
+        if p.imu_model != "mpu6000":
+            return cls(**values, servo=Servo.of(p))
+        imu = Imu.of(p.imu(), p.g)
+        values |= {"theta_lag": imu.lag, "theta_noise": 0.0, "theta_bias": 0.0}
+        return cls(**values, servo=Servo.of(p), imu=imu)
 
     def with_values(self, **changes: object) -> Hardware:
         return replace(self, **changes)
@@ -109,8 +123,8 @@ class Hardware:
         return {k: np.broadcast_to(np.asarray(getattr(self, k), dtype=float), (n,)) for k in KEYS}
 
     def is_ideal(self) -> bool:
-        return self.servo is None and all(np.all(np.asarray(getattr(self, f.name)) == f.default)
-                                          for f in fields(self) if f.name in KEYS)
+        return self.servo is None and self.imu is None and all(
+            np.all(np.asarray(getattr(self, f.name)) == f.default) for f in fields(self) if f.name in KEYS)
 
     def to_json(self) -> dict[str, object]:
         def plain(x: object) -> object:
@@ -118,7 +132,8 @@ class Hardware:
             return a.item() if a.ndim == 0 else a.tolist()
 
         out: dict[str, object] = {k: plain(getattr(self, k)) for k in KEYS}
-        return out | ({"ankle_interface": "position", **self.servo.to_json()} if self.servo else {})
+        out |= {"ankle_interface": "position", **self.servo.to_json()} if self.servo else {}
+        return out | {"imu": self.imu.__dict__ if self.imu else "white_tilt"}
 
 
 def quantise(y: np.ndarray, resolution: np.ndarray) -> np.ndarray:

@@ -179,8 +179,8 @@ def advance(plant: MujocoPlant, z: np.ndarray, commands: tuple[np.ndarray, np.nd
             alive: np.ndarray, hold: np.ndarray, servo: Servo | None = None
             ) -> tuple[np.ndarray, np.ndarray]:
     """One controller sample, `hold` s long per run, of the robot with its hardware: z as in
-    sim/loop/simulate.py (theta, theta_dot, y, y_dot, applied force, applied torque, IMU filter
-    state). Returns the new z and the peak |applied torque| over the sample."""
+    sim/loop/simulate.py (theta, theta_dot, y, y_dot, applied force, applied torque, the IMU's
+    lagged tilt and rate). Returns the new z and the peak |applied torque| over the sample."""
     u_cmd, tau_cmd = commands
     z = z.copy()
     peak = np.abs(z[:, 5])
@@ -196,6 +196,7 @@ def advance(plant: MujocoPlant, z: np.ndarray, commands: tuple[np.ndarray, np.nd
         z[:, 5] = ankle.step(z[:, 5], target)
         z[:, :4] = np.where(alive[:, None], plant.state(), z[:, :4])
         z[:, 6] = imu.step(z[:, 6], z[:, 0])
+        z[:, 7] = imu.step(z[:, 7], z[:, 1])
         peak = np.maximum(peak, np.abs(z[:, 5]))
     return z, peak
 

@@ -25,9 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from codegen.outputs import Generated, record_of
+from codegen.programs import IMU_MODULE, committed
 from derive.contract import OUTPUT_NAMES, STATUS_BIT
 from derive.designs import REGISTRY
 from derive.errors import SetupError
+from derive.imu import Imu, counts
 from derive.params import Params
 from derive.program import MODELS
 from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FALL_WHY, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
@@ -348,12 +350,59 @@ class _Draws:
     random numbers, as the margin search uses)."""
 
     def __init__(self, setup: Setup, steps: int) -> None:
-        seeds = np.arange(setup.runs) if setup.run_seeds is None else np.asarray(setup.run_seeds)
+        self.seeds = np.arange(setup.runs) if setup.run_seeds is None else np.asarray(setup.run_seeds)
+        self.seed, self.steps = setup.seed, steps
         self.normal = np.stack([np.random.default_rng([setup.seed, int(s)]).standard_normal(
-            (steps, 3), dtype=np.float32) for s in seeds], axis=1)
+            (steps, 3), dtype=np.float32) for s in self.seeds], axis=1)
+        self._imu: np.ndarray | None = None
 
     def __call__(self, k: int, which: int) -> np.ndarray:
         return self.normal[k, :, which].astype(float)
+
+    def imu(self, k: int) -> np.ndarray:
+        """(runs, 3) draws for the accelerometer's Y and Z and the gyro, from streams of their
+        own (the tilt, cart and jitter streams stay as they were)."""
+        if self._imu is None:
+            self._imu = np.stack([np.random.default_rng([self.seed, int(s), 1]).standard_normal(
+                (self.steps, 3), dtype=np.float32) for s in self.seeds], axis=1)
+        return self._imu[k].astype(float)
+
+
+class ImuReadings:
+    """The MPU-6000 as the board reads it, at each sample (derive/imu.py): the specific force
+    at the mount point along Y and Z and the body's rate, each through the DLPF (the hold's
+    IMU columns: the lagged tilt and rate, the lagged tangential acceleration their
+    difference quotient), plus bias, drift and white noise, rounded to counts and saturated;
+    then the board's generated complementary filter (python/balance_imu.py).
+
+    The DLPF is taken as one first-order lag (derive/imu.py dlpf_lag) applied to theta and
+    theta_dot; sin, cos and the square of the lagged values stand for the lagged sin, cos
+    and square (a few ms of lag on a signal that changes over tenths of a second)."""
+
+    def __init__(self, imu: Imu, generated: Path, g: np.ndarray, Ts: float) -> None:
+        self.imu, self.g, self.Ts = imu, g, Ts
+        self.readings = committed(IMU_MODULE).specific_force
+        self.filter = Generated(generated).imu_module()
+        self.state = self.filter.init(len(g))
+
+    def counts(self, z: np.ndarray, hw: dict[str, np.ndarray], noise: np.ndarray, k: int
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """accel_y, accel_z, gyro_x in counts (int16) at sample k."""
+        imu = self.imu
+        rate = z[:, Z_IMU_RATE]
+        accel = (z[:, 1] - rate) / hw["theta_lag"]
+        f_y, f_z = self.readings(z[:, Z_IMU], rate, accel, imu.mount_height, imu.lateral_offset,
+                                 self.g)
+        gyro = rate + imu.gyro_bias + imu.gyro_bias_drift * k * self.Ts
+        return (counts(f_y + imu.accel_bias + imu.accel_sigma * noise[:, 0], imu.accel_lsb),
+                counts(f_z + imu.accel_sigma * noise[:, 1], imu.accel_lsb),
+                counts(gyro + imu.gyro_sigma * noise[:, 2], imu.gyro_lsb))
+
+    def __call__(self, z: np.ndarray, hw: dict[str, np.ndarray], noise: np.ndarray, k: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """(theta, theta_dot) as the board's filter gives them."""
+        theta, theta_dot = self.filter.step(self.state, *self.counts(z, hw, noise, k))
+        return theta.astype(float), theta_dot.astype(float)
 
 
 def _hold(setup: Setup, draws: _Draws, k: int) -> np.ndarray:
@@ -411,7 +460,8 @@ def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
                    commands: tuple[np.ndarray, np.ndarray], push: np.ndarray | float,
                    disturbance: float | np.ndarray, lags: tuple[Lag, Lag, Lag],
                    servo: Servo | None = None) -> np.ndarray:
-    """d/dt of [theta, theta_dot, y, y_dot, applied force, applied torque, IMU filter state].
+    """d/dt of [theta, theta_dot, y, y_dot, applied force, applied torque, the IMU's lagged
+    tilt and rate].
     With a position servo the ankle command is its position, and the torque it aims at
     follows the robot's motion (sim/loop/hardware.py Servo)."""
     u_cmd, ankle_cmd = commands
@@ -422,7 +472,8 @@ def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
     plant.coupled(z[:, :4], force, z[:, 5] + push, out=out)
     out[:, 4] = cart.rate(u_cmd, z[:, 4])
     out[:, 5] = ankle.rate(target, z[:, 5])
-    out[:, 6] = imu.rate(z[:, 0], z[:, 6])
+    out[:, Z_IMU] = imu.rate(z[:, 0], z[:, Z_IMU])
+    out[:, Z_IMU_RATE] = imu.rate(z[:, 1], z[:, Z_IMU_RATE])
     return out
 
 
@@ -445,12 +496,16 @@ def _coupled(setup: Setup, lam: float) -> Result:
     delay = hw["delay_steps"].astype(int)
     step = hold_stepper(plant, hw, servo) if isinstance(plant, Plant) else None
     commands = np.zeros((steps, 2, n))
-    z = np.column_stack([x, np.zeros(n), np.zeros(n), x[:, 0]])  # + applied F, tau; IMU state
+    z = hold_state(x, np.zeros((n, 2)))
+    imu = ImuReadings(hardware.imu, setup.generated, robot["g"], p.Ts) if hardware.imu else None
     y_prev = quantise(x[:, 2], hw["encoder_resolution"])
     alive = np.ones(n, dtype=bool)
     runs = np.arange(n)
     for k in range(steps):
-        theta_m = measured_tilt(z, hw) + sigma_theta * draws(k, 0)
+        if imu is None:
+            theta_m = measured_tilt(z, hw) + sigma_theta * draws(k, 0)
+        else:
+            theta_m = imu(z, hw, draws.imu(k), k)[0] + sigma_theta * draws(k, 0)
         y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
@@ -477,6 +532,15 @@ def _coupled(setup: Setup, lam: float) -> Result:
         if not alive.any():
             break
     return rec.result(p.Ts, lam, hold_fallen=setup.after_fall <= 0)
+
+
+Z_IMU, Z_IMU_RATE = 6, 7  # z's IMU columns: the lagged tilt and the lagged rate
+
+
+def hold_state(x: np.ndarray, applied: np.ndarray) -> np.ndarray:
+    """z from the plant's state (runs, 4) and the applied force and torque (runs, 2), its
+    IMU lags at rest on the state."""
+    return np.column_stack([x, applied, x[:, 0], x[:, 1]])
 
 
 def measured_tilt(z: np.ndarray, hw: dict[str, np.ndarray]) -> np.ndarray:
@@ -511,7 +575,8 @@ def hold_step(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray], lags: tupl
               push: np.ndarray | float = 0.0, disturbance: float | np.ndarray = 0.0,
               servo: Servo | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One controller sample of the derived plant through its hardware, from the state z
-    (theta, theta_dot, y, y_dot, applied force, applied torque, IMU filter state) with the
+    (theta, theta_dot, y, y_dot, applied force, applied torque, the IMU's lagged tilt and
+    rate) with the
     commands that reach the actuators at this sample: the new z (z itself is changed at the
     sample where an actuator has no lag) and the peak |applied torque| over the hold. The
     simulator and the identification's replay (sim/ident/identify.py) both step the robot here."""
@@ -585,6 +650,7 @@ def settling_time(t: np.ndarray, theta: np.ndarray, band: float, steady: float =
 
 EFFORT_FROM = 0.5  # the steady state for actuator effort: the run's second half (as the noise study)
 ACTUATORS = {"u_c": "N", "tau": "N m"}
+SIGN_BAND = {"u_c": 0.01, "tau": 0.01}  # N, N m: the hysteresis of the counted sign changes
 
 
 def effort(result: Result, run: int = 0) -> dict[str, object] | None:
@@ -603,8 +669,18 @@ def effort(result: Result, run: int = 0) -> dict[str, object] | None:
         out[name] = {"unit": unit, "rms": float(np.sqrt(np.mean(x**2))), "mean": float(np.mean(x)),
                      "peak": float(np.max(np.abs(x))),
                      "sign_changes_per_s": float(np.sum(sign[1:] * sign[:-1] < 0) / window),
+                     "sign_changes_beyond_band_per_s": sign_changes(x, SIGN_BAND[name]) / window,
+                     "sign_band": SIGN_BAND[name],
                      "rate_rms": float(np.sqrt(np.mean((np.diff(x) / Ts) ** 2)))}
     return out
+
+
+def sign_changes(x: np.ndarray, band: float) -> int:
+    """Sign changes counted with hysteresis: the sign flips only once x is beyond -band or
+    +band; the wandering inside the band does not count."""
+    side = np.where(x > band, 1, np.where(x < -band, -1, 0))
+    held = side[side != 0]
+    return int(np.sum(held[1:] != held[:-1]))
 
 
 def verdict(s: dict[str, object], duration: float, theta0_deg: float) -> str:

@@ -38,6 +38,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from codegen.outputs import record_of
+from codegen.programs import IMU_MODULE, committed
 from derive.contract import GAINS, VALUE_OUTPUTS
 from derive.params import Params
 from derive.record import COMMANDS, LinearModel
@@ -108,12 +109,15 @@ def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = ()
 
 
 def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Phi, Gamma, C_meas): the plant with its lags and IMU filter over one held sample;
-    inputs (u_c, tau) as applied after the delay; rows of C_meas: theta seen, y, y_dot."""
+    """(Phi, Gamma, C_meas): the plant with its lags and IMU low-pass over one held sample;
+    inputs (u_c, tau) as applied after the delay. Rows of C_meas: the tilt the sensor gives
+    (with the MPU-6000, derive/imu.py: the accelerometer's tilt, before the board's filter),
+    y, y_dot, and the rate the gyro gives (theta_dot itself for the white-noise tilt)."""
     A = np.array(plant.A)
     B, B_tau = plant.column("u_c"), plant.column("tau")
     lags = [("cart_lag", B), ("ankle_lag", B_tau)]
-    n = 4 + sum(float(getattr(hw, k)) > 0 for k, _ in lags) + (float(hw.theta_lag) > 0)
+    imu_lag = float(hw.theta_lag) > 0
+    n = 4 + sum(float(getattr(hw, k)) > 0 for k, _ in lags) + imu_lag * (1 + (hw.imu is not None))
     Ac, Bc = np.zeros((n, n)), np.zeros((n, 2))
     Ac[:4, :4] = A
     i = 4
@@ -126,13 +130,22 @@ def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarr
             i += 1
         else:
             Bc[:4, j] = column
-    C = np.zeros((3, n))
-    if float(hw.theta_lag) > 0:
-        Ac[i, 0], Ac[i, i] = 1.0 / hw.theta_lag, -1.0 / hw.theta_lag
-        C[0, i] = 1.0
-    else:
+    C = np.zeros((4, n))
+    C[1, 2], C[2, 3], C[3, 1] = 1.0, 1.0, 1.0
+    if not imu_lag:
         C[0, 0] = 1.0
-    C[1, 2], C[2, 3] = 1.0, 1.0
+    else:
+        lag = float(hw.theta_lag)
+        Ac[i, 0], Ac[i, i] = 1.0 / lag, -1.0 / lag
+        C[0, i] = 1.0
+        if hw.imu is not None:  # the lagged rate w; the lagged acceleration is (theta_dot - w)/lag
+            Ac[i + 1, 1], Ac[i + 1, i + 1] = 1.0 / lag, -1.0 / lag
+            d_theta, d_theta_ddot = committed(IMU_MODULE).accel_tilt_linear(hw.imu.mount_height, hw.imu.g)
+            C[0, i] = d_theta
+            C[0, 1] += d_theta_ddot / lag
+            C[0, i + 1] -= d_theta_ddot / lag
+            C[3, :] = 0.0
+            C[3, i + 1] = 1.0
     aug = np.zeros((n + 2, n + 2))
     aug[:n, :n], aug[:n, n:] = Ac, Bc
     E = expm(aug * Ts)
@@ -142,14 +155,18 @@ def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarr
 def measured_plant(plant: LinearModel, hw: Hardware, Ts: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of the plant as the controller sees it at T_s: state [plant, delay line
-    (u_c then tau, newest first), y_prev]; inputs the commands (u_c, tau) as computed;
-    outputs the measurements (theta, y, y_dot), y_dot differenced from the encoder."""
+    (u_c then tau, newest first), y_prev, the board's tilt filter (with the MPU-6000)];
+    inputs the commands (u_c, tau) as computed; outputs the measurements (theta, y, y_dot),
+    y_dot differenced from the encoder, theta from the board's complementary filter
+    (derive/imu.py filter_program, linearised: tilt_k = a tilt_(k-1) + a T_s gyro_k
+    + (1 - a) accel_tilt_k)."""
     Phi, Gam, Cm = sampled_plant(plant, hw, Ts)
     n_p, d = Phi.shape[0], int(hw.delay_steps)
-    n = n_p + 2 * d + 1
+    filtered = hw.imu is not None
+    n = n_p + 2 * d + 1 + filtered
     P, S = slice(0, n_p), n_p + 2 * d
     C = np.zeros((3, n))             # m = C @ x (no feed-through from the commands)
-    C[:, P] = Cm
+    C[:, P] = Cm[:3]
     if float(hw.encoder_resolution) > 0:  # y_dot = (y - y_prev)/Ts
         C[2, P] = Cm[1] / Ts
         C[2, S] = -1.0 / Ts
@@ -162,6 +179,13 @@ def measured_plant(plant: LinearModel, hw: Hardware, Ts: float
         else:
             A[n_p + d, 0] += hw.servo.stiffness
     A[S, P] = Cm[1]
+    if filtered:  # the filter's state is its last output
+        a = hw.imu.filter_time_constant / (hw.imu.filter_time_constant + Ts)
+        F = S + 1
+        C[0, :] = 0.0
+        C[0, P] = a * Ts * Cm[3] + (1.0 - a) * Cm[0]
+        C[0, F] = a
+        A[F, :] = C[0, :]
     return A, B, C
 
 
@@ -301,7 +325,8 @@ def analyse(params: Params, generated: Path, hw: Hardware | None = None,
     omega = frequencies(Ts)
     out: dict[str, object] = {
         "hardware": {k: v for k, v in hw.to_json().items()
-                     if k in ("delay_steps", "cart_lag", "ankle_lag", "theta_lag", "encoder_resolution")},
+                     if k in ("delay_steps", "cart_lag", "ankle_lag", "theta_lag", "encoder_resolution")}
+        | {"imu": "mpu6000 through the board's filter" if hw.imu else "white_tilt"},
         "left_out": "Coulomb friction, torque slew limit, saturations, noise, bias, quantisation"
                     + (" (the position servo's counts, stall torque and speed derating too)"
                        if hw.servo else ""),

@@ -35,7 +35,7 @@ def _batch(setup: Setup, trials: list[tuple[str, float]]) -> np.ndarray:
               for k in KEYS}
     for i, (key, value) in enumerate(trials):
         values[key][i] = value
-    hw = Hardware(**values)
+    hw = base.with_values(**values)  # the servo and the IMU model kept
     result = simulate(replace(setup, runs=n, hardware=hw, theta0=None, robot={},
                               run_seeds=np.zeros(n, dtype=int)))
     return ~result.fell

@@ -21,7 +21,7 @@ def test_fresh_reads_the_parameter_file_once_and_gives_record_module_and_c(monke
     assert g.record.design == "ankle-assist" and g.record.loop.kind == "ankle"
     assert g.record.bounds["tau"] > 0 and g.record.linear.column("tau").any()
     assert g.python_module().DESIGN == "ankle-assist"
-    assert [p.name for p in g.c_sources] == ["balance.c", "balance.h"]
+    assert [p.name for p in g.c_sources] == ["balance.c", "balance.h", "balance_imu.c", "balance_imu.h"]
 
 
 def test_the_record_round_trips_byte_for_byte():

@@ -4,12 +4,12 @@
  * (tests/sim/loop/test_hold.py): the same bits, except where numpy's tanh (the cart's Coulomb
  * friction) and the C library's differ in the last place.
  *
- * z (n x HOLD_STATES): theta, theta_dot, y, y_dot, applied force, applied torque, IMU
- * filter state. Host code in double; not for the board. */
+ * z (n x HOLD_STATES): theta, theta_dot, y, y_dot, applied force, applied torque, the
+ * IMU's lagged tilt and rate. Host code in double; not for the board. */
 #include <math.h>
 #include <stddef.h>
 
-enum { Z_THETA, Z_THETA_DOT, Z_Y, Z_Y_DOT, Z_FORCE, Z_TORQUE, Z_IMU, HOLD_STATES };
+enum { Z_THETA, Z_THETA_DOT, Z_Y, Z_Y_DOT, Z_FORCE, Z_TORQUE, Z_IMU, Z_IMU_RATE, HOLD_STATES };
 enum { T_M11, T_M12, T_M21, T_M22, T_F1, T_F2, HOLD_TERMS };
 
 typedef void (*plant_dynamics_t)(const double robot[], const double c[], double theta,
@@ -108,6 +108,7 @@ static void rates(const hold_run_t *r, const double z[HOLD_STATES], double out[H
     out[Z_FORCE] = lag_rate(r->u_cmd, z[Z_FORCE], m->cart_lag[i], INFINITY);
     out[Z_TORQUE] = lag_rate(target, z[Z_TORQUE], m->ankle_lag[i], m->ankle_rate_max[i]);
     out[Z_IMU] = lag_rate(z[Z_THETA], z[Z_IMU], m->theta_lag[i], INFINITY);
+    out[Z_IMU_RATE] = lag_rate(z[Z_THETA_DOT], z[Z_IMU_RATE], m->theta_lag[i], INFINITY);
 }
 
 /* sim/loop/plant.py rk4, in place. */

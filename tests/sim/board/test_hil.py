@@ -32,7 +32,8 @@ def test_the_board_matches_the_host_simulation_exactly(run):
 
 def test_only_the_board_file_differs_from_the_flight_image(run):
     assert run["identical_objects"] == ["startup.o", "vectors.o", "main.o", "supervisor.o",
-                                        "balance.o", "balance_link.o", "link.o", "wck.o",
+                                        "balance.o", "balance_imu.o", "balance_link.o", "link.o",
+                                        "wck.o",
                                         "build_id.o", "params.o", "experiment.o"]
     assert run["differing_objects"] == ["hal_board.o (flight) / hal_sim.o (hil)"]
     assert run["linker_script_identical"]

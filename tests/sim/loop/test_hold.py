@@ -9,7 +9,7 @@ import pytest
 
 from derive.params import load
 from sim.loop import hold
-from sim.loop.hardware import Servo
+from sim.loop.hardware import Hardware, Servo
 from sim.loop.plant import ROBOT_KEYS, Plant
 from sim.loop.simulate import SUBSTEPS, Setup, hold_step, hold_stepper, lags_of, simulate
 
@@ -39,7 +39,8 @@ def _hardware(n: int, rng: np.random.Generator, coulomb: bool) -> dict[str, np.n
 def _inputs(n: int, rng: np.random.Generator) -> tuple:
     y_dot = rng.normal(0, 0.3, n) * rng.choice([1e-2, 1.0], n)
     z = np.column_stack([rng.normal(0, 0.2, n), rng.normal(0, 1.0, n), rng.uniform(0, 0.15, n),
-                         y_dot, rng.normal(0, 5, n), rng.normal(0, 1, n), rng.normal(0, 0.2, n)])
+                         y_dot, rng.normal(0, 5, n), rng.normal(0, 1, n), rng.normal(0, 0.2, n),
+                         rng.normal(0, 1.0, n)])
     z[3, 0] = np.nan  # a run gone non-finite stays non-finite, as in numpy
     commands = (rng.normal(0, 10, n), rng.normal(0, 1.5, n))
     return z, commands, np.full(n, 0.01) + rng.uniform(-0.004, 0.004, n)
@@ -81,10 +82,16 @@ def test_with_coulomb_friction_only_numpys_tanh_differs_in_the_last_place(model)
     assert np.allclose(got[1][finite], expected[1][finite], rtol=1e-14, atol=1e-15)
 
 
-def test_a_closed_loop_run_is_the_same_compiled_or_not(monkeypatch):
-    p = load(PARAMS[0])
+@pytest.mark.parametrize("imu", ["white_tilt", "mpu6000"])
+def test_a_closed_loop_run_is_the_same_compiled_or_not(monkeypatch, imu):
+    """With the MPU-6000 the readings are rounded to counts, where tanh's last-place
+    difference could flip one: that run is without Coulomb friction, and bit-exact."""
+    p = load(PARAMS[0]).replace(imu_model=imu)
+    hardware = Hardware.of(p)
+    if imu == "mpu6000":
+        hardware = hardware.with_values(cart_coulomb=0.0)
     setup = Setup(p, REPO / "generated" / "ankle-assist" / "scenario1", runs=4,
-                  noise_theta_deg=0.1, duration=3.0)
+                  noise_theta_deg=0.1, duration=3.0, hardware=hardware)
     compiled = simulate(setup)
     monkeypatch.setenv("BALANCE_HOLD", "numpy")
     hold.library.cache_clear()
@@ -93,8 +100,12 @@ def test_a_closed_loop_run_is_the_same_compiled_or_not(monkeypatch):
     finally:
         hold.library.cache_clear()
     assert np.array_equal(compiled.fell, reference.fell)
-    assert np.allclose(compiled.theta, reference.theta, rtol=0, atol=1e-13)
-    assert np.allclose(compiled.u_c, reference.u_c, rtol=0, atol=1e-11)
+    if imu == "mpu6000":
+        assert np.array_equal(compiled.theta, reference.theta)
+        assert np.array_equal(compiled.u_c, reference.u_c)
+    else:
+        assert np.allclose(compiled.theta, reference.theta, rtol=0, atol=1e-13)
+        assert np.allclose(compiled.u_c, reference.u_c, rtol=0, atol=1e-11)
 
 
 def test_balance_hold_numpy_selects_the_reference(monkeypatch):

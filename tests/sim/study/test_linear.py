@@ -95,7 +95,7 @@ def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction(wh
     hw = Hardware.of(p).with_values(cart_coulomb=0.0)
     limit = linear.analyse(p, folder, hw)["delay_steps_stable_up_to"]
     assert limit == expected
-    runs = Hardware(**{**hw.to_json(), "delay_steps": np.array([limit, limit + 1])})
+    runs = hw.with_values(delay_steps=np.array([limit, limit + 1]))
     result = simulate(replace(Setup(params=p, generated=folder, duration=30.0), runs=2, hardware=runs,
                               run_seeds=np.zeros(2, dtype=int)))
     assert list(result.fell) == [False, True]

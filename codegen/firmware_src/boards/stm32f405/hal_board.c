@@ -19,7 +19,9 @@
  *   BALANCE_WATCHDOG_MS resets the board out of lockstep, with both outputs off.
  * - Ankle servo, USART2 (PA2 TX, PA3 RX) at 115,200 bps: one wCK position command a tick
  *   (wck.h); its 2-byte reply is read the next tick, and missing or bad replies are counted.
- * - IMU: an MPU-6000 on SPI1 (PA5-PA7, CS PA4); tilt from a complementary filter.
+ * - IMU: an MPU-6000 on SPI1 (PA5-PA7, CS PA4), configured as the parameter file's [imu]
+ *   says (BALANCE_IMU_* in balance_imu.h); the tilt and its rate from the generated
+ *   complementary filter (balance_imu_step), the one the simulator runs.
  * - Cart encoder: TIM2 in encoder mode (PA0, PA1); cart motor: TIM3 CH1 PWM (PB4) with a
  *   direction pin (PB5).
  * - Live parameters: param_set and param_get frames on the link (params.h); a write is
@@ -33,6 +35,7 @@
 #include <string.h>
 
 #include "balance.h"
+#include "balance_imu.h"
 #include "balance_link.h"
 #include "experiment.h"
 #include "hal.h"
@@ -71,16 +74,15 @@
 #define MOTOR_FORCE_AT_FULL_DUTY_N 20.0f
 #define IMU_SIGN 1.0f
 #define PWM_HZ 20000u
-#define TILT_FILTER_S 0.5f                     /* the complementary filter's time constant */
 #define IMU_WHO_AM_I 0x68u
 #define IMU_REG_WHO_AM_I 0x75u
 #define IMU_REG_PWR_MGMT_1 0x6Bu
 #define IMU_REG_USER_CTRL 0x6Au
 #define IMU_REG_CONFIG 0x1Au
 #define IMU_REG_GYRO_CONFIG 0x1Bu
+#define IMU_REG_ACCEL_CONFIG 0x1Cu
 #define IMU_REG_ACCEL_XOUT_H 0x3Bu
 #define IMU_READ 0x80u
-#define IMU_GYRO_LSB_PER_RAD_S 3753.0f        /* +-500 deg/s: 65.5 LSB per deg/s */
 #define SPI_POLLS 10000u
 #define RING_BYTES 256u
 #define LSI_HZ 32000u                          /* nominal; 17-47 kHz over parts and temperature */
@@ -278,7 +280,8 @@ static void pins_init(void)
 
 /* --- the IMU (MPU-6000 on SPI1, mode 3) --- */
 static bool imu_present;
-static float tilt;
+static balance_imu_t imu_filter;
+static float imu_rate;   /* rad/s, the gyro's rate of this tick (the controller does not read it yet) */
 
 static bool spi_byte(uint8_t out, uint8_t *in)
 {
@@ -319,8 +322,10 @@ static void imu_init(void)
                          | SPI_CR1_SSM | SPI_CR1_SSI | SPI_CR1_SPE;
     imu_write(IMU_REG_PWR_MGMT_1, 0x03u);   /* clock from the gyro's Z PLL */
     imu_write(IMU_REG_USER_CTRL, 0x10u);    /* SPI only */
-    imu_write(IMU_REG_CONFIG, 0x03u);       /* 44 Hz low-pass */
-    imu_write(IMU_REG_GYRO_CONFIG, 0x08u);  /* +-500 deg/s */
+    imu_write(IMU_REG_CONFIG, BALANCE_IMU_CONFIG);              /* the DLPF */
+    imu_write(IMU_REG_GYRO_CONFIG, BALANCE_IMU_GYRO_CONFIG);    /* gyro full scale */
+    imu_write(IMU_REG_ACCEL_CONFIG, BALANCE_IMU_ACCEL_CONFIG);  /* accelerometer full scale */
+    balance_imu_init(&imu_filter, IMU_SIGN);
     uint8_t who = 0u;
     imu_present = imu_transfer(IMU_REG_WHO_AM_I | IMU_READ, &who, 1u) && (who == IMU_WHO_AM_I);
 }
@@ -330,17 +335,15 @@ static int16_t be16(const uint8_t *p)
     return (int16_t)(uint16_t)(((uint32_t)p[0] << 8) | (uint32_t)p[1]);
 }
 
-/* FILL IN with the mounting: theta turns about the IMU's X axis; gravity on Y and Z. */
+/* FILL IN with the mounting: theta turns about the IMU's X axis; gravity on Y and Z, and
+ * IMU_SIGN makes the filter's tilt positive toward the cart's side. */
 static bool imu_tilt(float *theta)
 {
     uint8_t raw[14] = {0};
     bool ok = imu_present && imu_transfer(IMU_REG_ACCEL_XOUT_H | IMU_READ, raw, sizeof raw);
     if (ok) {
-        float accel_tilt = IMU_SIGN * atan2f((float)be16(&raw[2]), (float)be16(&raw[4]));
-        float rate = IMU_SIGN * (float)be16(&raw[8]) / IMU_GYRO_LSB_PER_RAD_S;
-        float a = TILT_FILTER_S / (TILT_FILTER_S + BALANCE_TS_S);
-        tilt = (a * (tilt + (rate * BALANCE_TS_S))) + ((1.0f - a) * accel_tilt);
-        *theta = tilt;
+        balance_imu_step(&imu_filter, be16(&raw[2]), be16(&raw[4]), be16(&raw[8]), theta,
+                         &imu_rate);
     }
     return ok;
 }

@@ -13,9 +13,9 @@ from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
 from codegen.outputs import Generated, generated_folder, record_of
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
-from derive.imu import MODELS as IMU_MODELS
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
 from derive.errors import UsageError
+from derive.imu import MODELS as IMU_MODELS
 from derive.params import MAX_DELAY_STEPS, check_scalar
 
 
@@ -301,10 +301,9 @@ def cmd_recoverable(args: argparse.Namespace) -> int:
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
+    from sim.loop.hardware import Hardware
     from sim.loop.simulate import Setup
     from sim.study.margins import margins
-
-    from sim.loop.hardware import Hardware
 
     setup = Setup.fresh(args.params, args.design)
     if args.imu:

@@ -41,16 +41,16 @@ KEPT = 6  # the best stable starts, each refined
 
 
 def controller(x: np.ndarray, Ts: float) -> tuple[np.ndarray, ...]:
-    """(Ac, Bc, Cc, Dc): inputs (theta, y, y_dot), outputs (u_c, tau)."""
+    """(Ac, Bc, Cc, Dc): inputs (theta, y, y_dot, theta_dot: the rate unused), outputs (u_c, tau)."""
     log_wf, z, kp, kd, cp, cd, cy, cv = x
     wf, zeta = np.exp(log_wf), 0.3 + 1.2 / (1.0 + np.exp(-z))
     aug = np.zeros((3, 3))
     aug[:2, :2] = [[0.0, 1.0], [-wf**2, -2.0 * zeta * wf]]
     aug[1, 2] = wf**2
     E = expm(aug * Ts)  # the filter held over a sample
-    Bc = np.hstack([E[:2, 2:], np.zeros((2, 2))])
+    Bc = np.hstack([E[:2, 2:], np.zeros((2, 3))])
     Cc = -np.array([[cp, cd], [kp, kd]])
-    Dc = -np.array([[0.0, cy, cv], [0.0, 0.0, 0.0]])
+    Dc = -np.array([[0.0, cy, cv, 0.0], [0.0, 0.0, 0.0, 0.0]])
     return E[:2, :2], Bc, Cc, Dc
 
 

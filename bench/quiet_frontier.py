@@ -50,7 +50,8 @@ def delayed_plant(model: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarr
 
 
 def lqg(plant: tuple[np.ndarray, ...], hw: Hardware, w: dict[str, float]) -> tuple[np.ndarray, ...]:
-    """(Ac, Bc, Cc, Dc) of the LQG predictor controller, inputs (theta, y, y_dot), outputs (u_c, tau)."""
+    """(Ac, Bc, Cc, Dc) of the LQG predictor controller, inputs (theta, y, y_dot, theta_dot),
+    outputs (u_c, tau)."""
     A, B, C, G = plant
     n = A.shape[0]
     Q = np.zeros((n, n))
@@ -62,7 +63,7 @@ def lqg(plant: tuple[np.ndarray, ...], hw: Hardware, w: dict[str, float]) -> tup
     V = np.diag([float(hw.theta_noise) ** 2, float(hw.encoder_resolution) ** 2 / 12.0 + 1e-16])
     Y = la.solve_discrete_are(A.T, C.T, W, V)
     L = A @ Y @ C.T @ np.linalg.inv(C @ Y @ C.T + V)
-    return A - B @ K - L @ C, np.hstack([L, np.zeros((n, 1))]), -K, np.zeros((2, 3))
+    return A - B @ K - L @ C, np.hstack([L, np.zeros((n, 2))]), -K, np.zeros((2, 4))  # y_dot, theta_dot unused
 
 
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:

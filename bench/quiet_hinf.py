@@ -83,15 +83,16 @@ def generalised_plant(plant: tuple[np.ndarray, ...], sigma: float, Ts: float,
 
 def synthesise(plant: tuple[np.ndarray, ...], sigma: float, Ts: float,
                weight: tuple[float, float] | None = None) -> tuple[float, tuple]:
-    """(gamma, the discrete controller as loop_figures takes it: inputs theta, y, y_dot)."""
+    """(gamma, the discrete controller as loop_figures takes it: inputs theta, y, y_dot,
+    theta_dot)."""
     import control as ct
 
     P = ct.ss(*tustin_to_continuous(*generalised_plant(plant, sigma, Ts, weight), Ts))
     K, _, gamma, _ = ct.hinfsyn(P, 2, 2)
     Kd = ct.c2d(K, Ts, "tustin")
     Ak, Bk, Ck, Dk = (np.asarray(M) for M in (Kd.A, Kd.B, Kd.C, Kd.D))
-    no_rate = np.zeros((Ak.shape[0], 1))
-    return float(gamma), (Ak, np.hstack([Bk, no_rate]), Ck, np.hstack([Dk, np.zeros((2, 1))]))
+    unused = np.zeros((Ak.shape[0], 2))  # y_dot and theta_dot
+    return float(gamma), (Ak, np.hstack([Bk, unused]), Ck, np.hstack([Dk, np.zeros((2, 2))]))
 
 
 def row(label: str, model: LinearModel, hw, Ts: float, gamma: float, controller: tuple) -> str:  # noqa: ANN001

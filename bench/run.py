@@ -51,7 +51,7 @@ def one_by_one_solve_ivp(setup, runs: int) -> float:  # noqa: ANN001
         ctrl = python_controller(setup.generated)
         x = np.array([np.deg2rad(2.0 + 0.001 * i), 0.0, p.m * p.y_m / p.M, 0.0])
         for _ in range(int(round(setup.duration / p.Ts))):
-            u, _, _, _, tau = ctrl.step(x[0], x[2], x[3])
+            u, _, _, _, tau = ctrl.step(x[0], x[2], x[3], x[1])
             sol = solve_ivp(lambda _t, s: plant.coupled(s[None, :], np.array([u]),  # noqa: B023
                                                         np.array([tau]))[0],  # noqa: B023
                             (0.0, p.Ts), x, rtol=1e-8, atol=1e-10)

@@ -7,9 +7,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+# balance_input_t in order (theta_dot last, so the older fields keep their offsets)
 INPUTS = (("theta", "rad", "stance-leg tilt from the vertical, + toward the cart's side"),
           ("y", "m", "cart position from B"),
-          ("y_dot", "m/s", "cart velocity"))
+          ("y_dot", "m/s", "cart velocity"),
+          ("theta_dot", "rad/s", "tilt rate from the gyro, + toward the cart's side (designs "
+           "that do not use it ignore it)"))
 # balance_output_t in order (tau after status, so the older fields keep their offsets)
 OUTPUTS = (("u_c", "real", "N", "cart force command"),
            ("y_ref", "real", "m", "cart reference"),
@@ -47,13 +50,15 @@ BLOCK_OUTPUTS = (*VALUE_OUTPUTS, *FLAGS)  # what the blocks must compute
 THETA_VALID = 1.5707963267948966  # rad: the leg cannot pass horizontal
 RAIL_MARGIN = 0.02                # m the encoder may read beyond either rail end
 Y_DOT_VALID = 10.0                # m/s the cart cannot reach
+THETA_DOT_VALID = 8.0             # rad/s: inside the gyro's +-500 deg/s (8.73 rad/s), so a
+                                  # saturated gyro is a fault
 RESTART_ON_FAULT = {"started": 0.0}  # state set on an input fault; the rest is held
 
 
 def input_limits(y_min: float, y_max: float) -> dict[str, tuple[float, float]]:
     """Physically possible readings, per input, as [lo, hi]; anything else is a fault."""
     return {"theta": (-THETA_VALID, THETA_VALID), "y": (y_min - RAIL_MARGIN, y_max + RAIL_MARGIN),
-            "y_dot": (-Y_DOT_VALID, Y_DOT_VALID)}
+            "y_dot": (-Y_DOT_VALID, Y_DOT_VALID), "theta_dot": (-THETA_DOT_VALID, THETA_DOT_VALID)}
 
 
 def safe_outputs(y_eq: float) -> dict[str, float]:

@@ -33,8 +33,9 @@ from derive.designs.spec import MRAC_STATE
 
 
 def state_names(d: Design) -> tuple[str, ...]:
-    """The fields of balance_state_t, in order (the design's spec, derive/designs/)."""
-    return d.spec.state
+    """The fields of balance_state_t, in order: the loop kind's own (derive/designs/loops/),
+    the MRAC's, `started`."""
+    return (*d.spec.loop.state_of(d), *MRAC_STATE, "started")
 
 
 @dataclass(frozen=True)
@@ -118,10 +119,11 @@ def tunable(name: str, unit: str, value: float, factors: tuple[float, float], wh
 def tunables(d: Design) -> tuple[Tunable, ...]:
     """The design's live parameter table, in balance_params_t order."""
     p = d.params
-    rows = [tunable("F_max", "N", p.F_max, LIMIT_RANGE, "bound on the cart force u_c (Eq. 20)"),
-            tunable("Gamma_x11", "-", p.Gamma_x[0][0], RATE_RANGE, "Eq. 37 rate of k_x1 on y"),
-            tunable("Gamma_x22", "-", p.Gamma_x[1][1], RATE_RANGE, "Eq. 37 rate of k_x2 on y_dot"),
-            tunable("Gamma_r", "-", p.Gamma_r, RATE_RANGE, "Eq. 37 rate of k_r")]
+    rows = [tunable("F_max", "N", p.F_max, LIMIT_RANGE, "bound on the cart force u_c (Eq. 20)")]
+    if not d.spec.loop.drives_cart:
+        rows += [tunable("Gamma_x11", "-", p.Gamma_x[0][0], RATE_RANGE, "Eq. 37 rate of k_x1 on y"),
+                 tunable("Gamma_x22", "-", p.Gamma_x[1][1], RATE_RANGE, "Eq. 37 rate of k_x2 on y_dot"),
+                 tunable("Gamma_r", "-", p.Gamma_r, RATE_RANGE, "Eq. 37 rate of k_r")]
     rows += d.spec.loop.tunables(d)
     return tuple(rows)
 
@@ -142,14 +144,15 @@ def initial_state(d: Design) -> dict[str, float]:
     """At rest on the equilibrium; the adaptive gains start at the matching values of Eq. 23."""
     K_x, K_r = d.mrac.K_x, d.mrac.K_r
     state = {"eta": 0.0, "started": 0.0, "xi": 0.0, "x_m1": d.first.y_eq, "x_m2": 0.0,
-             "k_x1": K_x[0], "k_x2": K_x[1], "k_r": K_r}
+             "k_x1": K_x[0], "k_x2": K_x[1], "k_r": K_r, **d.spec.loop.initial(d)}
     return {name: state[name] for name in state_names(d)}
 
 
 def blocks(d: Design) -> list[Block]:
-    """The design's loop (its kind's blocks, derive/designs/loops/), then the MRAC of the cart."""
+    """The design's loop (its kind's blocks, derive/designs/loops/), then the MRAC of the cart
+    (unless the loop commands the cart itself)."""
     S.allow(d.spec.loop.symbols)
-    return [*d.spec.loop.blocks(d), *_mrac_blocks(d)]
+    return [*d.spec.loop.blocks(d), *([] if d.spec.loop.drives_cart else _mrac_blocks(d))]
 
 
 def observer_start(start: float) -> Block:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from derive.designs.spec import DesignSpec
+from derive.discrete import zoh
 from derive.groups import FirstSubsystem, HeldLoop, Linearisation, Mrac, TiltLoop
 from derive.params import ParamError, Params
 from derive.record import LinearModel, LoopRecord, MracRecord
@@ -113,17 +114,6 @@ def reference_dc_gain(A_m: np.ndarray, B_m: np.ndarray) -> float:
     return float(-(np.linalg.solve(A_m, B_m))[0, 0])
 
 
-def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation through the augmented matrix exponential."""
-    from scipy.linalg import expm
-
-    n, k = B.shape
-    aug = np.zeros((n + k, n + k))
-    aug[:n, :n], aug[:n, n:] = A, B
-    E = expm(aug * Ts)
-    return E[:n, :n], E[:n, n:]
-
-
 def program_inputs(p: Params, s: DesignSpec) -> dict[str, float]:
     """The keyword arguments of a design program (derive/program.py INPUT_NAMES)."""
     robot = p.robot() | dict.fromkeys(s.ignored_robot_keys, 0.0)
@@ -131,7 +121,7 @@ def program_inputs(p: Params, s: DesignSpec) -> dict[str, float]:
             "q11": p.Q[0][0], "q12": p.Q[0][1], "q22": p.Q[1][1], "omega_m": p.omega_m,
             "zeta_m": p.zeta_m, "mu_a1": p.ankle_poles[0], "mu_a2": p.ankle_poles[1],
             "s_a": p.ankle_observer_pole, "p_b": p.ankle_balance_pole, "w_foot": p.half_width,
-            "cop_margin": p.cop_margin}
+            "cop_margin": p.cop_margin, "r_imu": p.imu_mount_height}
 
 
 def design_of(p: Params, s: DesignSpec, evaluated: dict[str, dict[str, object]]) -> Design:
@@ -140,7 +130,7 @@ def design_of(p: Params, s: DesignSpec, evaluated: dict[str, dict[str, object]])
     _check(p, s, groups)
     mrac = Mrac.of(groups["mrac"])
     Phi_m, Gamma_m = zoh(mrac.A_m, mrac.B_m, p.Ts)
-    own = s.loop.own(p, groups.get(s.loop.group)) if s.loop.group else None
+    own = s.loop.own(p, groups.get(s.loop.group), groups) if s.loop.group else None
     return Design(s, p, FirstSubsystem.of(groups["first_subsystem"]),
                   TiltLoop.of(groups["tilt_loop"]), mrac,
                   Linearisation.of(groups["linearisation"]), own, Phi_m, Gamma_m)

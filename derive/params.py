@@ -46,21 +46,29 @@ SCHEMA: dict[str, dict[str, object]] = {
                  "servo_no_load_speed": 0.0, "servo_bus_time": 0.0},
     # The IMU as the board reads it (derive/imu.py TABLE: each number's source).
     "imu": {key: default for key, (default, _, _) in imu.TABLE.items()},
+    # The gyro-LQG design (derive/lqg.py Weights): LQR weights on theta, y - y_eq and the
+    # ankle torque's integral, and on u_c and tau; the Kalman filter's process noise (a
+    # torque and a force at the actuators' inputs, the gyro bias' walk, 1 sigma per sample).
+    # Chosen with bench/gyro_lqg_weights.py against the gate's figures in both friction regimes.
+    "lqg": {"q_theta": 0.000214, "q_y": 9350.0, "q_tau_integral": 1.51, "r_u": 2.75,
+            "r_tau": 0.63, "w_torque": 122.0, "w_force": 0.2, "w_bias": 2.67e-5},
 }
 ANKLE_INTERFACES = ("torque", "position")
 SERVO_KEYS = ("servo_stiffness", "servo_damping", "servo_resolution", "servo_stall_torque",
               "servo_no_load_speed", "servo_bus_time")
 STRINGS = {"hardware.preset", "hardware.ankle_interface", "imu.model"}
-PREFIXED = {"ankle", "imu"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
+PREFIXED = {"ankle", "imu", "lqg"}  # [ankle] keys become ankle_<key> fields (ankle.poles -> ankle_poles)
 
 POSITIVE = {"robot.L", "robot.m", "robot.M", "robot.y_m", "robot.g", "design.Ts",
             "limits.F_max", "mrac.Gamma_r", "mrac.omega_m", "mrac.zeta_m", "mrac.projection_epsilon",
-            "foot.half_width", "imu.mount_height", "imu.sample_rate", "imu.filter_time_constant"}
+            "foot.half_width", "imu.mount_height", "imu.sample_rate", "imu.filter_time_constant",
+            "lqg.r_u", "lqg.r_tau"}
 NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h", "mrac.dead_zone", "hardware.cart_lag",
                 "hardware.ankle_lag", "hardware.cart_coulomb", "hardware.theta_noise",
                 "hardware.theta_lag", "hardware.encoder_resolution",
                 *(f"hardware.{k}" for k in SERVO_KEYS), "imu.accel_noise_density",
-                "imu.gyro_noise_density"}
+                "imu.gyro_noise_density", "lqg.q_theta", "lqg.q_y", "lqg.q_tau_integral",
+                "lqg.w_torque", "lqg.w_force", "lqg.w_bias"}
 POSITIVE_HARDWARE = {"hardware.ankle_rate_max"}
 INTEGERS = {"hardware.delay_steps"}
 CHOICES = {"imu.model": imu.MODELS, "imu.dlpf": tuple(imu.DLPF),
@@ -144,6 +152,14 @@ class Params:
     imu_gyro_full_scale: int = SCHEMA["imu"]["gyro_full_scale"]  # type: ignore[assignment]
     imu_sample_rate: float = SCHEMA["imu"]["sample_rate"]  # type: ignore[assignment]
     imu_filter_time_constant: float = SCHEMA["imu"]["filter_time_constant"]  # type: ignore[assignment]
+    lqg_q_theta: float = SCHEMA["lqg"]["q_theta"]  # type: ignore[assignment]
+    lqg_q_y: float = SCHEMA["lqg"]["q_y"]  # type: ignore[assignment]
+    lqg_q_tau_integral: float = SCHEMA["lqg"]["q_tau_integral"]  # type: ignore[assignment]
+    lqg_r_u: float = SCHEMA["lqg"]["r_u"]  # type: ignore[assignment]
+    lqg_r_tau: float = SCHEMA["lqg"]["r_tau"]  # type: ignore[assignment]
+    lqg_w_torque: float = SCHEMA["lqg"]["w_torque"]  # type: ignore[assignment]
+    lqg_w_force: float = SCHEMA["lqg"]["w_force"]  # type: ignore[assignment]
+    lqg_w_bias: float = SCHEMA["lqg"]["w_bias"]  # type: ignore[assignment]
 
     def robot(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in SCHEMA["robot"]}

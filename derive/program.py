@@ -17,7 +17,7 @@ from derive.params import ROBOT_KEYS
 
 MODELS = ("paper", "derived")  # the plants derived here: Eq. 9 as printed, and Euler-Lagrange
 INPUT_NAMES = (*ROBOT_KEYS, "mu1", "mu2", "s_o", "T_s", "q11", "q12", "q22", "omega_m",
-               "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot", "cop_margin")
+               "zeta_m", "mu_a1", "mu_a2", "s_a", "p_b", "w_foot", "cop_margin", "r_imu")
 
 
 Line = tuple[str, str, object]  # (group, name in the program, sympy expression)

@@ -9,6 +9,8 @@ import sys
 
 import pytest
 
+from derive.designs import DESIGNS
+
 from .conftest import REPO
 
 PARTS = ("balance", "derive", "codegen", "sim", "generated", "params", "tests", "bench",
@@ -46,4 +48,4 @@ def test_a_users_own_robot_folder_changes_no_test_and_no_check(tmp_path):
     # the suite's MISRA folders and the report's deviation record
     folders = _run(copy, "-c", "from codegen.paths import shipped_folders; "
                    "print(len(shipped_folders()))")
-    assert folders.stdout.strip() == "12", folders.stderr
+    assert folders.stdout.strip() == str(len(DESIGNS) * 4), folders.stderr

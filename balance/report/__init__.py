@@ -110,7 +110,8 @@ GROUPS = (
 )
 
 
-ORDER = ("hardware", "imu-keys", "imu", "audit", "design", "closed-loop", "closed-loop-scenario1", "effort", "code",
+ORDER = ("hardware", "imu-keys", "imu", "audit", "design", "closed-loop", "closed-loop-scenario1",
+         "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",

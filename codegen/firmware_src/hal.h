@@ -2,7 +2,8 @@
 /* The board interface the control loop needs. hal_board.c implements it for the robot;
  * hal_sim.c for `balance hil`. Units and signs are those of balance_input_t (balance.h):
  * theta in rad, positive toward the cart's side; y in m from B along the rail; y_dot in
- * m/s; u_c in N along +y; tau in N m about the ankle along +theta. */
+ * m/s; theta_dot in rad/s (the gyro) along +theta; u_c in N along +y; tau in N m about the
+ * ankle along +theta. */
 #ifndef BALANCE_HAL_H
 #define BALANCE_HAL_H
 
@@ -15,7 +16,7 @@
 /* Clocks, IMU, encoder and motor drivers with both outputs off, SysTick at control_hz,
  * and the independent watchdog (timeout BALANCE_WATCHDOG_MS), in that order. */
 void hal_init(uint32_t control_hz);
-/* theta, y and y_dot of this tick, read in that order; false when a sensor gave no fresh
+/* theta, y, y_dot and theta_dot of this tick, read in that order; false when a sensor gave no fresh
  * value this tick (the frame is lost: *in is not used). */
 bool hal_read_sensors(balance_input_t *in);
 void hal_motor_force_n(float u_c);      /* cart force command; 0 drives nothing */

@@ -7,7 +7,8 @@
  *   control_hz, then the watchdog (below, written for the STM32F4's IWDG).
  * - hal_read_sensors: theta in rad, positive when the stance leg leans toward the cart's
  *   side; y in m, the cart's distance from B along the rail (0 at B, growing toward the
- *   cart's end); y_dot in m/s. Return false when a sensor gave no fresh value this tick.
+ *   cart's end); y_dot in m/s; theta_dot in rad/s, the gyro's rate along +theta. Return
+ *   false when a sensor gave no fresh value this tick.
  * - hal_motor_force_n: N along +y (toward the cart's end); hal_ankle_torque_nm: N m about
  *   the ankle along +theta. 0 must mean no force and no torque.
  * As shipped, the sensors read the balance point and the commands are discarded, so the
@@ -56,6 +57,7 @@ bool hal_read_sensors(balance_input_t *in)
     in->theta = 0.0f;           /* FILL IN: the IMU's fused tilt */
     in->y = BALANCE_Y_EQ_M;     /* FILL IN: the encoder count times m per count, from B */
     in->y_dot = 0.0f;           /* FILL IN: the encoder timer's speed, or the difference */
+    in->theta_dot = 0.0f;       /* FILL IN: the gyro's rate about the tilt axis, rad/s */
     return true;
 }
 

@@ -1,7 +1,7 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design. */
 /* The simulation board file of `balance hil`: the same HAL as hal_board.c, with the robot
  * on the host. Each tick, hal_read_sensors blocks for one sensor frame {theta, y, y_dot,
- * flags} (float32 x 3, uint32) from the host file hil_in; hal_report, the last call of the
+ * theta_dot, flags} (float32 x 4, uint32) from the host file hil_in; hal_report, the last call of the
  * tick, answers with the actuator frame {u_c, tau, status} (float32, float32, uint32) on
  * hil_out. Both are named pipes the host opened, reached through semihosting (SYS_OPEN,
  * SYS_READ, SYS_WRITE). When the host closes hil_in the run ends (SYS_EXIT, status 0).
@@ -66,6 +66,7 @@ typedef struct {
     float theta;
     float y;
     float y_dot;
+    float theta_dot;
     uint32_t flags;
 } sensor_frame_t;
 typedef struct {
@@ -113,6 +114,7 @@ bool hal_read_sensors(balance_input_t *in)
     in->theta = frame_in.theta;
     in->y = frame_in.y;
     in->y_dot = frame_in.y_dot;
+    in->theta_dot = frame_in.theta_dot;
     return (flags & FRAME_LOST) == 0u;
 }
 

@@ -34,6 +34,7 @@ static void telemetry(uint32_t tick, const balance_input_t *in, const balance_ou
     t.theta = in->theta;
     t.y = in->y;
     t.y_dot = in->y_dot;
+    t.theta_dot = in->theta_dot;
     t.u_c = out->u_c;
     t.y_ref = out->y_ref;
     t.v = out->v;

@@ -1,6 +1,6 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design; compiled with the generated c/balance.c. */
-/* Processor-in-the-loop image (semihosting): reads float32 triples theta, y, y_dot from
- * pil_in.bin, runs balance_step on each, writes each balance_output_t to pil_out.bin. */
+/* Processor-in-the-loop image (semihosting): reads balance_input_t records (theta, y,
+ * y_dot, theta_dot) from pil_in.bin, runs balance_step on each, writes each balance_output_t to pil_out.bin. */
 #include <stdint.h>
 #include <stdio.h>
 

@@ -31,15 +31,28 @@ class Loop:
     symbols: tuple[str, ...] = ()  # its own controller symbols: locals and live parameters
     poles_key: str = "design.poles"  # the parameter key a non-finite group of its own blames
     held_output: str = "v"  # what its held loop commands from theta (an OUTPUTS name)
+    drives_cart: bool = False  # it commands u_c itself: the cart's MRAC blocks are left out
 
     def lines(self, mech: Any, y_eq: Any) -> list[tuple[str, str, Any]]:  # noqa: ANN401
         """The program lines after the MRAC's, the full model's linearisation included
         (derive/program.py linearisation)."""
         raise NotImplementedError
 
-    def own(self, p: Any, numbers: dict[str, float] | None) -> Any:  # noqa: ANN401
-        """Its group, typed (None without one); `p` the parameter file."""
+    def own(self, p: Any, numbers: dict[str, float] | None,  # noqa: ANN401
+            groups: dict[str, dict[str, float]] | None = None) -> Any:
+        """Its group, typed (None without one); `p` the parameter file, `groups` every
+        group of the evaluated program (the linearisation among them)."""
         return None
+
+    def state_of(self, d: Any) -> tuple[str, ...]:  # noqa: ANN401
+        """Its own fields of balance_state_t for the design `d` (a kind whose state depends
+        on the file, a model's order or its delay, says so here)."""
+        return self.state
+
+    def initial(self, d: Any) -> dict[str, float]:  # noqa: ANN401
+        """Its own state's initial values (derive/controller.py initial_state has the
+        common kinds')."""
+        return {}
 
     def check(self, p: Any, groups: dict[str, dict[str, float]]) -> None:  # noqa: ANN401
         """Refuse a design its numbers make unsafe (ParamError naming the key)."""
@@ -83,12 +96,8 @@ class DesignSpec:
     float_rtol: float                # float32 build against the double, relative to each output's scale
     closed_loop_theta_atol: float = 1e-7  # rad: the float32 C against the Python module closing
     # the loop, 3 s from 2 degrees on ideal hardware, max |theta_C - theta_Py| before a fall
-
-    @property
-    def state(self) -> tuple[str, ...]:
-        """The fields of balance_state_t, in order; `started` is 0 until the observer has
-        taken its first valid sample."""
-        return (*self.loop.state, *MRAC_STATE, "started")
+    reference_rtol: float = 1e-11  # the generated Python against tests/codegen/reference.py (both
+    # double), relative to each output's scale, on the back-to-back test's inputs
 
     @property
     def cascade(self) -> bool:

@@ -3,10 +3,10 @@
 
 import math
 
-INPUTS = ('L', 'm', 'M', 'y_m', 'b', 'g', 'I_c', 'h', 'mu1', 'mu2', 's_o', 'T_s', 'q11', 'q12', 'q22', 'omega_m', 'zeta_m', 'mu_a1', 'mu_a2', 's_a', 'p_b', 'w_foot', 'cop_margin')
+INPUTS = ('L', 'm', 'M', 'y_m', 'b', 'g', 'I_c', 'h', 'mu1', 'mu2', 's_o', 'T_s', 'q11', 'q12', 'q22', 'omega_m', 'zeta_m', 'mu_a1', 'mu_a2', 's_a', 'p_b', 'w_foot', 'cop_margin', 'r_imu')
 
 
-def evaluate(*, L, m, M, y_m, b, g, I_c, h, mu1, mu2, s_o, T_s, q11, q12, q22, omega_m, zeta_m, mu_a1, mu_a2, s_a, p_b, w_foot, cop_margin):
+def evaluate(*, L, m, M, y_m, b, g, I_c, h, mu1, mu2, s_o, T_s, q11, q12, q22, omega_m, zeta_m, mu_a1, mu_a2, s_a, p_b, w_foot, cop_margin, r_imu):
     """Every number of the corrected design, in named groups (derive/program.py)."""
     y_eq = m*y_m/M
     delta = I_c + L**2*M + L**2*m + 2*L*M*h + M*h**2 + m*y_m**2 + m**2*y_m**2/M

@@ -90,10 +90,10 @@ class HilLink:
         self.faults, self.Ts, self.arm_samples = faults, Ts, arm_samples
         self.arming_samples = 0
         self.disarmed_commands = 0.0  # the largest |u_c| + |tau| the board sent before arming
-        self.stuck_theta: float | None = None
+        self.stuck_imu: tuple[float, float] | None = None
         self.record: dict[str, list] = {"u_c": [], "tau": [], "status": []}
 
-    def _frame(self, k: int, theta: float, y: float, y_dot: float) -> tuple[float, ...]:
+    def _frame(self, k: int, *inputs: float) -> tuple[float, ...]:
         flags = 0
         for f in self.faults:
             k0 = int(round(f.t / self.Ts))
@@ -101,8 +101,7 @@ class HilLink:
                 flags |= FRAME_LOST
             elif f.kind == "late" and k == k0:
                 flags |= FRAME_LATE
-        values, self.stuck_theta = sensor_values(self.faults, self.Ts, k, self.stuck_theta,
-                                                 theta, y, y_dot)
+        values, self.stuck_imu = sensor_values(self.faults, self.Ts, k, self.stuck_imu, *inputs)
         return (*values, flags)
 
     def _exchange(self, frame: tuple[float, ...]) -> dict[str, float]:

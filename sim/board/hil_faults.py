@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from derive.contract import INPUT_NAMES
 from derive.errors import UsageError
 
 ARMING_LIMIT = 4  # times the arming samples: a board that has not armed by then never will
@@ -53,17 +54,18 @@ FAULTS = {
 }
 
 
-def sensor_values(faults: tuple[Fault, ...], Ts: float, k: int, stuck: float | None,
-                  theta: float, y: float, y_dot: float) -> tuple[tuple[float, float, float], float | None]:
-    """Sample k's sensor readings with the value faults (nan, stuck, encoder) applied, and
-    the stuck tilt held since the stuck fault."""
+def sensor_values(faults: tuple[Fault, ...], Ts: float, k: int, stuck: tuple[float, float] | None,
+                  *values: float) -> tuple[tuple[float, ...], tuple[float, float] | None]:
+    """Sample k's sensor readings (INPUT_NAMES order) with the value faults (nan, stuck,
+    encoder) applied, and the stuck IMU's tilt and rate held since the stuck fault."""
+    read = dict(zip(INPUT_NAMES, values, strict=True))
     for f in faults:
         k0 = int(round(f.t / Ts))
         if f.kind == "nan" and k == k0:
-            theta = math.nan
+            read["theta"] = math.nan
         elif f.kind == "stuck" and k >= k0:
-            stuck = theta if stuck is None else stuck
-            theta = stuck
+            stuck = (read["theta"], read["theta_dot"]) if stuck is None else stuck
+            read["theta"], read["theta_dot"] = stuck
         elif f.kind == "encoder" and k >= k0:
-            y += ENCODER_JUMP_M
-    return (theta, y, y_dot), stuck
+            read["y"] += ENCODER_JUMP_M
+    return tuple(read.values()), stuck

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.firmware import Image, target
-from derive.contract import BOARD_STATUS, GAINS, LINK_REQUEST, OUTPUT_NAMES
+from derive.contract import BOARD_STATUS, GAINS, INPUT_NAMES, LINK_REQUEST, OUTPUT_NAMES
 from derive.errors import ToolFailure, UsageError
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.board.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
@@ -196,7 +196,7 @@ class UartLink:
         self.steps = 0
         self.arming_samples = 0
         self.disarmed_commands = 0.0
-        self.stuck_theta: float | None = None
+        self.stuck_imu: tuple[float, float] | None = None
         self.record: dict[str, list] = {"u_c": [], "tau": [], "status": []}
         self.telemetry: list[dict[str, object]] = []
         self.servo_commands: list[tuple[int, int, int]] = []
@@ -272,7 +272,7 @@ class UartLink:
     def _fault_at(self, kind: str, k: int) -> bool:
         return any(f.kind == kind and k == int(round(f.t / self.Ts)) for f in self.faults)
 
-    def _send_turn(self, k: int, values: tuple[float, float, float]) -> bool:
+    def _send_turn(self, k: int, values: tuple[float, ...]) -> bool:
         """The sample's turn, ended by the sync; True when the board should find a fresh
         sensor frame in it."""
         self._answer_servo()
@@ -283,11 +283,11 @@ class UartLink:
         os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["sync"]))
         return fresh
 
-    def _send_sensors(self, k: int, values: tuple[float, float, float]) -> bool:
+    def _send_sensors(self, k: int, values: tuple[float, ...]) -> bool:
         """The sample's sensor frame as the fault plan has it; True when the board should
         find a fresh frame."""
         self.seq = (self.seq + 1) & 0xFFFF
-        frame = encode("sensors", self.seq, **dict(zip(("theta", "y", "y_dot"), values, strict=True)))
+        frame = encode("sensors", self.seq, **dict(zip(INPUT_NAMES, values, strict=True)))
         lost = any(f.kind == "lost" and 0 <= k - int(round(f.t / self.Ts)) < LOST_FRAMES
                    for f in self.faults)
         if self._fault_at("drop", k) or lost:
@@ -388,7 +388,7 @@ class UartLink:
             return self.foot_angle or 0.0
         return (self.servo_commands[-1][2] - BOARD_SERVO["SERVO_CENTRE_COUNT"]) * servo.resolution
 
-    def _exchange(self, k: int, values: tuple[float, float, float]) -> dict[str, object]:
+    def _exchange(self, k: int, values: tuple[float, ...]) -> dict[str, object]:
         fresh = self._send_turn(k, values)
         seq = self.seq
         tele = self._next("telemetry")
@@ -403,8 +403,8 @@ class UartLink:
     # --- the controller interface of sim/loop/simulate.py ---
     def step(self, *inputs):  # noqa: ANN002, ANN201
         k = self.steps
-        values, self.stuck_theta = sensor_values(self.faults, self.Ts, k, self.stuck_theta,
-                                                       *(float(x[0]) for x in inputs))
+        values, self.stuck_imu = sensor_values(self.faults, self.Ts, k, self.stuck_imu,
+                                               *(float(x[0]) for x in inputs))
         reply = self._arm(values) if k == 0 else self._exchange(k, values)
         for name in self.record:
             self.record[name].append(reply[name])
@@ -412,7 +412,7 @@ class UartLink:
         self.last_gains = np.array([[float(reply[g]) for g in GAINS]])
         return tuple(np.array([float(reply[name])]) for name in OUTPUT_NAMES)
 
-    def _arm(self, values: tuple[float, float, float]) -> dict[str, object]:
+    def _arm(self, values: tuple[float, ...]) -> dict[str, object]:
         disarmed = SUPERVISOR_BIT["DISARMED"]
         for _ in range(self.arming_limit * self.arm_samples):
             reply = self._exchange(0, values)

@@ -99,8 +99,8 @@ class ExcitedController:
         self.number = np.float32 if board else float
         self.stopped_at: int | None = None
 
-    def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
-        out = list(self.inner.step(theta, y, y_dot))
+    def step(self, theta, y, *rest):  # noqa: ANN001, ANN002, ANN201
+        out = list(self.inner.step(theta, y, *rest))
         k = self.k
         self.k += 1
         if k >= self.ticks or self.stopped_at is not None:

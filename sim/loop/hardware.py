@@ -16,7 +16,7 @@ model): "mpu6000" (`imu`: the accelerometer's specific force and the gyro's rate
 mount point, each with its noise, bias and counts, through the DLPF, then the board's
 generated complementary filter; theta_lag is then the DLPF and theta_noise, theta_bias
 are unused) or "white_tilt" (`imu` None: the filtered tilt plus theta_bias and white
-theta_noise).
+theta_noise, and the lagged rate plus the [imu] gyro's white noise, `gyro_noise`).
 """
 
 from __future__ import annotations
@@ -101,6 +101,7 @@ class Hardware:
     encoder_resolution: float | np.ndarray = 0.0
     servo: Servo | None = None  # None: the ankle takes a torque command
     imu: Imu | None = None      # None: the white-noise tilt (white_tilt)
+    gyro_noise: float | np.ndarray = 0.0  # rad/s per sample on the white-noise model's rate
 
     @classmethod
     def ideal(cls) -> Hardware:
@@ -110,9 +111,9 @@ class Hardware:
     def of(cls, p: Params) -> Hardware:
         """The parameter file's [hardware] and [imu] tables (defaults where a key is left out)."""
         values = {k: getattr(p, k) for k in KEYS}
-        if p.imu_model != "mpu6000":
-            return cls(**values, servo=Servo.of(p))
         imu = Imu.of(p.imu(), p.g)
+        if p.imu_model != "mpu6000":
+            return cls(**values, servo=Servo.of(p), gyro_noise=imu.gyro_sigma)
         values |= {"theta_lag": imu.lag, "theta_noise": 0.0, "theta_bias": 0.0}
         return cls(**values, servo=Servo.of(p), imu=imu)
 
@@ -120,10 +121,11 @@ class Hardware:
         return replace(self, **changes)
 
     def per_run(self, n: int) -> dict[str, np.ndarray]:
-        return {k: np.broadcast_to(np.asarray(getattr(self, k), dtype=float), (n,)) for k in KEYS}
+        return {k: np.broadcast_to(np.asarray(getattr(self, k), dtype=float), (n,))
+                for k in (*KEYS, "gyro_noise")}
 
     def is_ideal(self) -> bool:
-        return self.servo is None and self.imu is None and all(
+        return self.servo is None and self.imu is None and bool(np.all(self.gyro_noise == 0)) and all(
             np.all(np.asarray(getattr(self, f.name)) == f.default) for f in fields(self) if f.name in KEYS)
 
     def to_json(self) -> dict[str, object]:

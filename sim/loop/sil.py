@@ -12,14 +12,17 @@ from sim.loop.controllers import CController, python_controller
 
 def input_sequence(y_eq: float, duration: float = 10.0, Ts: float = 0.01,
                    seed: int = 1) -> np.ndarray:
-    """A reproducible (steps, 3) sequence of theta, y, y_dot around the balance point:
-    a decaying 2-degree tilt, a wandering cart and sensor-like noise."""
+    """A reproducible (steps, 4) sequence of the inputs (theta, y, y_dot, theta_dot) around
+    the balance point: a decaying 2-degree tilt and its rate, a wandering cart and
+    sensor-like noise."""
     rng = np.random.default_rng(seed)
     t = np.arange(round(duration / Ts)) * Ts
     theta = np.deg2rad(2.0) * np.exp(-0.3 * t) * np.cos(2.0 * t) + rng.normal(0, 2e-4, t.size)
     y = y_eq + 0.02 * np.sin(0.7 * t) + 0.005 * np.sin(3.1 * t + 1.0) + rng.normal(0, 1e-4, t.size)
     y_dot = 0.014 * np.cos(0.7 * t) + 0.0155 * np.cos(3.1 * t + 1.0) + rng.normal(0, 1e-3, t.size)
-    return np.column_stack([theta, y, y_dot])
+    decay = np.deg2rad(2.0) * np.exp(-0.3 * t)
+    theta_dot = -decay * (0.3 * np.cos(2.0 * t) + 2.0 * np.sin(2.0 * t)) + rng.normal(0, 1e-3, t.size)
+    return np.column_stack([theta, y, y_dot, theta_dot])
 
 
 VALUE_NAMES = VALUE_OUTPUTS

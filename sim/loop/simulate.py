@@ -136,8 +136,8 @@ class HostC:
     def set_state(self, saved: bytes) -> None:
         ctypes.memmove(ctypes.addressof(self.ctrl.state), saved, len(saved))
 
-    def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
-        out = self.ctrl.step(float(theta[0]), float(y[0]), float(y_dot[0]))
+    def step(self, *inputs):  # noqa: ANN002, ANN201
+        out = self.ctrl.step(*(float(x[0]) for x in inputs))
         return tuple(np.array([x]) for x in out)
 
     def gains(self) -> np.ndarray:
@@ -153,12 +153,12 @@ class RetunedC(HostC):
         super().__init__(CController(generated))
         self.swaps, self.k = swaps, 0
 
-    def step(self, theta, y, y_dot):  # noqa: ANN001, ANN201
+    def step(self, *inputs):  # noqa: ANN002, ANN201
         for sample, name, value in self.swaps:
             if sample == self.k and not self.ctrl.set_param(name, value):
                 raise ValueError(f"{name} = {value}: outside its bounds")
         self.k += 1
-        return super().step(theta, y, y_dot)
+        return super().step(*inputs)
 
 
 GAIN_NAMES = ("k_x1", "k_x2", "k_r")
@@ -184,8 +184,8 @@ class _Probes:
     many copies of its runs, element for element the same numbers; any other controller
     (the host C) one after the other, its state restored before each."""
 
-    def __init__(self, ctrl, saved: tuple, y_meas: np.ndarray, y_dot_meas: np.ndarray) -> None:  # noqa: ANN001
-        self.ctrl, self.saved, self.y, self.y_dot = ctrl, saved, y_meas, y_dot_meas
+    def __init__(self, ctrl, saved: tuple, rest: tuple[np.ndarray, ...]) -> None:  # noqa: ANN001
+        self.ctrl, self.saved, self.rest = ctrl, saved, rest  # the inputs after theta
         self.runs = getattr(ctrl, "n", None) if hasattr(ctrl, "params") else None
 
     def __call__(self, thetas: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -195,13 +195,13 @@ class _Probes:
         wide = type(self.ctrl)(k * n)
         wide.params = dict(self.ctrl.params)
         wide.set_state(tuple(np.tile(np.broadcast_to(x, (n,)), k) for x in self.saved))
-        y_ref, saturated = self._named(wide.step(np.concatenate(thetas), np.tile(self.y, k),
-                                                 np.tile(self.y_dot, k)))
+        y_ref, saturated = self._named(wide.step(np.concatenate(thetas),
+                                                 *(np.tile(x, k) for x in self.rest)))
         return [(y_ref[j * n:(j + 1) * n], saturated[j * n:(j + 1) * n]) for j in range(k)]
 
     def _one(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.ctrl.set_state(self.saved)
-        return self._named(self.ctrl.step(theta, self.y, self.y_dot))
+        return self._named(self.ctrl.step(theta, *self.rest))
 
     @staticmethod
     def _named(out: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -209,7 +209,7 @@ class _Probes:
         return named["y_ref"], (named["status"].astype(np.uint32) & STATUS_BIT["Y_REF_SATURATED"]) != 0
 
 
-def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_last):  # noqa: ANN001, ANN202
+def _simultaneous_step(ctrl, X1, beta, y_eq, rest, limits, theta_last):  # noqa: ANN001, ANN202
     """Both controller kinds offer state()/set_state(), so the probes can be undone.
 
     Eq. 12's Y = X1 + lam*v holds at the same instant the controller acts, as in the
@@ -220,9 +220,9 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_l
     continuous with the last sample is taken: the affine one while it solves, else the one
     nearest theta_last; where none solves, the smallest residual. Returns theta, the
     controller's outputs and, per run, whether more than one root solved. The probes run on
-    a saved copy of the controller state."""
+    a saved copy of the controller state; `rest` are the inputs after theta."""
     saved = ctrl.state()
-    probe = _Probes(ctrl, saved, y_meas, y_dot_meas)
+    probe = _Probes(ctrl, saved, rest)
     candidates = [X1 + beta * (bound - y_eq) for bound in limits]
     affine = np.full_like(X1, np.nan)
     secants = probe([x for offset in PROBE_OFFSETS for x in (X1 + offset, X1 + offset + PROBE_STEP)])
@@ -241,7 +241,7 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, y_meas, y_dot_meas, limits, theta_l
                     np.argmin(residuals, axis=0))
     theta = np.choose(pick, candidates)
     ctrl.set_state(saved)
-    return theta, ctrl.step(theta, y_meas, y_dot_meas), solves.sum(axis=0) > 1
+    return theta, ctrl.step(theta, *rest), solves.sum(axis=0) > 1
 
 
 def check_setup(design: str, plant: str, foot: str, loop: str, noisy: bool) -> None:
@@ -427,14 +427,13 @@ def _cascade(setup: Setup, lam: float) -> Result:
     y_ref_prev = x[:, 2].copy()
     several = np.zeros((steps, n), dtype=bool)  # samples where Eq. 12 had more than one root
     for k in range(steps):
-        y_meas, y_dot_meas = x[:, 2], x[:, 3]
+        rest = (x[:, 2], x[:, 3], x[:, 1])  # y, y_dot, theta_dot: exact, as the paper's
         if k == 0:
-            out = ctrl.step(x[:, 0], y_meas, y_dot_meas)
+            out = ctrl.step(x[:, 0], *rest)
         else:
             X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
             theta_now, out, several[k] = _simultaneous_step(
-                ctrl, X1_plant, beta, y_eq, y_meas, y_dot_meas, (p.y_min, p.y_max),
-                rec.data["theta"][k - 1])
+                ctrl, X1_plant, beta, y_eq, rest, (p.y_min, p.y_max), rec.data["theta"][k - 1])
             x[:, 0] = theta_now
         out = _named(out)
         rec.sample(k, x, out, ctrl)
@@ -504,14 +503,16 @@ def _coupled(setup: Setup, lam: float) -> Result:
     for k in range(steps):
         if imu is None:
             theta_m = measured_tilt(z, hw) + sigma_theta * draws(k, 0)
+            theta_dot_m = measured_rate(z, hw) + hw["gyro_noise"] * draws.imu(k)[:, 2]
         else:
-            theta_m = imu(z, hw, draws.imu(k), k)[0] + sigma_theta * draws(k, 0)
+            theta_m, theta_dot_m = imu(z, hw, draws.imu(k), k)
+            theta_m = theta_m + sigma_theta * draws(k, 0)
         y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
         if bus is not None:
             bus.servo_reading(z[:, 0])
-        out = _named(ctrl.step(theta_m, y_m, y_dot_m))
+        out = _named(ctrl.step(theta_m, y_m, y_dot_m, theta_dot_m))
         rec.sample(k, z, out, ctrl, (theta_m, y_m))
         commands[k] = out["u_c"], _ankle_command(servo, bus, z[:, 0], out["tau"])
         since = k - delay
@@ -541,6 +542,12 @@ def hold_state(x: np.ndarray, applied: np.ndarray) -> np.ndarray:
     """z from the plant's state (runs, 4) and the applied force and torque (runs, 2), its
     IMU lags at rest on the state."""
     return np.column_stack([x, applied, x[:, 0], x[:, 1]])
+
+
+def measured_rate(z: np.ndarray, hw: dict[str, np.ndarray]) -> np.ndarray:
+    """The white-noise model's rate before its noise: the lagged rate (the raw one where the
+    filter has no lag), without bias."""
+    return np.where(hw["theta_lag"] > 0, z[:, Z_IMU_RATE], z[:, 1])
 
 
 def measured_tilt(z: np.ndarray, hw: dict[str, np.ndarray]) -> np.ndarray:

@@ -6,9 +6,9 @@ sign=1)` closes what it does:
 - `plant(params, folder, hardware=None)`: the robot at T_s about its equilibrium with the
   hardware's lags, delay and IMU filter (default: the file's [hardware]); inputs the
   commands u_c and tau as the controller computes them, outputs what it measures (theta, y,
-  y_dot);
+  y_dot, theta_dot: derive/contract.py INPUT_NAMES);
 - `controller(folder)`: the generated controller linearised about rest, unsaturated and
-  started; inputs (theta, y, y_dot) as deviations, outputs (u_c, tau);
+  started; inputs INPUT_NAMES as deviations, outputs (u_c, tau);
 - `continuous_plant(folder)`: the full model linearised, continuous, state [theta,
   theta_dot, y - y_eq, y_dot], inputs u_c and tau (the record's A and B).
 """
@@ -18,13 +18,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from codegen.outputs import record_of
+from derive.contract import INPUT_NAMES
 from derive.errors import ToolchainMissing
 from derive.params import Params, load
 from derive.record import COMMANDS, STATE
 from sim.loop.hardware import Hardware
 from sim.study.linear import controller_matrices, measured_plant
 
-MEASUREMENTS = ["theta", "y", "y_dot"]
+MEASUREMENTS = list(INPUT_NAMES)
 
 
 def _control():  # noqa: ANN202

@@ -35,11 +35,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import expm
 
 from codegen.outputs import record_of
 from codegen.programs import IMU_MODULE, committed
-from derive.contract import GAINS, VALUE_OUTPUTS
+from derive import discrete
+from derive.contract import GAINS, INPUT_NAMES, VALUE_OUTPUTS
 from derive.params import Params
 from derive.record import COMMANDS, LinearModel
 from sim.loop.controllers import load_python_module
@@ -77,13 +77,14 @@ def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = ()
                         tuned: dict[str, float] | None = None) -> tuple[np.ndarray, ...]:
     """(Ac, Bc, Cc, Dc) of the generated controller about the balance point: state its state
     without `started` (held at 1) and without `held` (kept at the balance point's values),
-    inputs (theta, y, y_dot) as deviations, outputs (u_c, tau); `tuned` sets live parameters
+    inputs INPUT_NAMES (theta, y, y_dot, theta_dot) as deviations, outputs (u_c, tau); `tuned`
+    sets live parameters
     (the module's PARAMS) away from their defaults."""
     module = load_python_module(generated)
     names = [n for n in module.STATE if n not in ("started", *held)]
     point = {**module.INITIAL, "started": 1.0}
     x0 = np.array([point[n] for n in names])
-    m0 = np.array([0.0, y_eq, 0.0])
+    m0 = np.array([y_eq if name == "y" else 0.0 for name in INPUT_NAMES])
     picks = [VALUE_OUTPUTS.index(c) for c in COMMANDS]
 
     def kernel(x: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -108,85 +109,30 @@ def controller_matrices(generated: Path, y_eq: float, held: tuple[str, ...] = ()
     return Ac, Bc, Cc, Dc
 
 
+def _accel(hw: Hardware) -> tuple[float, float]:
+    """The accelerometer tilt's d/d theta and d/d theta_ddot (generated/program/imu_readings.py)."""
+    if hw.imu is None:
+        return 1.0, 0.0
+    return committed(IMU_MODULE).accel_tilt_linear(hw.imu.mount_height, hw.imu.g)
+
+
+def _columns(plant: LinearModel) -> tuple[np.ndarray, np.ndarray]:
+    return np.array(plant.A), np.column_stack([plant.column("u_c"), plant.column("tau")])
+
+
 def sampled_plant(plant: LinearModel, hw: Hardware, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Phi, Gamma, C_meas): the plant with its lags and IMU low-pass over one held sample;
-    inputs (u_c, tau) as applied after the delay. Rows of C_meas: the tilt the sensor gives
-    (with the MPU-6000, derive/imu.py: the accelerometer's tilt, before the board's filter),
-    y, y_dot, and the rate the gyro gives (theta_dot itself for the white-noise tilt)."""
-    A = np.array(plant.A)
-    B, B_tau = plant.column("u_c"), plant.column("tau")
-    lags = [("cart_lag", B), ("ankle_lag", B_tau)]
-    imu_lag = float(hw.theta_lag) > 0
-    n = 4 + sum(float(getattr(hw, k)) > 0 for k, _ in lags) + imu_lag * (1 + (hw.imu is not None))
-    Ac, Bc = np.zeros((n, n)), np.zeros((n, 2))
-    Ac[:4, :4] = A
-    i = 4
-    for j, (key, column) in enumerate(lags):
-        lag = float(getattr(hw, key))
-        if lag > 0:  # applied' = (command - applied)/lag, and the plant sees the applied one
-            Ac[:4, i], Ac[i, i], Bc[i, j] = column, -1.0 / lag, 1.0 / lag
-            if key == "ankle_lag" and hw.servo is not None:  # aims at k (q_cmd - q) - d q_dot
-                Ac[i, 0], Ac[i, 1] = -hw.servo.stiffness / lag, -hw.servo.damping / lag
-            i += 1
-        else:
-            Bc[:4, j] = column
-    C = np.zeros((4, n))
-    C[1, 2], C[2, 3], C[3, 1] = 1.0, 1.0, 1.0
-    if not imu_lag:
-        C[0, 0] = 1.0
-    else:
-        lag = float(hw.theta_lag)
-        Ac[i, 0], Ac[i, i] = 1.0 / lag, -1.0 / lag
-        C[0, i] = 1.0
-        if hw.imu is not None:  # the lagged rate w; the lagged acceleration is (theta_dot - w)/lag
-            Ac[i + 1, 1], Ac[i + 1, i + 1] = 1.0 / lag, -1.0 / lag
-            d_theta, d_theta_ddot = committed(IMU_MODULE).accel_tilt_linear(hw.imu.mount_height, hw.imu.g)
-            C[0, i] = d_theta
-            C[0, 1] += d_theta_ddot / lag
-            C[0, i + 1] -= d_theta_ddot / lag
-            C[3, :] = 0.0
-            C[3, i + 1] = 1.0
-    aug = np.zeros((n + 2, n + 2))
-    aug[:n, :n], aug[:n, n:] = Ac, Bc
-    E = expm(aug * Ts)
-    return E[:n, :n], E[:n, n:], C
+    """derive/discrete.py sampled_plant of a record's linear model: (Phi, Gamma, C_meas)."""
+    return discrete.sampled_plant(*_columns(plant), hw, Ts, _accel(hw))
 
 
 def measured_plant(plant: LinearModel, hw: Hardware, Ts: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C) of the plant as the controller sees it at T_s: state [plant, delay line
-    (u_c then tau, newest first), y_prev, the board's tilt filter (with the MPU-6000)];
-    inputs the commands (u_c, tau) as computed; outputs the measurements (theta, y, y_dot),
-    y_dot differenced from the encoder, theta from the board's complementary filter
-    (derive/imu.py filter_program, linearised: tilt_k = a tilt_(k-1) + a T_s gyro_k
-    + (1 - a) accel_tilt_k)."""
-    Phi, Gam, Cm = sampled_plant(plant, hw, Ts)
-    n_p, d = Phi.shape[0], int(hw.delay_steps)
-    filtered = hw.imu is not None
-    n = n_p + 2 * d + 1 + filtered
-    P, S = slice(0, n_p), n_p + 2 * d
-    C = np.zeros((3, n))             # m = C @ x (no feed-through from the commands)
-    C[:, P] = Cm[:3]
-    if float(hw.encoder_resolution) > 0:  # y_dot = (y - y_prev)/Ts
-        C[2, P] = Cm[1] / Ts
-        C[2, S] = -1.0 / Ts
-    A, B = np.zeros((n, n)), np.zeros((n, 2))
-    Q = slice(0, S)
-    A[Q, Q], B[Q, :] = delayed(Phi, Gam, d)
-    if hw.servo is not None:  # the driver's q_cmd = q + tau/k: the channel carries k q_cmd
-        if d == 0:
-            A[P, 0] += Gam[:, 1] * hw.servo.stiffness
-        else:
-            A[n_p + d, 0] += hw.servo.stiffness
-    A[S, P] = Cm[1]
-    if filtered:  # the filter's state is its last output
-        a = hw.imu.filter_time_constant / (hw.imu.filter_time_constant + Ts)
-        F = S + 1
-        C[0, :] = 0.0
-        C[0, P] = a * Ts * Cm[3] + (1.0 - a) * Cm[0]
-        C[0, F] = a
-        A[F, :] = C[0, :]
-    return A, B, C
+    """derive/discrete.py measured_plant of a record's linear model: (A, B, C), inputs the
+    commands (u_c, tau), outputs the measurements (INPUT_NAMES)."""
+    return discrete.measured_plant(*_columns(plant), hw, Ts, _accel(hw))
+
+
+delayed = discrete.delayed
 
 
 def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
@@ -198,7 +144,7 @@ def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, .
     n_m, n_c = A_p.shape[0], Ac.shape[0]
     n = n_m + n_c
     K = slice(n_m, n)
-    meas_x = np.zeros((3, n))
+    meas_x = np.zeros((len(INPUT_NAMES), n))
     meas_x[:, :n_m] = meas_p
     A = np.zeros((n, n))
     W = np.zeros((n, 2))             # where the commands w enter
@@ -216,25 +162,6 @@ def open_loops(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, .
     B_t = E_K @ Bc[:, :1] + W @ Dc[:, :1]
     loops["theta"] = System(A_t, B_t, theta_row, np.zeros((1, 1)), Ts)
     return loops
-
-
-def delayed(Phi: np.ndarray, Gam: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
-    """The plant with a delay line of d samples per command: state [plant, u_c's line,
-    tau's line (newest first)], inputs the commands as computed."""
-    n_p = Phi.shape[0]
-    n = n_p + 2 * d
-    A, B = np.zeros((n, n)), np.zeros((n, 2))
-    A[:n_p, :n_p] = Phi
-    if d == 0:
-        B[:n_p, :] = Gam
-        return A, B
-    for ch in range(2):
-        first, last = n_p + ch * d, n_p + ch * d + d - 1
-        B[first, ch] = 1.0
-        for k in range(first + 1, last + 1):
-            A[k, k - 1] = 1.0
-        A[:n_p, last] = Gam[:, ch]
-    return A, B
 
 
 def _siso(L: System, omega: np.ndarray) -> dict[str, object]:
@@ -305,15 +232,24 @@ def stable_with(params: Params, generated: Path, tuned: dict[str, float],
             "design_slowest_mode_per_s": modes[0]["slowest"]}
 
 
+def with_cart_damping(plant: LinearModel, c: float) -> LinearModel:
+    """The linear model with a viscous c N s/m on the cart, as the cart's Coulomb friction
+    linearised near rest acts (a force -c y_dot where u_c enters)."""
+    A, B = np.array(plant.A), np.array(plant.B)
+    A = A + np.outer(plant.column("u_c"), [0.0, 0.0, 0.0, -c])
+    return LinearModel.of(plant.y_eq, plant.alpha, A, B)
+
+
 def analyse(params: Params, generated: Path, hw: Hardware | None = None,
-            robot: Path | None = None) -> dict[str, object]:
+            robot: Path | None = None, plant: LinearModel | None = None) -> dict[str, object]:
     """The linear loop at `hw` (default: the file's [hardware]): closed-loop eigenvalues,
     each break point's margins and the MIMO disk margin at the plant inputs. The plant is the
-    one `generated` was designed for, or that of the generated folder `robot` (another
-    robot's record: the controller of `generated` on that robot)."""
+    one `generated` was designed for, that of the generated folder `robot` (another robot's
+    record: the controller of `generated` on that robot), or `plant` itself."""
     hw = hw if hw is not None else Hardware.of(params)
     rec = record_of(generated)
-    plant = record_of(robot).linear if robot is not None else rec.linear
+    if plant is None:
+        plant = record_of(robot).linear if robot is not None else rec.linear
     Ts = params.Ts
     controller = controller_matrices(generated, rec.y_eq)
     loops = open_loops(plant, hw, controller, Ts)
@@ -425,8 +361,9 @@ def _single(commands: System, i: int) -> System:
 
 
 def noise_rms(params: Params, generated: Path, hw: Hardware | None = None) -> dict[str, float]:
-    """Steady rms of u_c and tau driven by the IMU's white noise alone (theta_noise, 1 sigma
-    per sample, added to the measured tilt), from the closed loop's discrete Lyapunov equation."""
+    """Steady rms of u_c and tau driven by the IMU's white noise alone (sensor_noise: the
+    white-noise tilt's, or the MPU-6000's accelerometer and gyro), from the closed loop's
+    discrete Lyapunov equation."""
     hw = hw if hw is not None else Hardware.of(params)
     rec = record_of(generated)
     return controller_noise_rms(rec.linear, hw, controller_matrices(generated, rec.y_eq), params.Ts)
@@ -434,7 +371,7 @@ def noise_rms(params: Params, generated: Path, hw: Hardware | None = None) -> di
 
 def loop_figures(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float,
                  delay_limit: bool = True) -> dict[str, object]:
-    """Any linear controller (Ac, Bc, Cc, Dc; inputs theta, y, y_dot; outputs u_c, tau) on the
+    """Any linear controller (Ac, Bc, Cc, Dc; inputs INPUT_NAMES; outputs u_c, tau) on the
     plant of a record at `hw`: stability, MIMO disk margin at both inputs, the delay limit
     (the linear loop has no Coulomb friction; None when not asked for, the slow part) and the
     IMU-noise rms of both commands."""
@@ -450,6 +387,31 @@ def loop_figures(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray,
             "noise_rms": controller_noise_rms(plant, hw, controller, Ts)}
 
 
+def sensor_noise(hw: Hardware, n_plant: int, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N_x, N_m): how the sensors' white noise enters the measured plant's state and the
+    measurements (INPUT_NAMES rows), one column per source of unit variance: the tilt, the
+    gyro and the encoder. White-noise tilt: theta_noise on theta, gyro_noise on theta_dot.
+    MPU-6000: the accelerometer's tilt noise (accel_sigma/g) and the gyro's through the
+    board's filter, whose state is the measured plant's last (measured_plant), and the gyro's
+    on theta_dot. The encoder: its quantisation (a count/sqrt(12)) on y, on y_prev and so on
+    the differenced y_dot."""
+    N_x, N_m = np.zeros((n_plant, 3)), np.zeros((len(INPUT_NAMES), 3))
+    theta, y, y_dot, rate = (INPUT_NAMES.index(k) for k in ("theta", "y", "y_dot", "theta_dot"))
+    counts = float(hw.encoder_resolution) / np.sqrt(12.0)
+    if counts > 0:
+        N_m[y, 2], N_m[y_dot, 2] = counts, counts / Ts
+        N_x[n_plant - 1 - (hw.imu is not None), 2] = counts  # y_prev holds the noisy reading
+    if hw.imu is None:
+        N_m[theta, 0], N_m[rate, 1] = float(hw.theta_noise), float(hw.gyro_noise)
+        return N_x, N_m
+    a = hw.imu.filter_time_constant / (hw.imu.filter_time_constant + Ts)
+    accel, gyro = hw.imu.accel_sigma / hw.imu.g, hw.imu.gyro_sigma
+    N_m[theta, :2] = (1.0 - a) * accel, a * Ts * gyro
+    N_m[rate, 1] = gyro
+    N_x[-1, :2] = N_m[theta, :2]
+    return N_x, N_m
+
+
 def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
                          ) -> dict[str, float]:
     """noise_rms for any linear controller (as loop_figures takes it)."""
@@ -458,10 +420,11 @@ def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.
     c = open_loops(plant, hw, controller, Ts)["commands"]
     Ac, Bc, Cc, Dc = controller
     n, n_c = c.A.shape[0], Ac.shape[0]
+    N_x, N_m = sensor_noise(hw, n - n_c, Ts)
     E_K = np.vstack([np.zeros((n - n_c, n_c)), np.eye(n_c)])
     closed = c.A + c.B @ c.C
-    B_n = (E_K @ Bc[:, :1] + c.B @ Dc[:, :1]) * float(hw.theta_noise)
-    C_n, D_n = c.C, Dc[:, :1] * float(hw.theta_noise)
+    B_n = np.vstack([N_x, np.zeros((n_c, N_x.shape[1]))]) + E_K @ Bc @ N_m + c.B @ Dc @ N_m
+    C_n, D_n = c.C, Dc @ N_m
     seen = loop_modes(c)
     if not seen["stable"]:
         return {"u_c": float("inf"), "tau": float("inf")}

@@ -43,20 +43,20 @@ SPECIAL = [math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 1e-45, -1e-45, 0.0, -
            1.5707964, -1.5707964, 0.17, -0.02, 10.0, -10.0, 10.5]
 
 
-def samples(y_eq: float) -> st.SearchStrategy[list[tuple[float, float, float]]]:
+def samples(y_eq: float) -> st.SearchStrategy[list[tuple[float, float, float, float]]]:
     plausible = st.tuples(st.floats(-0.2, 0.2), st.floats(y_eq - 0.1, y_eq + 0.1),
-                          st.floats(-1.0, 1.0))
+                          st.floats(-1.0, 1.0), st.floats(-2.0, 2.0))
     anything = st.floats(width=32, allow_nan=True, allow_infinity=True)
     special = st.sampled_from(SPECIAL)
     value = st.one_of(anything, special)
-    wild = st.tuples(value, value, value)
-    one_bad = plausible.flatmap(lambda row: st.tuples(st.integers(0, 2), special).map(
+    wild = st.tuples(value, value, value, value)
+    one_bad = plausible.flatmap(lambda row: st.tuples(st.integers(0, 3), special).map(
         lambda hit: tuple(hit[1] if i == hit[0] else x for i, x in enumerate(row))))
     return st.lists(st.one_of(plausible, plausible, wild, one_bad), min_size=1, max_size=400)
 
 
-def run(exe: Path, rows: list[tuple[float, float, float]]) -> subprocess.CompletedProcess:
-    data = np.asarray(rows, dtype=np.float32).reshape(-1, 3).tobytes()
+def run(exe: Path, rows: list[tuple[float, float, float, float]]) -> subprocess.CompletedProcess:
+    data = np.asarray(rows, dtype=np.float32).reshape(-1, 4).tobytes()
     return subprocess.run([str(exe)], input=data, capture_output=True, timeout=60)
 
 

@@ -1,5 +1,5 @@
-/* Sanitizer fuzz harness for the generated controller: reads float32 triples
- * (theta, y, y_dot) from stdin, runs balance_step on each and aborts on any broken
+/* Sanitizer fuzz harness for the generated controller: reads float32 balance_input_t
+ * records (theta, y, y_dot, theta_dot) from stdin, runs balance_step on each and aborts on any broken
  * invariant. Built with -fsanitize=address,undefined by tests/codegen/fuzz.py. */
 #include <math.h>
 #include <stdio.h>
@@ -13,8 +13,9 @@
 static void fail(unsigned long step, const char *what, const balance_input_t *in,
                  const balance_output_t *out)
 {
-    fprintf(stderr, "step %lu: %s (in %g %g %g -> u_c %g y_ref %g v %g tau %g status 0x%x)\n",
-            step, what, (double)in->theta, (double)in->y, (double)in->y_dot, (double)out->u_c,
+    fprintf(stderr, "step %lu: %s (in %g %g %g %g -> u_c %g y_ref %g v %g tau %g status 0x%x)\n",
+            step, what, (double)in->theta, (double)in->y, (double)in->y_dot, (double)in->theta_dot,
+            (double)out->u_c,
             (double)out->y_ref, (double)out->v, (double)out->tau, (unsigned)out->status);
     abort();
 }
@@ -23,10 +24,10 @@ int main(void)
 {
     balance_state_t s;
     balance_init(&s);
-    float row[3];
+    float row[4];
     unsigned long step = 0ul;
-    while (fread(row, sizeof(float), 3u, stdin) == 3u) {
-        const balance_input_t in = {row[0], row[1], row[2]};
+    while (fread(row, sizeof(float), 4u, stdin) == 4u) {
+        const balance_input_t in = {row[0], row[1], row[2], row[3]};
         balance_output_t out;
         balance_state_t before;
         memcpy(&before, &s, sizeof s);
@@ -37,7 +38,8 @@ int main(void)
         if (out.y_ref < BALANCE_Y_MIN_M || out.y_ref > BALANCE_Y_MAX_M)
             fail(step, "y_ref outside the travel", &in, &out);
         if (fabsf(out.tau) > BALANCE_TAU_MAX_NM) fail(step, "|tau| beyond the sole", &in, &out);
-        const int valid = isfinite(in.theta) && isfinite(in.y) && isfinite(in.y_dot);
+        const int valid = isfinite(in.theta) && isfinite(in.y) && isfinite(in.y_dot)
+                          && isfinite(in.theta_dot);
         if (!valid && !(out.status & BALANCE_STATUS_INPUT_NONFINITE))
             fail(step, "NaN/Inf input without its status bit", &in, &out);
         if (out.status & INVALID_INPUT) {

@@ -23,6 +23,9 @@ class ReferenceController:
 
     def reset(self) -> None:
         d = self.d
+        if d.spec.loop.drives_cart:
+            c = d.own_loop.lqg
+            self.x_p, self.ring, self.z, self.tilt_prev = np.zeros(c.n), np.zeros(2 * c.delay), 0.0, 0.0
         self.eta = 0.0
         self.started = 0.0  # as derive/contract.py RESTART_ON_FAULT resets it
         self.xi = 0.0
@@ -65,8 +68,38 @@ class ReferenceController:
                   | (BIT["TAU_SATURATED"] if tau != tau_raw else 0))
         return y_ref, d.first.alpha * (y_ref - d.first.y_eq), tau, status
 
+    def _lqg(self, theta: float, y: float, theta_dot: float) -> tuple[float, float, float, int, float]:
+        """derive/lqg.py in the estimator's own basis: the current estimate, the regulator on
+        [plant, ring, z], the prediction with the command the actuators now get."""
+        d, p, c = self.d, self.p, self.d.own_loop.lqg
+        a, started = c.blend, self.started > 0.5
+        tilt = (theta - a * (self.tilt_prev + p.Ts * theta_dot)) / (1 - a) if a > 0 and started else theta
+        m = np.array([tilt, y - d.first.y_eq, theta_dot])
+        x = self.x_p if started else c.start @ np.array([theta, y - d.first.y_eq])
+        x_c = x + c.L @ (m - c.C_e @ x)
+        n_p = c.n - 1
+        u_raw = -c.K @ np.concatenate([x_c[:n_p], self.ring, [self.z]])
+        tau_max = d.spec.loop.tau_max(d)
+        u = np.array([_clip(u_raw[0], -p.F_max, p.F_max), _clip(u_raw[1], -tau_max, tau_max)])
+        applied = self.ring[-2:] if c.delay else u
+        self.x_p = c.Phi_e @ x_c + c.Gam_e @ applied
+        self.ring = np.concatenate([u, self.ring[:-2]])
+        self.z += p.Ts * u[1]
+        self.tilt_prev, self.started = theta, 1.0
+        status = ((BIT["U_C_SATURATED"] if abs(u_raw[0]) > p.F_max else 0)
+                  | (BIT["TAU_SATURATED"] if abs(u_raw[1]) > tau_max else 0))
+        return float(u[0]), d.first.y_eq, 0.0, status, float(u[1])
+
     def _state(self) -> tuple:
+        if self.d.spec.loop.drives_cart:
+            return (self.x_p.copy(), self.ring.copy(), self.z, self.tilt_prev, self.started)
         return (self.eta, self.started, self.xi, self.x_m.copy(), self.k.copy())
+
+    def _restore(self, held: tuple) -> None:
+        if self.d.spec.loop.drives_cart:
+            self.x_p, self.ring, self.z, self.tilt_prev, self.started = held
+        else:
+            self.eta, self.started, self.xi, self.x_m, self.k = held
 
     def _faulted(self, status: int, flags: int = 0) -> tuple[float, float, float, int, float]:
         """derive/contract.py FAULTS: the state restarted or re-initialised, safe outputs."""
@@ -78,17 +111,19 @@ class ReferenceController:
         safe = safe_outputs(self.d.first.y_eq)
         return safe["u_c"], safe["y_ref"], safe["v"], flags | BIT[status], safe["tau"]
 
-    def step(self, theta: float, y: float, y_dot: float) -> tuple[float, float, float, int, float]:
-        inputs = (theta, y, y_dot)
+    def step(self, theta: float, y: float, y_dot: float, theta_dot: float = 0.0
+             ) -> tuple[float, float, float, int, float]:
+        inputs = (theta, y, y_dot, theta_dot)
         if not all(np.isfinite(inputs)):
             return self._faulted("INPUT_NONFINITE")
         limits = input_limits(self.p.y_min, self.p.y_max)
         if not all(limits[n][0] <= x <= limits[n][1] for n, x in zip(INPUT_NAMES, inputs, strict=True)):
             return self._faulted("INPUT_RANGE")
         held = self._state()
-        out = self._valid_step(theta, y, y_dot)
+        out = (self._lqg(theta, y, theta_dot) if self.d.spec.loop.drives_cart
+               else self._valid_step(theta, y, y_dot))
         if not all(np.all(np.isfinite(x)) for x in self._state()):
-            self.eta, self.started, self.xi, self.x_m, self.k = held
+            self._restore(held)
             return self._faulted("STATE_RESET", out[3])
         return out
 

@@ -14,9 +14,10 @@ from sim.loop.controllers import CController, load_python_module, python_control
 
 from ..conftest import PARAMS, REPO
 
-FAULTS = [((math.nan, 0.1, 0.0), 0x01), ((0.0, math.inf, 0.0), 0x01),
-          ((0.0, 0.1, -math.inf), 0x01), ((2.0, 0.1, 0.0), 0x02), ((0.0, 0.5, 0.0), 0x02),
-          ((0.0, 0.1, 50.0), 0x02)]
+FAULTS = [((math.nan, 0.1, 0.0, 0.0), 0x01), ((0.0, math.inf, 0.0, 0.0), 0x01),
+          ((0.0, 0.1, -math.inf, 0.0), 0x01), ((0.0, 0.1, 0.0, math.nan), 0x01),
+          ((2.0, 0.1, 0.0, 0.0), 0x02), ((0.0, 0.5, 0.0, 0.0), 0x02),
+          ((0.0, 0.1, 50.0, 0.0), 0x02), ((0.0, 0.1, 0.0, 9.0), 0x02)]
 
 
 def _folder(design_name: str):
@@ -28,10 +29,16 @@ def _controllers(design_name: str):
     return [python_controller(folder), CController(folder), CController(folder, double=True)]
 
 
-def _motion(steps: int = 50) -> list[tuple[float, float, float]]:
+def _rel(ctrl, design_name: str) -> float:
+    """The float32 build is held to the design's float tolerance, the others to 2e-6."""
+    single = isinstance(ctrl, CController) and ctrl.Input._fields_[0][1] is __import__("ctypes").c_float
+    return max(2e-6, spec(design_name).float_rtol) if single else 2e-6
+
+
+def _motion(steps: int = 50) -> list[tuple[float, float, float, float]]:
     t = np.arange(steps) * 0.01
-    return [(0.01 * math.cos(3 * x), 0.1 + 0.005 * math.sin(2 * x), 0.01 * math.cos(2 * x))
-            for x in t]
+    return [(0.01 * math.cos(3 * x), 0.1 + 0.005 * math.sin(2 * x), 0.01 * math.cos(2 * x),
+             -0.03 * math.sin(3 * x)) for x in t]
 
 
 def _state(ctrl, design_name: str) -> dict[str, float]:
@@ -41,9 +48,19 @@ def _state(ctrl, design_name: str) -> dict[str, float]:
     return dict(zip(names, ctrl.state(), strict=True))
 
 
-def _first_command(design_name: str, theta: float) -> float:
-    """What the controller asks for at a first sample with the estimated rate at zero."""
+def _first_command(design_name: str, theta: float, before: list[tuple] = ()) -> float:
+    """What the controller asks for at a first sample with the estimated rate at zero (the
+    LQG: its estimate started at rest at the measured tilt, from the reference controller
+    that saw the same samples `before`)."""
     d = design(load(PARAMS[0]), design_name)
+    if d.spec.loop.drives_cart:
+        from .reference import ReferenceController
+
+        ref = ReferenceController(d)
+        for row in before:
+            ref.step(*row)
+        out = ref.step(theta, 0.101 if before else d.first.y_eq, 0.0, 0.0)
+        return out[OUTPUT_NAMES.index(d.spec.loop.held_output)]
     if d.spec.loop.kind == "ankle":
         a = d.own_loop
         return float(np.clip(-a.k1_d * theta, -a.tau_max, a.tau_max))
@@ -53,7 +70,7 @@ def _first_command(design_name: str, theta: float) -> float:
 @pytest.mark.parametrize("design_name", DESIGNS)
 @pytest.mark.parametrize("fault, bit", FAULTS)
 def test_fault_stops_the_force_holds_the_state_and_restarts_the_observer(design_name, fault, bit):
-    nxt = (0.004, 0.101, 0.0)
+    nxt = (0.004, 0.101, 0.0, 0.0)
     for ctrl in _controllers(design_name):
         for row in _motion():
             ctrl.step(*row)
@@ -66,7 +83,8 @@ def test_fault_stops_the_force_holds_the_state_and_restarts_the_observer(design_
         out = ctrl.step(*nxt)
         assert not out[3] & 0x03
         command = out[OUTPUT_NAMES.index(spec(design_name).loop.held_output)]
-        assert command == pytest.approx(_first_command(design_name, nxt[0]), rel=2e-6)
+        expected = _first_command(design_name, nxt[0], [*_motion(), fault])
+        assert command == pytest.approx(expected, rel=_rel(ctrl, design_name))
 
 
 @pytest.mark.parametrize("design_name", DESIGNS)
@@ -76,15 +94,15 @@ def test_first_sample_has_zero_estimated_rate(design_name, theta0_deg):
     theta = math.radians(theta0_deg)
     y_eq = design(load(PARAMS[0]), design_name).first.y_eq
     for ctrl in _controllers(design_name):
-        out = ctrl.step(theta, y_eq, 0.0)
+        out = ctrl.step(theta, y_eq, 0.0, 0.0)
         command = out[OUTPUT_NAMES.index(spec(design_name).loop.held_output)]
-        assert command == pytest.approx(_first_command(design_name, theta), rel=2e-6)
+        assert command == pytest.approx(_first_command(design_name, theta), rel=_rel(ctrl, design_name))
 
 
 def test_one_degree_start_of_the_ankle_design_is_not_saturated():
     d = design(load(PARAMS[0]), "ankle-assist")
     for ctrl in _controllers("ankle-assist"):
-        out = ctrl.step(math.radians(1.0), d.first.y_eq, 0.0)
+        out = ctrl.step(math.radians(1.0), d.first.y_eq, 0.0, 0.0)
         assert not out[3] & 0x20 and abs(out[4]) < d.own_loop.tau_max
 
 

@@ -41,7 +41,8 @@ def _random_inputs(y_eq: float, seed: int, steps: int = 5000) -> np.ndarray:
     theta = np.cumsum(rng.normal(0, 2e-4, steps)).clip(-0.1, 0.1)
     y = (y_eq + np.cumsum(rng.normal(0, 5e-4, steps))).clip(0.0, 0.15)
     y_dot = rng.normal(0, 0.05, steps)
-    return np.column_stack([theta, y, y_dot])
+    theta_dot = rng.normal(0, 0.05, steps)
+    return np.column_stack([theta, y, y_dot, theta_dot])
 
 
 @pytest.mark.slow
@@ -62,7 +63,8 @@ def test_back_to_back_python_c_numpy(generated, path, seed, name):
     py = run(python_controller(folder), inputs)
     c64 = run(CController(folder, double=True), inputs)
     c32 = run(CController(folder, double=False), inputs)
-    np.testing.assert_allclose(py, ref, rtol=1e-11, atol=1e-11)
+    tol = spec(name).reference_rtol
+    np.testing.assert_allclose(py, ref, rtol=tol, atol=tol * np.abs(ref).max())
     np.testing.assert_allclose(c64, py, rtol=1e-12, atol=1e-12)
     scale = np.maximum(np.abs(py[:, VALUES]).max(axis=0), 1e-9)
     assert np.all(np.abs(c32[:, VALUES] - py[:, VALUES]).max(axis=0) <= spec(name).float_rtol * scale)

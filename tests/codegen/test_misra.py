@@ -18,7 +18,7 @@ CLANG = ["clang", "-std=c99", "-Weverything", "-Wno-declaration-after-statement"
 
 
 def test_every_design_and_scenario_is_checked():
-    assert len(C_DIRS) == len(DESIGNS) * len(shipped_params()) == 12
+    assert len(C_DIRS) == len(DESIGNS) * len(shipped_params()) == 16
     assert all((c_dir / "balance.c").is_file() for c_dir in C_DIRS)
 
 

@@ -42,9 +42,12 @@ def test_a_value_outside_its_bounds_or_nan_changes_nothing(design):
     assert getattr(c.state.params, name) == lo and py.params[name] == lo
 
 
+MRAC_ROWS = ("F_max", "Gamma_x11", "Gamma_x22", "Gamma_r")
+
+
 def _gain(design: str) -> str:
-    """The loop kind's first live gain: the table's first row after the MRAC's four."""
-    return record_of(_folder(design)).tunables[4]["name"]
+    """The loop kind's first live parameter: the table's first row that is not the MRAC's."""
+    return next(t["name"] for t in record_of(_folder(design)).tunables if t["name"] not in MRAC_ROWS)
 
 
 @pytest.mark.parametrize("design", DESIGNS)
@@ -52,7 +55,8 @@ def test_a_changed_gain_changes_c_and_python_alike(design):
     """The double C build and the Python module step on the same retuned table."""
     module = load_python_module(_folder(design))
     name = _gain(design)
-    value = module.PARAMS[name][0] * 1.3
+    default, lo, hi = module.PARAMS[name]
+    value = lo if default - lo > hi - default else hi  # the bound farthest from the default
     y_eq = record_of(_folder(design)).y_eq
     runs = {}
     for tuned in (False, True):
@@ -62,7 +66,7 @@ def test_a_changed_gain_changes_c_and_python_alike(design):
         rows = []
         for k in range(200):
             theta, y = 0.02 * math.cos(0.05 * k), y_eq + 0.01 * math.sin(0.03 * k)
-            rows.append((c.step(theta, y, 0.0), py.step(theta, y, 0.0)))
+            rows.append((c.step(theta, y, 0.0, 0.0), py.step(theta, y, 0.0, 0.0)))
         runs[tuned] = rows
         for out_c, out_py in rows:
             assert np.allclose([out_c[0], out_c[4]], [out_py[0], out_py[4]], rtol=1e-9, atol=1e-12)
@@ -75,6 +79,6 @@ def test_a_state_reset_keeps_the_table():
     c = CController(_folder("ankle-assist"), double=True)
     assert c.set_param("k1_a", 70.0)
     c.state.started, c.state.eta = 1.0, math.inf
-    status = c.step(0.01, 0.1, 0.0)[3]
+    status = c.step(0.01, 0.1, 0.0, 0.0)[3]
     assert status & 0x10  # STATE_RESET
     assert c.state.eta == 0.0 and c.state.params.k1_a == 70.0

@@ -10,9 +10,12 @@ import sys
 
 import pytest
 
+from codegen.programs import design
+from derive.controller import state_names
 from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY, spec
+from derive.params import load
 
-from ..conftest import REPO
+from ..conftest import PARAMS, REPO
 
 TOY = '''"""A toy fourth design: the corrected design with the plain Eq. 37 law."""
 
@@ -28,15 +31,20 @@ SPEC = DesignSpec(
 
 
 def test_the_registry_lists_the_shipped_designs_in_order():
-    assert DESIGNS == ("paper", "corrected", "ankle-assist")
+    assert DESIGNS == ("paper", "corrected", "ankle-assist", "gyro-lqg")
     assert DEFAULT_DESIGN in REGISTRY
     assert [s.order for s in REGISTRY.values()] == sorted(s.order for s in REGISTRY.values())
 
 
 def test_a_spec_states_its_loop_state_and_cascade():
-    assert spec("ankle-assist").state == ("eta", "xi", "x_m1", "x_m2", "k_x1", "k_x2", "k_r", "started")
-    assert spec("paper").state[0] == "eta" and "xi" not in spec("paper").state
-    assert [s.cascade for s in REGISTRY.values()] == [True, True, False]
+    p = load(PARAMS[0])
+    assert state_names(design(p, "ankle-assist")) == ("eta", "xi", "x_m1", "x_m2", "k_x1", "k_x2",
+                                                      "k_r", "started")
+    paper = state_names(design(p, "paper"))
+    assert paper[0] == "eta" and "xi" not in paper
+    lqg = state_names(design(p, "gyro-lqg"))  # its order and delay ring come from the file
+    assert lqg[0] == "xi0" and "ring1_tau" in lqg and lqg[-1] == "started"
+    assert [s.cascade for s in REGISTRY.values()] == [True, True, False, False]
     assert spec("paper").ignored_robot_keys == ("I_c", "h")
 
 

@@ -20,7 +20,7 @@ P = ("--params", "params/scenario1.toml", "--design", "toy-static")
 
 
 def test_every_design_s_loop_is_a_registered_kind():
-    assert set(LOOPS) == {"cart-tilt", "ankle"}
+    assert set(LOOPS) == {"cart-tilt", "ankle", "gyro-lqg"}
     assert all(LOOPS[s.loop.kind] is s.loop for s in REGISTRY.values())
 
 

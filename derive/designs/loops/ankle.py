@@ -59,7 +59,8 @@ class Ankle(Loop):
         lines.append((GROUP, "k_b", k_b))
         return lines + linearisation(mech, s.y_eq, with_tau=True)
 
-    def own(self, p: Any, numbers: dict[str, float] | None) -> AnkleLoop:  # noqa: ANN401
+    def own(self, p: Any, numbers: dict[str, float] | None,  # noqa: ANN401
+            groups: dict[str, dict[str, float]] | None = None) -> AnkleLoop:
         numbers = dict(numbers or {})
         if p.ankle_interface == "position":  # the sole's bound or the servo's
             numbers["tau_max"] = min(numbers["tau_max"], p.servo_stall_torque)

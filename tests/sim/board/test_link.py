@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from codegen.firmware import FIRMWARE_SRC
 from codegen.generate import link_context
-from derive.contract import LINK_FRAMES, link_schema
+from derive.contract import INPUT_NAMES, LINK_FRAMES, link_schema
 from sim.board import link
 
 from ...conftest import REPO
@@ -30,17 +30,17 @@ def test_cobs_round_trips_and_has_no_zero(raw):
     assert 0 not in encoded and link.cobs_decode(encoded) == raw
 
 
-@given(st.integers(0, 0xFFFF), st.lists(st.floats(width=32, allow_nan=False), min_size=3, max_size=3))
+@given(st.integers(0, 0xFFFF), st.lists(st.floats(width=32, allow_nan=False), min_size=4, max_size=4))
 def test_a_sensor_frame_decodes_to_what_was_encoded(seq, values):
-    frame = link.encode("sensors", seq, theta=values[0], y=values[1], y_dot=values[2])
+    frame = link.encode("sensors", seq, **dict(zip(INPUT_NAMES, values, strict=True)))
     (got,) = link.Receiver().feed(frame)
     assert got.kind == "sensors" and got.seq == seq
-    assert [got.values[k] for k in ("theta", "y", "y_dot")] == values
+    assert [got.values[k] for k in INPUT_NAMES] == values
 
 
 @given(st.integers(0, 1000), st.integers(1, 255))
 def test_a_flipped_byte_is_caught(where, flip):
-    frame = bytearray(link.encode("sensors", 7, theta=0.01, y=0.1, y_dot=-0.2))
+    frame = bytearray(link.encode("sensors", 7, theta=0.01, y=0.1, y_dot=-0.2, theta_dot=0.0))
     i = where % (len(frame) - 1)
     frame[i] ^= flip
     receiver = link.Receiver()
@@ -49,8 +49,8 @@ def test_a_flipped_byte_is_caught(where, flip):
 
 @given(st.integers(1, 1000))
 def test_a_listener_that_joins_mid_frame_skips_the_tail_and_counts_no_bad_frame(cut):
-    first = link.encode("sensors", 1, theta=0.01, y=0.1, y_dot=-0.2)
-    second = link.encode("sensors", 2, theta=0.02, y=0.1, y_dot=-0.2)
+    first = link.encode("sensors", 1, theta=0.01, y=0.1, y_dot=-0.2, theta_dot=0.0)
+    second = link.encode("sensors", 2, theta=0.02, y=0.1, y_dot=-0.2, theta_dot=0.0)
     tail = first[1 + cut % (len(first) - 2):]  # at least the start byte lost, the delimiter kept
     joined = link.Receiver(mid_stream=True)
     (got,) = joined.feed(tail + second)
@@ -111,7 +111,7 @@ def _telemetry(seed: int) -> dict[str, object]:
 def test_the_board_encodes_what_the_host_encodes(board_link, seed, seq):
     values = _telemetry(seed)
     payload = link.KINDS["telemetry"].pack(**values)
-    out = (ctypes.c_uint8 * 80)()
+    out = (ctypes.c_uint8 * SIZES["max_encoded"])()
     n = board_link.link_encode(link.KINDS["telemetry"].code, seq, payload, len(payload), out)
     assert bytes(out[:n]) == link.encode("telemetry", seq, **values)
 
@@ -119,19 +119,19 @@ def test_the_board_encodes_what_the_host_encodes(board_link, seed, seq):
 @settings(max_examples=50, deadline=None)
 @given(st.integers(0, 10_000), st.integers(0, 0xFFFF))
 def test_the_board_decodes_what_the_host_sends(board_link, seed, seq):
-    theta, y, y_dot = (struct.unpack("<f", struct.pack("<f", x))[0] for x in
-                       (seed * 1e-4, seed * 1e-5, -seed * 1e-3))
+    theta, y, y_dot, theta_dot = (struct.unpack("<f", struct.pack("<f", x))[0] for x in
+                                  (seed * 1e-4, seed * 1e-5, -seed * 1e-3, seed * 2e-4))
     rx, frame = Rx(), Frame()
     board_link.link_rx_init(ctypes.byref(rx))
     got = [board_link.link_rx_push(ctypes.byref(rx), b, ctypes.byref(frame))
-           for b in link.encode("sensors", seq, theta=theta, y=y, y_dot=y_dot)]
+           for b in link.encode("sensors", seq, theta=theta, y=y, y_dot=y_dot, theta_dot=theta_dot)]
     assert got[-1] and not any(got[:-1]) and rx.bad == 0
-    assert (frame.kind, frame.seq, frame.size) == (link.KINDS["sensors"].code, seq, 12)
-    assert struct.unpack("<3f", bytes(frame.payload[:12])) == (theta, y, y_dot)
+    assert (frame.kind, frame.seq, frame.size) == (link.KINDS["sensors"].code, seq, 16)
+    assert struct.unpack("<4f", bytes(frame.payload[:16])) == (theta, y, y_dot, theta_dot)
 
 
 def test_the_board_drops_a_frame_with_a_bad_crc(board_link):
-    encoded = bytearray(link.encode("sensors", 1, theta=0.0, y=0.1, y_dot=0.0))
+    encoded = bytearray(link.encode("sensors", 1, theta=0.0, y=0.1, y_dot=0.0, theta_dot=0.0))
     encoded[5] ^= 0x10
     rx, frame = Rx(), Frame()
     board_link.link_rx_init(ctypes.byref(rx))

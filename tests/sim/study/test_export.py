@@ -43,8 +43,10 @@ def test_control_feedback_closes_the_loop_balance_margins_analyses(name):
     L = -tau_closed[0, 0]
     S = 1.0 / (1.0 + L.frequency_response(frequencies(p.Ts)).complex.ravel())
     margins = analyse(p, folder, hw)["loops"]["u_c"]
-    assert np.abs(S).max() == pytest.approx(margins["peak_S"], rel=1e-9)
-    assert 1.0 / np.abs(S - 0.5).max() == pytest.approx(margins["disk_alpha"], rel=1e-9)
+    # python-control's chain of two systems against ours: measured to 2.4e-9 (gyro-lqg's
+    # 37-state loop)
+    assert np.abs(S).max() == pytest.approx(margins["peak_S"], rel=1e-8)
+    assert 1.0 / np.abs(S - 0.5).max() == pytest.approx(margins["disk_alpha"], rel=1e-8)
 
 
 @pytest.mark.parametrize("name", DESIGNS)

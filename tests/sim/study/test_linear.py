@@ -64,14 +64,16 @@ def test_mimo_disk_margin_matches_python_control(loops, analysis):
 
 
 def test_closed_loop_modes_match_python_control_feedback(loops, analysis):
-    """python-control closes the commands loop itself: its poles on the unit circle are the
-    hidden ones (the adaptive-gain directions nothing sees), and the slowest of the rest is ours."""
+    """python-control closes the commands loop itself: the hidden modes are its poles on the
+    unit circle (the adaptive-gain directions nothing sees) and the gyro's lag, which a design
+    that does not read theta_dot never sees; the slowest of the rest is ours."""
     p, systems = loops
     c = systems["commands"]
     z = control.poles(control.feedback(control.ss(c.A, c.B, c.C, c.D, p.Ts), np.eye(2), sign=1))
     on_circle = np.abs(np.abs(z) - 1.0) < 1e-9
-    assert on_circle.sum() == analysis["hidden_modes"]
-    rest = z[~on_circle & (np.abs(z) > 1e-12)]
+    gyro_lag = np.abs(z - np.exp(-p.Ts / p.theta_lag)) < 1e-9
+    assert on_circle.sum() + gyro_lag.sum() == analysis["hidden_modes"] == 3
+    rest = z[~on_circle & ~gyro_lag & (np.abs(z) > 1e-12)]
     assert np.log(np.abs(rest)).max() / p.Ts == pytest.approx(analysis["slowest_mode_per_s"], rel=1e-6)
     assert analysis["stable"] and np.abs(rest).max() < 1.0
 

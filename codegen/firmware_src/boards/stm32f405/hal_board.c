@@ -281,7 +281,7 @@ static void pins_init(void)
 /* --- the IMU (MPU-6000 on SPI1, mode 3) --- */
 static bool imu_present;
 static balance_imu_t imu_filter;
-static float imu_rate;   /* rad/s, the gyro's rate of this tick (the controller does not read it yet) */
+static float imu_rate;   /* rad/s, the gyro's rate of this tick (balance_input_t theta_dot) */
 
 static bool spi_byte(uint8_t out, uint8_t *in)
 {
@@ -670,6 +670,7 @@ bool hal_read_sensors(balance_input_t *in)
             in->theta = link_sensors.theta;
             in->y = link_sensors.y;
             in->y_dot = link_sensors.y_dot;
+            in->theta_dot = link_sensors.theta_dot;
         }
     } else {
         (void)link_poll();
@@ -679,6 +680,7 @@ bool hal_read_sensors(balance_input_t *in)
         in->theta = theta;
         in->y = y;
         in->y_dot = (y - y_last) / BALANCE_TS_S;
+        in->theta_dot = imu_rate;
         y_last = y;
     }
     servo_collect();

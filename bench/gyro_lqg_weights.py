@@ -1,0 +1,114 @@
+"""Choose the gyro-LQG's weights ([lqg] in the parameter file, derive/lqg.py Weights) against
+the gate's linear figures in both friction regimes: the MIMO disk margin at the plant inputs
+without friction and with the cart's Coulomb friction linearised near rest (a viscous
+FRICTION_NS_M damper), the slowest closed-loop mode, and the ankle torque and cart force
+that the IMU's noise alone commands. A seeded random search in log space, then a local one
+around the best; prints the candidates that meet every target, best disk margin first, and
+the delay limit of the winner.
+
+    .venv/bin/python bench/gyro_lqg_weights.py [--params FILE] [--imu mpu6000] [--trials 400]
+
+The weights it prints are the [lqg] defaults of derive/params.py; rerun it after a change of
+the robot or its hardware, and set them in your file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from codegen.programs import IMU_MODULE, committed, design  # noqa: E402
+from derive.lqg import Weights, linear_controller  # noqa: E402
+from derive.lqg import design as lqg_design  # noqa: E402
+from derive.params import load  # noqa: E402
+from sim.loop.hardware import Hardware  # noqa: E402
+from sim.study.linear import loop_figures, with_cart_damping  # noqa: E402
+
+FRICTION_NS_M = 100.0  # N s/m: 0.5 N of Coulomb friction smoothed over 5 mm/s, near rest
+TARGETS = {"disk_gain_db": 6.0, "disk_phase_deg": 35.0, "slowest_mode_per_s": -0.5,
+           "tau_rms": 0.05, "u_c_rms": 0.3}
+RANGES = {"q_theta": (-3, 3), "q_y": (0, 5), "q_tau_integral": (-3, 3), "r_u": (-4, 1),
+          "r_tau": (-3, 3), "w_torque": (-2, 2), "w_force": (-1, 4), "w_bias": (-6, -3)}
+
+
+def figures(p, d, weights: dict[str, float], delay_limit: bool = False) -> dict[str, object] | None:  # noqa: ANN001
+    """The worst of both friction regimes, or None for a loop unstable in either."""
+    A, B = d.linearisation.A, np.column_stack([d.linearisation.B[:, 0], d.linearisation.B_tau])
+    accel = committed(IMU_MODULE).accel_tilt_linear(p.imu_mount_height, p.g)
+    tuned = p.replace(**{f"lqg_{k}": v for k, v in weights.items()})
+    try:
+        c = lqg_design(A, B, tuned, accel, Weights.of(tuned))
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    ctrl, hw, lin = linear_controller(c, p.Ts), Hardware.of(p), d.linear_model()
+    plants = (lin, with_cart_damping(lin, FRICTION_NS_M))
+    runs = [loop_figures(plant, hw, ctrl, p.Ts, delay_limit) for plant in plants]
+    if not all(r["stable"] for r in runs):
+        return None
+    return {"disk_gain_db": min(r["mimo_disk_margin"]["disk_gain_db"] for r in runs),
+            "disk_phase_deg": min(r["mimo_disk_margin"]["disk_phase_deg"] for r in runs),
+            "slowest_mode_per_s": max(r["slowest_mode_per_s"] for r in runs),
+            "tau_rms": max(r["noise_rms"]["tau"] for r in runs),
+            "u_c_rms": max(r["noise_rms"]["u_c"] for r in runs),
+            "delay_limit": [r["delay_steps_stable_up_to"] for r in runs] if delay_limit else None,
+            "order": c.n, "basis": c.basis}
+
+
+def meets(f: dict[str, object]) -> bool:
+    return (f["disk_gain_db"] >= TARGETS["disk_gain_db"] and f["disk_phase_deg"] >= TARGETS["disk_phase_deg"]
+            and f["slowest_mode_per_s"] <= TARGETS["slowest_mode_per_s"]
+            and f["tau_rms"] <= TARGETS["tau_rms"] and f["u_c_rms"] <= TARGETS["u_c_rms"])
+
+
+def score(f: dict[str, object] | None) -> float:
+    """The disk margin, less a penalty for each target missed."""
+    if f is None:
+        return -np.inf
+    penalty = (max(0.0, f["slowest_mode_per_s"] - TARGETS["slowest_mode_per_s"]) * 20
+               + max(0.0, f["tau_rms"] / TARGETS["tau_rms"] - 1.0) * 10
+               + max(0.0, f["u_c_rms"] / TARGETS["u_c_rms"] - 1.0) * 10
+               + max(0.0, TARGETS["disk_phase_deg"] - f["disk_phase_deg"]) * 0.1)
+    return f["disk_gain_db"] - penalty
+
+
+def search(p, d, trials: int, seed: int = 0) -> list[tuple[float, dict, dict]]:  # noqa: ANN001
+    rng = np.random.default_rng(seed)
+    start = {k: float(p.__dict__[f"lqg_{k}"]) for k in RANGES}
+    best = [(score(figures(p, d, start)), start, figures(p, d, start))]
+    for i in range(trials):
+        if i < trials // 2:
+            w = {k: 10 ** rng.uniform(*r) for k, r in RANGES.items()}
+        else:
+            _, centre, _ = max(best, key=lambda b: b[0])
+            w = {k: v * 10 ** rng.normal(0, 0.25) for k, v in centre.items()}
+        f = figures(p, d, w)
+        best.append((score(f), w, f))
+    return sorted((b for b in best if b[2] is not None), key=lambda b: -b[0])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
+    ap.add_argument("--imu", default="mpu6000")
+    ap.add_argument("--trials", type=int, default=400)
+    args = ap.parse_args()
+    p = load(args.params).replace(imu_model=args.imu)
+    d = design(p, "gyro-lqg")
+    ranked = search(p, d, args.trials)
+    for s, w, f in ranked[:5]:
+        print(f"score {s:.3f} meets {meets(f)}: " + ", ".join(f"{k} {v:.3g}" for k, v in f.items()
+                                                             if isinstance(v, float)))
+        print("  [lqg] " + ", ".join(f"{k} = {v:.3g}" for k, v in w.items()))
+    s, w, _ = ranked[0]
+    final = figures(p, d, {k: float(f"{v:.3g}") for k, v in w.items()}, delay_limit=True)
+    print("the winner, weights rounded to 3 digits:", final)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -63,7 +63,8 @@ def lqg(plant: tuple[np.ndarray, ...], hw: Hardware, w: dict[str, float]) -> tup
     V = np.diag([float(hw.theta_noise) ** 2, float(hw.encoder_resolution) ** 2 / 12.0 + 1e-16])
     Y = la.solve_discrete_are(A.T, C.T, W, V)
     L = A @ Y @ C.T @ np.linalg.inv(C @ Y @ C.T + V)
-    return A - B @ K - L @ C, np.hstack([L, np.zeros((n, 2))]), -K, np.zeros((2, 4))  # y_dot, theta_dot unused
+    unused = np.zeros((n, 2))  # y_dot and theta_dot
+    return A - B @ K - L @ C, np.hstack([L, unused]), -K, np.zeros((2, 4))
 
 
 def add_plant_arguments(parser: argparse.ArgumentParser) -> None:

@@ -35,7 +35,7 @@ from balance.report.format import (  # noqa: F401 (write: balance/cli.py)
     write,
 )
 from balance.report.gate import fault_table, gate_text, refusals_table
-from balance.report.imu import imu_keys_table, imu_table
+from balance.report.imu import imu_keys_table, imu_sensitivity_table, imu_table
 from balance.report.margins import margins_table, tradeoff_table
 from balance.report.robustness import (
     mujoco_table,
@@ -102,16 +102,17 @@ GROUPS = (
      Section(("targets",), ("balance pil --target",), (DEFAULT,),
              lambda pr: {"targets": target_table(pr)}),
      Section(("code",), ("balance pil", "balance sil"), ALL, lambda pr: {"code": code_table(pr)}),
-     Section(("imu-keys", "imu"), ("balance simulate --imu", "balance margins --imu"), ALL,
-             lambda pr: {"imu-keys": imu_keys_table(), "imu": imu_table(pr)}),
+     Section(("imu-keys", "imu", "imu-sensitivity"), ("balance simulate --imu", "balance margins --imu"),
+             ALL, lambda pr: {"imu-keys": imu_keys_table(), "imu": imu_table(pr),
+                              "imu-sensitivity": imu_sensitivity_table(pr)}),
      Section(("hardware", "audit", "design", "safety"), ("balance audit", "balance design --json"),
              ALL, lambda pr: {"hardware": hardware_table(), "audit": audit_table(),
                               "design": design_table(), "safety": safety_table()})),
 )
 
 
-ORDER = ("hardware", "imu-keys", "imu", "audit", "design", "closed-loop", "closed-loop-scenario1",
-         "effort", "code",
+ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "audit", "design", "closed-loop",
+         "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
@@ -167,6 +168,8 @@ TITLES = {
            "--imu`, `balance margins --imu`): white_tilt, the tilt with white noise; mpu6000, the "
            "accelerometer's specific force and the gyro at the mount height through the board's "
            "complementary filter; the linear loop with the IMU and the filter in it",
+    "imu-sensitivity": "The designs that read the gyro, generated for the MPU-6000's nominal figures, "
+                       "on robots whose IMU differs, scenario 1 at its `[hardware]`, 10 s from rest",
     "audit": "The audit: the paper's equations against the Euler-Lagrange model (`balance audit`)",
     "design": "Design numbers (`balance design --json`)",
     "closed-loop": "Closed loop (`balance simulate`; default hardware in the coupled loop, "

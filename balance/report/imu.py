@@ -7,7 +7,9 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from balance.report.format import _fmt, _table
+import numpy as np
+
+from balance.report.format import _fmt, _folder, _table
 from codegen.generate import generate_params
 from codegen.paths import shipped_params
 from derive.designs import DESIGNS
@@ -70,3 +72,51 @@ def _row(p, folder: Path, hw) -> list[object]:  # noqa: ANN001
             if tau else "-", _fmt(e["u_c"]["rms"]) if e else "-",
             "stable" if linear["stable"] else "UNSTABLE", linear["slowest_mode_per_s"], disk(linear),
             disk(damped), linear["delay_steps_stable_up_to"]]
+
+
+GYRO_FACTORS = (1.0, 3.0, 10.0)
+MOUNT_HEIGHTS_M = (0.3, 0.4, 0.46, 0.55)
+
+
+def imu_sensitivity_table(progress: Callable[[str], None]) -> str:
+    """The designs that read the gyro, generated for the MPU-6000 at scenario 1's nominal
+    figures, on robots whose IMU differs (`balance simulate --imu mpu6000` on a file with the
+    changed [imu] key): 10 s from rest at its [hardware], the torque's rms over 5-10 s, at
+    1, 3 and 10 times the datasheet's gyro noise and at mount heights from 0.3 to 0.55 m."""
+    from dataclasses import replace
+
+    from derive.params import load
+    from sim.loop.hardware import Hardware
+    from sim.loop.simulate import Setup, effort, simulate
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "scenario1.toml"
+        path.write_text(shipped_params()[0].read_text() + '\n[imu]\nmodel = "mpu6000"\n')
+        p = load(path)
+        readers = [d for d in DESIGNS if _reads_rate(_folder(d, shipped_params()[0].stem))]
+        folders = generate_params([p], Path(tmp) / "gen", tuple(readers))
+        base = Hardware.of(p)
+        cases = [(f"gyro noise x{k:g}", replace(base.imu, gyro_sigma=k * base.imu.gyro_sigma))
+                 for k in GYRO_FACTORS]
+        cases += [(f"mount height {h:g} m", replace(base.imu, mount_height=h)) for h in MOUNT_HEIGHTS_M]
+        for design, folder in zip(readers, folders, strict=True):
+            for label, imu in cases:
+                progress(f"report: imu sensitivity, {design}, {label}")
+                result = simulate(Setup(params=p, generated=folder, theta0_deg=0.0,
+                                        hardware=base.with_values(imu=imu)))
+                e = effort(result)
+                rows.append([design, label, "falls" if e is None else "stands",
+                             _fmt(e["tau"]["rms"]) if e else "-", _fmt(e["u_c"]["rms"]) if e else "-"])
+    return _table(["design", "the robot's IMU", "10 s from rest", "tau rms (N m)", "u_c rms (N)"], rows)
+
+
+def _reads_rate(folder: Path) -> bool:
+    """Whether the generated controller responds to theta_dot at all (its linearisation)."""
+    from codegen.outputs import record_of
+    from derive.contract import INPUT_NAMES
+    from sim.study.linear import controller_matrices
+
+    _, Bc, _, Dc = controller_matrices(folder, record_of(folder).y_eq)
+    rate = INPUT_NAMES.index("theta_dot")
+    return bool(np.any(Bc[:, rate] != 0) or np.any(Dc[:, rate] != 0))

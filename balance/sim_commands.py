@@ -334,6 +334,9 @@ def _print_linear(label: str, r: dict) -> None:  # noqa: ANN001
     print(f"linearised coupled loop, {label}: {'stable' if r['stable'] else 'UNSTABLE'}, slowest "
           f"mode {r['slowest_mode_per_s']:.3g} 1/s ({r['slowest_mode_gains_held_per_s']:.3g} with the "
           f"adaptive gains held); left out: {r['left_out']}")
+    if not r["stable"]:  # margins of an unstable loop say nothing
+        print("  margins: none, the loop is unstable")
+        return
     for name, m in r["loops"].items():
         low, high = m["gain_margin_db"]
         gm = f"{low:.3g}" if low is not None else "-inf"

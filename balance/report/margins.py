@@ -103,18 +103,23 @@ def _linear_table(analyses: dict[str, dict]) -> str:
         shown = [_fmt(x) if x is not None else "-" for x in (pm, dm)]
         return f"PM {shown[0]} deg, delay {shown[1]}, peak S {_fmt(m['peak_S'])}"
 
+    from derive.designs import spec
+
     rows = []
     for design, both in analyses.items():
+        plant = "Eq. 9's" if spec(design).model == "paper" else "derived"
         for label, r in (("ideal", both["as_designed"]), ("[hardware]", both["at_hardware"])):
             d = r["mimo_disk_margin"]
-            rows.append([design, label, "stable" if r["stable"] else "unstable",
+            stable = r["stable"]
+            rows.append([design, plant, label, "stable" if stable else "unstable",
                          _fmt(r["slowest_mode_gains_held_per_s"]), _fmt(r["slowest_mode_per_s"]),
-                         loop(r, "u_c"), loop(r, "tau"), loop(r, "theta"),
-                         f"+-{_fmt(d['disk_gain_db'])} dB / +-{_fmt(d['disk_phase_deg'])} deg",
+                         *((loop(r, k) if stable else "unstable") for k in ("u_c", "tau", "theta")),
+                         f"+-{_fmt(d['disk_gain_db'])} dB / +-{_fmt(d['disk_phase_deg'])} deg"
+                         if stable else "unstable",
                          r["delay_steps_stable_up_to"] if r["delay_steps_stable_up_to"] is not None else "-"])
-    return _table(["design", "hardware", "linear loop", "slowest mode, gains held (1/s)",
-                   "slowest mode (1/s)", "u_c loop", "tau loop", "theta loop", "MIMO disk margin",
-                   "stable up to delay_steps"], rows)
+    return _table(["design", "plant (its record's)", "hardware", "linear loop",
+                   "slowest mode, gains held (1/s)", "slowest mode (1/s)", "u_c loop", "tau loop",
+                   "theta loop", "MIMO disk margin", "stable up to delay_steps"], rows)
 
 
 TRADEOFF_POLES = (-5.0, -6.0, -8.0)             # 1/s, the ankle loop's double pole

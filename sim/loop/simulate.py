@@ -100,6 +100,7 @@ class Result:
     gains: np.ndarray | None = None
     tau: np.ndarray | None = None
     several_roots: np.ndarray | None = None  # cascade: (steps, runs), Eq. 12 had several roots
+    unsolved_roots: np.ndarray | None = None  # cascade: (steps, runs), no candidate solved Eq. 12
     theta_measured: np.ndarray | None = None  # what the sensors gave the controller
     y_measured: np.ndarray | None = None
 
@@ -217,10 +218,11 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, rest, limits, theta_last):  # noqa:
     y_ref is affine in theta until it saturates at y_min or y_max. The candidates are the
     affine branch's root (from a secant over two probes that did not saturate) and the two
     saturated roots; each is probed. Where more than one solves the equation, the root
-    continuous with the last sample is taken: the affine one while it solves, else the one
-    nearest theta_last; where none solves, the smallest residual. Returns theta, the
-    controller's outputs and, per run, whether more than one root solved. The probes run on
-    a saved copy of the controller state; `rest` are the inputs after theta."""
+    continuous with the last sample is taken (the one nearest theta_last, whichever branch
+    it is on); where none solves, the smallest residual, and the sample is flagged. Returns
+    theta, the controller's outputs and, per run, whether more than one root solved and
+    whether none did. The probes run on a saved copy of the controller state; `rest` are the
+    inputs after theta."""
     saved = ctrl.state()
     probe = _Probes(ctrl, saved, rest)
     candidates = [X1 + beta * (bound - y_eq) for bound in limits]
@@ -236,12 +238,46 @@ def _simultaneous_step(ctrl, X1, beta, y_eq, rest, limits, theta_last):  # noqa:
                            for c, (y_ref, _) in zip(candidates, probe(candidates), strict=True)])
     solves = residuals <= ROOT_TOLERANCE
     distance = np.abs(np.vstack(candidates) - theta_last)
-    distance[-1] = -1.0  # the affine root first, while it solves
-    pick = np.where(solves.any(axis=0), np.argmin(np.where(solves, distance, np.inf), axis=0),
+    solved = solves.any(axis=0)
+    pick = np.where(solved, np.argmin(np.where(solves, distance, np.inf), axis=0),
                     np.argmin(residuals, axis=0))
     theta = np.choose(pick, candidates)
+    if not solved.all():  # y_ref is not affine there: bracket a root on a grid and bisect it
+        theta, found = _bracketed_root(probe, X1, beta, y_eq, theta_last, theta, ~solved)
+        solved = solved | found
     ctrl.set_state(saved)
-    return theta, ctrl.step(theta, *rest), solves.sum(axis=0) > 1
+    return theta, ctrl.step(theta, *rest), solves.sum(axis=0) > 1, ~solved
+
+
+SCAN = np.linspace(-0.5, 0.5, 101)  # rad about X1, where the bracketing search looks
+BISECTIONS = 40
+
+
+def _bracketed_root(probe, X1, beta, y_eq, theta_last, theta, unsolved):  # noqa: ANN001, ANN202
+    """For the runs `unsolved`: the root of r(theta) = theta - X1 - beta (y_ref(theta) - y_eq)
+    nearest theta_last among the sign changes of r on SCAN, bisected; (theta, found)."""
+    def residual(points: np.ndarray) -> np.ndarray:
+        (y_ref, _), = probe([points])
+        return points - X1 - beta * (y_ref - y_eq)
+
+    grid = [X1 + d for d in SCAN]
+    r = np.vstack([res for res in (residual(g) for g in grid)])
+    change = np.sign(r[:-1]) * np.sign(r[1:]) <= 0
+    middle = np.vstack([0.5 * (a + b) for a, b in zip(grid[:-1], grid[1:], strict=True)])
+    nearest = np.argmin(np.where(change, np.abs(middle - theta_last), np.inf), axis=0)
+    found = unsolved & change.any(axis=0)
+    runs = np.arange(len(X1))
+    lo, hi = np.vstack(grid)[nearest, runs], np.vstack(grid)[nearest + 1, runs]
+    r_lo = r[nearest, runs]
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        r_mid = residual(mid)
+        left = np.sign(r_mid) == np.sign(r_lo)
+        lo, r_lo = np.where(left, mid, lo), np.where(left, r_mid, r_lo)
+        hi = np.where(left, hi, mid)
+    root = 0.5 * (lo + hi)
+    found &= np.abs(residual(root)) <= ROOT_TOLERANCE
+    return np.where(found, root, theta), found
 
 
 def check_setup(design: str, plant: str, foot: str, loop: str, noisy: bool) -> None:
@@ -426,13 +462,14 @@ def _cascade(setup: Setup, lam: float) -> Result:
     sole = (robot["M"] + robot["m"]) * robot["g"] * p.half_width
     y_ref_prev = x[:, 2].copy()
     several = np.zeros((steps, n), dtype=bool)  # samples where Eq. 12 had more than one root
+    unsolved = np.zeros((steps, n), dtype=bool)  # ... and where no candidate solved it
     for k in range(steps):
         rest = (x[:, 2], x[:, 3], x[:, 1])  # y, y_dot, theta_dot: exact, as the paper's
         if k == 0:
             out = ctrl.step(x[:, 0], *rest)
         else:
             X1_plant = x[:, 0] - beta * (y_ref_prev - y_eq)
-            theta_now, out, several[k] = _simultaneous_step(
+            theta_now, out, several[k], unsolved[k] = _simultaneous_step(
                 ctrl, X1_plant, beta, y_eq, rest, (p.y_min, p.y_max), rec.data["theta"][k - 1])
             x[:, 0] = theta_now
         out = _named(out)
@@ -446,7 +483,7 @@ def _cascade(setup: Setup, lam: float) -> Result:
             x = rk4(lambda s: plant.cascade(s, force, y_ref, torque), x, dt)  # noqa: B023
         rec.judge(k, x, p, tau, sole)
     result = rec.result(p.Ts, lam, hold_fallen=False)
-    result.several_roots = several
+    result.several_roots, result.unsolved_roots = several, unsolved
     return result
 
 
@@ -728,11 +765,17 @@ def summary(result: Result, run: int = 0, theta0_deg: float = 2.0) -> dict[str, 
 
 
 def _roots(result: Result, run: int) -> dict[str, object]:
-    """The cascade's samples where Eq. 12 had more than one root (the continuous one taken)."""
+    """The cascade's samples where Eq. 12 had more than one root (the continuous one taken),
+    and those where no candidate solved it (the smallest residual taken)."""
     if result.several_roots is None:
         return {}
-    at = result.t[np.flatnonzero(result.several_roots[:, run])]
-    return {"several_roots": {"samples": int(at.size), "first_t": [round(float(t), 9) for t in at[:5]]}}
+
+    def samples(flags: np.ndarray) -> dict[str, object]:
+        at = result.t[np.flatnonzero(flags[:, run])]
+        return {"samples": int(at.size), "first_t": [round(float(t), 9) for t in at[:5]]}
+
+    return {"several_roots": samples(result.several_roots),
+            "unsolved_roots": samples(result.unsolved_roots)}
 
 
 def series(result: Result, run: int = 0) -> dict[str, list[float]]:

@@ -20,8 +20,10 @@ Margins: each loop broken at one point with the others closed; L = -(the return 
 S = 1/(1 + L), T = L/(1 + L). Gain and phase margins at every crossover, the delay margin in
 samples (the smallest phase margin / (crossover * T_s)), the peak |S| and |T|, the disk
 margin (skew 0: alpha = 1/max|S - 1/2|) and, at the plant inputs together, the MIMO disk
-margin (alpha = 1/max sigma_max(S - I/2)), the unstructured bound python-control's
-disk_margins computes.
+margin for independent perturbations of each input: alpha = 1/max mu(S - I/2), mu the
+structured singular value for diagonal complex uncertainty (mu_peak: the D-scaled bound,
+exact for two blocks), not the unstructured sigma_max. The gain margin at the Nyquist
+frequency, where the response is real, is found there (the grid stops short of it).
 
 Stability counts the modes the robot's state or the commands see. The linearised MRAC has
 modes at exactly z = 1 that nothing sees (at the balance point y_dot = 0, so k_x2 does not
@@ -192,6 +194,9 @@ def _siso(L: System, omega: np.ndarray) -> dict[str, object]:
     phase_crossings = [refine(lambda w: float(value(w)[0].imag), omega[i], omega[i + 1])
                        for i in np.nonzero(np.diff(np.sign(imag)))[0] if Lw[i].real < 0]
     gm = [1.0 / abs(value(w)[0]) for w in phase_crossings if value(w)[0].real < 0]
+    nyquist = value(np.array([np.pi / L.Ts]))[0]  # z = -1: real, a phase crossing the grid misses
+    if nyquist.real < 0 and abs(nyquist.imag) <= 1e-9 * abs(nyquist):
+        gm.append(1.0 / abs(nyquist))
     up = [g for g in gm if g > 1.0]
     down = [g for g in gm if g < 1.0]
     delays = [np.radians(pm % 360.0) / (w * L.Ts) for w, pm in phase_margins]

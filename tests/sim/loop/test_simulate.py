@@ -152,3 +152,29 @@ def test_the_cascade_takes_the_continuous_root_on_a_wide_rail(tmp_path, theta0):
     s = summary(wide, 0, theta0)
     assert not s["fell"] and abs(s["X1_final"]) < 1e-15
     assert s["several_roots"]["samples"] == len(wide.t) - 1
+
+
+def test_the_cascade_follows_the_root_continuous_with_the_last_sample():
+    """Scenario 1's paper design on Eq. 9's plant: from 0.19 s a saturated root of Eq. 12 2
+    mrad from the last tilt solves beside the affine one 0.1 rad away; the continuous one is
+    taken, and the run falls on theta at 0.69 s (the affine branch first fell at 1.49 s)."""
+    p = load(PARAMS[0])
+    r = simulate(Setup(params=p, generated=REPO / "generated" / "paper" / "scenario1",
+                       plant="paper", loop="cascade"))
+    s = summary(r, 0, 2.0)
+    assert s["fell"] and s["t_fall"] == pytest.approx(0.69) and s["fall_reason"] == "theta"
+    assert s["several_roots"]["first_t"][0] == pytest.approx(0.19)
+    step = np.abs(np.diff(r.theta[:69, 0]))
+    assert step.max() < 0.05  # no jump to the branch 0.11 rad away before the fall
+
+
+def test_a_sample_the_candidates_miss_is_bracketed_and_solved():
+    """corrected on Eq. 9's plant: at 5.90 s none of the secant's candidates solves Eq. 12
+    (the best left a residual of 0.038 rad); the bracketing search finds the true root, none
+    is left unsolved, and the run falls at 8.59 s."""
+    p = load(PARAMS[0])
+    r = simulate(Setup(params=p, generated=REPO / "generated" / "corrected" / "scenario1",
+                       plant="paper", loop="cascade"))
+    s = summary(r, 0, 2.0)
+    assert s["unsolved_roots"]["samples"] == 0
+    assert s["fell"] and s["t_fall"] == pytest.approx(8.59)

@@ -96,6 +96,19 @@ class _Run:
         self.data.qpos[q_a], self.data.qvel[v_a] = theta, theta_dot
         self.data.qpos[q_r], self.data.qvel[v_r] = y, y_dot
 
+    def settle(self, theta: float, theta_dot: float, y: float, y_dot: float) -> None:
+        """The contact settled under the pose held (ankle and rail at rest), then the pose
+        set again: the ankle at theta less the foot's settled roll, the velocities x's."""
+        mujoco = _mujoco()
+        self.data.ctrl[:] = 0.0
+        for _ in range(int(round(SETTLE_S / self.model.opt.timestep))):
+            mujoco.mj_step(self.model, self.data)
+            self.place(theta - self.foot_roll(), 0.0, y, 0.0)
+        self.data.qvel[:] = 0.0
+        self.place(theta - self.foot_roll(), theta_dot, y, y_dot)
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
     def state(self) -> tuple[float, float, float, float]:
         """theta, theta_dot (the leg's angle from the vertical: foot roll + ankle), y, y_dot."""
         q, v = self.data.qpos, self.data.qvel
@@ -107,6 +120,9 @@ class _Run:
 
     def foot_roll(self) -> float:
         return 0.0 if self.roll is None else float(self.data.qpos[self.roll[0]])
+
+
+SETTLE_S = 0.5  # s the contact settles under the held pose before a run starts
 
 
 class MujocoPlant:
@@ -125,12 +141,17 @@ class MujocoPlant:
             self.runs.append(_Run.of(model, free_foot))
 
     def start(self, x: np.ndarray) -> None:
-        """Place each run at x = (theta, theta_dot, y, y_dot), its foot flat on the floor."""
+        """Place each run at x = (theta, theta_dot, y, y_dot), its foot on a settled contact:
+        held at the pose with no command for SETTLE_S, the foot takes the robot's weight on
+        the floor first (an unloaded soft contact would take the first command's whole
+        torque at once); theta stays the leg's angle from the vertical."""
         mujoco = _mujoco()
         for run, state in zip(self.runs, x, strict=True):
             mujoco.mj_resetData(run.model, run.data)
             run.place(*state)
             mujoco.mj_forward(run.model, run.data)
+            if run.roll is not None:
+                run.settle(*state)
 
     def state(self) -> np.ndarray:
         """(n, 4): theta, theta_dot, y, y_dot of each run."""

@@ -85,3 +85,38 @@ def test_cli_refuses_a_foot_without_mujoco(tmp_path: Path):
     run = subprocess.run([sys.executable, "-m", "balance", "simulate", "--params", str(PARAMS[0]),
                           "--foot", "pinned"], capture_output=True, text=True, cwd=REPO)
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and "--foot" in run.stderr
+
+
+def test_a_run_starts_on_a_settled_contact(monkeypatch):
+    """With ideal hardware the ankle's first command arrives at once: on an unloaded soft
+    contact it rolled the free foot over in 0.01 s. Started on the contact settled under
+    the held pose, ankle-assist stands and the foot rolls under 1.2 degrees."""
+    from sim.loop import mujoco_plant
+    from sim.loop.hardware import Hardware
+
+    worst = [0.0]
+    roll = mujoco_plant.MujocoPlant.foot_roll
+
+    def tracked(self):  # noqa: ANN001, ANN202
+        r = roll(self)
+        worst[0] = max(worst[0], float(np.abs(r).max()))
+        return r
+
+    monkeypatch.setattr(mujoco_plant.MujocoPlant, "foot_roll", tracked)
+    p = load(PARAMS[0])
+    r = simulate(Setup(params=p, generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                       plant="mujoco", hardware=Hardware.ideal()))
+    assert not r.fell[0]
+    assert np.degrees(worst[0]) < 1.2
+
+
+def test_the_settled_start_keeps_the_asked_tilt():
+    from sim.loop.mujoco_plant import MujocoPlant
+
+    p = load(PARAMS[0])
+    robot = {k: np.array([float(getattr(p, k))]) for k in ROBOT_KEYS}
+    plant = MujocoPlant(robot, p.half_width, p.Ts, free_foot=True)
+    x0 = np.array([[np.deg2rad(2.0), 0.0, 0.1, 0.0]])
+    plant.start(x0)
+    assert plant.state() == pytest.approx(x0, abs=1e-12)
+    assert 0.0 < abs(plant.foot_roll()[0]) < np.deg2rad(0.5)  # the foot took the weight

@@ -23,19 +23,41 @@ SEARCH = {"delay_steps": (20, "larger"), "cart_lag": (0.5, "larger"), "ankle_lag
           "cart_coulomb": (20.0, "larger"), "ankle_rate_max": (0.1, "smaller"),
           "theta_noise": (0.05, "larger"), "theta_bias": (0.2, "larger"),
           "theta_lag": (0.5, "larger"), "encoder_resolution": (0.01, "larger")}
+# With the MPU-6000 model the tilt's white noise and bias are not the sensor's: its own keys
+# (derive/imu.py Imu, SI units per sample) are searched instead, the DLPF's lag as theta_lag.
+IMU_SEARCH = {"gyro_sigma": (0.1, "larger"), "accel_sigma": (2.0, "larger"),
+              "gyro_bias": (0.2, "larger"), "accel_bias": (2.0, "larger"),
+              "mount_height": (1.0, "larger")}
+WHITE_TILT_ONLY = ("theta_noise", "theta_bias")
 BRACKET_POINTS = 7
 ROUNDS = 3
+
+
+def keys_of(hw: Hardware) -> tuple[str, ...]:
+    """The keys searched: [hardware]'s, and with the MPU-6000 its own in place of the
+    white-noise tilt's."""
+    if hw.imu is None:
+        return KEYS
+    return (*(k for k in KEYS if k not in WHITE_TILT_ONLY), *IMU_SEARCH)
+
+
+def search_of(key: str) -> tuple[float, str]:
+    return SEARCH[key] if key in SEARCH else IMU_SEARCH[key]
+
+
+def value_of(hw: Hardware, key: str) -> float:
+    return float(np.asarray(getattr(hw.imu, key) if key in IMU_SEARCH else getattr(hw, key)))
 
 
 def _batch(setup: Setup, trials: list[tuple[str, float]]) -> np.ndarray:
     """Stands (bool per trial): each trial changes one key from the setup's hardware."""
     base = setup.hardware or Hardware.of(setup.params)
     n = len(trials)
-    values = {k: np.array(np.broadcast_to(np.asarray(getattr(base, k), dtype=float), (n,)))
-              for k in KEYS}
+    values = {k: np.full(n, value_of(base, k)) for k in (*KEYS, *(IMU_SEARCH if base.imu else ()))}
     for i, (key, value) in enumerate(trials):
         values[key][i] = value
-    hw = base.with_values(**values)  # the servo and the IMU model kept
+    imu = replace(base.imu, **{k: values.pop(k) for k in IMU_SEARCH}) if base.imu else None
+    hw = base.with_values(**values, imu=imu)  # the servo kept
     result = simulate(replace(setup, runs=n, hardware=hw, theta0=None, robot={},
                               run_seeds=np.zeros(n, dtype=int)))
     return ~result.fell
@@ -60,21 +82,22 @@ def _narrowed(bracket: list[float], values: list[float], stood: list[bool]) -> l
 
 def margins(setup: Setup, progress=None) -> dict[str, object]:  # noqa: ANN001
     base = setup.hardware or Hardware.of(setup.params)
-    defaults = {k: float(np.asarray(getattr(base, k))) for k in KEYS}
-    first = [("delay_steps", defaults["delay_steps"])] + [(k, SEARCH[k][0]) for k in KEYS]
+    keys = keys_of(base)
+    defaults = {k: value_of(base, k) for k in keys}
+    first = [("delay_steps", defaults["delay_steps"])] + [(k, search_of(k)[0]) for k in keys]
     stands = _batch(setup, first)
     out: dict[str, object] = {"stands_at_defaults": bool(stands[0]),
                               "theta0_deg": setup.theta0_deg, "duration": setup.duration,
                               "plant": setup.plant, "loop": setup.loop, "defaults": defaults,
-                              "search_bounds": {k: SEARCH[k][0] for k in KEYS},
-                              "worse_when": {k: SEARCH[k][1] for k in KEYS},
+                              "search_bounds": {k: search_of(k)[0] for k in keys},
+                              "worse_when": {k: search_of(k)[1] for k in keys},
                               "linear": linear(setup)}
     if not stands[0]:
-        return out | {"margins": dict.fromkeys(KEYS), "at_search_bound": [],
+        return out | {"margins": dict.fromkeys(keys), "at_search_bound": [],
                       "note": "falls at the defaults: no margin to search"}
-    bracket = {k: [defaults[k], SEARCH[k][0]] for k in KEYS}
-    at_bound = [k for k, ok in zip(KEYS, stands[1:], strict=True) if ok]
-    open_keys = [k for k in KEYS if k not in at_bound]
+    bracket = {k: [defaults[k], search_of(k)[0]] for k in keys}
+    at_bound = [k for k, ok in zip(keys, stands[1:], strict=True) if ok]
+    open_keys = [k for k in keys if k not in at_bound]
     for round_ in range(ROUNDS):
         if progress:
             progress(f"margins: round {round_ + 1}/{ROUNDS}")
@@ -85,7 +108,7 @@ def margins(setup: Setup, progress=None) -> dict[str, object]:  # noqa: ANN001
         outcome = iter(_batch(setup, trials))
         for key in open_keys:
             bracket[key] = _narrowed(bracket[key], tried[key], [next(outcome) for _ in tried[key]])
-    values = {k: (SEARCH[k][0] if k in at_bound else bracket[k][0]) for k in KEYS}
+    values = {k: (search_of(k)[0] if k in at_bound else bracket[k][0]) for k in keys}
     return out | {"margins": values, "at_search_bound": at_bound,
                   "falls_at": {k: bracket[k][1] for k in open_keys},
                   "friction": {"cart_coulomb": defaults["cart_coulomb"],
@@ -131,6 +154,12 @@ GATE = {
     "theta_bias": ("times", 2.0),     # mounting after a knock, gyro bias with temperature
     "theta_lag": ("times", 2.0),      # a stronger filter chosen against vibration
     "encoder_resolution": ("times", 4.0),  # a coarser encoder or a slipping belt
+    # the MPU-6000's own keys, in place of theta_noise and theta_bias:
+    "gyro_sigma": ("times", 3.0),     # the gyro on a vibrating body: three times the datasheet's
+    "accel_sigma": ("times", 3.0),    # the accelerometer the same
+    "gyro_bias": ("times", 2.0),      # the zero-rate output drifts with temperature
+    "accel_bias": ("times", 2.0),     # the mount after a knock
+    "mount_height": ("plus", 0.05),   # m: the board mounted 5 cm higher than measured
 }
 
 
@@ -139,7 +168,7 @@ def gate_required(key: str, default: float) -> float:
     how, amount = GATE[key]
     if how == "plus":
         return default + amount
-    return default * amount if SEARCH[key][1] == "larger" else default / amount
+    return default * amount if search_of(key)[1] == "larger" else default / amount
 
 
 def gate_shortfalls(result: dict[str, object]) -> list[str]:

@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from derive.params import load
 from sim.loop.hardware import KEYS, Hardware, Lag, quantise
@@ -74,3 +75,23 @@ def test_bias_is_what_the_robot_stands_at():
     hw = Hardware.ideal().with_values(theta_bias=0.01)
     s = summary(simulate(Setup(params=p, generated=ANKLE, hardware=hw)))
     assert abs(s["theta_steady"] + 0.01) < 1e-5
+
+
+def test_with_the_mpu6000_the_search_and_the_gate_speak_the_imus_keys():
+    """The white-noise tilt's theta_noise and theta_bias are not the MPU-6000's: its gyro and
+    accelerometer noise, biases and mount height are searched, and the gate asks its factors
+    of them."""
+    from sim.study.margins import GATE, IMU_SEARCH, gate_required, keys_of
+
+    p = load(PARAMS[0]).replace(imu_model="mpu6000")
+    hw = Hardware.of(p)
+    keys = keys_of(hw)
+    assert "theta_noise" not in keys and "theta_bias" not in keys
+    assert set(IMU_SEARCH) <= set(keys) <= set(GATE)
+    assert gate_required("mount_height", 0.46) == pytest.approx(0.51)
+    assert gate_required("gyro_sigma", hw.imu.gyro_sigma) == pytest.approx(3 * hw.imu.gyro_sigma)
+    result = margins(Setup(params=p, generated=REPO / "generated" / "ankle-assist" / "scenario1",
+                           hardware=hw))
+    assert set(result["margins"]) == set(keys)
+    assert result["margins"]["mount_height"] > 0.46  # what the simulated loop takes
+    assert not result["linear"]["at_hardware"]["stable"]  # and why the gate refuses it there

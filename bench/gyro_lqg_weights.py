@@ -1,7 +1,7 @@
 """Choose the gyro-LQG's weights ([lqg] in the parameter file, derive/lqg.py Weights) against
-the gate's linear figures in both friction regimes: the MIMO disk margin at the plant inputs
-without friction and with the cart's Coulomb friction linearised near rest (a viscous
-FRICTION_NS_M damper), the slowest closed-loop mode, and the ankle torque and cart force
+the gate's linear figures in both friction regimes (sim/study/linear.py both_regimes): the
+MIMO disk margin at the plant inputs without friction and with the cart's Coulomb friction
+linearised near rest, the slowest closed-loop mode, and the ankle torque and cart force
 that the IMU's noise alone commands. A seeded random search in log space, then a local one
 around the best; prints the candidates that meet every target, best disk margin first, and
 the delay limit of the winner.
@@ -27,9 +27,8 @@ from derive.lqg import Weights, linear_controller  # noqa: E402
 from derive.lqg import design as lqg_design  # noqa: E402
 from derive.params import load  # noqa: E402
 from sim.loop.hardware import Hardware  # noqa: E402
-from sim.study.linear import loop_figures, with_cart_damping  # noqa: E402
+from sim.study.linear import both_regimes  # noqa: E402
 
-FRICTION_NS_M = 100.0  # N s/m: 0.5 N of Coulomb friction smoothed over 5 mm/s, near rest
 TARGETS = {"disk_gain_db": 6.0, "disk_phase_deg": 35.0, "slowest_mode_per_s": -0.5,
            "tau_rms": 0.05, "u_c_rms": 0.3}
 RANGES = {"q_theta": (-3, 3), "q_y": (0, 5), "q_tau_integral": (-3, 3), "r_u": (-4, 1),
@@ -46,16 +45,15 @@ def figures(p, d, weights: dict[str, float], delay_limit: bool = False) -> dict[
     except (np.linalg.LinAlgError, ValueError):
         return None
     ctrl, hw, lin = linear_controller(c, p.Ts), Hardware.of(p), d.linear_model()
-    plants = (lin, with_cart_damping(lin, FRICTION_NS_M))
-    runs = [loop_figures(plant, hw, ctrl, p.Ts, delay_limit) for plant in plants]
-    if not all(r["stable"] for r in runs):
+    f = both_regimes(lin, hw, ctrl, p.Ts, delay_limit)
+    if not f["stable"]:
         return None
-    return {"disk_gain_db": min(r["mimo_disk_margin"]["disk_gain_db"] for r in runs),
-            "disk_phase_deg": min(r["mimo_disk_margin"]["disk_phase_deg"] for r in runs),
-            "slowest_mode_per_s": max(r["slowest_mode_per_s"] for r in runs),
-            "tau_rms": max(r["noise_rms"]["tau"] for r in runs),
-            "u_c_rms": max(r["noise_rms"]["u_c"] for r in runs),
-            "delay_limit": [r["delay_steps_stable_up_to"] for r in runs] if delay_limit else None,
+    return {"disk_gain_db": f["mimo_disk_margin"]["disk_gain_db"],
+            "disk_phase_deg": f["mimo_disk_margin"]["disk_phase_deg"],
+            "slowest_mode_per_s": f["slowest_mode_per_s"],
+            "tau_rms": f["noise_rms"]["tau"], "u_c_rms": f["noise_rms"]["u_c"],
+            "delay_limit": [r["delay_steps_stable_up_to"] for r in f["regimes"].values()]
+            if delay_limit else None,
             "order": c.n, "basis": c.basis}
 
 

@@ -10,8 +10,8 @@ y_dot feed the cart force directly. So no command sees the noisy tilt without th
   u_c = -(c_p theta_f + c_d theta_f_dot + c_y (y - y_eq) + c_v y_dot)
 Nelder-Mead maximises the disk margin's alpha (1 / max sigma_max(S - I/2) on a grid, an upper
 bound of the mu the shipped analysis computes) with a penalty above the torque-noise bound,
-from seeded random starts; the best point is then judged by sim/study/linear.py loop_figures, the
-analysis of the shipped designs.
+from seeded random starts; the best point is then judged by sim/study/linear.py both_regimes
+(with and without the cart's friction), the analysis of the shipped designs.
 
     .venv/bin/python bench/quiet_fixed_order.py [--params params/scenario1.toml] [--starts 40]
 """
@@ -34,7 +34,7 @@ from quiet_frontier import add_plant_arguments, loop_of  # noqa: E402
 
 from derive.record import LinearModel  # noqa: E402
 from sim.loop.hardware import Hardware  # noqa: E402
-from sim.study.linear import controller_noise_rms, loop_figures, loop_modes, open_loops  # noqa: E402
+from sim.study.linear import both_regimes, controller_noise_rms, loop_modes, open_loops  # noqa: E402
 
 NOISE_BOUNDS_NM = (0.05, np.inf)
 KEPT = 6  # the best stable starts, each refined
@@ -104,7 +104,10 @@ def main() -> None:
           "delay limit, friction 0 (samples) | slowest mode (1/s) | w_f (rad/s)")
     for bound in NOISE_BOUNDS_NM:
         x = search(model, hw, p.Ts, bound, args.starts, args.seed)
-        r = loop_figures(model, hw, controller(x, p.Ts), p.Ts)
+        r = both_regimes(model, hw, controller(x, p.Ts), p.Ts)
+        if not r["stable"]:
+            print(f"{bound:g} | unstable in one friction regime")
+            continue
         d, noise = r["mimo_disk_margin"], r["noise_rms"]
         print(f"{bound:g} | +-{d['disk_gain_db']:.2f} dB / +-{d['disk_phase_deg']:.1f} deg | "
               f"{noise['tau']:.4f} | {noise['u_c']:.4f} | {r['delay_steps_stable_up_to']} | "

@@ -5,8 +5,9 @@ of at most 0.05 N m rms with a MIMO disk margin of at least +-6 dB / +-35 degree
 A grid of LQG controllers (LQR on the coupled loop's linear plant with its lags, IMU filter and
 delay line, sim/study/linear.py sampled_plant; a Kalman predictor from the IMU's and the encoder's noise, so
 the commands have no direct feed-through of the noisy tilt) is judged by the same analysis as
-the shipped designs (sim/study/linear.py loop_figures). It prints every stable design, and the
-frontier: the best disk margin found below each torque-noise bound.
+the shipped designs (sim/study/linear.py both_regimes: with and without the cart's friction).
+It prints every stable design, and the frontier: the best disk margin found below each
+torque-noise bound.
 
     .venv/bin/python bench/quiet_frontier.py [--params params/scenario1.toml] [--design ankle-assist]
 """
@@ -28,7 +29,7 @@ from codegen.outputs import Generated  # noqa: E402
 from derive.params import Params, load  # noqa: E402
 from derive.record import LinearModel  # noqa: E402
 from sim.loop.hardware import Hardware  # noqa: E402
-from sim.study.linear import delayed, loop_figures, sampled_plant  # noqa: E402
+from sim.study.linear import both_regimes, delayed, sampled_plant  # noqa: E402
 
 # LQR: theta, y - y_eq; r_u, r_tau on the commands. Kalman: process noise at the actuators.
 GRID = {"q_theta": (1e2, 1e3), "q_y": (1e1, 1e2, 1e3), "r_u": (1e-3, 1e-2, 1e-1),
@@ -95,7 +96,7 @@ def main() -> None:
         w = dict(zip(GRID, values, strict=True))
         try:
             controller = lqg(plant, hw, w)
-            r = loop_figures(model, hw, controller, p.Ts, delay_limit=False)
+            r = both_regimes(model, hw, controller, p.Ts, delay_limit=False)
         except (np.linalg.LinAlgError, ValueError):
             continue
         if not r["stable"]:
@@ -113,7 +114,7 @@ def main() -> None:
             print(f"{bound:g} | none")
             continue
         best = max(under, key=lambda f: f[1])
-        limit = loop_figures(model, hw, best[3], p.Ts)["delay_steps_stable_up_to"]
+        limit = both_regimes(model, hw, best[3], p.Ts)["delay_steps_stable_up_to"]
         print(f"{bound:g} | +-{best[1]:.2f} dB / +-{best[2]:.1f} deg | {best[0]:.4f}, {limit}")
 
 

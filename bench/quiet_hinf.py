@@ -1,7 +1,8 @@
 """How robust can any linear controller be at the file's [hardware], and at what torque noise?
 (numbers printed, never asserted). H-infinity synthesis (python-control hinfsyn, slycot) on
 the coupled loop's linear plant with its lags, IMU filter and delay line (the plant of
-bench/quiet_frontier.py), judged by sim/study/linear.py loop_figures like the shipped designs.
+bench/quiet_frontier.py), judged by sim/study/linear.py both_regimes (with and without the
+cart's friction) like the shipped designs.
 
 The problem: a disturbance d at both plant inputs and the IMU's noise n (scaled by sigma)
 enter; the output is u + d/2, whose map from d is S - I/2 at the plant input, the matrix the
@@ -34,7 +35,7 @@ sys.path.insert(0, str(REPO / "bench"))
 from quiet_frontier import add_plant_arguments, delayed_plant, loop_of  # noqa: E402
 
 from derive.record import LinearModel  # noqa: E402
-from sim.study.linear import loop_figures  # noqa: E402
+from sim.study.linear import both_regimes  # noqa: E402
 
 Y_NOISE = 1e-3  # the encoder channel's regularising noise
 WEIGHT_POLE = 3000.0  # rad/s: where the torque weight levels off
@@ -96,7 +97,7 @@ def synthesise(plant: tuple[np.ndarray, ...], sigma: float, Ts: float,
 
 
 def row(label: str, model: LinearModel, hw, Ts: float, gamma: float, controller: tuple) -> str:  # noqa: ANN001
-    r = loop_figures(model, hw, controller, Ts)
+    r = both_regimes(model, hw, controller, Ts)
     if not r["stable"]:
         return f"{label} | {gamma:.3f} | unstable at the discrete plant"
     d, noise = r["mimo_disk_margin"], r["noise_rms"]

@@ -417,6 +417,31 @@ def sensor_noise(hw: Hardware, n_plant: int, Ts: float) -> tuple[np.ndarray, np.
     return N_x, N_m
 
 
+FRICTION_NS_M = 100.0  # N s/m: the cart's 0.5 N Coulomb friction smoothed over 5 mm/s, near rest
+
+
+def both_regimes(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float,
+                 delay_limit: bool = True) -> dict[str, object]:
+    """The criterion a design is judged by: loop_figures without friction and with the cart's
+    Coulomb friction linearised near rest (a FRICTION_NS_M damper), and the worse of each
+    figure; unstable if the loop is unstable in either (a loop that holds only without
+    friction falls on the robot, whose friction is not a damper far from rest, and one that
+    holds only with it falls when the cart moves)."""
+    runs = {"no friction": loop_figures(plant, hw, controller, Ts, delay_limit),
+            "friction": loop_figures(with_cart_damping(plant, FRICTION_NS_M), hw, controller, Ts,
+                                     delay_limit)}
+    if not all(r["stable"] for r in runs.values()):
+        return {"stable": False, "regimes": runs}
+    worst = {"stable": True, "regimes": runs,
+             "slowest_mode_per_s": max(r["slowest_mode_per_s"] for r in runs.values()),
+             "mimo_disk_margin": min((r["mimo_disk_margin"] for r in runs.values()),
+                                     key=lambda m: m["disk_alpha"]),
+             "noise_rms": {k: max(r["noise_rms"][k] for r in runs.values()) for k in ("u_c", "tau")}}
+    limits = [r["delay_steps_stable_up_to"] for r in runs.values()]
+    worst["delay_steps_stable_up_to"] = (None if None in limits else min(limits)) if delay_limit else None
+    return worst
+
+
 def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
                          ) -> dict[str, float]:
     """noise_rms for any linear controller (as loop_figures takes it)."""

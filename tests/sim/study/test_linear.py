@@ -190,3 +190,42 @@ def test_the_closed_form_sigma_max_is_the_svds():
     m[2000:2100, 1] = 3.0 * m[2000:2100, 0]  # singular
     expected = np.linalg.svd(m, compute_uv=False)[:, 0]
     np.testing.assert_allclose(sigma_max_2x2(m), expected, rtol=2e-14, atol=0)
+
+
+def test_a_design_that_holds_only_without_friction_fails_the_criterion():
+    """The gyro LQG designed with the MPU-6000's [lqg] weights for the white-noise tilt: its
+    linear loop is stable without friction, and with the cart's friction as a damper it is
+    not. Judged by loop_figures alone it would pass; both_regimes refuses it. The same
+    weights designed for the MPU-6000 hold in both."""
+    from codegen.programs import IMU_MODULE, committed, design
+    from derive.lqg import Weights, linear_controller
+    from derive.lqg import design as lqg_design
+
+    for model, holds in (("white_tilt", False), ("mpu6000", True)):
+        p = load(PARAMS[0]).replace(imu_model=model)
+        d = design(p, "gyro-lqg")
+        A, B = d.linearisation.A, np.column_stack([d.linearisation.B[:, 0], d.linearisation.B_tau])
+        accel = committed(IMU_MODULE).accel_tilt_linear(p.imu_mount_height, p.g)
+        ctrl = linear_controller(lqg_design(A, B, p, accel, Weights.of(p)), p.Ts)
+        hw = Hardware.of(p)
+        assert linear.loop_figures(d.linear_model(), hw, ctrl, p.Ts, delay_limit=False)["stable"]
+        judged = linear.both_regimes(d.linear_model(), hw, ctrl, p.Ts, delay_limit=False)
+        assert judged["stable"] is holds
+        assert judged["regimes"]["no friction"]["stable"]
+
+
+def test_the_lqg_s_linear_controller_is_what_the_generated_step_computes():
+    """derive/lqg.py linear_controller (the design's own statement) against the generated
+    Python linearised about the balance point (controller_matrices): the same frequency
+    response from the measurements to the commands."""
+    from derive.lqg import linear_controller
+
+    p = load(PARAMS[0])
+    folder = REPO / "generated" / "gyro-lqg" / "scenario1"
+    from codegen.programs import design
+
+    ours = linear_controller(design(p, "gyro-lqg").own_loop.lqg, p.Ts)
+    generated = linear.controller_matrices(folder, record_of(folder).y_eq)
+    omega = linear.frequencies(p.Ts)[::200]
+    responses = [linear.System(Ac, Bc, Cc, Dc, p.Ts).response(omega) for Ac, Bc, Cc, Dc in (ours, generated)]
+    np.testing.assert_allclose(responses[0], responses[1], rtol=1e-5, atol=1e-6 * np.abs(responses[0]).max())

@@ -169,7 +169,8 @@ TITLES = {
            "accelerometer's specific force and the gyro at the mount height through the board's "
            "complementary filter; the linear loop with the IMU and the filter in it",
     "imu-sensitivity": "The designs that read the gyro, generated for the MPU-6000's nominal figures, "
-                       "on robots whose IMU differs, scenario 1 at its `[hardware]`, 10 s from rest",
+                       "on robots whose IMU differs, scenario 1 at its `[hardware]`, 10 s from rest; "
+                       "and generated for the wCK-1413 position servo",
     "audit": "The audit: the paper's equations against the Euler-Lagrange model (`balance audit`)",
     "design": "Design numbers (`balance design --json`)",
     "closed-loop": "Closed loop (`balance simulate`; default hardware in the coupled loop, "

@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from balance.report.format import _fmt, _folder, _table
+from balance.report.margins import WCK_PRESET
 from codegen.generate import generate_params
-from codegen.paths import shipped_params
+from codegen.paths import REPO, shipped_params
 from derive.designs import DESIGNS
 from derive.imu import MODELS, TABLE
 
@@ -108,6 +109,17 @@ def imu_sensitivity_table(progress: Callable[[str], None]) -> str:
                 e = effort(result)
                 rows.append([design, label, "falls" if e is None else "stands",
                              _fmt(e["tau"]["rms"]) if e else "-", _fmt(e["u_c"]["rms"]) if e else "-"])
+        servo = Path(tmp) / "scenario1-wck.toml"  # the position servo the UXA-90 likely has
+        servo.write_text(path.read_text() + f'\n[hardware]\npreset = "{(REPO / WCK_PRESET).as_posix()}"\n')
+        q = load(servo)
+        floor = q.servo_stiffness * q.servo_resolution / np.sqrt(12.0)
+        for design, folder in zip(readers, generate_params([q], Path(tmp) / "wck", tuple(readers)),
+                                  strict=True):
+            progress(f"report: imu sensitivity, {design}, wCK-1413")
+            e = effort(simulate(Setup(params=q, generated=folder, theta0_deg=0.0)))
+            rows.append([design, f"the wCK-1413 preset, designed for it (its counts alone: "
+                         f"{_fmt(floor)} N m rms)", "falls" if e is None else "stands",
+                         _fmt(e["tau"]["rms"]) if e else "-", _fmt(e["u_c"]["rms"]) if e else "-"])
     return _table(["design", "the robot's IMU", "10 s from rest", "tau rms (N m)", "u_c rms (N)"], rows)
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from derive.contract import INPUT_NAMES
-from derive.imu import Imu, dlpf_lag
+from derive.imu import Imu
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,8 @@ def imu_of(p: object) -> tuple[Imu | None, float]:
     """The file's IMU model and the lag of its tilt: the MPU-6000 (its DLPF) or None for
     the white-noise tilt ([hardware] theta_lag)."""
     if p.imu_model == "mpu6000":
-        return Imu.of(p.imu(), p.g), dlpf_lag(p.imu_dlpf)
+        imu = Imu.of(p.imu(), p.g)
+        return imu, imu.lag
     return None, float(p.theta_lag)
 
 

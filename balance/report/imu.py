@@ -22,7 +22,15 @@ def imu_keys_table() -> str:
                   [[k, default, unit, why] for k, (default, unit, why) in TABLE.items()])
 
 
-FRICTION_NS_M = 100.0  # N s/m: the cart's 0.5 N Coulomb friction linearised near rest
+def _variant(tmp: str, name: str, extra: str) -> Path:
+    """Scenario 1 with `extra` TOML appended, as tmp/name/scenario1.toml."""
+    path = Path(tmp) / name / shipped_params()[0].name
+    path.parent.mkdir()
+    path.write_text(shipped_params()[0].read_text() + extra)
+    return path
+
+
+MPU6000 = '\n[imu]\nmodel = "mpu6000"\n'
 
 
 def imu_table(progress: Callable[[str], None]) -> str:
@@ -33,13 +41,12 @@ def imu_table(progress: Callable[[str], None]) -> str:
     filter in it, without friction and with the cart's friction as a damper."""
     from derive.params import load
     from sim.loop.hardware import Hardware
+    from sim.study.linear import FRICTION_NS_M
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for model in MODELS:
-            path = Path(tmp) / "scenario1.toml"
-            path.write_text(shipped_params()[0].read_text() + f'\n[imu]\nmodel = "{model}"\n')
-            p = load(path)
+            p = load(_variant(tmp, f"file-{model}", f'\n[imu]\nmodel = "{model}"\n'))
             folders = generate_params([p], Path(tmp) / model, DESIGNS)
             for design, folder in zip(DESIGNS, folders, strict=True):
                 progress(f"report: imu, {design}, {model}")
@@ -54,13 +61,14 @@ def imu_table(progress: Callable[[str], None]) -> str:
 def _row(p, folder: Path, hw) -> list[object]:  # noqa: ANN001
     from codegen.outputs import record_of
     from sim.loop.simulate import Setup, effort, simulate, summary
-    from sim.study.linear import analyse, with_cart_damping
+    from sim.study.linear import FRICTION_NS_M, analyse, with_cart_damping
 
     setup = Setup(params=p, generated=folder, hardware=hw)
     result = simulate(setup)
     s, e = summary(result, 0, setup.theta0_deg), effort(result)
     linear = analyse(p, folder, hw)
-    damped = analyse(p, folder, hw, plant=with_cart_damping(record_of(folder).linear, FRICTION_NS_M))
+    damped = analyse(p, folder, hw,
+                     plant=with_cart_damping(record_of(folder).linear, FRICTION_NS_M))
     tau = e["tau"] if e and e["tau"]["peak"] > 0 else None
 
     def disk(a: dict) -> str:
@@ -92,9 +100,7 @@ def imu_sensitivity_table(progress: Callable[[str], None]) -> str:
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "scenario1.toml"
-        path.write_text(shipped_params()[0].read_text() + '\n[imu]\nmodel = "mpu6000"\n')
-        p = load(path)
+        p = load(_variant(tmp, "file-mpu6000", MPU6000))
         readers = [d for d in DESIGNS if _reads_rate(_folder(d, shipped_params()[0].stem))]
         folders = generate_params([p], Path(tmp) / "gen", tuple(readers))
         base = Hardware.of(p)
@@ -109,9 +115,8 @@ def imu_sensitivity_table(progress: Callable[[str], None]) -> str:
                 e = effort(result)
                 rows.append([design, label, "falls" if e is None else "stands",
                              _fmt(e["tau"]["rms"]) if e else "-", _fmt(e["u_c"]["rms"]) if e else "-"])
-        servo = Path(tmp) / "scenario1-wck.toml"  # the position servo the UXA-90 likely has
-        servo.write_text(path.read_text() + f'\n[hardware]\npreset = "{(REPO / WCK_PRESET).as_posix()}"\n')
-        q = load(servo)
+        q = load(_variant(tmp, "file-wck", MPU6000 + '\n[hardware]\npreset = '
+                          f'"{(REPO / WCK_PRESET).as_posix()}"\n'))  # the servo the UXA-90 likely has
         floor = q.servo_stiffness * q.servo_resolution / np.sqrt(12.0)
         for design, folder in zip(readers, generate_params([q], Path(tmp) / "wck", tuple(readers)),
                                   strict=True):

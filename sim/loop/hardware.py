@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from derive.discrete import imu_of
 from derive.imu import Imu
 from derive.params import SCHEMA, SERVO_KEYS, Params
 
@@ -111,10 +112,10 @@ class Hardware:
     def of(cls, p: Params) -> Hardware:
         """The parameter file's [hardware] and [imu] tables (defaults where a key is left out)."""
         values = {k: getattr(p, k) for k in KEYS}
-        imu = Imu.of(p.imu(), p.g)
-        if p.imu_model != "mpu6000":
-            return cls(**values, servo=Servo.of(p), gyro_noise=imu.gyro_sigma)
-        values |= {"theta_lag": imu.lag, "theta_noise": 0.0, "theta_bias": 0.0}
+        imu, theta_lag = imu_of(p)
+        if imu is None:
+            return cls(**values, servo=Servo.of(p), gyro_noise=Imu.of(p.imu(), p.g).gyro_sigma)
+        values |= {"theta_lag": theta_lag, "theta_noise": 0.0, "theta_bias": 0.0}
         return cls(**values, servo=Servo.of(p), imu=imu)
 
     def with_values(self, **changes: object) -> Hardware:

@@ -1,6 +1,7 @@
 """Sensor faults: NaN, Inf and impossible readings stop the force, hold the state, and the
 observer restarts bumplessly from the next valid sample."""
 
+import ctypes
 import math
 
 import numpy as np
@@ -31,7 +32,7 @@ def _controllers(design_name: str):
 
 def _rel(ctrl, design_name: str) -> float:
     """The float32 build is held to the design's float tolerance, the others to 2e-6."""
-    single = isinstance(ctrl, CController) and ctrl.Input._fields_[0][1] is __import__("ctypes").c_float
+    single = isinstance(ctrl, CController) and ctrl.Input._fields_[0][1] is ctypes.c_float
     return max(2e-6, spec(design_name).float_rtol) if single else 2e-6
 
 

@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BALANCE := $(VENV)/bin/balance
 DEB_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck clang openocd
 PARAMS ?= params/scenario1.toml
-DESIGN ?= ankle-assist
+DESIGN ?= gyro-lqg
 
 .PHONY: setup venv toolchain demo test lint flash clean
 
@@ -35,7 +35,7 @@ STEM = $(basename $(notdir $(PARAMS)))
 
 demo: setup
 	$(BALANCE) audit
-	@for design in paper corrected ankle-assist; do \
+	@for design in paper corrected ankle-assist gyro-lqg; do \
 	  echo "== design $(STEM): $$design"; $(BALANCE) design --params $(PARAMS) --design $$design; \
 	done
 	$(BALANCE) generate
@@ -45,19 +45,19 @@ demo: setup
 	  echo "== simulate $(STEM), paper design: $$plant plant, $$loop loop"; \
 	  $(BALANCE) simulate --params $(PARAMS) --design paper --plant $$plant --loop $$loop --plot figures; \
 	done; done
-	@for design in corrected ankle-assist; do \
+	@for design in corrected ankle-assist gyro-lqg; do \
 	  echo "== simulate $(STEM), $$design design: derived plant, coupled loop"; \
 	  $(BALANCE) simulate --params $(PARAMS) --design $$design --plot figures; \
 	done
 	$(BALANCE) figures --out figures --compare
-	$(BALANCE) sweep --params $(PARAMS) --design ankle-assist --report --runs 50
-	$(BALANCE) margins --params $(PARAMS) --design ankle-assist
+	$(BALANCE) sweep --params $(PARAMS) --design gyro-lqg --report --runs 50
+	$(BALANCE) margins --params $(PARAMS) --design gyro-lqg
 	@mkdir -p build
 	@echo "== identify a robot other than the file's from a simulated experiment (README: Identify your robot)"
 	$(BALANCE) experiment --params $(PARAMS) --out build/experiment.csv --simulate \
 	  --robot m=4.6494 --robot M=2.37 --robot y_m=0.038808 --robot b=4.512 --robot delay_steps=2
 	$(BALANCE) identify --log build/experiment.csv --params $(PARAMS) --plot figures
-	@for design in paper ankle-assist; do \
+	@for design in paper gyro-lqg; do \
 	  $(BALANCE) firmware --params $(PARAMS) --design $$design; \
 	  $(BALANCE) pil --params $(PARAMS) --design $$design --json; \
 	  $(BALANCE) hil --params $(PARAMS) --design $$design --json; \
@@ -65,13 +65,13 @@ demo: setup
 	$(BALANCE) hil --params $(PARAMS) --duration 4 --fault push@2
 	@mkdir -p build && sed 's/FILL IN/demo: marked filled in, drives nothing/' \
 	  codegen/firmware_src/hal_board.c > build/demo_board.c
-	@for design in ankle-assist paper; do \
+	@for design in gyro-lqg ankle-assist; do \
 	  echo "== the pre-flash gate, $$design design (--dry-run; build/demo_board.c drives nothing)"; \
 	  $(BALANCE) flash --params $(PARAMS) --design $$design --board build/demo_board.c --dry-run || true; \
 	done
 
 # Prove the controller (balance flash: fresh, board file, simulate, margins, HIL), then
-# program and verify the flight image with openocd over an ST-Link. DESIGN=ankle-assist by
+# program and verify the flight image with openocd over an ST-Link. DESIGN=gyro-lqg by
 # default; BOARD=board/hal_board.c (yours: `balance firmware --init-board` writes its start).
 BOARD ?= board/hal_board.c
 flash: setup

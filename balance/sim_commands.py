@@ -13,7 +13,7 @@ from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
 from codegen.outputs import Generated, generated_folder, record_of
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
-from derive.designs import DEFAULT_DESIGN, DESIGNS, REGISTRY
+from derive.designs import ADAPTIVE, DESIGNS
 from derive.errors import UsageError
 from derive.imu import MODELS as IMU_MODELS
 from derive.params import MAX_DELAY_STEPS, check_scalar
@@ -547,8 +547,8 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p = add(sub, "noise-study", cmd_noise_study,
             "long noisy coupled run: robust adaptive law against the plain Eq. 37 law")
     p.add_argument("--params", type=Path, default=Path("params/scenario1.toml"))
-    p.add_argument("--design", choices=[n for n, s in REGISTRY.items() if s.robust_adaptation],
-                   default=DEFAULT_DESIGN, help=f"a design with the robust law (default {DEFAULT_DESIGN})")
+    p.add_argument("--design", choices=ADAPTIVE, default=ADAPTIVE[-1],
+                   help=f"a design whose cart the MRAC drives, with the robust law (default {ADAPTIVE[-1]})")
     p.add_argument("--duration", type=float, default=600.0, help="s (default 600)")
     p.add_argument("--noise-theta", type=float, default=0.05, help="degrees, 1 sigma")
     p.add_argument("--noise-y", type=float, default=1e-4, help="m, 1 sigma")

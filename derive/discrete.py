@@ -60,6 +60,20 @@ def filter_blend(imu: Imu, Ts: float) -> float:
     return imu.filter_time_constant / (imu.filter_time_constant + Ts)
 
 
+def complementary(tilt: np.ndarray, f_y: np.ndarray, f_z: np.ndarray, rate: np.ndarray, a: float,
+                  Ts: float) -> np.ndarray:
+    """One sample of the board's filter (derive/imu.py filter_program) in float64 with an
+    exact atan2: the tilt from the last one and the gyro, blended with the accelerometer's."""
+    return a * (tilt + rate * Ts) + (1.0 - a) * np.arctan2(f_y, f_z)
+
+
+def filter_step_sigma(imu: Imu, Ts: float) -> float:
+    """The rms that one sample of complementary adds to the tilt from the accelerometer's and
+    the gyro's white noise."""
+    a = filter_blend(imu, Ts)
+    return float(np.hypot((1.0 - a) * imu.accel_sigma / imu.g, a * Ts * imu.gyro_sigma))
+
+
 def zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation through the augmented matrix exponential."""
     from scipy.linalg import expm

@@ -42,11 +42,9 @@ COUNTS = (-32768, 32767)    # the 16-bit output registers
 # The [imu] table: key -> (default, unit, where the number comes from). `balance report`
 # writes this table into docs/guide.md.
 TABLE = {
-    "model": ("white_tilt", "-", "mpu6000: the board's IMU as below; white_tilt: the simpler "
-              "model, the tilt with [hardware] theta_noise, theta_bias and theta_lag. white_tilt "
-              "is still the default: the shipped designs, their records and the identification "
-              "are built on it; gyro-lqg is designed for the model the file names, so set "
-              "mpu6000 for the STM32F405 board"),
+    "model": ("mpu6000", "-", "mpu6000: the board's IMU (the STM32F405 board file reads it), "
+              "the keys below; white_tilt: the simpler model, the tilt with [hardware] "
+              "theta_noise, theta_bias and theta_lag, the gyro's rate with white noise"),
     "mount_height": (0.46, "m", "ESTIMATE: the actuator board on the torso's back, 4 cm above "
                      "the hip B (L = 0.42 m above the ankle)"),
     "lateral_offset": (0.0, "m", "ESTIMATE: on the leg's axis (+ toward the cart's side)"),

@@ -37,6 +37,8 @@ FALL_WHY = {  # each reason as `balance simulate` says it
     "tipping_onset": f"the ankle torque at the sole's tipping limit for over {1e3 * TIP_TIME_S:g} ms",
     "foot_roll": f"the foot rolled beyond {FOOT_ROLL_FALL_DEG:g} degrees",
 }
+# The supervisor's status bit for each reason the board can see (it measures no foot roll)
+FALL_BIT = {"theta": "FALL_TILT", "cart_travel": "FALL_CART", "tipping_onset": "FALL_TIP"}
 
 # Arming: the actuators stay at zero until ARM_TIME_S of consecutive valid samples with
 # |theta| below ARM_THETA_DEG and the cart inside its travel (the robot held upright).

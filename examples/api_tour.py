@@ -31,7 +31,7 @@ def main() -> None:
 
     p = load(PARAMS)                                   # one clear line on a bad file
     d = design(p, DEFAULT_DESIGN)                      # the numbers, typed (derive/groups.py)
-    print(f"{d.name}: y_eq = {d.first.y_eq:.4f} m, ankle K_d = {d.held_loop.K_d}")
+    print(f"{d.name}: y_eq = {d.first.y_eq:.4f} m; {d.spec.summary}")
 
     folder = generated_folder(PARAMS, d.name)          # refuses a stale controller
     setup = Setup(params=p, generated=folder, duration=5.0)   # the file's [hardware]

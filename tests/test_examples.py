@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+from derive.designs import DEFAULT_DESIGN
+
 from .conftest import REPO
 
 
@@ -13,7 +15,7 @@ def test_the_api_tour_runs_and_writes_its_plot(tmp_path):
                          cwd=REPO, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert "plant poles" in run.stdout
-    assert "ankle-assist controller: 4 measurements to 2 commands" in run.stdout
+    assert f"{DEFAULT_DESIGN} controller: 4 measurements to 2 commands" in run.stdout
     assert list(tmp_path.glob("*.png"))
 
 

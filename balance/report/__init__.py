@@ -28,6 +28,7 @@ from balance.report.format import (  # noqa: F401 (write: balance/cli.py)
     DOCS,
     ONE_PER_LOOP,
     PAPER_LOOP_DERIVED,
+    POLE_PLACED_ANKLE,
     PUBLISHED,
     Section,
     _fmt,
@@ -35,6 +36,7 @@ from balance.report.format import (  # noqa: F401 (write: balance/cli.py)
     write,
 )
 from balance.report.gate import fault_table, gate_text, refusals_table
+from balance.report.goals import goals_table
 from balance.report.imu import imu_keys_table, imu_sensitivity_table, imu_table
 from balance.report.margins import margins_table, tradeoff_table
 from balance.report.robustness import (
@@ -66,7 +68,7 @@ GROUPS = (
     (Section(("closed-loop", "closed-loop-scenario1", "effort"), ("balance simulate",), ALL,
              lambda pr: _closed_loop_tables(pr, shipped_params()[:2])),
      Section(("derivation",), ("balance derive",), (), _derivation),
-     Section(("ankle-tradeoff",), ("bench/ankle_tradeoff.py", "balance simulate"), (DEFAULT,),
+     Section(("ankle-tradeoff",), ("bench/ankle_tradeoff.py", "balance simulate"), (POLE_PLACED_ANKLE,),
              lambda pr: {"ankle-tradeoff": tradeoff_table(pr)}),
      Section(("robustness",), ("balance sweep --report",), (DEFAULT, PUBLISHED),
              lambda pr: {"robustness": robustness_table(pr)}),
@@ -102,6 +104,8 @@ GROUPS = (
      Section(("targets",), ("balance pil --target",), (DEFAULT,),
              lambda pr: {"targets": target_table(pr)}),
      Section(("code",), ("balance pil", "balance sil"), ALL, lambda pr: {"code": code_table(pr)}),
+     Section(("goals",), ("balance simulate", "balance margins", "balance sweep", "balance pil"), ALL,
+             lambda pr: {"goals": goals_table(pr)}),
      Section(("imu-keys", "imu", "imu-sensitivity"), ("balance simulate --imu", "balance margins --imu"),
              ALL, lambda pr: {"imu-keys": imu_keys_table(), "imu": imu_table(pr),
                               "imu-sensitivity": imu_sensitivity_table(pr)}),
@@ -111,7 +115,7 @@ GROUPS = (
 )
 
 
-ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "audit", "design", "closed-loop",
+ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "audit", "design", "closed-loop",
          "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params",
@@ -171,6 +175,10 @@ TITLES = {
     "imu-sensitivity": "The designs that read the gyro, generated for the MPU-6000's nominal figures, "
                        "on robots whose IMU differs, scenario 1 at its `[hardware]`, 10 s from rest; "
                        "and generated for the wCK-1413 position servo",
+    "goals": "The hardware goals for every design (issue 34), scenario 1 at its `[hardware]` "
+             "and `[imu]` (the MPU-6000): the run from 2 degrees, the linear loop, the simulated "
+             "delay margin, `balance recoverable`, the sweep's mass trouble, the push search "
+             "(sim/study/sweep.py push_recovery) and PIL; a missed goal in bold",
     "audit": "The audit: the paper's equations against the Euler-Lagrange model (`balance audit`)",
     "design": "Design numbers (`balance design --json`)",
     "closed-loop": "Closed loop (`balance simulate`; default hardware in the coupled loop, "
@@ -179,12 +187,12 @@ TITLES = {
     "effort": "Actuator effort of the standing runs, over the second half of the run "
               "(`balance simulate --json`, `effort`)",
     "code": "Generated code, scenario 1 (`balance pil`, `balance sil`)",
-    "targets": "Target processors, ankle-assist, scenario 1 (`balance pil --target`)",
+    "targets": f"Target processors, {DEFAULT}, scenario 1 (`balance pil --target`)",
     "hil": "Hardware in the loop: the flight image under QEMU balancing the simulated robot "
            "(`balance hil`: the HIL image with hal_sim.c over semihosting; and `--io uart`: the "
            "flight image itself, the STM32F405 board file on USART1 and USART2)",
     "uart": "HIL over the emulated UART (`balance hil --io uart`): wire faults and live parameter "
-            "writes, ankle-assist, scenario 1, in lockstep (the overruns are the board's own)",
+            f"writes, {DEFAULT}, scenario 1, in lockstep (the overruns are the board's own)",
     "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
     "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/board/link.py)",
     "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "
@@ -193,7 +201,7 @@ TITLES = {
     "misra-firmware": "MISRA C:2012 on the firmware sources (codegen/firmware_src/), per image",
     "safety": "The supervisor's fall, arming and fault criteria (derive/safety.py, in balance.h)",
     "gate": "The pre-flash gate (`balance flash --dry-run`), scenario 1",
-    "faults": "Faults injected in HIL (`balance hil --fault KIND@2 --duration 4`), ankle-assist, "
+    "faults": f"Faults injected in HIL (`balance hil --fault KIND@2 --duration 4`), {DEFAULT}, "
               "scenario 1",
     "refusals": "Refusals: one line, exit 2",
     "margins": "Hardware margins, scenario 1 (`balance margins`)",
@@ -202,8 +210,10 @@ TITLES = {
     "wck": "The ankle servo the UXA-90 likely has: the wCK-1413 preset (params/hardware/wck-1413.toml, "
            "a position servo) beside the default torque-commanded ankle, scenario 1 (`balance margins`, "
            "`balance recoverable`)",
-    "ankle-tradeoff": "The ankle loop's trade-off, scenario 1 at its `[hardware]` "
-                      "(bench/ankle_tradeoff.py prints the linear columns for any grid)",
+    "ankle-tradeoff": "The ankle loop's trade-off, scenario 1 at its `[hardware]` with the "
+                      "white-noise tilt, the model it was made on (under the MPU-6000 the "
+                      "shipped poles' loop is unstable: the IMU table); bench/ankle_tradeoff.py "
+                      "prints the linear columns for any grid",
     "pushes": "The largest sideways push recovered from upright, scenario 1 at its `[hardware]`: "
               "an impulse at the body's height, 0.1 s long, 1 s into the run (sim/study/sweep.py "
               "push_recovery)",

@@ -7,12 +7,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from balance.report.format import DEFAULT, _folder, _table
+from balance.report.goals import pil_of
 from codegen.outputs import record_of
 from derive.designs import DESIGNS
 
 
 def code_table(progress: Callable[[str], None]) -> str:
-    from sim.board.pil import pil
     from sim.loop.sil import compare
 
     rows = []
@@ -20,8 +20,7 @@ def code_table(progress: Callable[[str], None]) -> str:
         progress(f"report: generated code, {design}")
         folder = _folder(design, "scenario1")
         rec = record_of(folder)
-        with tempfile.TemporaryDirectory(prefix="balance-report-pil-") as tmp:
-            target = pil(folder, rec.y_eq, Path(tmp))
+        target = pil_of(design)
         sil = compare(folder, rec.y_eq)
         rows.append([design, rec.operations_per_step, target["instructions_per_step"],
                      target["controller_flash_bytes"], target["state_bytes"],
@@ -36,7 +35,7 @@ def code_table(progress: Callable[[str], None]) -> str:
 
 
 def target_table(progress: Callable[[str], None]) -> str:
-    """PIL of ankle-assist (scenario 1) on every target; the period share assumes one
+    """PIL of the default design (scenario 1) on every target; the period share assumes one
     instruction per cycle, a lower bound (soft-float calls and flash wait states add cycles)."""
     from codegen.firmware import TARGETS
     from sim.board.pil import pil

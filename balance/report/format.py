@@ -81,6 +81,9 @@ def write(files: dict[str, str], root: Path) -> None:
 # the derived model, and one design per loop kind on the derived model (each kind's table).
 DEFAULT = DEFAULT_DESIGN
 PUBLISHED = next(n for n, s in REGISTRY.items() if s.model == "paper" and s.adaptation == "published")
+# the design whose ankle is placed by the [ankle] poles (the trade-off varies them)
+POLE_PLACED_ANKLE = next(n for n, s in REGISTRY.items()
+                         if s.model == "derived" and s.loop.poles_key == "ankle.poles")
 PAPER_LOOP_DERIVED = next(n for n, s in REGISTRY.items()
                           if s.model == "derived" and s.loop is REGISTRY[PUBLISHED].loop)
 

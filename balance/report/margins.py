@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from balance.report.format import _fmt, _folder, _table
+from balance.report.format import POLE_PLACED_ANKLE, _fmt, _folder, _table
 from codegen.generate import generate_params
 from codegen.outputs import record_of
 from codegen.paths import REPO, shipped_params
-from derive.designs import DEFAULT_DESIGN, DESIGNS
+from derive.designs import DESIGNS
 
 
 def margins_table(progress: Callable[[str], None]) -> tuple[str, str, str]:
@@ -135,7 +135,7 @@ TRADEOFF_MASS_RUNS = 100                        # as the robustness table's "mas
 
 
 def tradeoff_table(progress: Callable[[str], None]) -> str:
-    """The ankle loop's trade-off on scenario 1 at its [hardware]: IMU-noise torque, MIMO
+    """The ankle loop's trade-off on scenario 1 at its [hardware], white-noise tilt: IMU-noise torque, MIMO
     disk margin and delay limit (linear, sim/study/linear.py) for each pole pair and observer pole,
     each controller generated for real; the shipped pole's row also simulated."""
     from codegen.generate import generate_params
@@ -145,14 +145,14 @@ def tradeoff_table(progress: Callable[[str], None]) -> str:
     from sim.study.linear import analyse, noise_rms
     from sim.study.sweep import recoverable_tilt, trouble
 
-    base = load(shipped_params()[0])
+    base = load(shipped_params()[0]).replace(imu_model="white_tilt")
     rows = []
     with tempfile.TemporaryDirectory(prefix="balance-tradeoff-") as tmp:
         for pole in TRADEOFF_POLES:
             progress(f"report: the ankle trade-off, poles {pole:g}")
             for s_a in TRADEOFF_OBSERVER:
                 p = base.replace(ankle_poles=(pole, pole), ankle_observer_pole=s_a)
-                folder = generate_params([p], Path(tmp) / f"{pole}{s_a}", (DEFAULT_DESIGN,))[0]
+                folder = generate_params([p], Path(tmp) / f"{pole}{s_a}", (POLE_PLACED_ANKLE,))[0]
                 r = analyse(p, folder, Hardware.of(p).with_values(cart_coulomb=0.0))
                 d = r["mimo_disk_margin"]
                 shipped = (pole, pole) == tuple(base.ankle_poles) and s_a == base.ankle_observer_pole

@@ -13,7 +13,7 @@ from pathlib import Path
 from derive.designs.spec import DesignSpec
 
 NOT_DESIGNS = {"spec", "loops"}
-DEFAULT_DESIGN = "ankle-assist"  # what the commands and `balance flash` use unless told
+DEFAULT_DESIGN = "gyro-lqg"  # what the commands and `balance flash` use unless told
 
 
 def _discover() -> dict[str, DesignSpec]:
@@ -29,6 +29,8 @@ def _discover() -> dict[str, DesignSpec]:
 
 REGISTRY = _discover()
 DESIGNS = tuple(REGISTRY)
+# the designs with the robust law whose cart the MRAC drives (`balance noise-study`'s)
+ADAPTIVE = tuple(n for n, s in REGISTRY.items() if s.robust_adaptation and not s.loop.drives_cart)
 
 
 def spec(name: str) -> DesignSpec:

@@ -3,8 +3,14 @@ issue 22 section 3).
 
 The model fitted is the model simulated: the log's commands are replayed through the
 simulator's own plant and hardware step (sim/loop/simulate.py hold_stepper: the derived plant, the
-delay, the actuators' lags and slew limit, the cart's Coulomb friction, the IMU filter and
-its bias), so a log of the simulator is fitted by exactly the equations that made it.
+delay, the actuators' lags and slew limit, the cart's Coulomb friction) and the file's IMU
+model: white_tilt's lagged tilt and its bias, or the MPU-6000's noise-free readings through
+the board's filter (derive/discrete.py complementary). The filter's state is its last output,
+which the log holds, so the tilt is predicted one sample on from the log's last tilt: its
+residual is then this sample's accelerometer and gyro noise through the filter, white as the
+intervals assume, and not the noise the filter has integrated since the segment began. So a
+log of the simulator is fitted by the equations that made it (the MPU-6000's counts and the
+filter's float32 atan aside).
 
 Multiple shooting: the log is cut into SEGMENT-sample segments, each with its own initial
 state (theta, theta_dot, y, y_dot) as unknowns, so the open-loop unstable robot is never
@@ -30,13 +36,14 @@ from pathlib import Path
 
 import numpy as np
 
+from derive import discrete
 from derive.errors import UserError
 from derive.params import Params
 from sim.ident.log import read_log
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
-from sim.loop.hardware import Lag, direct
+from sim.loop.hardware import Hardware, Lag, coulomb, direct
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
-from sim.loop.simulate import SUBSTEPS, hold_stepper, lags_of, measured_tilt
+from sim.loop.simulate import SUBSTEPS, ImuSignals, hold_stepper, lags_of, measured_tilt
 
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
@@ -99,6 +106,7 @@ class Problem:
     starts: np.ndarray
     sigma: np.ndarray                     # theta (rad), y (m): the residuals' weights
     nominal: dict[str, float] = field(default_factory=dict)
+    imu: ImuSignals | None = None         # the MPU-6000 and the board's filter; None: white_tilt
 
     @property
     def n_free(self) -> int:
@@ -129,10 +137,13 @@ def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
     if len(starts) < 2:
         raise UserError(f"the log has {len(log['t'])} samples; identification needs at least "
                         f"{WARM_UP + 2 * SEGMENT} ({(WARM_UP + 2 * SEGMENT) * params.Ts:g} s)")
-    nominal = {k: float(getattr(params, k)) for k in (*ROBOT_KEYS, *HARDWARE_KEYS)}
-    sigma = np.array([params.theta_noise or 1e-3,
-                      params.encoder_resolution / np.sqrt(12.0) or 1e-5])
-    return Problem(params, log, free, starts, sigma, nominal)
+    hw = Hardware.of(params)
+    nominal = ({k: float(getattr(params, k)) for k in ROBOT_KEYS}
+               | {k: float(getattr(hw, k)) for k in HARDWARE_KEYS})
+    imu = ImuSignals(hw.imu, np.asarray(params.g), params.Ts) if hw.imu else None
+    tilt = discrete.filter_step_sigma(hw.imu, params.Ts) if hw.imu else hw.theta_noise
+    sigma = np.array([tilt or 1e-3, params.encoder_resolution / np.sqrt(12.0) or 1e-5])
+    return Problem(params, log, free, starts, sigma, nominal, imu)
 
 
 def _initial_states(prob: Problem) -> np.ndarray:
@@ -162,22 +173,45 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     runs = {k: np.repeat([v[k] if k in v else prob.nominal[k] for v in values], segs)
             for k in prob.nominal}
     hw = {k: runs[k] for k in HARDWARE_KEYS}
-    step = hold_stepper(Plant("derived", {k: runs[k] for k in ROBOT_KEYS}), hw)
+    plant = Plant("derived", {k: runs[k] for k in ROBOT_KEYS})
+    step = hold_stepper(plant, hw)
     lags = lags_of(hw)
     hold = np.full(n, Ts)
     starts = np.tile(prob.starts, len(values))
     u, tau = prob.log["u_c"], prob.log["tau"]
     applied = _warm_up(starts, u, tau, delay, lags[:2], hw, hold)
-    theta0 = states[:, 0]
-    imu0 = theta0 - hw["theta_lag"] * states[:, 1]
-    z = np.column_stack([states, applied, imu0, states[:, 1]])
+    z = _lags_on_track(states, applied, plant, hw)
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
     for j in range(SEGMENT):
         k = starts + j
-        theta_m[j], y_m[j] = measured_tilt(z, hw), z[:, 2]
+        theta_m[j], y_m[j] = _tilt(prob, z, hw, k), z[:, 2]
         if j < SEGMENT - 1:
             z, _ = step(z, (_delayed(u, k, delay), _delayed(tau, k, delay)), hold)
     return theta_m, y_m
+
+
+def _lags_on_track(states: np.ndarray, applied: np.ndarray, plant: Plant, hw: dict[str, np.ndarray]
+                   ) -> np.ndarray:
+    """The hold's z at a segment's start, the IMU's lagged tilt and rate a lag behind the
+    state's rate and acceleration (the first-order lag's path behind a ramp), so the
+    MPU-6000's tangential acceleration, their difference quotient, holds from the first
+    sample."""
+    force = applied[:, 0] - coulomb(states[:, 3], hw["cart_coulomb"])
+    theta_dd = plant.coupled(states, force, applied[:, 1])[:, 1]
+    lag = hw["theta_lag"]
+    return np.column_stack([states, applied, states[:, 0] - lag * states[:, 1],
+                            states[:, 1] - lag * theta_dd])
+
+
+def _tilt(prob: Problem, z: np.ndarray, hw: dict[str, np.ndarray], k: np.ndarray) -> np.ndarray:
+    """The measured tilt before its noise: white_tilt's, or the board's filter one sample on
+    from its state, the log's last tilt, with the MPU-6000's noise-free readings
+    (derive/discrete.py complementary)."""
+    if prob.imu is None:
+        return measured_tilt(z, hw)
+    f_y, f_z, rate = prob.imu(z, hw, k)
+    return discrete.complementary(prob.log["theta"][k - 1], f_y, f_z, rate,
+                                  discrete.filter_blend(prob.imu.imu, prob.params.Ts), prob.params.Ts)
 
 
 def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lags: tuple[Lag, Lag],

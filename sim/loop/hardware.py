@@ -14,8 +14,9 @@ margin search tries many values in one vectorised batch.
 The tilt reaches the controller through one of the IMU models of derive/imu.py ([imu]
 model): "mpu6000" (`imu`: the accelerometer's specific force and the gyro's rate at the
 mount point, each with its noise, bias and counts, through the DLPF, then the board's
-generated complementary filter; theta_lag is then the DLPF and theta_noise, theta_bias
-are unused) or "white_tilt" (`imu` None: the filtered tilt plus theta_bias and white
+generated complementary filter; theta_lag is then the DLPF, theta_noise is unused and
+theta_bias is the mount's misalignment, 0 from the file since [imu] accel_bias stands for the
+levelled mount's residual) or "white_tilt" (`imu` None: the filtered tilt plus theta_bias and white
 theta_noise, and the lagged rate plus the [imu] gyro's white noise, `gyro_noise`).
 """
 

@@ -404,33 +404,49 @@ class _Draws:
         return self._imu[k].astype(float)
 
 
-class ImuReadings:
-    """The MPU-6000 as the board reads it, at each sample (derive/imu.py): the specific force
-    at the mount point along Y and Z and the body's rate, each through the DLPF (the hold's
-    IMU columns: the lagged tilt and rate, the lagged tangential acceleration their
-    difference quotient), plus bias, drift and white noise, rounded to counts and saturated;
-    then the board's generated complementary filter (python/balance_imu.py).
+class ImuSignals:
+    """What the MPU-6000 senses at each sample before its noise and counts (derive/imu.py):
+    the specific force at the mount point along Y and Z and the body's rate, each through the
+    DLPF (the hold's IMU columns: the lagged tilt and rate, the lagged tangential acceleration
+    their difference quotient), turned by the mount's misalignment (theta_bias), plus the
+    biases and the gyro's drift.
 
     The DLPF is taken as one first-order lag (derive/imu.py dlpf_lag) applied to theta and
     theta_dot; sin, cos and the square of the lagged values stand for the lagged sin, cos
     and square (a few ms of lag on a signal that changes over tenths of a second)."""
 
-    def __init__(self, imu: Imu, generated: Path, g: np.ndarray, Ts: float) -> None:
+    def __init__(self, imu: Imu, g: np.ndarray, Ts: float) -> None:
         self.imu, self.g, self.Ts = imu, g, Ts
         self.readings = committed(IMU_MODULE).specific_force
+
+    def __call__(self, z: np.ndarray, hw: dict[str, np.ndarray], k: int | np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """accel_y, accel_z (m/s^2) and gyro_x (rad/s) at sample k."""
+        imu = self.imu
+        rate = z[:, Z_IMU_RATE]
+        accel = (z[:, 1] - rate) / hw["theta_lag"]
+        f_y, f_z = self.readings(z[:, Z_IMU], rate, accel, imu.mount_height, imu.lateral_offset,
+                                 self.g)
+        c, s = np.cos(hw["theta_bias"]), np.sin(hw["theta_bias"])
+        return (c * f_y + s * f_z + imu.accel_bias, c * f_z - s * f_y,
+                rate + imu.gyro_bias + imu.gyro_bias_drift * k * self.Ts)
+
+
+class ImuReadings:
+    """The MPU-6000 as the board reads it (ImuSignals plus white noise, rounded to counts and
+    saturated), then the board's generated complementary filter (python/balance_imu.py)."""
+
+    def __init__(self, imu: Imu, generated: Path, g: np.ndarray, Ts: float) -> None:
+        self.signals = ImuSignals(imu, g, Ts)
         self.filter = Generated(generated).imu_module()
         self.state = self.filter.init(len(g))
 
     def counts(self, z: np.ndarray, hw: dict[str, np.ndarray], noise: np.ndarray, k: int
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """accel_y, accel_z, gyro_x in counts (int16) at sample k."""
-        imu = self.imu
-        rate = z[:, Z_IMU_RATE]
-        accel = (z[:, 1] - rate) / hw["theta_lag"]
-        f_y, f_z = self.readings(z[:, Z_IMU], rate, accel, imu.mount_height, imu.lateral_offset,
-                                 self.g)
-        gyro = rate + imu.gyro_bias + imu.gyro_bias_drift * k * self.Ts
-        return (counts(f_y + imu.accel_bias + imu.accel_sigma * noise[:, 0], imu.accel_lsb),
+        imu = self.signals.imu
+        f_y, f_z, gyro = self.signals(z, hw, k)
+        return (counts(f_y + imu.accel_sigma * noise[:, 0], imu.accel_lsb),
                 counts(f_z + imu.accel_sigma * noise[:, 1], imu.accel_lsb),
                 counts(gyro + imu.gyro_sigma * noise[:, 2], imu.gyro_lsb))
 

@@ -409,7 +409,7 @@ def sensor_noise(hw: Hardware, n_plant: int, Ts: float) -> tuple[np.ndarray, np.
     if hw.imu is None:
         N_m[theta, 0], N_m[rate, 1] = float(hw.theta_noise), float(hw.gyro_noise)
         return N_x, N_m
-    a = hw.imu.filter_time_constant / (hw.imu.filter_time_constant + Ts)
+    a = discrete.filter_blend(hw.imu, Ts)
     accel, gyro = hw.imu.accel_sigma / hw.imu.g, hw.imu.gyro_sigma
     N_m[theta, :2] = (1.0 - a) * accel, a * Ts * gyro
     N_m[rate, 1] = gyro

@@ -7,6 +7,9 @@ Reports how far each adaptive gain wandered from its Eq. 23 matching value and h
 it was still moving at the end.
 theta_rms and the drift are taken over the steady state, the run's second half
 (steady_window_s), so the 2-degree start does not enter them.
+
+The study is of the cart's MRAC, so it runs a design whose loop adapts (ADAPTIVE), and of
+its own white tilt noise (noise_theta_deg), so with the white_tilt IMU model.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.designs import DEFAULT_DESIGN
+from derive.designs import ADAPTIVE
 from derive.params import Params
 from sim.loop.simulate import Setup, simulate, summary
 
@@ -28,7 +31,7 @@ GAIN_NAMES = ("k_x1", "k_x2", "k_r")
 @dataclass(frozen=True)
 class Study:
     params: Params
-    design: str = DEFAULT_DESIGN
+    design: str = ADAPTIVE[-1]
     duration: float = 600.0
     noise_theta_deg: float = 0.05
     noise_y: float = 1e-4
@@ -80,7 +83,7 @@ def _robust_label(p: Params) -> str:
 
 
 def noise_study(study: Study, parallel: bool = True) -> dict[str, object]:
-    variants = laws(study.params)
+    variants = laws(study.params.replace(imu_model="white_tilt"))
     if parallel:
         with ProcessPoolExecutor(max_workers=2) as pool:
             futures = {law: pool.submit(_run, study, law, p) for law, p in variants.items()}

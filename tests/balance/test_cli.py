@@ -65,17 +65,20 @@ def test_bad_parameter_file_is_exit_2(tmp_path):
 
 def test_every_command_defaults_to_the_design_that_stands():
     from balance.cli import build_parser
+    from derive.designs import ADAPTIVE, DEFAULT_DESIGN
 
     parser = build_parser()
     commands = {"design": [], "simulate": [], "sweep": [], "recoverable": [], "margins": [],
                 "sil": [], "pil": [], "hil": [], "firmware": [], "figures": ["--out", "x"],
-                "animate": ["--out", "x.gif"], "flash": [], "noise-study": []}
+                "animate": ["--out", "x.gif"], "flash": []}
     for command, extra in commands.items():
         needs = [] if command in ("pil", "noise-study", "figures", "firmware") else ["--params", "p"]
         args = parser.parse_args([command, *needs, *extra])
-        assert (args.design or "ankle-assist") == "ankle-assist", command
+        assert (args.design or DEFAULT_DESIGN) == DEFAULT_DESIGN == "gyro-lqg", command
+    # the noise study is of the cart's MRAC, which gyro-lqg does not run
+    assert parser.parse_args(["noise-study"]).design == ADAPTIVE[-1] == "ankle-assist"
     makefile = (REPO / "Makefile").read_text()
-    assert "DESIGN ?= ankle-assist" in makefile and "$(BALANCE) flash" in makefile
+    assert f"DESIGN ?= {DEFAULT_DESIGN}" in makefile and "$(BALANCE) flash" in makefile
 
 
 def test_a_host_build_failure_is_one_error_not_a_traceback(tmp_path, monkeypatch):

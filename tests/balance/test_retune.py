@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import pytest
 
+from derive.designs import DEFAULT_DESIGN
 from derive.params import load
 from sim.ident.experiment import design, run
 from sim.ident.identify_study import on_robot
@@ -22,9 +23,9 @@ PARAMS = REPO / "params" / "scenario1.toml"
 
 @pytest.mark.slow
 def test_retune_identifies_regenerates_checks_and_judges(tmp_path):
-    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                   theta0_deg=0.5)
-    plan = replace(design(setup, "ankle-assist", 20.0), duration=20.0)
+    plan = replace(design(setup, DEFAULT_DESIGN, 20.0), duration=20.0)
     log = write_log(tmp_path / "robot.csv", run(on_robot(setup, TRUTH, seed=4), plan))
     generated = tmp_path / "generated"
     shutil.copytree(REPO / "generated", generated)
@@ -34,7 +35,7 @@ def test_retune_identifies_regenerates_checks_and_judges(tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["check"] == "matches the derivation"
-    assert (generated / "ankle-assist" / "robot" / "c" / "balance.c").exists()
+    assert (generated / DEFAULT_DESIGN / "robot" / "c" / "balance.c").exists()
     assert load(out).m == pytest.approx(TRUTH["m"], rel=0.05)
     assert report["identified"]["delay_steps"]["estimate"] == TRUTH["delay_steps"]
     for side in ("before", "after"):

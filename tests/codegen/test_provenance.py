@@ -11,7 +11,7 @@ import pytest
 from codegen import provenance
 from codegen.generate import generate
 from codegen.provenance import StaleController, fresh_folder
-from derive.designs import DESIGNS
+from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.params import SCHEMA
 
 from ..balance.test_cli import _balance, _one_line
@@ -93,8 +93,8 @@ def test_a_folder_never_generated_is_one_line(tmp_path):
                     ("sweep", "--runs", "2"), ("recoverable", "--runs", "2"),
                     ("animate", "--out", str(tmp_path / "a.gif")), ("flash", "--dry-run")):
         line = _one_line(_balance(command[0], "--params", str(mine), *command[1:]), 2)
-        assert "generated/ankle-assist/pytest-robot-not-yours/: never generated" in line, command
-        assert f"balance generate --params {mine} --design ankle-assist" in line
+        assert f"generated/{DEFAULT_DESIGN}/pytest-robot-not-yours/: never generated" in line, command
+        assert f"balance generate --params {mine} --design {DEFAULT_DESIGN}" in line
 
 
 def test_a_file_named_like_a_shipped_one_is_not_given_its_controller(tmp_path):

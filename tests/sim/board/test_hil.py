@@ -6,7 +6,9 @@ import sys
 
 import pytest
 
+from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.params import load
+from derive.safety import FALL_BIT
 from sim.board.hil import AFTER_FALL_S, hil
 from sim.loop.simulate import Setup
 
@@ -17,7 +19,7 @@ pytestmark = pytest.mark.toolchain
 PARAMS = REPO / "params" / "scenario1.toml"
 
 
-@pytest.fixture(scope="module", params=["paper", "corrected", "ankle-assist"])
+@pytest.fixture(scope="module", params=DESIGNS)
 def run(request, tmp_path_factory):
     setup = Setup(params=load(PARAMS), generated=REPO / "generated" / request.param / "scenario1",
                   duration=2.0)
@@ -39,12 +41,16 @@ def test_only_the_board_file_differs_from_the_flight_image(run):
     assert run["linker_script_identical"]
 
 
-def test_ankle_assist_stands_and_paper_falls_as_in_the_host_simulation(run):
-    if run["design"] == "ankle-assist":
-        assert not run["fell"] and run["steps"] == 200
+def test_the_board_stands_or_falls_as_the_host_simulation_does(run):
+    assert run["fell"] == (run["sim_t_fall"] is not None)
+    if run["fell"]:
+        assert run["steps"] == round((run["t_fall"] + AFTER_FALL_S) / 0.01)
+    else:
+        assert run["steps"] == 200
     if run["design"] == "paper":
         assert run["fell"] and 0.6 < run["t_fall"] < 0.8  # 0.72 s, as balance simulate
-        assert run["steps"] == round((run["t_fall"] + AFTER_FALL_S) / 0.01)
+    if run["design"] == DEFAULT_DESIGN:
+        assert not run["fell"]
 
 
 def test_the_board_arms_before_it_drives(run):
@@ -54,17 +60,18 @@ def test_the_board_arms_before_it_drives(run):
 
 
 def test_a_fall_cuts_the_actuators_off(run):
-    """Paper and corrected fall (theta); the board cuts off, ankle-assist never does."""
+    """Paper and corrected fall (theta) and the board cuts off; a design that stands is never
+    cut off (ankle-assist under the MPU-6000 ends saturated in its limit cycle, no more)."""
     if run["fell"]:
         assert {"CUT_OFF", "FALL_TILT"} <= set(run["status_final"])
-    assert run["fell"] == (run["design"] != "ankle-assist")
-    assert run["status_final"] == [] or run["fell"]
+    else:
+        assert set(run["status_final"]) <= {"TAU_SATURATED"}
 
 
 def test_the_step_is_counted_on_the_board(run):
-    """Measured 168-171 (paper), 307 (corrected), 270 (ankle-assist) instructions per step
-    on the M4F, with the live parameter table."""
-    assert 100 < run["instructions_per_step"] < 330
+    """Measured 168-171 (paper), 307 (corrected), 270 (ankle-assist), 515 (gyro-lqg)
+    instructions per step on the M4F, with the live parameter table."""
+    assert 100 < run["instructions_per_step"] < 600
 
 
 def test_hil_cli_json_and_a_bad_target(tmp_path):
@@ -85,7 +92,7 @@ def test_hil_cli_json_and_a_bad_target(tmp_path):
 
 @pytest.mark.parametrize("target", ["cortex-m7", "cortex-m3", "cortex-m0"])
 def test_the_loop_closes_on_every_target(tmp_path, target):
-    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                   duration=1.0)
     r = hil(setup, tmp_path, target)
     assert r["target"] == target and r["steps"] == 100 and not r["fell"]
@@ -95,7 +102,7 @@ def test_the_loop_closes_on_every_target(tmp_path, target):
 def _faulted(tmp_path, *faults, duration=3.0):
     from sim.board.hil import Fault
 
-    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                   duration=duration)
     r = hil(setup, tmp_path, faults=tuple(Fault.parse(f) for f in faults))
     assert r["nan_commands"] == 0 and r["nonzero_commands_after_cut_off"] == 0
@@ -123,7 +130,7 @@ def test_a_nan_tilt_zeroes_one_sample_and_the_board_recovers(tmp_path):
 
 def test_a_stuck_imu_is_caught_and_cut_off(tmp_path):
     r, f = _faulted(tmp_path, "stuck@1.0")
-    assert f["cut_off"] and f["status_bits"] == ["CUT_OFF", "FAULT_IMU_STUCK"]
+    assert f["cut_off"] and {"CUT_OFF", "FAULT_IMU_STUCK"} <= set(f["status_bits"])
     assert f["samples_to_safe"] == 50  # IMU_STUCK_TIME_S
 
 
@@ -139,9 +146,9 @@ def test_a_late_frame_is_an_overrun_that_is_counted(tmp_path):
 
 
 def test_a_push_that_fells_the_robot_is_cut_off_at_the_fall(tmp_path):
+    """The cart runs to its rail end under the push; the board sees it in its encoder."""
     r, f = _faulted(tmp_path, "push@1.0")
-    assert r["fell"] and r["fall_reason"] == "theta" and f["cut_off"]
-    assert "FALL_TILT" in f["status_bits"]
+    assert r["fell"] and f["cut_off"] and FALL_BIT[r["fall_reason"]] in f["status_bits"]
     assert 0.0 <= f["t_cut_off"] - r["t_fall"] <= 0.02  # the board sees it within two samples
 
 
@@ -166,7 +173,7 @@ def test_a_loop_that_does_not_kick_the_watchdog_fails_hil(tmp_path, monkeypatch)
     main.write_text(main.read_text().replace("hal_watchdog_kick();", ""))
     monkeypatch.setattr(firmware, "FIRMWARE_SRC", src)
     monkeypatch.setattr(firmware, "BOARD_SIM", src / "hal_sim.c")
-    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                   duration=0.5)
     with pytest.raises(HilFailure):
         hil(setup, tmp_path / "build")

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from codegen.firmware import BOARD_START, build
+from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.params import load
 from sim.board.hil import AFTER_FALL_S, Fault, hil
 from sim.board.hil_uart import BOARD_SERVO, wck_checksum, wck_commands
@@ -27,8 +28,8 @@ def _setup(design: str, scenario: str = "scenario1", duration: float = 2.0) -> S
                  generated=REPO / "generated" / design / scenario, duration=duration)
 
 
-@pytest.fixture(scope="module", params=[("ankle-assist", f"scenario{i}") for i in (1, 2, 3, 4)]
-                + [("paper", "scenario1"), ("corrected", "scenario1")])
+@pytest.fixture(scope="module", params=[(DEFAULT_DESIGN, f"scenario{i}") for i in (1, 2, 3, 4)]
+                + [(d, "scenario1") for d in DESIGNS if d != DEFAULT_DESIGN])
 def run(request, tmp_path_factory):
     design, scenario = request.param
     log = tmp_path_factory.mktemp("log") / "telemetry.csv"
@@ -39,7 +40,7 @@ def run(request, tmp_path_factory):
 def test_the_board_over_its_uart_matches_the_host_simulation_exactly(run):
     assert run["max_abs_diff_vs_sim"] == 0.0 and run["first_differing_sample"] is None
     assert run["t_fall"] == run["sim_t_fall"]
-    assert run["fell"] == (run["design"] != "ankle-assist")  # ankle-assist stands in all four
+    assert run["design"] != DEFAULT_DESIGN or not run["fell"]  # the default stands in all four
 
 
 def test_the_handshake_names_the_image_and_the_emulated_clock(run):
@@ -84,7 +85,7 @@ def test_the_telemetry_log_is_the_simulated_run(run):
 
 @pytest.fixture(scope="module")
 def faulted(tmp_path_factory):
-    setup = _setup("ankle-assist")
+    setup = _setup(DEFAULT_DESIGN)
     return {kind: hil(setup, tmp_path_factory.mktemp(kind), io="uart",
                       faults=(Fault.parse(f"{kind}@1.0"),))
             for kind in ("corrupt", "drop", "duplicate", "servo-silent", "servo-bad")}
@@ -120,7 +121,7 @@ def test_a_run_beside_two_busy_processes_is_the_run_alone_byte_for_byte(tmp_path
     """Lockstep keeps the host's speed from the board: a run with a lost frame and a silent
     servo, once alone and once beside two processes that keep both cores busy, gives the same
     telemetry log and the same outcomes, the board's ticks and overruns included."""
-    setup = _setup("ankle-assist", duration=1.5)
+    setup = _setup(DEFAULT_DESIGN, duration=1.5)
     faults = (Fault.parse("drop@0.5"), Fault.parse("servo-silent@0.7"))
 
     def run(name: str) -> dict:
@@ -157,7 +158,7 @@ def test_the_bounded_hil_request_costs_a_silent_host_link_wait_ticks_a_frame(tmp
     def taken(f) -> bool:  # noqa: ANN001
         return f.kind == "hello" and bool(f.values["board_status"] & BOARD_BIT["SENSORS_FROM_LINK"])
 
-    image = build(_folder_of("ankle-assist"), tmp_path / "fw")
+    image = build(_folder_of(DEFAULT_DESIGN), tmp_path / "fw")
     proc, link, servo = start_board(image, tmp_path)
     receiver, frames = Receiver(), []
     try:
@@ -195,7 +196,7 @@ def test_a_board_file_without_the_lockstep_request_is_named_not_run(tmp_path):
     assert "(request.what == BALANCE_LINK_REQUEST_HIL_LOCKSTEP)" in text
     old.write_text(text.replace("(request.what == BALANCE_LINK_REQUEST_HIL_LOCKSTEP)", "false"))
     with pytest.raises(UartFailure, match="did not take the lockstep request .* older than it"):
-        hil(_setup("ankle-assist", duration=0.2), tmp_path / "run", io="uart", board=old)
+        hil(_setup(DEFAULT_DESIGN, duration=0.2), tmp_path / "run", io="uart", board=old)
     left = subprocess.run(["pgrep", "-f", str(tmp_path / "run")], capture_output=True, text=True)
     assert left.stdout == "", "a QEMU was left running"
 
@@ -204,7 +205,7 @@ def test_the_semihosting_only_fault_is_refused_over_the_uart(tmp_path):
     from derive.errors import UsageError
 
     with pytest.raises(UsageError, match="not with --io uart"):
-        hil(_setup("ankle-assist"), tmp_path, io="uart", faults=(Fault.parse("late@1"),))
+        hil(_setup(DEFAULT_DESIGN), tmp_path, io="uart", faults=(Fault.parse("late@1"),))
 
 
 def test_the_host_servo_uses_the_board_files_constants():
@@ -225,7 +226,7 @@ def test_two_builds_of_one_tree_have_one_build_id_and_a_changed_gain_another(tmp
 
     from codegen.generate import generate_params
 
-    folder = REPO / "generated" / "ankle-assist" / "scenario1"
+    folder = REPO / "generated" / DEFAULT_DESIGN / "scenario1"
     a = build(folder, tmp_path / "a")
     b = build(folder, tmp_path / "b")
     assert a.build_id == b.build_id and a.bin.read_bytes() == b.bin.read_bytes()
@@ -234,7 +235,7 @@ def test_two_builds_of_one_tree_have_one_build_id_and_a_changed_gain_another(tmp
     changed = load(tmp_path / "scenario1.toml")
     assert changed.Gamma_r == 12.0
     shutil.copytree(REPO / "generated" / "program", tmp_path / "gen" / "program")
-    (new,) = generate_params([changed], tmp_path / "gen", ("ankle-assist",))
+    (new,) = generate_params([changed], tmp_path / "gen", (DEFAULT_DESIGN,))
     c = build(new, tmp_path / "c")
     assert c.build_id != a.build_id
     note = c.elf.read_bytes()
@@ -245,7 +246,7 @@ def test_uart_hil_needs_a_target_with_board_support(tmp_path):
     from derive.errors import UsageError
 
     with pytest.raises(UsageError, match="no board support"):
-        hil(_setup("ankle-assist"), tmp_path, target_name="cortex-m3", io="uart")
+        hil(_setup(DEFAULT_DESIGN), tmp_path, target_name="cortex-m3", io="uart")
 
 
 def test_the_board_arms_only_after_the_hil_request_and_never_takes_it_armed(run):
@@ -295,12 +296,13 @@ def test_the_gain_change_matters(tmp_path):
     assert np.abs(default.tau[101:] - tuned.tau[101:]).max() > 1e-3
 
 
-@pytest.mark.parametrize("design", ["ankle-assist", "corrected"])
-def test_balance_param_reads_writes_and_refuses(design, tmp_path):
+@pytest.mark.parametrize("design, name, factor", [("gyro-lqg", "tau_max", 0.9),
+                                                  ("ankle-assist", "k1_a", 1.1)])
+def test_balance_param_reads_writes_and_refuses(design, name, factor, tmp_path):
     """`balance param` against the flight image under QEMU on a TCP chardev: a read, a
-    write the board stages, a write outside the bounds (refused on the host), and for the
-    corrected design, whose loop at scenario 1's [hardware] is not stable, a write the host
-    refuses for that."""
+    write the board stages, a write outside the bounds (refused on the host), and for
+    ankle-assist, whose loop at scenario 1's [hardware] and MPU-6000 is not stable, a write
+    the host refuses for that."""
     import time
 
     from ...balance.test_cli import _balance
@@ -312,14 +314,13 @@ def test_balance_param_reads_writes_and_refuses(design, tmp_path):
     common = ("--port", url, "--params", str(REPO / "params" / "scenario1.toml"), "--design", design)
     try:
         time.sleep(0.5)
-        name = "k1_a" if design == "ankle-assist" else "k1"
         got = _balance("param", "get", name, *common, "--json")
         assert got.returncode == 0, got.stderr
         row = __import__("json").loads(got.stdout)
         assert row["result"] == "read"
-        value = row["value"] * 1.1
+        value = row["value"] * factor
         wrote = _balance("param", "set", f"{name}={value}", *common)
-        if design == "ankle-assist":
+        if design == "gyro-lqg":
             assert wrote.returncode == 0 and "staged" in wrote.stdout, wrote.stderr
         else:
             assert wrote.returncode == 2 and "is not stable" in wrote.stderr
@@ -346,8 +347,8 @@ def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(tmp_path):
     from ...balance.test_cli import _balance
 
     log = tmp_path / "telemetry.csv"
-    hil(_setup("ankle-assist", duration=1.0), tmp_path / "hil", io="uart", log=log)
-    image = build(_folder_of("ankle-assist"), tmp_path / "fw")
+    hil(_setup(DEFAULT_DESIGN, duration=1.0), tmp_path / "hil", io="uart", log=log)
+    image = build(_folder_of(DEFAULT_DESIGN), tmp_path / "fw")
     port = free_port()
     proc = qemu_board(image.elf, port)
     try:
@@ -372,13 +373,13 @@ def test_balance_telemetry_reads_a_board_and_plot_log_draws_it(tmp_path):
 def _plan(setup: Setup, **changes):
     from sim.ident.experiment import design as design_plan
 
-    plan = design_plan(replace(setup, theta0_deg=0.5), "ankle-assist", 3.0)
+    plan = design_plan(replace(setup, theta0_deg=0.5), DEFAULT_DESIGN, 3.0)
     return replace(plan, **changes)
 
 
 @pytest.fixture(scope="module")
 def excited(tmp_path_factory):
-    setup = replace(_setup("ankle-assist", duration=3.0), theta0_deg=0.5)
+    setup = replace(_setup(DEFAULT_DESIGN, duration=3.0), theta0_deg=0.5)
     log = tmp_path_factory.mktemp("exp") / "experiment.csv"
     out = hil(setup, tmp_path_factory.mktemp("uart-exp"), io="uart", log=log, plan=_plan(setup))
     return out, log
@@ -402,7 +403,7 @@ def test_the_experiments_telemetry_log_carries_the_excitation(excited, tmp_path)
 
     out, log = excited
     got = read_log(log, extra=COLUMNS)
-    setup = replace(_setup("ankle-assist", duration=0.2), theta0_deg=0.5)
+    setup = replace(_setup(DEFAULT_DESIGN, duration=0.2), theta0_deg=0.5)
     hil(setup, tmp_path, io="uart", log=tmp_path / "plain.csv")
     plain = read_log(tmp_path / "plain.csv", extra=COLUMNS)
     plan = _plan(setup)
@@ -414,7 +415,7 @@ def test_the_experiments_telemetry_log_carries_the_excitation(excited, tmp_path)
 
 
 def test_the_board_stops_a_plan_that_leaves_its_tilt_bound_where_the_host_does(tmp_path):
-    setup = replace(_setup("ankle-assist", duration=2.0), theta0_deg=0.5)
+    setup = replace(_setup(DEFAULT_DESIGN, duration=2.0), theta0_deg=0.5)
     tight = _plan(setup, theta_bound_deg=0.45, u_c=replace(_plan(setup).u_c, amplitude=10.0))
     out = hil(setup, tmp_path, io="uart", plan=tight)
     stopped = out["experiment"]["stopped_at_sample"]
@@ -426,7 +427,7 @@ def test_the_board_stops_a_plan_that_leaves_its_tilt_bound_where_the_host_does(t
 def test_a_plan_the_board_cannot_run_is_refused_and_counted(tmp_path):
     from sim.ident.experiment import Signal
 
-    setup = replace(_setup("ankle-assist", duration=0.5), theta0_deg=0.5)
+    setup = replace(_setup(DEFAULT_DESIGN, duration=0.5), theta0_deg=0.5)
     too_big = _plan(setup, u_c=Signal(25.0, hold=5, bits=10, seed=1))  # beyond F_max = 20 N
     out = hil(setup, tmp_path, io="uart", plan=too_big)
     assert out["experiment"]["excited_samples"] == 0 and out["experiment"]["refused"]
@@ -443,7 +444,7 @@ def wck_setup(tmp_path_factory) -> Setup:
     path.write_text((REPO / "params" / "scenario1.toml").read_text()
                     + f'\n[hardware]\npreset = "{preset}"\n')
     p = load(path)
-    folder = generate_params([p], tmp / "generated", ("ankle-assist",))[0]
+    folder = generate_params([p], tmp / "generated", (DEFAULT_DESIGN,))[0]
     return Setup(params=p, generated=folder, duration=1.0)
 
 
@@ -456,7 +457,7 @@ def test_a_position_design_drives_the_wck_through_the_generated_driver(wck_setup
     assert out["servo_positions_match"] and out["link_counters"]["servo_bad"] == 1
     assert out["max_abs_diff_vs_sim"] == 0.0 and not out["fell"]
     torque_file = hil(replace(setup, params=load(REPO / "params" / "scenario1.toml"),
-                              generated=REPO / "generated" / "ankle-assist" / "scenario1"),
+                              generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1"),
                       tmp_path / "torque", io="uart")
     assert torque_file["servo_positions_match"]
 

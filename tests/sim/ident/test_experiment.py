@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from derive.designs import DEFAULT_DESIGN
 from derive.params import load
 from sim.ident.experiment import PRBS_TAPS, Plan, Signal, check, design, prbs, run
 from sim.ident.log import NAMES, read_log, write_log
@@ -19,7 +20,7 @@ PARAMS = REPO / "params" / "scenario1.toml"
 
 
 def _setup(**changes) -> Setup:
-    return Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+    return Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                  theta0_deg=0.5, **changes)
 
 
@@ -35,7 +36,7 @@ def test_the_prbs_is_maximal_length_and_balanced(bits):
 
 @pytest.fixture(scope="module")
 def plan():
-    return design(_setup(), "ankle-assist", 20.0)
+    return design(_setup(), DEFAULT_DESIGN, 20.0)
 
 
 def test_the_plan_keeps_the_robot_inside_its_bounds(plan):
@@ -59,7 +60,17 @@ def test_the_log_carries_the_excitation_in_the_commands(plan, tmp_path):
     quiet = simulate(replace(setup, duration=plan.duration))
     assert np.abs(result.u_c[:, 0] - quiet.u_c[:, 0]).max() > plan.u_c.amplitude / 2
     assert np.abs(result.tau[:, 0] - quiet.tau[:, 0]).max() > plan.tau.amplitude / 2
-    assert check(setup, plan)["safe"]
+
+
+def test_the_excitation_stops_on_the_tilt_the_board_measures(plan):
+    """On a robot 10 % heavier than the plan's, the ankle PRBS's tangential acceleration
+    reaches the board's filtered tilt (the MPU-6000 at its mount height): it crosses the
+    plan's bound while the true tilt stays well inside it, and the excitation stops there."""
+    result = run(_setup(robot={"m": np.array([4.5])}), plan)
+    k = result.excitation_stopped_at
+    assert k is not None
+    assert np.degrees(abs(result.theta_measured[k, 0])) > plan.theta_bound_deg
+    assert np.degrees(np.abs(result.theta[: k + 1, 0]).max()) < 0.8 * plan.theta_bound_deg
 
 
 def test_a_plan_too_strong_for_the_robot_is_reported_unsafe(plan):

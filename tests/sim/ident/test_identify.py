@@ -8,11 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from derive.designs import DEFAULT_DESIGN
+from derive.discrete import filter_step_sigma
 from derive.params import load, rewrite
 from sim.ident.experiment import design
-from sim.ident.identify import DEFAULT_FREE, SEGMENT, WARM_UP, Z95, identify, write_identified
+from sim.ident.identify import CLOSE, DEFAULT_FREE, SEGMENT, WARM_UP, Z95, identify, write_identified
 from sim.ident.identify_study import on_robot, trial
 from sim.ident.log import log_of, write_columns
+from sim.loop.hardware import Hardware
 from sim.loop.simulate import Setup
 
 from ...balance.test_cli import _balance, _one_line
@@ -25,13 +28,13 @@ TRUTH = {"m": 4.6494, "M": 2.37, "y_m": 0.038808, "b": 4.512, "cart_coulomb": 0.
 
 
 def _setup() -> Setup:
-    return Setup(params=load(PARAMS), generated=REPO / "generated" / "ankle-assist" / "scenario1",
+    return Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                  theta0_deg=0.5)
 
 
 @pytest.fixture(scope="module")
 def plan():
-    return replace(design(_setup(), "ankle-assist", 20.0), duration=20.0)
+    return replace(design(_setup(), DEFAULT_DESIGN, 20.0), duration=20.0)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +51,7 @@ def test_the_fit_finds_the_robot_and_the_delay_exactly(fitted):
     _, fit = fitted
     assert fit.delay == TRUTH["delay_steps"]
     costs = sorted(fit.delay_costs.values())
-    assert costs[1] > 10 * costs[0]  # the wrong delays are nowhere near
+    assert costs[1] > 2 * CLOSE * costs[0]  # the next delay is far beyond the profile's rule
     for key in ("m", "M", "y_m", "b"):
         assert fit.estimate[key] == pytest.approx(TRUTH[key], rel=0.05)
     for key in DEFAULT_FREE:  # and each is far closer than 5 %, inside its interval
@@ -60,7 +63,10 @@ def test_the_fit_finds_the_robot_and_the_delay_exactly(fitted):
 def test_the_noise_the_fit_shows_is_the_noise_simulated(fitted):
     _, fit = fitted
     params = load(PARAMS)
-    assert fit.sigma[0] == pytest.approx(params.theta_noise, rel=0.05)
+    # one sample of the board's filter on the MPU-6000's noise; a segment's first sample,
+    # whose tangential acceleration comes from the fitted start, adds about 5 %
+    imu = Hardware.of(params).imu
+    assert fit.sigma[0] == pytest.approx(filter_step_sigma(imu, params.Ts), rel=0.1)
     assert fit.sigma[1] == pytest.approx(params.encoder_resolution / np.sqrt(12), rel=0.05)
 
 

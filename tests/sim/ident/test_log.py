@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from derive.contract import LOG_COLUMNS
+from derive.designs import DEFAULT_DESIGN
 from derive.errors import UserError
 from derive.params import load
 from sim.ident.log import read_log, write_log
+from sim.loop.hardware import Hardware
 from sim.loop.simulate import Setup, simulate
 
 from ...conftest import PARAMS, REPO
@@ -17,8 +19,8 @@ from ...conftest import PARAMS, REPO
 
 @pytest.fixture(scope="module")
 def run():
-    return simulate(Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "ankle-assist" / "scenario1",
-                          duration=1.0))
+    return simulate(Setup(params=load(PARAMS[0]), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
+                          duration=3.0))
 
 
 def test_the_log_holds_what_the_sensors_measured_and_the_commands(run, tmp_path):
@@ -26,8 +28,11 @@ def test_the_log_holds_what_the_sensors_measured_and_the_commands(run, tmp_path)
     assert tuple(log) == tuple(name for name, *_ in LOG_COLUMNS)
     assert np.array_equal(log["t"], run.t) and np.array_equal(log["tau"], run.tau[:, 0])
     assert np.array_equal(log["theta"], run.theta_measured[:, 0])
-    bias = load(PARAMS[0]).theta_bias
-    assert np.mean(log["theta"] - run.theta[:, 0]) == pytest.approx(bias, abs=3e-4)  # measured, not true
+    # measured, not true: the MPU-6000's tilt bias, plus its gyro bias over the filter's time
+    # constant, once the filter has settled (its noise, correlated over 0.5 s, averaged over 1 s)
+    imu = Hardware.of(load(PARAMS[0])).imu
+    bias = imu.accel_bias / imu.g + imu.gyro_bias * imu.filter_time_constant
+    assert np.mean((log["theta"] - run.theta[:, 0])[run.t >= 2.0]) == pytest.approx(bias, abs=5e-4)
     assert np.abs(log["y"] / 5e-5 - np.round(log["y"] / 5e-5)).max() < 1e-6        # encoder counts
 
 

@@ -46,8 +46,9 @@ def test_the_model_is_written_from_the_parameter_file():
     assert 'type="plane"' not in mjcf({k: float(v[0]) for k, v in _robot().items()}, 0.04, False, 1e-3)
 
 
-def _outcome(design: str, **kw) -> tuple[bool, str | None]:
-    setup = Setup(params=load(PARAMS[0]), generated=REPO / "generated" / design / "scenario1",
+def _outcome(design: str, imu: str | None = None, **kw) -> tuple[bool, str | None]:
+    p = load(PARAMS[0]) if imu is None else load(PARAMS[0]).replace(imu_model=imu)
+    setup = Setup(params=p, generated=REPO / "generated" / design / "scenario1",
                   duration=4.0, **kw)
     r = simulate(setup)
     return bool(r.fell[0]), r.fall_reason[0]
@@ -66,15 +67,17 @@ def test_closed_loop_outcome_is_the_same_on_both(design):
 
 def test_a_foot_on_its_edge_is_not_a_fall():
     """A body 46 % lighter than designed (2.2 kg): the ankle torque reaches the tipping limit, so the
-    conservative rule calls a fall; on a floor the foot rocks onto its edge and comes back."""
-    light = {"robot": {"m": np.array([2.2])}}
+    conservative rule calls a fall; on a floor the foot rocks onto its edge and comes back.
+    With the white-noise tilt: under the MPU-6000 ankle-assist's limit cycle rolls the foot."""
+    light = {"robot": {"m": np.array([2.2])}, "imu": "white_tilt"}
     assert _outcome("ankle-assist", **light) == (True, "tipping_onset")
     assert _outcome("ankle-assist", plant="mujoco", foot="free", **light) == (False, None)
     assert _outcome("ankle-assist", plant="mujoco", foot="pinned", **light) == (True, "tipping_onset")
 
 
 def test_the_foot_rolled_over_is_a_fall():
-    fell, reason = _outcome("ankle-assist", plant="mujoco", foot="free", robot={"m": np.array([1.8])})
+    fell, reason = _outcome("ankle-assist", "white_tilt", plant="mujoco", foot="free",
+                            robot={"m": np.array([1.8])})
     assert fell and reason == "foot_roll"
 
 

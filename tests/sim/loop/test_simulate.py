@@ -122,13 +122,26 @@ def test_effort_counts_sign_changes_and_rates_over_the_second_half():
 
 
 def test_the_ankle_design_chatters_on_the_default_hardware_and_not_on_ideal():
-    """Reported as found (the torque noise the hardware issue asks to remove)."""
+    """Reported as found (the torque noise the hardware issue asks to remove), with the
+    white-noise tilt; under the MPU-6000 it is a limit cycle (the test below)."""
     folder = REPO / "generated" / "ankle-assist" / "scenario1"
-    noisy = summary(simulate(Setup(params=load(PARAMS[0]), generated=folder)))["effort"]["tau"]
-    ideal = summary(simulate(Setup(params=load(PARAMS[0]), generated=folder,
+    p = load(PARAMS[0]).replace(imu_model="white_tilt")
+    noisy = summary(simulate(Setup(params=p, generated=folder)))["effort"]["tau"]
+    ideal = summary(simulate(Setup(params=p, generated=folder,
                                    hardware=Hardware.ideal())))["effort"]["tau"]
     assert noisy["rms"] > 100 * ideal["rms"] and noisy["sign_changes_per_s"] > 20
     assert ideal["sign_changes_per_s"] < 1
+
+
+def test_the_ankle_design_limit_cycles_on_the_mpu6000_and_the_gyro_design_is_quiet():
+    """Scenario 1 at its [hardware] with the MPU-6000 at its mount height: the accelerometer's
+    tangential acceleration destabilises ankle-assist's loop, which swings into a limit cycle
+    at its torque bound (measured 1.46 N m rms); the gyro LQG stands quietly (0.046)."""
+    p = load(PARAMS[0])
+    tau = {d: summary(simulate(Setup(params=p, generated=REPO / "generated" / d / "scenario1")))
+           ["effort"]["tau"] for d in ("ankle-assist", "gyro-lqg")}
+    assert tau["ankle-assist"]["peak"] > 1.8 and tau["ankle-assist"]["rms"] > 1.0  # bound 1.91
+    assert tau["gyro-lqg"]["rms"] < 0.05 < 20 * tau["gyro-lqg"]["rms"]
 
 
 @pytest.mark.slow

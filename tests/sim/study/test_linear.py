@@ -21,9 +21,16 @@ from ...conftest import PARAMS, REPO
 FOLDER = REPO / "generated" / "ankle-assist" / "scenario1"
 
 
+def _white():
+    """Scenario 1 with the white-noise tilt: the model the independent analysis (issue 20)
+    and the delay-limit runs below were made on. Under the MPU-6000 ankle-assist's loop is
+    unstable (tests/balance/test_report_imu.py, docs/guide.md "The IMU")."""
+    return load(PARAMS[0]).replace(imu_model="white_tilt")
+
+
 @pytest.fixture(scope="module")
 def loops():
-    p = load(PARAMS[0])
+    p = _white()
     rec = record_of(FOLDER)
     controller = linear.controller_matrices(FOLDER, rec.y_eq)
     return p, linear.open_loops(rec.linear, Hardware.of(p), controller, p.Ts)
@@ -31,7 +38,7 @@ def loops():
 
 @pytest.fixture(scope="module")
 def analysis():
-    return linear.analyse(load(PARAMS[0]), FOLDER)
+    return linear.analyse(_white(), FOLDER)
 
 
 @pytest.mark.parametrize("channel", [0, 1], ids=["u_c", "tau"])
@@ -83,7 +90,7 @@ def observer_20(tmp_path_factory):
     """ankle-assist on scenario 1 with the slower observer of the trade-off: -20 1/s."""
     from codegen.generate import generate_params
 
-    p = load(PARAMS[0]).replace(ankle_observer_pole=-20.0)
+    p = _white().replace(ankle_observer_pole=-20.0)
     return p, generate_params([p], tmp_path_factory.mktemp("observer-20"), ("ankle-assist",))[0]
 
 
@@ -93,7 +100,7 @@ def test_the_linear_delay_limit_is_where_the_simulator_falls_without_friction(wh
                                                                              observer_20):
     """Friction 0: at the linear delay limit the simulator stands 30 s, one sample more and
     it falls (a 10 s run outlasts the slow divergence: +0.3 1/s for the shipped at delay 3)."""
-    p, folder = (load(PARAMS[0]), FOLDER) if which == "shipped" else observer_20
+    p, folder = (_white(), FOLDER) if which == "shipped" else observer_20
     hw = Hardware.of(p).with_values(cart_coulomb=0.0)
     limit = linear.analyse(p, folder, hw)["delay_steps_stable_up_to"]
     assert limit == expected
@@ -123,7 +130,7 @@ def test_the_gate_refuses_an_unstable_linear_loop():
 
 
 def test_the_cart_designs_are_unstable_linearly_on_scenario_1():
-    p = load(PARAMS[0])
+    p = _white()
     for name in ("paper", "corrected"):
         r = linear.analyse(p, REPO / "generated" / name / "scenario1")
         assert not r["stable"] and r["slowest_mode_per_s"] > 1.0 and "tau" not in r["loops"]
@@ -134,7 +141,7 @@ def test_the_linear_noise_torque_is_what_the_simulator_commands():
     samples: the rms is estimated to a few per cent)."""
     from sim.loop.simulate import effort
 
-    p = load(PARAMS[0])
+    p = _white()
     simulated = effort(simulate(Setup(params=p, generated=FOLDER)))["tau"]["rms"]
     assert simulated == pytest.approx(linear.noise_rms(p, FOLDER)["tau"], rel=0.08)
 
@@ -145,7 +152,7 @@ def test_a_position_servo_that_meets_its_torque_is_the_torque_ankle():
     ankle's up to the motion within the lag, here within 3 % on every figure compared."""
     from sim.loop.hardware import Servo
 
-    p = load(PARAMS[0])
+    p = _white()
     folder = REPO / "generated" / "ankle-assist" / "scenario1"
     servo = Servo(stiffness=17.0, damping=0.0, resolution=0.0, stall_torque=1.27,
                   no_load_speed=6.98, bus_time=0.0)
@@ -161,13 +168,13 @@ def test_a_position_servo_that_meets_its_torque_is_the_torque_ankle():
 
 
 def test_the_live_parameter_check_uses_the_tuned_controller():
-    """sim/study/linear.py stable_with: ankle-assist stays stable across its gains' bounds at
-    scenario 1's [hardware]; the corrected design is not stable there to begin with."""
-
-    from derive.params import load as load_params
+    """sim/study/linear.py stable_with: with the white-noise tilt ankle-assist stays stable
+    across its gains' bounds at scenario 1's [hardware], and the corrected design is not
+    stable there to begin with; with the file's MPU-6000 ankle-assist is not stable even at
+    its own gains."""
     from sim.study.linear import stable_with
 
-    p = load_params(REPO / "params" / "scenario1.toml")
+    p = _white()
     ankle = REPO / "generated" / "ankle-assist" / "scenario1"
     rows = {r["name"]: r for r in record_of(ankle).tunables}
     for name in ("k1_a", "k2_a"):
@@ -176,6 +183,7 @@ def test_the_live_parameter_check_uses_the_tuned_controller():
     assert stable_with(p, ankle, {})["slowest_mode_per_s"] == \
         stable_with(p, ankle, {})["design_slowest_mode_per_s"]
     assert not stable_with(p, REPO / "generated" / "corrected" / "scenario1", {})["stable"]
+    assert not stable_with(load(PARAMS[0]), ankle, {})["stable"]
 
 
 def test_the_closed_form_sigma_max_is_the_svds():

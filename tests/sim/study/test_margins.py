@@ -1,34 +1,39 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from derive.designs import DEFAULT_DESIGN
 from derive.params import load
-from sim.loop.hardware import KEYS, Hardware, Lag, quantise
+from sim.loop.hardware import Hardware, Lag, quantise
 from sim.loop.simulate import Setup, simulate, summary
-from sim.study.margins import SEARCH, margins
+from sim.study.margins import IMU_SEARCH, keys_of, margins, search_of
 
 from ...conftest import PARAMS, REPO
 
 ANKLE = REPO / "generated" / "ankle-assist" / "scenario1"
+DEFAULT = REPO / "generated" / DEFAULT_DESIGN / "scenario1"
 
 
 def test_margins_bracket_where_the_design_falls():
-    """Every margin found is a value the design stands at, and just past it, it falls."""
-    setup = Setup(params=load(PARAMS[0]), generated=ANKLE, duration=3.0)
+    """Every margin found is a value the design stands at, and just past it, it falls: the
+    default design, whose IMU keys (the MPU-6000's) are searched in place of theta_noise's."""
+    setup = Setup(params=load(PARAMS[0]), generated=DEFAULT, duration=3.0)
     out = margins(setup)
-    assert out["stands_at_defaults"] and set(out["margins"]) == set(KEYS)
-    assert "cart_lag" in out["at_search_bound"]
+    base = Hardware.of(setup.params)
+    assert out["stands_at_defaults"] and set(out["margins"]) == set(keys_of(base))
+    assert {"gyro_sigma", "mount_height"} <= set(out["margins"])
     for key, fell_at in out["falls_at"].items():
         stood = out["margins"][key]
-        assert (stood < fell_at) == (SEARCH[key][1] == "larger")
-        runs = [(key, stood), (key, fell_at)]
-        hw = {k: np.full(2, out["defaults"][k]) for k in KEYS}
-        hw[key] = np.array([v for _, v in runs])
-        result = simulate(Setup(params=setup.params, generated=ANKLE, duration=3.0, runs=2,
-                                hardware=Hardware(**hw), run_seeds=np.zeros(2, dtype=int)))
+        assert (stood < fell_at) == (search_of(key)[1] == "larger")
+        pair = np.array([stood, fell_at])
+        hw = (base.with_values(imu=replace(base.imu, **{key: pair})) if key in IMU_SEARCH
+              else base.with_values(**{key: pair}))
+        result = simulate(Setup(params=setup.params, generated=DEFAULT, duration=3.0, runs=2,
+                                hardware=hw, run_seeds=np.zeros(2, dtype=int)))
         assert list(result.fell) == [False, True], key
 
 
@@ -38,7 +43,8 @@ def test_margins_json_of_a_design_that_falls_at_the_defaults():
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out["design"] == "paper" and out["stands_at_defaults"] is False
-    assert set(out["margins"]) == set(KEYS) and all(v is None for v in out["margins"].values())
+    assert set(out["margins"]) == set(keys_of(Hardware.of(load(PARAMS[0]))))
+    assert all(v is None for v in out["margins"].values())
 
 
 def test_ideal_switches_every_model_off():

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from codegen.generate import generate_params
+from derive.designs import DEFAULT_DESIGN
 from derive.params import load
 from derive.safety import FALL_REASONS, TIP_TIME_S, samples
 from sim.loop.hardware import Hardware
@@ -11,11 +12,11 @@ from sim.study.sweep import KINDS, recoverable_tilt, robustness
 
 from ...conftest import PARAMS, REPO
 
-ANKLE = REPO / "generated" / "ankle-assist" / "scenario1"
+DEFAULT = REPO / "generated" / DEFAULT_DESIGN / "scenario1"
 
 
 def _setup(**kw) -> Setup:
-    return Setup(params=load(PARAMS[0]), generated=ANKLE, **kw)
+    return Setup(params=load(PARAMS[0]), generated=DEFAULT, **kw)
 
 
 def test_robustness_report_has_every_kind():
@@ -42,9 +43,10 @@ def test_jitter_changes_the_run_but_not_the_outcome():
 
 def test_projection_bounds_the_gain_the_plain_law_lets_drift():
     """Issue 6's mechanism at CI size: a k_x2 bound of 0.05 about its matching value holds
-    under noise and a constant force; the plain Eq. 37 law passes it (drift ~27/h)."""
-    p = load(PARAMS[0]).replace(gain_bounds=(60.0, 0.05, 60.0))
-    out = noise_study(Study(params=p, duration=20.0), parallel=False)
+    under noise and a constant force; the plain Eq. 37 law passes it (drift ~27/h). On
+    ankle-assist, whose cart loop adapts, with the white-noise tilt the study was made on."""
+    p = load(PARAMS[0]).replace(gain_bounds=(60.0, 0.05, 60.0), imu_model="white_tilt")
+    out = noise_study(Study(params=p, duration=20.0, design="ankle-assist"), parallel=False)
     assert out["robust"]["max_gain_offset"]["k_x2"] <= 0.05 + 1e-9
     assert out["plain"]["max_gain_offset"]["k_x2"] > 0.1
     assert not out["robust"]["fell"] and not out["plain"]["fell"]
@@ -77,7 +79,7 @@ def test_foot_tipping_is_reported(tmp_path):
 
 
 @pytest.mark.slow
-def test_robustness_floor_of_the_ankle_design():
+def test_robustness_floor_of_the_default_design():
     """Seeded: 8 runs per kind, 10 s from 2 degrees on the default hardware."""
     report = robustness(_setup(), runs=8, seed=3)
     rates = {name: entry["success_rate"] for name, entry in report["kinds"].items()}
@@ -88,8 +90,8 @@ def test_push_recovery_brackets_the_impulse_that_fells_the_robot():
     """The impulse push_recovery reports stands; a little more, in the same direction, falls."""
     from sim.study.sweep import _pushed, push_recovery
 
-    setup = Setup(params=load(PARAMS[0]), generated=REPO / "generated" / "ankle-assist" / "scenario1")
-    r = push_recovery(setup)
+    r = push_recovery(_setup())
+    setup = _setup()
     for key, sign in (("toward_cart_Ns", 1.0), ("away_from_cart_Ns", -1.0)):
         assert 0.0 < r[key] < r["search_bound_Ns"]
         assert list(_pushed(setup, sign * np.array([r[key], r[key] + 0.05]))) == [True, False]

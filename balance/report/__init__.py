@@ -204,7 +204,8 @@ TITLES = {
     "faults": f"Faults injected in HIL (`balance hil --fault KIND@2 --duration 4`), {DEFAULT}, "
               "scenario 1",
     "refusals": "Refusals: one line, exit 2",
-    "margins": "Hardware margins, scenario 1 (`balance margins`)",
+    "margins": "Hardware margins, scenario 1 (`balance margins`; the MPU-6000's keys, SI units "
+               "per sample, in place of theta_noise and theta_bias)",
     "linear-margins": "The coupled loop linearised, scenario 1 (`balance margins`, sim/study/linear.py): "
                       "as designed (ideal hardware) and at the file's `[hardware]`",
     "wck": "The ankle servo the UXA-90 likely has: the wCK-1413 preset (params/hardware/wck-1413.toml, "

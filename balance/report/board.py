@@ -6,7 +6,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from balance.report.format import DEFAULT, ONE_PER_LOOP, PUBLISHED, _folder, _table
+from balance.report.format import DEFAULT, ONE_PER_LOOP, PUBLISHED, _fmt, _folder, _table
 from codegen.outputs import record_of
 from codegen.paths import shipped_params
 
@@ -51,8 +51,8 @@ def link_table() -> str:
 
 
 def uart_table(progress: Callable[[str], None]) -> str:
-    """`balance hil --io uart` with one wire fault or live parameter write each, ankle-assist,
-    scenario 1, 3 s: what the board counted and did."""
+    """`balance hil --io uart` with one wire fault or live parameter write each, the default
+    design, scenario 1, 3 s: what the board counted and did."""
     from derive.params import load
     from sim.board.hil import WIRE_FAULTS, Fault, hil
     from sim.board.hil_uart import ParamWrite
@@ -61,10 +61,13 @@ def uart_table(progress: Callable[[str], None]) -> str:
     setup = Setup(params=load(shipped_params()[0]), generated=_folder(DEFAULT, "scenario1"),
                   duration=3.0)
     cases = [(f"{kind}@1", {"faults": (Fault(kind, 1.0),)}) for kind in WIRE_FAULTS]
-    cases += [("--set k1_a=75@1", {"param_writes": (ParamWrite(1.0, "k1_a", 75.0),)}),
-              ("--set k2_a=100@1 (outside its bounds)", {"param_writes": (ParamWrite(1.0, "k2_a", 100.0),)}),
-              ("--set k2_a=14@1 with a wrong table CRC",
-               {"param_writes": (ParamWrite(1.0, "k2_a", 14.0, bad_crc=True),)})]
+    live = record_of(setup.generated).tunables[-1]  # the design's last live parameter
+    name, inside, outside = live["name"], float(f"{0.9 * live['default']:.4g}"), 3 * live["hi"]
+    cases += [(f"--set {name}={_fmt(inside)}@1", {"param_writes": (ParamWrite(1.0, name, inside),)}),
+              (f"--set {name}={_fmt(outside)}@1 (outside its bounds)",
+               {"param_writes": (ParamWrite(1.0, name, outside),)}),
+              (f"--set {name}={_fmt(inside)}@1 with a wrong table CRC",
+               {"param_writes": (ParamWrite(1.0, name, inside, bad_crc=True),)})]
     rows = []
     for label, extra in cases:
         progress(f"report: HIL over the UART, {label}")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from balance.report.format import _fmt, _folder, _table
+from balance.report.format import PUBLISHED, _fmt, _folder, _table
 from codegen.paths import shipped_params
 from derive.designs import DESIGNS
 
@@ -33,9 +33,10 @@ GOALS: dict[str, tuple[str, str, Callable[[object], bool]]] = {
     "mass": ("the +-20 % mass sweep that stands (100 runs)", ">= 99 %", lambda v: v >= 0.99),
     "push": ("largest push recovered at the body's height, toward / away from the cart (N s)",
              ">= 1.3 each", lambda v: min(v) >= 1.3),
-    "instructions": ("M4F instructions per step (QEMU)", "<= 540 (paper <= 160)",
+    "instructions": ("M4F instructions per step (QEMU)", f"<= 540 ({PUBLISHED} <= 160)",
                      lambda v: v <= 540),
 }
+PUBLISHED_INSTRUCTIONS = 160  # the published design's goal: its 156 before the live table
 MASS_RUNS = 100
 
 
@@ -87,9 +88,17 @@ def _figures(design: str) -> dict[str, object]:
     }
 
 
-def _cell(key: str, value: object) -> str:
+def _met(design: str, key: str, value: object) -> bool:
     if value is None:
-        return "falls" if key not in ("disk", "disk_friction", "delay_linear") else "unstable"
+        return False
+    if key == "instructions" and design == PUBLISHED:
+        return value <= PUBLISHED_INSTRUCTIONS
+    return GOALS[key][2](value)
+
+
+def _cell(design: str, key: str, value: object) -> str:
+    if value is None:
+        return "**falls**" if key not in ("disk", "disk_friction", "delay_linear") else "**unstable**"
     if key == "sign_changes":
         text = f"{_fmt(value[0])} ({_fmt(value[1])})"
     elif key in ("disk", "disk_friction", "push"):
@@ -98,7 +107,7 @@ def _cell(key: str, value: object) -> str:
         text = f"{value:.0%}"
     else:
         text = str(_fmt(value))
-    return text if GOALS[key][2](value) else f"**{text}** (missed)"
+    return text if _met(design, key, value) else f"**{text}** (missed)"
 
 
 def goals_table(progress: Callable[[str], None]) -> str:
@@ -106,7 +115,7 @@ def goals_table(progress: Callable[[str], None]) -> str:
     for design in DESIGNS:
         progress(f"report: the hardware goals, {design}")
         figures = _figures(design)
-        rows.append([design, *(_cell(k, figures[k]) for k in GOALS),
-                     sum(not (figures[k] is not None and GOALS[k][2](figures[k])) for k in GOALS)])
+        rows.append([design, *(_cell(design, k, figures[k]) for k in GOALS),
+                     sum(not _met(design, k, figures[k]) for k in GOALS)])
     rows.append(["goal", *(goal for _, goal, _ in GOALS.values()), 0])
     return _table(["design", *(what for what, _, _ in GOALS.values()), "goals missed"], rows)

@@ -19,7 +19,6 @@ from derive.designs import DESIGNS
 def margins_table(progress: Callable[[str], None]) -> tuple[str, str, str]:
     """The simulated margins, and the linear analysis beside them (`balance margins`)."""
     from derive.params import load
-    from sim.loop.hardware import KEYS
     from sim.loop.simulate import Setup
     from sim.study.margins import margins
 
@@ -31,7 +30,7 @@ def margins_table(progress: Callable[[str], None]) -> tuple[str, str, str]:
         analyses[design] = results[design]["linear"]
     first = next(iter(results.values()))
     rows = []
-    for key in KEYS:
+    for key in first["margins"]:  # the keys searched for the file's IMU model (margins keys_of)
         row: list[object] = [key, first["defaults"][key], first["worse_when"][key]]
         for r in results.values():
             value = r["margins"][key]
@@ -54,11 +53,13 @@ def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict])
     preset with the stall torque raised to the sole's bound: outcome, torque bound,
     recoverable tilt and the simulated margins."""
     from derive.params import load
+    from sim.loop.hardware import Hardware
     from sim.loop.simulate import Setup, simulate, summary
     from sim.study.margins import margins
     from sim.study.sweep import recoverable_tilt
 
     p_default = load(shipped_params()[0])
+    noise = "gyro_sigma" if Hardware.of(p_default).imu else "theta_noise"  # the IMU model's
     sole = p_default.cop_margin * (p_default.M + p_default.m) * p_default.g * p_default.half_width
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,10 +87,10 @@ def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict])
                              f"falls at {s['t_fall']} s ({s['fall_reason']})" if s["fell"] else "stands",
                              recoverable_tilt(setup)["recoverable_tilt_deg"],
                              *(("falls at the defaults" if margin[k] is None else margin[k])
-                               for k in ("delay_steps", "ankle_lag", "theta_noise")),
+                               for k in ("delay_steps", "ankle_lag", noise)),
                              m["friction"]["delay_steps_at_zero_friction"] if "friction" in m else "-"])
     return _table(["design", "ankle", "torque bound (N m)", "10 s from 2 degrees", "recoverable tilt (deg)",
-                   "delay_steps margin", "ankle_lag margin (s)", "theta_noise margin (rad)",
+                   "delay_steps margin", "ankle_lag margin (s)", f"{noise} margin (rad or rad/s)",
                    "delay_steps, cart_coulomb = 0"], rows)
 
 

@@ -18,7 +18,10 @@ replayed for long; the actuators' applied force and torque at a segment's start 
 integrating their lags over the WARM_UP samples before it. Every segment is one run of the
 vectorised simulator, and so is every finite-difference column of the Jacobian.
 
-The solver is scipy's least_squares (trust-region reflective, exact trust-region steps):
+The solver is scipy's least_squares (trust-region reflective; the trust-region steps by
+LSMR on the sparse Jacobian, whose segment columns touch their own segment's rows only, to
+the exact steps' solution within 1e-5 at a third of the time on a 20 s log), started with the
+tilt's weight loosened (_continued):
 the residual is the simulator itself (numpy), which CasADi could not differentiate without
 a second, hand-kept copy of the hardware models; the bounds keep the lags and masses
 physical; and its Jacobian at the solution gives the covariance. The delay is a whole number
@@ -31,10 +34,11 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from scipy import sparse
 
 from derive import discrete
 from derive.errors import UserError
@@ -53,6 +57,7 @@ CLOSE = 3.0           # nor a second-best delay within this factor of the best
 Z95 = 1.959963984540054
 WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
 WARN_CORRELATION = 0.98
+START_TILT_SIGMA = 1e-3  # rad: the tilt's weight the fit starts with (_continued)
 STATE_SCALE = np.array([0.01, 0.05, 0.01, 0.05])  # rad, rad/s, m, m/s: unknowns of order one
 
 
@@ -281,15 +286,15 @@ class Residuals:
                            self.delay)
         r = [self._weighted(theta[:, i * segs:(i + 1) * segs], y[:, i * segs:(i + 1) * segs])
              for i in range(len(variants))]
-        J = np.zeros((len(r[0]), len(x)))
-        for i in range(g):
-            J[:, i] = (r[1 + i] - r[0]) / step
-        rows = 2 * SEGMENT
-        for c in range(4):
-            d = ((r[1 + g + c] - r[0]) / step).reshape(segs, rows)
-            for s in range(segs):
-                J[s * rows:(s + 1) * rows, g + 4 * s + c] = d[s]
-        return J
+        rows, n = 2 * SEGMENT, len(r[0])
+        dense = np.column_stack([(r[1 + i] - r[0]) / step for i in range(g)]).reshape(n, g)
+        own = np.stack([(r[1 + g + c] - r[0]) / step for c in range(4)], axis=1)  # (n, 4)
+        # a segment's residuals depend on the free parameters and on its own 4 states only
+        segment = np.repeat(np.arange(segs), rows)
+        cols = np.r_[np.tile(np.arange(g), n), (g + 4 * segment[:, None] + np.arange(4)).ravel()]
+        where = np.r_[np.repeat(np.arange(n), g), np.repeat(np.arange(n), 4)]
+        return sparse.csr_matrix((np.r_[dense.ravel(), own.ravel()], (where, cols)),
+                                 shape=(n, len(x)))
 
 
 def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # noqa: ANN202
@@ -299,8 +304,20 @@ def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # no
     lo, hi = prob.bounds()
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
     return least_squares(res, x0, jac=res.jacobian, bounds=(lo, hi), method="trf",
-                         tr_solver="exact", x_scale=1.0, max_nfev=max_nfev, xtol=1e-10,
+                         tr_solver="lsmr", tr_options={"atol": 1e-12, "btol": 1e-12},
+                         x_scale=1.0, max_nfev=max_nfev, xtol=1e-10,
                          ftol=1e-10, gtol=1e-10), res
+
+
+def _continued(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # noqa: ANN202
+    """_solve, first with the tilt weighted as START_TILT_SIGMA where the log's is finer (the
+    MPU-6000's filter, 15 times finer than white_tilt's 1 mrad, makes the cost so steep in
+    the tilt that the fit from the file's values stalls in a valley of the wrong delay and
+    lags), then from there with the log's own weight."""
+    if prob.sigma[0] < START_TILT_SIGMA:
+        loose = replace(prob, sigma=np.array([START_TILT_SIGMA, prob.sigma[1]]))
+        x0 = _solve(loose, delay, x0, max_nfev)[0].x
+    return _solve(prob, delay, x0, max_nfev)
 
 
 def _start(prob: Problem) -> np.ndarray:
@@ -311,7 +328,7 @@ def delay_profile(params: Params, log: dict[str, np.ndarray], free: tuple[str, .
                   candidates: range) -> dict[int, float]:
     """The fit's cost on the log's first DELAY_SCAN samples for each candidate delay."""
     prob = problem(params, log, free, DELAY_SCAN)
-    return {d: float(_solve(prob, d, _start(prob), max_nfev=8)[0].cost) for d in candidates}
+    return {d: float(_continued(prob, d, _start(prob), max_nfev=8)[0].cost) for d in candidates}
 
 
 def _finalists(costs: dict[int, float], params: Params, log: dict[str, np.ndarray],
@@ -362,7 +379,7 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     delays = delays or range(max(0, file_delay - 2), max(3, file_delay + 2) + 1)
     costs = delay_profile(params, log, free, delays) if len(delays) > 1 else {delays[0]: 0.0}
     prob = problem(params, log, free)
-    fits = {d: _solve(prob, d, _start(prob)) for d in _finalists(costs, params, log, free)}
+    fits = {d: _continued(prob, d, _start(prob)) for d in _finalists(costs, params, log, free)}
     delay = min(fits, key=lambda d: fits[d][0].cost)
     result, res = fits[delay]
     # the noise each channel shows, then the fit again weighted by it
@@ -383,7 +400,7 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
 
 def _covariance(J: np.ndarray, g: int) -> np.ndarray:
     """The free parameters' block of (J^T J)^-1 (the segment states eliminated)."""
-    info = J.T @ J
+    info = (J.T @ J).toarray()
     return np.linalg.pinv(info, rcond=1e-14, hermitian=True)[:g, :g]
 
 

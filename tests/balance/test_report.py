@@ -71,3 +71,21 @@ def test_every_table_comes_from_a_declared_section_over_registered_designs():
         constants = {n.value for n in ast.walk(ast.parse(path.read_text()))
                      if isinstance(n, ast.Constant) and isinstance(n.value, str)}
         assert not constants & names, f"{path.name} names {sorted(constants & names)}"
+
+
+def test_a_goal_is_met_only_by_a_measured_value_inside_it():
+    """balance/report/goals.py: a fall or an unstable loop misses its goal, a value is judged
+    against the issue's bound, and the published design against its own instruction budget."""
+    from balance.report.format import PUBLISHED
+    from balance.report.goals import GOALS, PUBLISHED_INSTRUCTIONS, _cell, _met
+
+    assert not _met("gyro-lqg", "tau_rms", None) and _cell("gyro-lqg", "disk", None) == "**unstable**"
+    assert _met("gyro-lqg", "tau_rms", 0.05) and not _met("gyro-lqg", "tau_rms", 0.0501)
+    assert _met("gyro-lqg", "disk", (6.0, 35.0)) and not _met("gyro-lqg", "disk", (6.2, 34.9))
+    assert _met("gyro-lqg", "push", (1.3, 1.4)) and not _met("gyro-lqg", "push", (1.3, 1.29))
+    assert _met("gyro-lqg", "instructions", 419) and not _met(PUBLISHED, "instructions", 177)
+    assert _met(PUBLISHED, "instructions", PUBLISHED_INSTRUCTIONS)
+    assert _cell("gyro-lqg", "sign_changes", (40.2, 54.4)) == "**40.2 (54.4)** (missed)"
+    assert set(GOALS) == {"tau_rms", "u_c_rms", "sign_changes", "disk", "disk_friction",
+                          "delay_linear", "delay_simulated", "slowest", "recoverable", "mass",
+                          "push", "instructions"}

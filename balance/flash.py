@@ -52,6 +52,7 @@ class Gate:
     flight_elf: Path | None = None
     port: str | None = None
     force: bool = False
+    root: Path | None = None  # where generated/ is (default: the checkout's)
 
     def line(self, step: str, text: str) -> None:
         self.say(f"[{STEPS.index(step) + 1}/{len(STEPS)}] {step}: {text}")
@@ -70,7 +71,8 @@ class Gate:
         from codegen.outputs import generated_folder
         from codegen.provenance import committed_producer
 
-        self.generated = generated_folder(self.params, self.design)
+        self.generated = (generated_folder(self.params, self.design) if self.root is None
+                          else generated_folder(self.params, self.design, self.root))
         self.line("fresh", f"{self.generated.relative_to(self.generated.parents[1])} was generated "
                            f"from {self.params} as it is, by producer "
                            f"{committed_producer(self.design)[:16]}")
@@ -104,14 +106,15 @@ class Gate:
                               f"{recoverable:.3g}), the file's [hardware]")
 
     def margins(self) -> None:
-        from sim.study.margins import gate_required, gate_shortfalls, margins
+        from sim.study.margins import IMU_SEARCH, gate_required, gate_shortfalls, margins
 
         result = margins(self.setup())
         short = gate_shortfalls(result)
         if short:
             self.refuse("margins", "short of the gate's factors (sim/study/margins.py GATE): "
                         + ", ".join(short))
-        self.line("margins", f"all {len(result['margins'])} [hardware] keys at least their factor "
+        tables = "[hardware] and [imu]" if set(result["margins"]) & set(IMU_SEARCH) else "[hardware]"
+        self.line("margins", f"all {len(result['margins'])} {tables} keys at least their factor "
                              "beyond the file's values (delay_steps "
                              f"{result['margins']['delay_steps']:g} >= "
                              f"{gate_required('delay_steps', result['defaults']['delay_steps']):g}, ...); "

@@ -21,7 +21,8 @@ from codegen.paths import REPO, shipped_params
 
 
 def gate_text(progress: Callable[[str], None]) -> str:
-    """`balance flash --dry-run` for ankle-assist and paper, scenario 1."""
+    """`balance flash --dry-run` for the default and the published design, scenario 1, and the
+    default on the wCK-1413 preset."""
     board = str(_report_board().relative_to(REPO))
     parts = []
     for design in (DEFAULT, PUBLISHED):
@@ -30,7 +31,40 @@ def gate_text(progress: Callable[[str], None]) -> str:
                 "--dry-run")
         code, out, err = _run_cli(*argv)
         parts.append(f"$ balance {' '.join(argv)}\n{out}{err}(exit {code})\n")
+    parts.append(_wck_gate(progress, board))
     return "```\n" + "\n".join(parts) + "```\n"
+
+
+def _wck_gate(progress: Callable[[str], None], board: str) -> str:
+    """The gate for the default design on scenario 1 with the wCK-1413 preset, generated for
+    it (balance/flash.py Gate, its generated/ in a scratch folder)."""
+    from balance.flash import Gate, GateRefused, run
+    from balance.report.margins import WCK_PRESET
+    from codegen.generate import generate_params
+    from derive.params import load
+
+    progress(f"report: the pre-flash gate, {DEFAULT}, wCK-1413")
+    path = REPO / REPORT_DIR / "scenario1-wck.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(shipped_params()[0].read_text()
+                    + f'\n[hardware]\npreset = "{(REPO / WCK_PRESET).as_posix()}"\n')
+    lines: list[str] = []
+    with tempfile.TemporaryDirectory(prefix="balance-report-wck-") as tmp:
+        generate_params([load(path)], Path(tmp), (DEFAULT,))
+        gate = Gate(path.relative_to(REPO), DEFAULT, "cortex-m4f", REPO / board, say=lines.append,
+                    root=Path(tmp))
+        try:
+            run(gate, dry_run=True)
+            code = 0
+        except GateRefused as refused:
+            lines.append(f"balance flash: {refused}")
+            code = 2
+    argv = ("flash", "--params", str(path.relative_to(REPO)), "--design", DEFAULT, "--board", board,
+            "--dry-run")
+    shown = "\n".join(line.replace(str(REPO) + "/", "") for line in lines)
+    return (f"$ balance generate --params {path.relative_to(REPO)} --design {DEFAULT}   "
+            f"# {WCK_PRESET}: the wCK-1413 position servo\n$ balance {' '.join(argv)}\n"
+            f"{shown}\n(exit {code})\n")
 
 
 def fault_table(progress: Callable[[str], None]) -> str:

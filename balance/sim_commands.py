@@ -14,7 +14,7 @@ from balance.progress import progress_printer
 from codegen.outputs import Generated, generated_folder, record_of
 from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
 from derive.designs import ADAPTIVE, DESIGNS
-from derive.errors import UsageError
+from derive.errors import UsageError, UserError
 from derive.imu import MODELS as IMU_MODELS
 from derive.params import MAX_DELAY_STEPS, check_scalar
 
@@ -182,7 +182,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if suffix == ".json":
         args.out.write_text(json.dumps(plan.to_json(), indent=2) + "\n")
     else:
-        write_log(args.out, run(setup, plan))
+        result = run(setup, plan)
+        if result.fell[0]:
+            raise UserError(f"--out {args.out}: not written: the simulated robot falls at "
+                            f"{result.t_fall[0]:g} s ({result.fall_reason[0]}) under the plan, and "
+                            "a fall is no log to identify from (a smaller plan: --duration or a "
+                            "plan of your own, --plan)")
+        write_log(args.out, result)
     out["out"] = str(args.out)
     _emit(out, args.json)
     return 0 if found["safe"] else 2

@@ -43,6 +43,7 @@ from scipy import sparse
 from derive import discrete
 from derive.errors import UserError
 from derive.params import Params
+from derive.safety import FALL_THETA_RAD, FALL_WHY
 from sim.ident.log import read_log
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
 from sim.loop.hardware import Hardware, Lag, coulomb, direct
@@ -409,12 +410,76 @@ def _check_log(params: Params, log: dict[str, np.ndarray]) -> None:
     if abs(Ts - params.Ts) > 1e-6 * params.Ts:
         raise UserError(f"the log's sample time is {Ts:g} s, the parameter file's Ts "
                         f"{params.Ts:g} s: identify replays the log at the file's rate")
+    fallen = np.abs(log["theta"]) >= FALL_THETA_RAD
+    off_rail = (log["y"] <= params.y_min) | (log["y"] >= params.y_max)
+    for where, what in ((fallen, FALL_WHY["theta"]), (off_rail, FALL_WHY["cart_travel"])):
+        if where.any():
+            t = float(log["t"][int(np.argmax(where))])
+            raise UserError(f"the log holds a fall at t = {t:g} s ({what}): identify fits a robot "
+                            f"that stands; cut the log before the fall, or run a smaller plan")
+
+
+LB_LAGS = 20        # the residual tests' lags (0.2 s at 100 Hz), inside a segment
+WHITE_P = 0.01      # a channel whose Ljung-Box p-value is below this is not white
+
+
+def residual_tests(fit: Fit) -> dict[str, dict[str, float]]:
+    """Per channel, the standardised residuals' Ljung-Box test over lags 1..LB_LAGS and their
+    largest cross-correlation with each command over lags 0..LB_LAGS, both pooled over the
+    segments (no lag crosses a segment's edge); the 95 % band of a correlation is
+    1.96/sqrt(N). White residuals are what the intervals assume.
+
+    Fitting each segment's four states takes out of white noise the part its sensitivities
+    span, which leaves a small negative autocorrelation (about -0.04 at lag 1 here): each lag's
+    is measured from that expectation, -sum H[t, t+k] / sum (1 - H[t, t]) with H each
+    segment's hat matrix of its states' Jacobian columns."""
+    from scipy.stats import chi2
+
+    d = simulated_fit(fit)
+    segs, g = len(fit.prob.starts), fit.prob.n_free
+    idx = fit.prob.starts[:, None] + np.arange(SEGMENT)[None, :]
+    commands = {k: fit.prob.log[k][idx] for k in ("u_c", "tau")}
+    J = Residuals(fit.prob, fit.delay).jacobian(fit.solution).tocsc()
+    lags = np.arange(1, LB_LAGS + 1)
+    out = {}
+    for c, channel in enumerate(("theta", "y")):
+        r = (d[channel] - d[f"{channel}_fit"]).reshape(segs, SEGMENT)
+        e = (r - r.mean()) / (r.std() or 1.0)
+        n = e.size
+        rho = np.array([np.sum(e[:, k:] * e[:, :SEGMENT - k]) / n for k in lags])
+        expected = _fitted_autocorrelation(J, g, segs, c, lags)
+        q = n * (n + 2) * np.sum((rho - expected) ** 2 / (n - lags))
+        cross = {}
+        for name, u in commands.items():
+            c = (u - u.mean()) / (u.std() or 1.0)
+            cross[name] = float(max(abs(np.sum(e[:, k:] * c[:, :SEGMENT - k]) / n)
+                                    for k in range(LB_LAGS + 1)))
+        out[channel] = {"ljung_box_q": float(q), "p_value": float(chi2.sf(q, LB_LAGS)),
+                        "lag1_autocorrelation": float(rho[0]),
+                        "max_cross_correlation_u_c": cross["u_c"],
+                        "max_cross_correlation_tau": cross["tau"],
+                        "band_95": float(Z95 / np.sqrt(n))}
+    return out
 
 
 def read(path: Path) -> tuple[dict[str, np.ndarray], str]:
     """The log's columns and its SHA-256."""
     log = read_log(path)
     return log, hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _fitted_autocorrelation(J, g: int, segs: int, channel: int, lags: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """The autocorrelation per lag that fitting each segment's states leaves in white noise
+    (residual_tests)."""
+    rows = 2 * SEGMENT
+    off, diag = np.zeros(len(lags)), 0.0
+    for s in range(segs):
+        block = J[s * rows:(s + 1) * rows, g + 4 * s:g + 4 * s + 4].toarray()
+        H = block @ np.linalg.pinv(block)
+        h = H[channel * SEGMENT:(channel + 1) * SEGMENT, channel * SEGMENT:(channel + 1) * SEGMENT]
+        off += [np.trace(h, offset=k) for k in lags]
+        diag += SEGMENT - np.trace(h)
+    return -off / diag
 
 
 def warnings_of(fit: Fit) -> list[str]:
@@ -432,6 +497,12 @@ def warnings_of(fit: Fit) -> list[str]:
         if partners:
             out.append(f"{k}: correlated beyond {WARN_CORRELATION} with {', '.join(partners)} "
                        f"(a near-singular information matrix): {UNKNOWNS[k].helps}")
+    for channel, test in residual_tests(fit).items():
+        if test["p_value"] < WHITE_P:
+            out.append(f"{channel}: the residuals are not white (Ljung-Box p = {test['p_value']:.2g} "
+                       f"over {LB_LAGS} lags, lag-1 autocorrelation {test['lag1_autocorrelation']:.2f}): "
+                       "the model misses what the log shows, and the intervals, which assume white "
+                       "residuals, are too narrow")
     ordered = sorted(fit.delay_costs.values())
     if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:
         out.append(f"delay_steps: the next best delay fits almost as well "
@@ -452,8 +523,10 @@ def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
             "parameters": params,
             "correlation": {"keys": list(fit.free), "matrix": fit.correlation.tolist()},
             "noise": {"theta_rms_rad": float(fit.sigma[0]), "y_rms_m": float(fit.sigma[1])},
+            "residuals": residual_tests(fit),
             "warnings": warnings_of(fit),
-            "fit": {"solver": "scipy.optimize.least_squares (trf, exact), multiple shooting",
+            "fit": {"solver": "scipy.optimize.least_squares (trf, LSMR steps on the sparse "
+                              "Jacobian), multiple shooting",
                     "cost": fit.cost, "evaluations": fit.iterations,
                     "seconds": round(fit.seconds, 2)}}
 

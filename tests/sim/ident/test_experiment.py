@@ -108,3 +108,12 @@ def test_a_plan_that_leaves_its_tilt_bound_is_stopped_and_not_safe(plan):
     found = check(_setup(), tight)
     assert found["excitation_stopped_s"] is not None and not found["safe"]
     assert found["excitation_stopped_s"] < 3.0
+
+
+def test_a_simulated_experiment_that_fells_the_robot_writes_no_log(tmp_path):
+    from ...balance.test_cli import _balance, _one_line
+
+    out = tmp_path / "log.csv"
+    line = _one_line(_balance("experiment", "--params", str(PARAMS), "--out", str(out), "--simulate",
+                              "--robot", "m=8", "--duration", "10"), 2)
+    assert "not written: the simulated robot falls at" in line and not out.exists()

@@ -10,9 +10,21 @@ import pytest
 
 from derive.designs import DEFAULT_DESIGN
 from derive.discrete import filter_step_sigma
+from derive.errors import UserError
 from derive.params import load, rewrite
 from sim.ident.experiment import design
-from sim.ident.identify import CLOSE, DEFAULT_FREE, SEGMENT, WARM_UP, Z95, identify, write_identified
+from sim.ident.identify import (
+    CLOSE,
+    DEFAULT_FREE,
+    SEGMENT,
+    WARM_UP,
+    WHITE_P,
+    Z95,
+    identify,
+    residual_tests,
+    warnings_of,
+    write_identified,
+)
 from sim.ident.identify_study import on_robot, trial
 from sim.ident.log import log_of, write_columns
 from sim.loop.hardware import Hardware
@@ -163,3 +175,36 @@ def test_a_parameter_the_log_cannot_pin_down_is_named_with_the_excitation_that_h
     corr[i, j] = corr[j, i] = 0.995
     lines = warnings_of(replace(fit, correlation=corr))
     assert any(x.startswith("m: correlated beyond") and "y_m" in x for x in lines)
+
+
+@pytest.mark.slow
+def test_a_log_with_a_fall_is_refused(fitted):
+    log, _ = fitted
+    fallen = {**log, "theta": np.where(log["t"] >= 2.0, 0.6, log["theta"])}
+    with pytest.raises(UserError, match="the log holds a fall at t = 2 s"):
+        identify(load(PARAMS), fallen)
+
+
+@pytest.mark.slow
+def test_the_residuals_of_the_fit_s_own_simulator_are_white(fitted):
+    """After the autocorrelation the segments' state fit leaves is taken out, the tilt's and
+    the cart's residuals pass the Ljung-Box test, and no command correlates with them beyond
+    twice the 95 % band."""
+    _, fit = fitted
+    tests = residual_tests(fit)
+    for channel in ("theta", "y"):
+        assert tests[channel]["p_value"] > WHITE_P, channel
+        assert max(tests[channel]["max_cross_correlation_u_c"],
+                   tests[channel]["max_cross_correlation_tau"]) < 2 * tests[channel]["band_95"]
+    assert not any("not white" in w for w in warnings_of(fit))
+
+
+@pytest.mark.slow
+def test_a_vibration_the_model_lacks_makes_the_tilt_residual_coloured_and_warned(fitted):
+    """A 7 Hz body vibration of three times the tilt's noise, which no parameter can explain:
+    the tilt's residuals fail the Ljung-Box test and the fit says so."""
+    log, fit = fitted
+    shaken = {**log, "theta": log["theta"] + 3 * fit.sigma[0] * np.sin(2 * np.pi * 7.0 * log["t"])}
+    again = identify(load(PARAMS), shaken, delays=range(TRUTH["delay_steps"], TRUTH["delay_steps"] + 1))
+    assert residual_tests(again)["theta"]["p_value"] < WHITE_P
+    assert any(w.startswith("theta: the residuals are not white") for w in warnings_of(again))

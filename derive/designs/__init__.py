@@ -7,24 +7,18 @@ generated code, the simulator, the report and the tests all take the spec from R
 from __future__ import annotations
 
 import importlib
-import pkgutil
 from pathlib import Path
 
-from derive.designs.spec import DesignSpec
+from derive.designs.spec import DesignSpec, discover
 
-NOT_DESIGNS = {"spec", "loops"}
+NOT_DESIGNS = frozenset({"spec", "loops"})
 DEFAULT_DESIGN = "gyro-lqg"  # what the commands and `balance flash` use unless told
 
 
 def _discover() -> dict[str, DesignSpec]:
-    specs = []
-    for info in pkgutil.iter_modules([str(Path(__file__).parent)]):
-        if info.name not in NOT_DESIGNS:
-            specs.append(importlib.import_module(f"{__name__}.{info.name}").SPEC)
-    names = [s.name for s in specs]
-    if len(set(names)) != len(names):
-        raise ValueError(f"derive/designs/: two designs share a name: {sorted(names)}")
-    return {s.name: s for s in sorted(specs, key=lambda s: (s.order, s.name))}
+    specs = discover(Path(__file__).parent, lambda m: importlib.import_module(f"{__name__}.{m}").SPEC,
+                     lambda spec: spec.name, NOT_DESIGNS)
+    return {s.name: s for s in sorted(specs.values(), key=lambda s: (s.order, s.name))}
 
 
 REGISTRY = _discover()

@@ -3,7 +3,10 @@ uses. Everything that builds or judges a design reads it from here (derive/desig
 
 from __future__ import annotations
 
+import pkgutil
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 Model = Literal["paper", "derived"]
@@ -111,3 +114,21 @@ class DesignSpec:
     def module(self) -> str:
         """Its program's module name under generated/program/."""
         return "design_" + self.name.replace("-", "_")
+
+
+def discover(folder: str | Path, load: Callable[[str], Any], name_of: Callable[[Any], str],
+             skip: frozenset[str] = frozenset()) -> dict[str, Any]:
+    """Every module in `folder` (but `skip`) as a plug-in, `load(module name)`, by its name;
+    two plug-ins of one name are an error. The package imports its own modules in `load`, so
+    the import stays where tests/test_layers.py reads it."""
+    found: dict[str, Any] = {}
+    for info in pkgutil.iter_modules([str(folder)]):
+        if info.name in skip:
+            continue
+        plugin = load(info.name)
+        name = name_of(plugin)
+        if name in found:
+            raise ValueError(f"{Path(folder).relative_to(Path(folder).parents[1])}/: two plug-ins "
+                             f"are named {name!r}")
+        found[name] = plugin
+    return found

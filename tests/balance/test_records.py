@@ -19,5 +19,7 @@ def test_a_record_is_keyed_by_its_probes_numbers_not_by_files(record, monkeypatc
     stored = json.loads((REPO / record).read_text())["probe_sha256"]
     monkeypatch.setattr(contract, "LINK_REQUEST", {**contract.LINK_REQUEST, "another": 9})
     assert PROBES[record]() == stored
+    # the tilt's noise, in each IMU model: the white tilt's (the noise study) and the MPU-6000's
     monkeypatch.setitem(params.SCHEMA, "hardware", {**params.SCHEMA["hardware"], "theta_noise": 2e-3})
+    monkeypatch.setitem(params.SCHEMA, "imu", {**params.SCHEMA["imu"], "accel_noise_density": 800.0})
     assert PROBES[record]() != stored

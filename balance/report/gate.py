@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -46,8 +47,8 @@ def _wck_gate(progress: Callable[[str], None], board: str) -> str:
     progress(f"report: the pre-flash gate, {DEFAULT}, wCK-1413")
     path = REPO / REPORT_DIR / "scenario1-wck.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(shipped_params()[0].read_text()
-                    + f'\n[hardware]\npreset = "{(REPO / WCK_PRESET).as_posix()}"\n')
+    preset = Path(os.path.relpath(REPO / WCK_PRESET, path.parent)).as_posix()  # the same bytes
+    path.write_text(shipped_params()[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
     lines: list[str] = []
     with tempfile.TemporaryDirectory(prefix="balance-report-wck-") as tmp:
         generate_params([load(path)], Path(tmp), (DEFAULT,))

@@ -87,3 +87,17 @@ def test_a_fourth_design_is_one_new_file(tmp_path):
                              "--json"))
     assert sil["status_mismatches"] == 0 and max(sil["max_rel_diff"].values()) < 5e-5
     assert not (REPO / "generated" / "toy-plain").exists()
+
+
+def test_discovery_takes_every_plug_in_but_the_skipped_and_refuses_two_of_one_name(tmp_path):
+    """derive/designs/spec.py discover, on a folder of its own."""
+    from derive.designs.spec import discover
+
+    folder = tmp_path / "pkg" / "plugins"
+    folder.mkdir(parents=True)
+    for name in ("a", "b", "spec"):
+        (folder / f"{name}.py").write_text("")
+    found = discover(folder, lambda m: m.upper(), lambda plugin: plugin, frozenset({"spec"}))
+    assert found == {"A": "A", "B": "B"}
+    with pytest.raises(ValueError, match="pkg/plugins/: two plug-ins are named 'same'"):
+        discover(folder, lambda m: "same", lambda plugin: plugin)

@@ -52,31 +52,21 @@ def pil_of(design: str) -> dict[str, object]:
 
 
 def _figures(design: str) -> dict[str, object]:
-    from codegen.outputs import record_of
+    from balance.report.imu import loop_numbers
     from derive.params import load
-    from sim.loop.simulate import Setup, effort, simulate
-    from sim.study.linear import FRICTION_NS_M, analyse, with_cart_damping
+    from sim.loop.simulate import simulate
     from sim.study.margins import delay_margin
     from sim.study.sweep import push_recovery, recoverable_tilt, trouble
 
-    p = load(shipped_params()[0])
-    folder = _folder(design, "scenario1")
-    setup = Setup(params=p, generated=folder)
-    e = effort(simulate(setup))
-    linear = analyse(p, folder)
-    damped = analyse(p, folder, plant=with_cart_damping(record_of(folder).linear, FRICTION_NS_M))
+    n = loop_numbers(load(shipped_params()[0]), _folder(design, "scenario1"))
+    setup, e, linear = n["setup"], n["effort"], n["linear"]
     push = push_recovery(setup)
     mass = simulate(trouble(setup, "mass +-20%", MASS_RUNS))
-
-    def disk(a: dict) -> tuple[float, float] | None:
-        m = a["mimo_disk_margin"]
-        return (m["disk_gain_db"], m["disk_phase_deg"]) if a["stable"] else None
-
     return {
         "tau_rms": e["tau"]["rms"] if e else None, "u_c_rms": e["u_c"]["rms"] if e else None,
         "sign_changes": (e["tau"]["sign_changes_beyond_band_per_s"], e["tau"]["sign_changes_per_s"])
         if e else None,
-        "disk": disk(linear), "disk_friction": disk(damped),
+        "disk": n["disk"], "disk_friction": n["disk_friction"],
         "delay_linear": linear["delay_steps_stable_up_to"] if linear["stable"] else None,
         "delay_simulated": delay_margin(setup, cart_coulomb=0.0),
         "slowest": linear["slowest_mode_per_s"],

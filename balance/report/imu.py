@@ -58,29 +58,43 @@ def imu_table(progress: Callable[[str], None]) -> str:
                    f"with friction ({FRICTION_NS_M:g} N s/m)", "delay limit (samples)"], rows)
 
 
-def _row(p, folder: Path, hw) -> list[object]:  # noqa: ANN001
+def loop_numbers(p, folder: Path, hw=None) -> dict[str, object]:  # noqa: ANN001
+    """The run from 2 degrees at `hw` (default: the file's), its effort, and the loop
+    linearised there without friction and with the cart's friction as a damper; each disk
+    margin as (dB, deg), None where the loop is unstable."""
     from codegen.outputs import record_of
     from sim.loop.simulate import Setup, effort, simulate, summary
     from sim.study.linear import FRICTION_NS_M, analyse, with_cart_damping
 
     setup = Setup(params=p, generated=folder, hardware=hw)
     result = simulate(setup)
-    s, e = summary(result, 0, setup.theta0_deg), effort(result)
     linear = analyse(p, folder, hw)
     damped = analyse(p, folder, hw,
                      plant=with_cart_damping(record_of(folder).linear, FRICTION_NS_M))
+
+    def disk(a: dict) -> tuple[float, float] | None:
+        m = a["mimo_disk_margin"]
+        return (m["disk_gain_db"], m["disk_phase_deg"]) if a["stable"] else None
+
+    return {"setup": setup, "summary": summary(result, 0, setup.theta0_deg),
+            "effort": effort(result), "linear": linear, "disk": disk(linear),
+            "disk_friction": disk(damped)}
+
+
+def _row(p, folder: Path, hw) -> list[object]:  # noqa: ANN001
+    n = loop_numbers(p, folder, hw)
+    s, e, linear = n["summary"], n["effort"], n["linear"]
     tau = e["tau"] if e and e["tau"]["peak"] > 0 else None
 
-    def disk(a: dict) -> str:
-        m = a["mimo_disk_margin"]
-        return f"{_fmt(m['disk_gain_db'])} / {_fmt(m['disk_phase_deg'])}" if a["stable"] else "unstable"
+    def disk(m: tuple[float, float] | None) -> str:
+        return f"{_fmt(m[0])} / {_fmt(m[1])}" if m else "unstable"
 
     return [f"falls at {s['t_fall']} s" if s["fell"] else "stands",
             _fmt(tau["rms"]) if tau else "-", _fmt(tau["peak"]) if tau else "-",
             f"{_fmt(tau['sign_changes_beyond_band_per_s'])} ({_fmt(tau['sign_changes_per_s'])} raw)"
             if tau else "-", _fmt(e["u_c"]["rms"]) if e else "-",
-            "stable" if linear["stable"] else "UNSTABLE", linear["slowest_mode_per_s"], disk(linear),
-            disk(damped), linear["delay_steps_stable_up_to"]]
+            "stable" if linear["stable"] else "UNSTABLE", linear["slowest_mode_per_s"],
+            disk(n["disk"]), disk(n["disk_friction"]), linear["delay_steps_stable_up_to"]]
 
 
 GYRO_FACTORS = (1.0, 3.0, 10.0)

@@ -22,7 +22,7 @@ from derive.params import CONTROLLER_TABLES, Params, load, values
 from derive.record import ControllerRecord, RecordError
 
 TEMPLATES = Path(__file__).parent / "templates"
-PRODUCERS = ("codegen/kernels.py", "codegen/printers.py")  # the printer: sympy -> CasADi -> text
+PRODUCERS = ("codegen/hoist.py", "codegen/kernels.py", "codegen/printers.py")  # sympy -> CasADi -> text
 PROGRAM_DIR = "program"
 
 

@@ -86,7 +86,8 @@ class Fault:
 FAULTS = (Fault("INPUT_NONFINITE", "an input is NaN or Inf", "restart", passes="finite"),
           Fault("INPUT_RANGE", "an input is finite and outside input_limits()", "restart",
                 passes="in_range"),
-          Fault("STATE_RESET", "the inputs are valid and the next state is not finite", "initial"))
+          Fault("STATE_RESET", "the inputs are valid and the sum of the next state is not finite "
+                "(a state is NaN or infinite, or past about 1e37)", "initial"))
 FAULT = {f.status: f for f in FAULTS}
 
 

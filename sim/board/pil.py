@@ -22,7 +22,7 @@ from codegen.firmware import (
 )
 from derive.contract import OUTPUT_NAMES, OUTPUTS
 from derive.errors import ToolFailure, require_tool
-from sim.loop.controllers import CController, python_controller
+from sim.loop.controllers import CController, load_python_module, python_controller
 from sim.loop.sil import VALUES, input_sequence, run
 
 QEMU_OPTIONS = ["-nographic", "-monitor", "none", "-serial", "none", "-semihosting-config",
@@ -102,7 +102,8 @@ def pil(generated: Path, y_eq: float, build_dir: Path,
         "elf": str(flight.elf), "text": flight.text, "data": flight.data, "bss": flight.bss,
         "controller_flash_bytes": controller_flash,
         "param_table_flash_bytes": table_code,  # balance_param_get/set/bounds, the defaults
-        "state_bytes": 4 * (len(module.state()) + len(module.params)),  # balance_state_t
+        "state_bytes": 4 * (len(module.state()) + len(module.params)
+                            + len(load_python_module(generated).DERIVED)),  # balance_state_t
         "double_precision_routines": double_precision_routines(image.elf)
         + double_precision_routines(flight.elf),
     }

@@ -66,9 +66,11 @@ def build_shared(generated: Path, double: bool = False, out_dir: Path | None = N
 
 def _state_struct(real: type, generated: Path) -> type:
     """balance_state_t: its fields, in order, are the generated module's STATE, then the
-    live parameter table (balance_params_t, the module's PARAMS in order)."""
+    live parameter table (balance_params_t: the module's PARAMS in order, then the values
+    derived from them, DERIVED)."""
     module = load_python_module(generated)
-    params = type("Params", (ctypes.Structure,), {"_fields_": [(n, real) for n in module.PARAMS]})
+    params = type("Params", (ctypes.Structure,),
+                  {"_fields_": [(n, real) for n in (*module.PARAMS, *module.DERIVED)]})
     return type("State", (ctypes.Structure,),
                 {"_fields_": [*((n, real) for n in module.STATE), ("params", params)]})
 
@@ -83,6 +85,7 @@ class CController:
                           {"_fields_": [(name, real) for name in INPUT_NAMES]})
         self.Output = type("Output", (ctypes.Structure,), {"_fields_": [
             (name, real if kind == "real" else ctypes.c_uint32) for name, kind, *_ in OUTPUTS]})
+        self.module = load_python_module(generated)
         self.State = _state_struct(real, generated)
         self.state = self.State()
         self._in, self._out = self.Input(), self.Output()
@@ -99,7 +102,7 @@ class CController:
 
     def set_param(self, name: str, value: float) -> bool:
         """balance_param_set on the parameter `name`; False (nothing changed) outside its bounds."""
-        names = [n for n, _ in self.State._fields_[-1][1]._fields_]
+        names = list(self.module.PARAMS)
         self.lib.balance_param_set.restype = ctypes.c_bool
         self.lib.balance_param_set.argtypes = [ctypes.c_void_p, ctypes.c_uint32,
                                                self.State._fields_[0][1]]

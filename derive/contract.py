@@ -105,7 +105,9 @@ def io_json() -> dict[str, object]:
 # generated from / built on this table; LINK_SCHEMA hashes it, and the handshake carries it.
 # Field types: f32, u32, u16, u8, or u8[N].
 LINK_BAUD = 921_600        # USART1: 1 Mbit/s class, so a telemetry frame fits a 1 ms slot
-LINK_WAIT_TICKS = 10       # HIL: ticks the board waits for a sensor frame before it is lost
+# HIL: ticks the board waits for a sensor frame before it is lost; with the tick's own and one
+# more for the servo's reply they fit the watchdog (derive/safety.py check_watchdog)
+LINK_WAIT_TICKS = 3
 BUILD_ID_BYTES = 16
 PRBS_FIELDS = (("amplitude", "f32"), ("hold", "u16"), ("bits", "u8"), ("seed", "u16"))
 LINK_FRAMES = (

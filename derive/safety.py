@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import math
 
+from derive.errors import UserError
+
 FALL_THETA_DEG = 30.0
 FALL_THETA_RAD = math.radians(FALL_THETA_DEG)
 TIP_TIME_S = 0.02  # the foot may sit on its edge this long (two samples at 100 Hz)
@@ -79,8 +81,25 @@ def tipping_torque(M: float, m: float, g: float, half_width: float) -> float:
     return (M + m) * g * half_width
 
 
+def longest_tick_s(Ts: float) -> float:
+    """s: the longest a main-loop pass may take between two watchdog kicks on a real board. In
+    the bench HIL it waits up to LINK_WAIT_TICKS ticks for the sensor frame and one more for
+    the servo's reply, and then does its tick's work, which is shorter than a tick."""
+    from derive.contract import LINK_WAIT_TICKS
+
+    return (LINK_WAIT_TICKS + 2) * Ts
+
+
+def check_watchdog(Ts: float) -> None:
+    """The IWDG must not reset a board doing what the design allows."""
+    if longest_tick_s(Ts) > WATCHDOG_TIME_S + 1e-12:
+        raise UserError(f"Ts = {Ts} s: a bench HIL pass may take {longest_tick_s(Ts) * 1e3:.0f} ms, "
+                        f"longer than the {WATCHDOG_TIME_S * 1e3:.0f} ms watchdog (derive/safety.py)")
+
+
 def safety_constants(p) -> dict[str, float | int]:  # noqa: ANN001 (derive.params.Params)
     """The numbers balance.h carries for the supervisor, for one parameter file."""
+    check_watchdog(p.Ts)
     return {"fall_theta_rad": FALL_THETA_RAD, "fall_y_min_m": p.y_min, "fall_y_max_m": p.y_max,
             "fall_tip_tau_nm": tipping_torque(p.M, p.m, p.g, p.half_width),
             "fall_tip_samples": samples(TIP_TIME_S, p.Ts) + 1,

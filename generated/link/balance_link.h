@@ -10,7 +10,7 @@
 
 #define BALANCE_LINK_SCHEMA 0xA4B592CDu /* hash of the frame table: checked in the handshake */
 #define BALANCE_LINK_BAUD 921600u
-#define BALANCE_LINK_WAIT_TICKS 10u /* HIL: ticks to wait for a sensor frame */
+#define BALANCE_LINK_WAIT_TICKS 3u /* HIL: ticks to wait for a sensor frame */
 #define BALANCE_LINK_OVERHEAD 5u /* kind, seq, crc */
 #define BALANCE_LINK_MAX_PAYLOAD 76u
 #define BALANCE_LINK_MAX_FRAME 81u

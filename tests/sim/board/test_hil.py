@@ -175,5 +175,20 @@ def test_a_loop_that_does_not_kick_the_watchdog_fails_hil(tmp_path, monkeypatch)
     monkeypatch.setattr(firmware, "BOARD_SIM", src / "hal_sim.c")
     setup = Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
                   duration=0.5)
-    with pytest.raises(HilFailure):
+    with pytest.raises(HilFailure, match=r"QEMU ended \(status 1\) at step 0:"):  # the first pass
         hil(setup, tmp_path / "build")
+
+
+def test_no_pass_the_design_allows_outlasts_the_watchdog():
+    """A bench HIL pass waits LINK_WAIT_TICKS for its sensor frame and a tick for the servo's
+    reply; with its own work it stays inside the IWDG's time, and a file whose sample time
+    would not is refused at generate (issue 35: the watchdog would reset the board)."""
+    from derive.contract import LINK_WAIT_TICKS
+    from derive.errors import UserError
+    from derive.safety import WATCHDOG_TIME_S, check_watchdog, safety_constants
+
+    p = load(PARAMS)
+    assert (LINK_WAIT_TICKS + 2) * p.Ts <= WATCHDOG_TIME_S
+    assert safety_constants(p)["watchdog_ms"] == 50
+    with pytest.raises(UserError, match="longer than the 50 ms watchdog"):
+        check_watchdog(WATCHDOG_TIME_S / (LINK_WAIT_TICKS + 1))

@@ -16,7 +16,9 @@
  *   board on the bench); the lockstep request resets the part into a HIL whose tick clock
  *   stops while it waits for the host's sync (the emulated board: the same run whatever
  *   the host's speed). The IWDG does not stop: on a real part a host slower than
- *   BALANCE_WATCHDOG_MS resets the board out of lockstep, with both outputs off.
+ *   BALANCE_WATCHDOG_MS resets the board out of lockstep, with both outputs off. The
+ *   bounded wait (BALANCE_LINK_WAIT_TICKS, a tick for the servo's reply, the tick's work)
+ *   stays inside it for every parameter file generate accepts (derive/safety.py).
  * - Ankle servo, USART2 (PA2 TX, PA3 RX) at 115,200 bps: one wCK position command a tick
  *   (wck.h); its 2-byte reply is read the next tick, and missing or bad replies are counted.
  * - IMU: an MPU-6000 on SPI1 (PA5-PA7, CS PA4), configured as the parameter file's [imu]

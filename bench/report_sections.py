@@ -1,6 +1,6 @@
-"""Where `balance report` spends its time: each section of its two groups (balance/report/__init__.py
-GROUPS) and the figures, run as the report runs them (three processes on this machine's
-cores, one BLAS thread each), with the wall time and this process's CPU time of each (a
+"""Where `balance report` spends its time: each of its jobs (balance/report/__init__.py JOBS)
+and the figures, run as the report runs them (WORKERS processes taking the jobs in order, one
+BLAS thread each), with the wall time and this process's CPU time of each (a
 section that drives QEMU, the cross compiler or cppcheck spends most of its time in them,
 which the CPU column leaves out). The tool cache (build/cache) is used as the report uses it.
 
@@ -32,9 +32,9 @@ def _timed(run) -> tuple[list[str], float, float]:  # noqa: ANN001
     return names, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def group(index: int) -> list[tuple[str, list[str], float, float]]:
-    return [(f"group {index}", *_timed(lambda s=section: list(s(_quiet))))
-            for section in report.GROUPS[index]]
+def job(index: int) -> list[tuple[str, list[str], float, float]]:
+    return [(f"job {index}", *_timed(lambda s=section: list(s(_quiet))))
+            for section in report.JOBS[index]]
 
 
 def figures() -> list[tuple[str, list[str], float, float]]:
@@ -44,9 +44,10 @@ def figures() -> list[tuple[str, list[str], float, float]]:
 
 def main() -> int:
     began = time.perf_counter()
-    with ProcessPoolExecutor(3, initializer=one_blas_thread) as pool:
-        jobs = [pool.submit(group, 0), pool.submit(group, 1), pool.submit(figures)]
-        rows = [row for job in jobs for row in job.result()]
+    with ProcessPoolExecutor(report.WORKERS, initializer=one_blas_thread) as pool:
+        jobs = [pool.submit(job, i) for i in range(report.FIGURES_AFTER)] + [pool.submit(figures)]
+        jobs += [pool.submit(job, i) for i in range(report.FIGURES_AFTER, len(report.JOBS))]
+        rows = [row for done in jobs for row in done.result()]
     print(f"{'where':8s} {'wall s':>7s} {'cpu s':>6s}  sections")
     for where, names, wall, cpu in rows:
         print(f"{where:8s} {wall:7.1f} {cpu:6.1f}  {', '.join(names)}")

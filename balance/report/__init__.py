@@ -59,60 +59,64 @@ MARKED = (README, GUIDE)
 MARKER = re.compile(r"(<!-- report:(?P<name>[\w-]+) -->\n)(.*?)(<!-- /report:(?P=name) -->)", re.S)
 
 
-# The report's work in two groups of about equal time, one process each; a group's sections
-# run in order, so the two that share the report's scratch folder (gate, refusals) never overlap.
-# Each section declares the tables it writes (TITLES), the commands whose output it quotes and
-# the designs it covers (from the registry, balance/report/format.py).
+# The report's work as jobs, longest first (their time alone here, in seconds): a pool of
+# WORKERS processes takes the next whenever one is free. A job's sections run in order in one
+# process: the two that share the report's scratch folder (gate, refusals), and the three that
+# share the PIL runs of goals.py pil_of (code, goals, imu). Each section declares the tables it
+# writes (TITLES), the commands whose output it quotes and the designs it covers (from the
+# registry, balance/report/format.py).
 ALL = DESIGNS
-GROUPS = (
-    (Section(("closed-loop", "closed-loop-scenario1", "effort"), ("balance simulate",), ALL,
-             lambda pr: _closed_loop_tables(pr, shipped_params()[:2])),
-     Section(("derivation",), ("balance derive",), (), _derivation),
-     Section(("ankle-tradeoff",), ("bench/ankle_tradeoff.py", "balance simulate"), (POLE_PLACED_ANKLE,),
-             lambda pr: {"ankle-tradeoff": tradeoff_table(pr)}),
-     Section(("robustness",), ("balance sweep --report",), (DEFAULT, PUBLISHED),
-             lambda pr: {"robustness": robustness_table(pr)}),
-     Section(("pushes",), ("balance sweep",), ALL, lambda pr: {"pushes": push_table(pr)}),
-     Section(("identify", "retune"), ("balance identify", "balance retune"), (DEFAULT,),
-             lambda pr: report_identify.identify_tables(pr, _fmt, _table)),
-     Section(("experiment", "identify-coverage", "sweep-scaling"),
-             ("balance experiment", "balance hil --io uart --plan", "bench/identify_coverage.py",
-              "bench/sweep_scaling.py"), (DEFAULT,),
-             lambda pr: {"experiment": report_identify.experiment_table(pr, _fmt, _table),
-                         "identify-coverage": report_identify.coverage_table(_fmt, _table),
-                         "sweep-scaling": report_identify.scaling_table(_fmt, _table)})),
-    (Section(("closed-loop", "closed-loop-scenario1", "effort"), ("balance simulate",), ALL,
-             lambda pr: _closed_loop_tables(pr, shipped_params()[2:])),
-     Section(("margins", "linear-margins", "wck"), ("balance margins", "balance recoverable"), ALL,
-             lambda pr: dict(zip(("margins", "linear-margins", "wck"), margins_table(pr), strict=True))),
-     Section(("misra",), ("cppcheck --addon=misra",), ALL, lambda pr: {"misra": misra_table(pr)}),
-     Section(("misra-firmware",), ("cppcheck --addon=misra",), (DEFAULT,),
-             lambda pr: {"misra-firmware": firmware_misra_table(pr)}),
-     Section(("gate",), ("balance flash --dry-run",), (DEFAULT, PUBLISHED),
+WORKERS = 2
+CLOSED_LOOP = (("closed-loop", "closed-loop-scenario1", "effort"), ("balance simulate",), ALL)
+JOBS = (
+    (Section(*CLOSED_LOOP, lambda pr: _closed_loop_tables(pr, shipped_params()[2:])),),  # 110
+    (Section(("identify", "retune"), ("balance identify", "balance retune"), (DEFAULT,),
+             lambda pr: report_identify.identify_tables(pr, _fmt, _table)),),  # 100
+    (Section(("misra",), ("cppcheck --addon=misra",), ALL, lambda pr: {"misra": misra_table(pr)}),),
+    (Section(("hil",), ("balance hil", "balance hil --io uart"), (PUBLISHED, DEFAULT),
+             lambda pr: {"hil": hil_table(pr)}),),  # 75
+    (Section(("mujoco",), ("balance simulate --plant mujoco",), ALL,
+             lambda pr: {"mujoco": mujoco_table(pr)}),),  # 70
+    (Section(("gate",), ("balance flash --dry-run",), (DEFAULT, PUBLISHED),
              lambda pr: {"gate": gate_text(pr)}),
      Section(("refusals",), ("balance design", "balance simulate", "balance flash"), (PAPER_LOOP_DERIVED,),
-             lambda pr: {"refusals": refusals_table(pr)}),
-     Section(("hil",), ("balance hil", "balance hil --io uart"), (PUBLISHED, DEFAULT),
-             lambda pr: {"hil": hil_table(pr)}),
-     Section(("faults",), ("balance hil --fault",), (DEFAULT,), lambda pr: {"faults": fault_table(pr)}),
-     Section(("uart", "board", "link", "params"), ("balance hil --io uart", "balance firmware"),
-             (DEFAULT, PUBLISHED, *ONE_PER_LOOP),
-             lambda pr: {"uart": uart_table(pr), "board": board_table(pr), "link": link_table(),
-                         "params": params_table()}),
-     Section(("mujoco",), ("balance simulate --plant mujoco",), ALL,
-             lambda pr: {"mujoco": mujoco_table(pr)}),
-     Section(("targets",), ("balance pil --target",), (DEFAULT,),
-             lambda pr: {"targets": target_table(pr)}),
-     Section(("code",), ("balance pil", "balance sil"), ALL, lambda pr: {"code": code_table(pr)}),
+             lambda pr: {"refusals": refusals_table(pr)})),  # 65
+    (Section(("code",), ("balance pil", "balance sil"), ALL, lambda pr: {"code": code_table(pr)}),
      Section(("goals",), ("balance simulate", "balance margins", "balance sweep", "balance pil"), ALL,
              lambda pr: {"goals": goals_table(pr)}),
      Section(("imu-keys", "imu", "imu-sensitivity"), ("balance simulate --imu", "balance margins --imu"),
              ALL, lambda pr: {"imu-keys": imu_keys_table(), "imu": imu_table(pr),
-                              "imu-sensitivity": imu_sensitivity_table(pr)}),
-     Section(("hardware", "audit", "design", "safety"), ("balance audit", "balance design --json"),
+                              "imu-sensitivity": imu_sensitivity_table(pr)})),  # 60
+    (Section(("margins", "linear-margins", "wck"), ("balance margins", "balance recoverable"), ALL,
+             lambda pr: dict(zip(("margins", "linear-margins", "wck"), margins_table(pr), strict=True))),),
+    (Section(*CLOSED_LOOP, lambda pr: _closed_loop_tables(pr, shipped_params()[:2])),),  # 50
+    (Section(("misra-firmware",), ("cppcheck --addon=misra",), (DEFAULT,),
+             lambda pr: {"misra-firmware": firmware_misra_table(pr)}),),  # 45
+    (Section(("uart", "board", "link", "params"), ("balance hil --io uart", "balance firmware"),
+             (DEFAULT, PUBLISHED, *ONE_PER_LOOP),
+             lambda pr: {"uart": uart_table(pr), "board": board_table(pr), "link": link_table(),
+                         "params": params_table()}),),  # 35
+    (Section(("experiment", "identify-coverage", "sweep-scaling"),
+             ("balance experiment", "balance hil --io uart --plan", "bench/identify_coverage.py",
+              "bench/sweep_scaling.py"), (DEFAULT,),
+             lambda pr: {"experiment": report_identify.experiment_table(pr, _fmt, _table),
+                         "identify-coverage": report_identify.coverage_table(_fmt, _table),
+                         "sweep-scaling": report_identify.scaling_table(_fmt, _table)}),),  # 23
+    (Section(("targets",), ("balance pil --target",), (DEFAULT,),
+             lambda pr: {"targets": target_table(pr)}),),  # 18
+    (Section(("ankle-tradeoff",), ("bench/ankle_tradeoff.py", "balance simulate"), (POLE_PLACED_ANKLE,),
+             lambda pr: {"ankle-tradeoff": tradeoff_table(pr)}),),  # 17
+    (Section(("robustness",), ("balance sweep --report",), (DEFAULT, PUBLISHED),
+             lambda pr: {"robustness": robustness_table(pr)}),),  # 16
+    (Section(("hardware", "audit", "design", "safety"), ("balance audit", "balance design --json"),
              ALL, lambda pr: {"hardware": hardware_table(), "audit": audit_table(),
-                              "design": design_table(), "safety": safety_table()})),
+                              "design": design_table(), "safety": safety_table()}),),  # 10
+    (Section(("derivation",), ("balance derive",), (), _derivation),),  # 9
+    (Section(("pushes",), ("balance sweep",), ALL, lambda pr: {"pushes": push_table(pr)}),),  # 8
+    (Section(("faults",), ("balance hil --fault",), (DEFAULT,), lambda pr: {"faults": fault_table(pr)}),),
 )
+SECTIONS = tuple(section for job in JOBS for section in job)
+FIGURES_AFTER = 9  # the figures (about 40 s) take their place among the jobs by their time
 
 
 ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "audit", "design", "closed-loop",
@@ -123,11 +127,11 @@ ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "audit", "de
          "experiment", "identify", "identify-coverage", "retune", "sweep-scaling")
 
 
-def _group(index: int) -> dict[str, object]:
+def _job(index: int) -> dict[str, object]:
     from balance.progress import progress_printer
 
     progress = progress_printer()
-    return {k: v for section in GROUPS[index] for k, v in section(progress).items()}
+    return {k: v for section in JOBS[index] for k, v in section(progress).items()}
 
 
 def _figures_job(docs: Path, out: Path) -> list[Path]:
@@ -144,16 +148,17 @@ def build(long: bool, progress: Callable[[str], None], docs: Path = DOCS) -> dic
 def build_with_figures(long: bool, progress: Callable[[str], None], docs: Path = DOCS,
                        figures_into: Path | None = None) -> tuple[dict[str, str], dict[str, Path]]:
     """build(), and with `figures_into` the figures drawn there too (what --check compares).
-    The long noise study runs first, on its own; the rest in two processes (GROUPS), the
-    figures as a third job for whichever finishes first."""
+    The long noise study runs first, on its own; then the JOBS, longest first, in WORKERS
+    processes, each taking the next job when it is free, the figures among them."""
     from concurrent.futures import ProcessPoolExecutor
 
     from sim.study.parallel import one_blas_thread
 
     noise = noise_table(noise_record(long, progress))
-    with ProcessPoolExecutor(max_workers=len(GROUPS), initializer=one_blas_thread) as pool:
-        jobs = [pool.submit(_group, i) for i in range(len(GROUPS))]
+    with ProcessPoolExecutor(max_workers=WORKERS, initializer=one_blas_thread) as pool:
+        jobs = [pool.submit(_job, i) for i in range(FIGURES_AFTER)]
         drawing = pool.submit(_figures_job, docs, figures_into) if figures_into else None
+        jobs += [pool.submit(_job, i) for i in range(FIGURES_AFTER, len(JOBS))]
         parts = [job.result() for job in jobs]
         drawn = {path.name: path for path in drawing.result()} if drawing else {}
     runs = [run for part in parts for run in part.pop("closed-loop-runs", [])]

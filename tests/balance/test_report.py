@@ -61,11 +61,10 @@ def test_every_table_comes_from_a_declared_section_over_registered_designs():
     from derive.designs import DESIGNS
     from derive.program import MODELS
 
-    declared = {t for group in report.GROUPS for section in group for t in section.tables}
+    declared = {t for section in report.SECTIONS for t in section.tables}
     assert set(report.ORDER) - declared == {"noise"}
-    for group in report.GROUPS:
-        for section in group:
-            assert section.commands and set(section.designs) <= set(DESIGNS)
+    for section in report.SECTIONS:
+        assert section.commands and set(section.designs) <= set(DESIGNS)
     names = set(DESIGNS) - set(MODELS)  # "paper" is a plant model's name too
     for path in sorted((REPO / "balance" / "report").glob("*.py")):
         constants = {n.value for n in ast.walk(ast.parse(path.read_text()))

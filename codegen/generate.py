@@ -58,7 +58,15 @@ from derive.controller import Block, blocks, initial_state, state_names, tunable
 from derive.design import Design
 from derive.designs import DESIGNS
 from derive.errors import ToolFailure, UserError, require_tool
-from derive.imu import ACCEL_LSB_PER_G, GYRO_LSB_PER_DPS, Imu, filter_program
+from derive.imu import (
+    ACCEL_LSB_PER_G,
+    BURST,
+    BURST_BYTES,
+    BURST_FIRST_REGISTER,
+    GYRO_LSB_PER_DPS,
+    Imu,
+    filter_program,
+)
 from derive.params import Params, load
 from derive.record import ControllerRecord
 from derive.safety import OVERRUN_SHIFT, SUPERVISOR_STATUS, safety_constants
@@ -221,6 +229,7 @@ def imu_context(p: Params) -> dict[str, object]:
     registers it assumes."""
     model = Imu.of(p.imu(), p.g)
     return {"imu": imu_printed(filter_program(model, p.Ts)), "imu_table": p.imu(),
+            "imu_burst": {"bytes": BURST_BYTES, "first": BURST_FIRST_REGISTER, "names": list(BURST)},
             "imu_registers": {"config": p.imu_dlpf,
                               "gyro": list(GYRO_LSB_PER_DPS).index(p.imu_gyro_full_scale) << 3,
                               "accel": list(ACCEL_LSB_PER_G).index(p.imu_accel_full_scale) << 3,

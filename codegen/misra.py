@@ -123,7 +123,7 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
     from codegen.firmware import FIRMWARE_SRC
 
     link = c_dir.parent.parent.parent / "link"  # generated/link/ beside generated/<design>/
-    headers = [c_dir / "balance.h", link / "balance_link.h",
+    headers = [c_dir / "balance.h", c_dir / "balance_imu.h", link / "balance_link.h",
                *sorted(FIRMWARE_SRC.glob("*.h")), FIRMWARE_SRC / "boards" / "stm32f405" / "rm0090.h"]
     out = {}
     for image, names in FIRMWARE_IMAGES.items():

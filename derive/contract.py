@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from derive.imu import BURST_BYTES
+
 # balance_input_t in order (theta_dot last, so the older fields keep their offsets)
 INPUTS = (("theta", "rad", "stance-leg tilt from the vertical, + toward the cart's side"),
           ("y", "m", "cart position from B"),
@@ -119,6 +121,9 @@ LINK_FRAMES = (
      (("what", "u8"),)),
     ("sensors", 0x03, "host", "HIL: this tick's sensor readings, in place of the IMU and encoder",
      tuple((name, "f32") for name in INPUT_NAMES)),
+    ("sensors_imu", 0x09, "host", "HIL: this tick's encoder readings and the IMU's burst read "
+     "(derive/imu.py BURST), which the board's own IMU path filters, in place of SPI1 and TIM2",
+     (("y", "f32"), ("y_dot", "f32"), ("imu", f"u8[{BURST_BYTES}]"))),
     ("telemetry", 0x04, "board", "every tick: what the controller read, did and holds",
      (("tick", "u32"), ("sensor_seq", "u16"),
       *((name, "f32") for name in INPUT_NAMES),

@@ -38,6 +38,19 @@ ACCEL_LSB_PER_G = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
 GYRO_LSB_PER_DPS = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
 STANDARD_GRAVITY = 9.80665  # m/s^2 per g, as the datasheet's g
 COUNTS = (-32768, 32767)    # the 16-bit output registers
+# The burst read from ACCEL_XOUT_H (register 59) to GYRO_ZOUT_L (72): seven big-endian int16s.
+# The STM32F405 board file filters the tilt from this burst, read over SPI1 or, in HIL, sent
+# by the host (the link's sensors_imu frame).
+BURST_FIRST_REGISTER = 0x3B
+BURST = ("accel_x", "accel_y", "accel_z", "temperature", "gyro_x", "gyro_y", "gyro_z")
+BURST_BYTES = 2 * len(BURST)
+
+
+def burst_bytes(readings: dict[str, int]) -> bytes:
+    """The burst's bytes as the MPU-6000 sends them; a register not in `readings` reads 0."""
+    import struct
+
+    return struct.pack(f">{len(BURST)}h", *(int(readings.get(name, 0)) for name in BURST))
 
 # The [imu] table: key -> (default, unit, where the number comes from). `balance report`
 # writes this table into docs/guide.md.

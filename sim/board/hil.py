@@ -35,6 +35,7 @@ from sim.board.hil_faults import (  # noqa: F401 (sim.board.hil.Fault and FAULTS
     FAULTS,
     LOST_FRAMES,
     PUSH,
+    TILT_FAULTS,
     WIRE_FAULTS,
     Fault,
     sensor_values,
@@ -289,7 +290,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
             link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
                             arm_samples=arm, tunables=tunables, param_writes=param_writes,
                             experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)),
-                            servo=Servo.of(p))
+                            servo=Servo.of(p),
+                            filters_imu=not any(f.kind in TILT_FAULTS for f in sensor_faults))
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
                            Ts=setup.params.Ts, arm_samples=arm)
@@ -306,7 +308,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     swaps = [(w["swap_sample"], w["name"], w["value"]) for w in params if w["swap_sample"] is not None]
     # the host runs the C with the board's live parameter swaps, at the same samples
     host_controller = _host_controller(setup, swaps, plan)
-    host = simulate(replace(setup, runs=1, external=host_controller))
+    preroll = link.arming_samples if getattr(link, "burst", None) is not None else 0
+    host = simulate(replace(setup, runs=1, external=host_controller, imu_preroll=preroll))
     Ts = setup.params.Ts
     ends = [int(round(f.t / Ts)) for f in sensor_faults]  # the host sees no sensor fault
     ends += [int(round(t / Ts)) for t in (host.t_fall[0], result.t_fall[0]) if not np.isnan(t)]
@@ -332,7 +335,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     if plan is not None:
         out["experiment"] = _experiment_outcome(link, host_controller.stopped_at)
     if io == "uart":
-        out |= {"hello": link.hello, "link_counters": link.counters(), "param_writes": params,
+        out |= {"sensor_frames": "sensors" if preroll == 0 and link.burst is None else "sensors_imu",
+                "hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
                 "servo_positions_match": _servo_positions_match(link, Ts),
                 "sha256": {"flight_bin": _sha256(flight.bin)},

@@ -54,6 +54,11 @@ FAULTS = {
 }
 
 
+# The faults on the filtered tilt itself: with one, the host sends the tilt (sensors frames),
+# not the IMU's burst for the board to filter (sensors_imu)
+TILT_FAULTS = ("nan", "stuck")
+
+
 def sensor_values(faults: tuple[Fault, ...], Ts: float, k: int, stuck: tuple[float, float] | None,
                   *values: float) -> tuple[tuple[float, ...], tuple[float, float] | None]:
     """Sample k's sensor readings (INPUT_NAMES order) with the value faults (nan, stuck,

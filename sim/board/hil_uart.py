@@ -31,6 +31,7 @@ import numpy as np
 from codegen.firmware import Image, target
 from derive.contract import BOARD_STATUS, GAINS, INPUT_NAMES, LINK_REQUEST, OUTPUT_NAMES
 from derive.errors import ToolFailure, UsageError
+from derive.imu import burst_bytes
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.board.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
 from sim.board.link import SCHEMA, Frame, Receiver, encode
@@ -185,8 +186,13 @@ class UartLink:
     def __init__(self, image: Image, workdir: Path, faults: tuple = (), Ts: float = 0.01,
                  arm_samples: int = 1, tunables: list[dict] | None = None,
                  param_writes: tuple[ParamWrite, ...] = (),
-                 experiment: dict[str, float | int] | None = None, servo: Servo | None = None) -> None:
+                 experiment: dict[str, float | int] | None = None, servo: Servo | None = None,
+                 filters_imu: bool = False) -> None:
         self.arming_limit = ARMING_LIMIT
+        # the board filters the tilt from the IMU's burst (sensors_imu frames, step_imu), as on
+        # the robot; else it takes the filtered tilt and rate from the host (sensors frames)
+        self.filters_imu = filters_imu
+        self.burst: bytes | None = None
         self.ankle_servo = servo  # a position design's servo; None: the board file's stand-in
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
         self.proc, self.link, self.servo = start_board(image, workdir)
@@ -287,7 +293,9 @@ class UartLink:
         """The sample's sensor frame as the fault plan has it; True when the board should
         find a fresh frame."""
         self.seq = (self.seq + 1) & 0xFFFF
-        frame = encode("sensors", self.seq, **dict(zip(INPUT_NAMES, values, strict=True)))
+        read = dict(zip(INPUT_NAMES, values, strict=True))
+        frame = encode("sensors", self.seq, **read) if self.burst is None else \
+            encode("sensors_imu", self.seq, y=read["y"], y_dot=read["y_dot"], imu=self.burst)
         lost = any(f.kind == "lost" and 0 <= k - int(round(f.t / self.Ts)) < LOST_FRAMES
                    for f in self.faults)
         if self._fault_at("drop", k) or lost:
@@ -397,7 +405,7 @@ class UartLink:
                               f"sensor frame {tele.values['sensor_seq']}, sent {seq}")
         self.telemetry.append(tele.values)
         self._settle_params()
-        self._servo(k, values[0])
+        self._servo(k, values[0] if self.burst is None else float(tele.values["theta"]))
         return tele.values
 
     # --- the controller interface of sim/loop/simulate.py ---
@@ -411,6 +419,19 @@ class UartLink:
         self.steps += 1
         self.last_gains = np.array([[float(reply[g]) for g in GAINS]])
         return tuple(np.array([float(reply[name])]) for name in OUTPUT_NAMES)
+
+    def step_imu(self, readings: tuple[np.ndarray, ...], y, y_dot):  # noqa: ANN001, ANN201
+        """step() with the IMU's counts (accel_y, accel_z, gyro_x: sim/loop/simulate.py
+        ImuReadings.counts) in place of the tilt and its rate: the board's own IMU path filters
+        them. measured() is then what it read."""
+        accel_y, accel_z, gyro_x = (int(np.asarray(r).ravel()[0]) for r in readings)
+        self.burst = burst_bytes({"accel_y": accel_y, "accel_z": accel_z, "gyro_x": gyro_x})
+        return self.step(np.array([0.0]), y, y_dot, np.array([0.0]))
+
+    def measured(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tilt and rate the board's IMU path gave this sample (its telemetry)."""
+        last = self.telemetry[-1]
+        return np.array([float(last["theta"])]), np.array([float(last["theta_dot"])])
 
     def _arm(self, values: tuple[float, ...]) -> dict[str, object]:
         disarmed = SUPERVISOR_BIT["DISARMED"]

@@ -72,6 +72,9 @@ class Setup:
     run_seeds: np.ndarray | None = None  # per-run noise streams (default: the run's index)
     external: object | None = None  # a controller outside this process (sim/board/hil.py), one run
     after_fall: float = 0.0  # s a fallen coupled run goes on (HIL faults: what the board did)
+    # samples the board's IMU filter ran on sample 0's readings before the run: a HIL board's
+    # arming, whose ticks repeat sample 0 (sim/board/hil.py: the host's run of the same C)
+    imu_preroll: int = 0
 
     def __post_init__(self) -> None:
         self.generated = Path(self.generated)  # a string is a path too (the Python API)
@@ -450,10 +453,14 @@ class ImuReadings:
                 counts(f_z + imu.accel_sigma * noise[:, 1], imu.accel_lsb),
                 counts(gyro + imu.gyro_sigma * noise[:, 2], imu.gyro_lsb))
 
-    def __call__(self, z: np.ndarray, hw: dict[str, np.ndarray], noise: np.ndarray, k: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
-        """(theta, theta_dot) as the board's filter gives them."""
-        theta, theta_dot = self.filter.step(self.state, *self.counts(z, hw, noise, k))
+    def __call__(self, z: np.ndarray, hw: dict[str, np.ndarray], noise: np.ndarray, k: int,
+                 preroll: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(theta, theta_dot) as the board's filter gives them, after `preroll` steps on the
+        same readings."""
+        readings = self.counts(z, hw, noise, k)
+        for _ in range(preroll):
+            self.filter.step(self.state, *readings)
+        theta, theta_dot = self.filter.step(self.state, *readings)
         return theta.astype(float), theta_dot.astype(float)
 
 
@@ -550,22 +557,28 @@ def _coupled(setup: Setup, lam: float) -> Result:
     commands = np.zeros((steps, 2, n))
     z = hold_state(x, np.zeros((n, 2)))
     imu = ImuReadings(hardware.imu, setup.generated, robot["g"], p.Ts) if hardware.imu else None
+    burst = (imu is not None and getattr(ctrl, "filters_imu", False)  # the flight image filters
+             and not np.any(sigma_theta > 0))  # (no noise to add after its filter)
     y_prev = quantise(x[:, 2], hw["encoder_resolution"])
     alive = np.ones(n, dtype=bool)
     runs = np.arange(n)
     for k in range(steps):
-        if imu is None:
-            theta_m = measured_tilt(z, hw) + sigma_theta * draws(k, 0)
-            theta_dot_m = measured_rate(z, hw) + hw["gyro_noise"] * draws.imu(k)[:, 2]
-        else:
-            theta_m, theta_dot_m = imu(z, hw, draws.imu(k), k)
-            theta_m = theta_m + sigma_theta * draws(k, 0)
         y_m = quantise(z[:, 2] + setup.noise_y * draws(k, 1), hw["encoder_resolution"])
         y_dot_m = np.where(differenced, (y_m - y_prev) / p.Ts, z[:, 3])
         y_prev = y_m
         if bus is not None:
             bus.servo_reading(z[:, 0])
-        out = _named(ctrl.step(theta_m, y_m, y_dot_m, theta_dot_m))
+        if imu is None:
+            theta_m = measured_tilt(z, hw) + sigma_theta * draws(k, 0)
+            theta_dot_m = measured_rate(z, hw) + hw["gyro_noise"] * draws.imu(k)[:, 2]
+        elif burst:
+            out = _named(ctrl.step_imu(imu.counts(z, hw, draws.imu(k), k), y_m, y_dot_m))
+            theta_m, theta_dot_m = ctrl.measured()
+        else:
+            theta_m, theta_dot_m = imu(z, hw, draws.imu(k), k, setup.imu_preroll if k == 0 else 0)
+            theta_m = theta_m + sigma_theta * draws(k, 0)
+        if not burst:
+            out = _named(ctrl.step(theta_m, y_m, y_dot_m, theta_dot_m))
         rec.sample(k, z, out, ctrl, (theta_m, y_m))
         commands[k] = out["u_c"], _ankle_command(servo, bus, z[:, 0], out["tau"])
         since = k - delay

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from codegen.firmware import BOARD_START, build
+from codegen.outputs import record_of
 from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.params import load
 from sim.board.hil import AFTER_FALL_S, Fault, hil
@@ -43,6 +44,26 @@ def test_the_board_over_its_uart_matches_the_host_simulation_exactly(run):
     assert run["design"] != DEFAULT_DESIGN or not run["fell"]  # the default stands in all four
 
 
+def test_the_board_filters_the_tilt_from_the_imus_burst_itself(run):
+    """Under the MPU-6000 the host sends the IMU's burst read (sensors_imu frames) and the
+    board's own IMU path filters it, the arming ticks included; the exact match above is then
+    the generated C filter against the Python one, in the loop."""
+    assert run["sensor_frames"] == "sensors_imu"
+
+
+def test_a_board_file_with_its_imu_sign_negated_falls_in_the_uart_hil(tmp_path):
+    """The tilt negated in the board file's IMU path (issue 35): the board reads its own
+    burst through that path, so the robot falls where the host's run stands."""
+    board = tmp_path / "hal_board.c"
+    text = BOARD_START.read_text()
+    assert text.count("#define IMU_SIGN 1.0f") == 1
+    board.write_text(text.replace("#define IMU_SIGN 1.0f", "#define IMU_SIGN -1.0f"))
+    out = hil(_setup(DEFAULT_DESIGN), tmp_path / "uart", io="uart", board=board)
+    assert out["sensor_frames"] == "sensors_imu"
+    assert out["fell"] and out["sim_t_fall"] is None
+    assert out["first_differing_sample"] is not None and out["max_abs_diff_vs_sim"] > 0.1
+
+
 def test_the_handshake_names_the_image_and_the_emulated_clock(run):
     """QEMU leaves RCC unimplemented: HSERDY and PLLRDY never rise, and the board says so."""
     hello = run["hello"]
@@ -71,7 +92,9 @@ def test_the_telemetry_log_is_the_simulated_run(run):
     """The log's columns are the run log's (balance simulate --log) and the series': the
     measured inputs as float32 on the wire, the commands bit for bit."""
     setup = _setup(run["design"], run["scenario"])
-    host = simulate(replace(setup, controller="c", after_fall=AFTER_FALL_S))
+    # the host's filter runs over the arming ticks too, as the board's did (sim/board/hil.py)
+    host = simulate(replace(setup, controller="c", after_fall=AFTER_FALL_S,
+                            imu_preroll=run["arming_samples"]))
     log = read_log(run["log_path"], extra=COLUMNS)
     n = run["compared_samples"]
     f32 = np.float32
@@ -407,9 +430,12 @@ def test_the_experiments_telemetry_log_carries_the_excitation(excited, tmp_path)
     hil(setup, tmp_path, io="uart", log=tmp_path / "plain.csv")
     plain = read_log(tmp_path / "plain.csv", extra=COLUMNS)
     plan = _plan(setup)
+    record = record_of(setup.generated)
+    bound = {"u_c": np.float32(record.bounds["u_c"]), "tau": np.float32(record.bounds["tau"])}
     for name, signal in (("u_c", plan.u_c), ("tau", plan.tau)):
         first = prbs(signal, 1)[0]
-        assert got[name][0] == float(np.float32(plain[name][0]) + np.float32(first))
+        added = np.float32(plain[name][0]) + np.float32(first)
+        assert got[name][0] == float(np.clip(added, -bound[name], bound[name]))  # experiment.c
         assert abs(first) == signal.amplitude > 0
     assert len(got["t"]) == out["steps"]
 

@@ -338,14 +338,20 @@ static int16_t be16(const uint8_t *p)
 }
 
 /* FILL IN with the mounting: theta turns about the IMU's X axis; gravity on Y and Z, and
- * IMU_SIGN makes the filter's tilt positive toward the cart's side. */
+ * IMU_SIGN makes the filter's tilt positive toward the cart's side. raw is the burst read
+ * from ACCEL_XOUT_H (BALANCE_IMU_BURST_BYTES: accel X, Y, Z, temperature, gyro X, Y, Z, each
+ * big-endian), from SPI1 or, in HIL, from the host's sensors_imu frame. */
+static void imu_filter_burst(const uint8_t *raw, float *theta)
+{
+    balance_imu_step(&imu_filter, be16(&raw[2]), be16(&raw[4]), be16(&raw[8]), theta, &imu_rate);
+}
+
 static bool imu_tilt(float *theta)
 {
-    uint8_t raw[14] = {0};
+    uint8_t raw[BALANCE_IMU_BURST_BYTES] = {0};
     bool ok = imu_present && imu_transfer(IMU_REG_ACCEL_XOUT_H | IMU_READ, raw, sizeof raw);
     if (ok) {
-        balance_imu_step(&imu_filter, be16(&raw[2]), be16(&raw[4]), be16(&raw[8]), theta,
-                         &imu_rate);
+        imu_filter_burst(raw, theta);
     }
     return ok;
 }
@@ -390,6 +396,8 @@ static uint16_t sensor_seq;
 static uint16_t frames_duplicate;
 static uint16_t frames_lost;
 static balance_link_sensors_t link_sensors;
+static balance_link_sensors_imu_t link_sensors_imu;
+static bool link_imu_burst;     /* this tick's frame was sensors_imu: the IMU path runs on it */
 static bool lockstep;
 static bool host_turn_over;     /* lockstep: the host's sync arrived */
 
@@ -455,7 +463,12 @@ static bool accept_sensors(const link_frame_t *frame)
         }
         sensor_seq = frame->seq;
         have_sensor_seq = true;
-        balance_link_unpack_sensors(frame->payload, &link_sensors);
+        link_imu_burst = (frame->kind == BALANCE_LINK_SENSORS_IMU);
+        if (link_imu_burst) {
+            balance_link_unpack_sensors_imu(frame->payload, &link_sensors_imu);
+        } else {
+            balance_link_unpack_sensors(frame->payload, &link_sensors);
+        }
     } else {
         frames_duplicate++;
     }
@@ -521,7 +534,8 @@ static bool link_poll(void)
                 balance_link_experiment_t plan;
                 balance_link_unpack_experiment(frame.payload, &plan);
                 (void)experiment_request(&plan); /* refused: the board status says so */
-            } else if ((frame.kind == BALANCE_LINK_SENSORS) && sensors_from_link) {
+            } else if (((frame.kind == BALANCE_LINK_SENSORS) || (frame.kind == BALANCE_LINK_SENSORS_IMU))
+                       && sensors_from_link) {
                 sensors = accept_sensors(&frame) || sensors;
             } else {
                 link_rx.bad++;
@@ -668,11 +682,20 @@ bool hal_read_sensors(balance_input_t *in)
             fresh = link_sensors_wait();
             servo_reply_wait();
         }
-        if (fresh) {
+        if (fresh && link_imu_burst) {
+            float theta = 0.0f;
+            imu_filter_burst(link_sensors_imu.imu, &theta);
+            in->theta = theta;
+            in->y = link_sensors_imu.y;
+            in->y_dot = link_sensors_imu.y_dot;
+            in->theta_dot = imu_rate;
+        } else if (fresh) {
             in->theta = link_sensors.theta;
             in->y = link_sensors.y;
             in->y_dot = link_sensors.y_dot;
             in->theta_dot = link_sensors.theta_dot;
+        } else {
+            /* this tick's frame was lost: no sensor reading, the supervisor commands zero */
         }
     } else {
         (void)link_poll();

@@ -63,10 +63,10 @@ demo: setup
 	  $(BALANCE) hil --params $(PARAMS) --design $$design --json; \
 	done
 	$(BALANCE) hil --params $(PARAMS) --duration 4 --fault push@2
-	@mkdir -p build && sed 's/FILL IN/demo: marked filled in, drives nothing/' \
-	  codegen/firmware_src/hal_board.c > build/demo_board.c
+	@mkdir -p build && sed 's/FILL IN/demo: marked filled in, the shipped values/g' \
+	  codegen/firmware_src/boards/stm32f405/hal_board.c > build/demo_board.c
 	@for design in gyro-lqg ankle-assist; do \
-	  echo "== the pre-flash gate, $$design design (--dry-run; build/demo_board.c drives nothing)"; \
+	  echo "== the pre-flash gate, $$design design (--dry-run; build/demo_board.c: the STM32F405 start, marked filled in)"; \
 	  $(BALANCE) flash --params $(PARAMS) --design $$design --board build/demo_board.c --dry-run || true; \
 	done
 

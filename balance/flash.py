@@ -7,7 +7,9 @@
 4 margins    every [hardware] margin at least its GATE factor beyond the file's value
              (sim/study/margins.py), and the loop linearised at the file's [hardware] stable
              (sim/study/linear.py)
-5 hil        the flight image's objects stand under QEMU in HIL; the sha256 of the image to
+5 hil        the flight image itself stands under QEMU in HIL over its UART, the board file's
+             link, servo bus and IMU path in the loop (a target without board support: the
+             same objects with hal_sim.c, over semihosting); the sha256 of the image to
              program and of the one that ran
 6 flash      the image's build ID (its ELF note) is the checkout's; openocd programs and
              verifies it (skipped with --dry-run); with --port, the board's hello must then
@@ -122,19 +124,34 @@ class Gate:
                              f"{result['linear']['at_hardware']['slowest_mode_per_s']:.3g} 1/s)")
 
     def hil(self) -> None:
+        """With board support for the target, the flight image itself, the board file's link,
+        servo bus and IMU path in the loop (HIL over its UART); else the same objects with
+        hal_sim.c for the board file (HIL over semihosting)."""
+        from codegen.firmware import board_dir
         from sim.board.hil import hil
+        from sim.board.hil_uart import UartFailure
 
         out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target
-        r = hil(self.setup(), out, self.target, self.board)
+        uart = board_dir(self.target) is not None
+        try:
+            r = hil(self.setup(), out, self.target, self.board, io="uart" if uart else "semihosting")
+        except UartFailure as e:
+            self.refuse("hil", f"the flight image with {repo_relative(self.board)} does not run in "
+                               f"HIL over its UART: {e}")
         if r["fell"] or r["nonzero_commands_after_cut_off"] or r["nan_commands"]:
             self.refuse("hil", f"the image falls under QEMU at t = {r['t_fall']} s ({r['fall_reason']}; "
                                f"board status {', '.join(r['status_final']) or 'none'})")
         self.flight_elf = Path(r["flight_elf"])
+        programmed = r["sha256"]["flight_bin"][:16]
+        if uart:
+            ran = (f"image that ran sha256 {programmed} (the flight image itself, the board file "
+                   f"over its UART, its IMU path on the IMU's {r['sensor_frames']} frames)")
+        else:
+            ran = (f"image that ran sha256 {r['sha256']['hil_bin'][:16]} (the same objects, with "
+                   "hal_sim.c for the board file)")
         self.line("hil", f"stands {DURATION_S:g} s from {START_DEG:g} degrees under QEMU "
                          f"({self.target}, armed after {r['arming_samples'] + 1} samples); image "
-                         f"to program sha256 {r['sha256']['flight_bin'][:16]}, image that ran "
-                         f"sha256 {r['sha256']['hil_bin'][:16]} (the same objects, with "
-                         "hal_sim.c for the board file)")
+                         f"to program sha256 {programmed}, {ran}")
 
     def build_only(self) -> None:
         from codegen.firmware import build

@@ -335,7 +335,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     if plan is not None:
         out["experiment"] = _experiment_outcome(link, host_controller.stopped_at)
     if io == "uart":
-        out |= {"sensor_frames": "sensors" if preroll == 0 and link.burst is None else "sensors_imu",
+        out |= {"sensor_frames": "sensors" if link.burst is None else "sensors_imu",
                 "hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
                 "servo_positions_match": _servo_positions_match(link, Ts),

@@ -35,6 +35,17 @@ def test_ankle_assist_passes_the_gate_with_a_filled_in_board(board):
     assert f"sha256 {programmed}" in flash and "--dry-run" in flash
 
 
+def test_a_board_file_with_its_imu_sign_negated_is_refused_at_the_hil(board, tmp_path):
+    """Step 5 runs the image it programs, the board file's IMU path on the MPU-6000's burst:
+    a tilt the board file negates throws the robot over there (issue 35)."""
+    flipped = tmp_path / "flipped.c"
+    text = board.read_text()
+    assert text.count("#define IMU_SIGN 1.0f") == 1
+    flipped.write_text(text.replace("#define IMU_SIGN 1.0f", "#define IMU_SIGN -1.0f"))
+    run = _flash("--board", str(flipped), "--dry-run")
+    assert "refused at step 5 (hil): the image falls under QEMU" in _one_line(run, 2)
+
+
 def test_paper_is_refused_at_the_simulation(board):
     run = _balance("flash", "--params", str(PARAMS[0]), "--design", "paper", "--board", str(board),
                    "--dry-run")

@@ -1,9 +1,12 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design. */
 /* The simulation board file of `balance hil`: the same HAL as hal_board.c, with the robot
  * on the host. Each tick, hal_read_sensors blocks for one sensor frame {theta, y, y_dot,
- * theta_dot, flags} (float32 x 4, uint32) from the host file hil_in; hal_report, the last call of the
- * tick, answers with the actuator frame {u_c, tau, status} (float32, float32, uint32) on
- * hil_out. Both are named pipes the host opened, reached through semihosting (SYS_OPEN,
+ * theta_dot, flags, accel_y, accel_z, gyro_x, reserved} (float32 x 4, uint32, int16 x 4) from
+ * the host file hil_in; with FRAME_IMU the tilt and its rate are the generated complementary
+ * filter's (balance_imu_step) on the frame's IMU counts, as the board file's are on its
+ * MPU-6000's. hal_report, the last call of the tick, answers with the actuator frame {u_c,
+ * tau, status, theta, theta_dot} (float32 x 2, uint32, float32 x 2: what the controller read)
+ * on hil_out. Both are named pipes the host opened, reached through semihosting (SYS_OPEN,
  * SYS_READ, SYS_WRITE). When the host closes hil_in the run ends (SYS_EXIT, status 0).
  * The host injects faults through the flags (sim/board/hil.py): FRAME_LOST makes the read fail,
  * FRAME_LATE holds it until SysTick has wrapped (the tick overruns). A tick that reports
@@ -13,6 +16,7 @@
 #include <string.h>
 
 #include "balance.h"
+#include "balance_imu.h"
 #include "hal.h"
 
 #define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
@@ -58,6 +62,7 @@ static int32_t open_file(const char *name, uint32_t mode)
 
 #define FRAME_LOST 0x1u
 #define FRAME_LATE 0x2u
+#define FRAME_IMU 0x4u
 #define SYST_COUNTFLAG 0x10000u
 
 static int32_t sensors_in;
@@ -68,21 +73,29 @@ typedef struct {
     float y_dot;
     float theta_dot;
     uint32_t flags;
+    int16_t accel_y;
+    int16_t accel_z;
+    int16_t gyro_x;
+    int16_t reserved;
 } sensor_frame_t;
 typedef struct {
     float u_c;
     float tau;
     uint32_t status;
+    float theta;
+    float theta_dot;
 } actuator_frame_t;
 
 static sensor_frame_t frame_in;
 static actuator_frame_t frame_out;
 static bool kicked;
+static balance_imu_t imu_filter;
 
 void hal_init(uint32_t control_hz)
 {
     sensors_in = open_file("hil_in", OPEN_READ_BINARY);
     actuators_out = open_file("hil_out", OPEN_WRITE_BINARY);
+    balance_imu_init(&imu_filter, 1.0f); /* the simulated IMU's mounting */
     SYST_RVR = BALANCE_CORE_CLOCK_HZ / control_hz - 1u;
     SYST_CVR = 0u;
     SYST_CSR = 0x7u; /* processor clock, interrupt, enable */
@@ -111,11 +124,22 @@ bool hal_read_sensors(balance_input_t *in)
     if ((flags & FRAME_LATE) != 0u) {
         wait_for_systick_wrap();
     }
+    bool fresh = (flags & FRAME_LOST) == 0u;
     in->theta = frame_in.theta;
+    in->theta_dot = frame_in.theta_dot;
+    if (((flags & FRAME_IMU) != 0u) && fresh) {
+        float theta = 0.0f;
+        float rate = 0.0f;
+        balance_imu_step(&imu_filter, frame_in.accel_y, frame_in.accel_z, frame_in.gyro_x, &theta,
+                         &rate);
+        in->theta = theta;
+        in->theta_dot = rate;
+    }
     in->y = frame_in.y;
     in->y_dot = frame_in.y_dot;
-    in->theta_dot = frame_in.theta_dot;
-    return (flags & FRAME_LOST) == 0u;
+    frame_out.theta = in->theta;
+    frame_out.theta_dot = in->theta_dot;
+    return fresh;
 }
 
 void hal_motor_force_n(float u_c) { frame_out.u_c = u_c; }

@@ -46,14 +46,16 @@ from sim.loop.controllers import CController
 from sim.loop.hardware import Servo
 from sim.loop.simulate import HostC, RetunedC, Setup, simulate, summary
 
-# The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order and the
-# host's fault flags; the commands main.c hands the HAL (u_c, tau) and the status word, all
-# 32-bit little-endian.
-SENSOR_FIELDS = (*INPUT_NAMES, "flags")
-ACTUATOR_FIELDS = ("u_c", "tau", "status")
-_CODES = {name: "f" if kind == "real" else "I" for name, kind, *_ in OUTPUTS}
-SENSOR_FRAME = struct.Struct("<" + "".join("I" if name == "flags" else "f" for name in SENSOR_FIELDS))
-FRAME_LOST, FRAME_LATE = 0x1, 0x2  # hal_sim.c
+# The frames hal_sim.c exchanges, from the I/O contract: the inputs in their order, the
+# host's fault flags and the IMU's counts (read with FRAME_IMU); the commands main.c hands the
+# HAL (u_c, tau), the status word and the tilt and rate the controller read, little-endian.
+IMU_COUNTS = ("accel_y", "accel_z", "gyro_x", "reserved")
+SENSOR_FIELDS = (*INPUT_NAMES, "flags", *IMU_COUNTS)
+ACTUATOR_FIELDS = ("u_c", "tau", "status", "theta", "theta_dot")
+_CODES = {name: "f" if kind == "real" else "I" for name, kind, *_ in OUTPUTS} | {"theta": "f",
+                                                                               "theta_dot": "f"}
+SENSOR_FRAME = struct.Struct("<" + "f" * len(INPUT_NAMES) + "I" + "h" * len(IMU_COUNTS))
+FRAME_LOST, FRAME_LATE, FRAME_IMU = 0x1, 0x2, 0x4  # hal_sim.c
 ACTUATOR_FRAME = struct.Struct("<" + "".join(_CODES[name] for name in ACTUATOR_FIELDS))
 REPLY_TIMEOUT_S = 20.0
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
@@ -75,8 +77,12 @@ class HilLink:
     sample 0. Faults (sensor-side) are applied to the frames from their time on."""
 
     def __init__(self, image: Image, workdir: Path, count_instructions: bool = True,
-                 faults: tuple[Fault, ...] = (), Ts: float = 0.01, arm_samples: int = 1) -> None:
+                 faults: tuple[Fault, ...] = (), Ts: float = 0.01, arm_samples: int = 1,
+                 filters_imu: bool = False) -> None:
         self.workdir = workdir
+        self.filters_imu = filters_imu  # step_imu: the image filters the IMU's counts itself
+        self.counts: tuple[int, int, int] | None = None
+        self.last: dict[str, float] = {}
         for name in ("hil_in", "hil_out"):
             os.mkfifo(workdir / name)
         self.rx = os.open(workdir / "hil_out", os.O_RDONLY | os.O_NONBLOCK)
@@ -103,7 +109,9 @@ class HilLink:
             elif f.kind == "late" and k == k0:
                 flags |= FRAME_LATE
         values, self.stuck_imu = sensor_values(self.faults, self.Ts, k, self.stuck_imu, *inputs)
-        return (*values, flags)
+        if self.counts is None:
+            return (*values, flags, 0, 0, 0, 0)
+        return (*values, flags | FRAME_IMU, *self.counts, 0)
 
     def _exchange(self, frame: tuple[float, ...]) -> dict[str, float]:
         os.write(self.tx, SENSOR_FRAME.pack(*frame))
@@ -130,7 +138,22 @@ class HilLink:
         for name in self.record:
             self.record[name].append(reply[name])
         self.steps += 1
+        self.last = reply
         return tuple(np.array([float(reply.get(name, np.nan))]) for name in OUTPUT_NAMES)
+
+    def step_imu(self, readings: tuple[np.ndarray, ...], y, y_dot):  # noqa: ANN001, ANN201
+        """step() with the IMU's counts (accel_y, accel_z, gyro_x) in place of the tilt and its
+        rate: the image's generated filter turns them into what the controller reads."""
+        self.counts = tuple(int(np.asarray(r).ravel()[0]) for r in readings)
+        return self.step(np.array([0.0]), y, y_dot, np.array([0.0]))
+
+    @property
+    def sent_imu(self) -> bool:
+        return self.counts is not None
+
+    def measured(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tilt and rate the image's filter gave this sample (its actuator frame)."""
+        return np.array([float(self.last["theta"])]), np.array([float(self.last["theta_dot"])])
 
     def gains(self) -> np.ndarray:
         return np.full((1, 3), np.nan)  # the adaptive gains stay on the board
@@ -294,7 +317,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
                             filters_imu=not any(f.kind in TILT_FAULTS for f in sensor_faults))
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
-                           Ts=setup.params.Ts, arm_samples=arm)
+                           Ts=setup.params.Ts, arm_samples=arm,
+                           filters_imu=not any(f.kind in TILT_FAULTS for f in sensor_faults))
         start = time.perf_counter()
         try:
             result = simulate(replace(setup, runs=1, external=link))
@@ -308,7 +332,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     swaps = [(w["swap_sample"], w["name"], w["value"]) for w in params if w["swap_sample"] is not None]
     # the host runs the C with the board's live parameter swaps, at the same samples
     host_controller = _host_controller(setup, swaps, plan)
-    preroll = link.arming_samples if getattr(link, "burst", None) is not None else 0
+    preroll = link.arming_samples if link.sent_imu else 0
     host = simulate(replace(setup, runs=1, external=host_controller, imu_preroll=preroll))
     Ts = setup.params.Ts
     ends = [int(round(f.t / Ts)) for f in sensor_faults]  # the host sees no sensor fault
@@ -318,7 +342,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     s = summary(result, 0, setup.theta0_deg)
     last = int(link.record["status"][-1]) if link.steps else 0
     out = {
-        "io": io, "fell": s["fell"], "t_fall": s["t_fall"], "fall_reason": s["fall_reason"],
+        "io": io, "board_filters_imu": link.sent_imu,
+        "fell": s["fell"], "t_fall": s["t_fall"], "fall_reason": s["fall_reason"],
         "theta_final": s["theta_final"], "settling_time": s["settling_time"],
         "steps": link.steps, "arming_samples": link.arming_samples,
         "max_command_before_arming": link.disarmed_commands,
@@ -335,7 +360,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     if plan is not None:
         out["experiment"] = _experiment_outcome(link, host_controller.stopped_at)
     if io == "uart":
-        out |= {"sensor_frames": "sensors" if link.burst is None else "sensors_imu",
+        out |= {"sensor_frames": "sensors_imu" if link.sent_imu else "sensors",
                 "hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
                 "servo_positions_match": _servo_positions_match(link, Ts),

@@ -428,6 +428,10 @@ class UartLink:
         self.burst = burst_bytes({"accel_y": accel_y, "accel_z": accel_z, "gyro_x": gyro_x})
         return self.step(np.array([0.0]), y, y_dot, np.array([0.0]))
 
+    @property
+    def sent_imu(self) -> bool:
+        return self.burst is not None
+
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """The tilt and rate the board's IMU path gave this sample (its telemetry)."""
         last = self.telemetry[-1]

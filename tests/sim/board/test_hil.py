@@ -97,6 +97,19 @@ def test_the_loop_closes_on_every_target(tmp_path, target):
     r = hil(setup, tmp_path, target)
     assert r["target"] == target and r["steps"] == 100 and not r["fell"]
     assert r["max_abs_diff_vs_sim"] == 0.0
+    # the image's generated filter ran on the IMU's counts: the C filter, compiled for the
+    # target (soft float on the M0 and M3), against the Python one, bit for bit in the loop
+    assert r["board_filters_imu"]
+
+
+def test_a_tilt_fault_sends_the_filtered_tilt_not_the_counts(tmp_path):
+    """nan and stuck are faults of the filtered tilt: with one, the frames carry the tilt."""
+    from sim.board.hil import Fault
+
+    setup = Setup(params=load(PARAMS), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
+                  duration=0.5)
+    r = hil(setup, tmp_path, faults=(Fault.parse("nan@0.2"),))
+    assert not r["board_filters_imu"]
 
 
 def _faulted(tmp_path, *faults, duration=3.0):

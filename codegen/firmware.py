@@ -59,7 +59,7 @@ TARGETS = {
                         16_000_000, 16_000_000, "nRF51822 (micro:bit)", "target/nrf51.cfg"),
 }
 DEFAULT_TARGET = "cortex-m4f"
-IMAGES = ("flight", "hil", "pil")
+IMAGES = ("flight", "hil", "pil", "pil-imu")  # pil-imu: the board's tilt filter alone
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
           "-ffunction-sections", "-fdata-sections", "-ffp-contract=off"]
 
@@ -187,7 +187,8 @@ def _sources(generated: Path, image: str, board: Path, target_name: str) -> list
             *(FIRMWARE_SRC / name for name in SUPPORT_SOURCES)]
     return {"flight": [*loop, board],
             "hil": [*loop, BOARD_SIM],
-            "pil": [*start, c / "balance.c", FIRMWARE_SRC / "pil_main.c"]}[image]
+            "pil": [*start, c / "balance.c", FIRMWARE_SRC / "pil_main.c"],
+            "pil-imu": [*start, c / "balance_imu.c", FIRMWARE_SRC / "pil_imu_main.c"]}[image]
 
 
 def firmware_sources() -> list[Path]:
@@ -219,14 +220,14 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     t = target(target_name)
     board = board or board_start(target_name)
     out.mkdir(parents=True, exist_ok=True)
-    name = {"flight": "balance", "hil": "hil", "pil": "pil"}[image]
+    name = {"flight": "balance", "hil": "hil", "pil": "pil", "pil-imu": "pil_imu"}[image]
     ident = build_id(generated, board, target_name)  # the hil image's too: only its HAL differs
     defines = [f"-DBALANCE_CORE_CLOCK_HZ={t.systick_hz}u",
                "-DBALANCE_BUILD_ID_INIT=" + ",".join(f"0x{b:02x}u" for b in ident)]
     includes = ["-I", str(generated / "c"), "-I", str(link_dir(generated)), "-I", str(FIRMWARE_SRC)]
     if board_dir(target_name):
         includes += ["-I", str(board_dir(target_name))]
-    if image == "pil":
+    if image in ("pil", "pil-imu"):
         defines.append("-DBALANCE_SEMIHOSTING")
         link = ["--specs=rdimon.specs", "-Wl,--start-group", "-lc", "-lrdimon", "-lm",
                 "-Wl,--end-group"]
@@ -294,19 +295,21 @@ def symbols(elf: Path) -> dict[str, tuple[int, int]]:
 
 
 CONTROLLER_ROOTS = ("balance_step", "balance_init")
+IMU_ROOTS = ("balance_imu_step", "balance_imu_init")  # the board's tilt filter (balance_imu.c)
 PARAM_ROOTS = ("balance_param_get", "balance_param_set", "balance_param_bounds",
                "balance_default_params")
 
 
-def controller_functions(image: Image, roots: tuple[str, ...] = CONTROLLER_ROOTS
-                         ) -> dict[str, tuple[int, int]]:
+def controller_functions(image: Image, roots: tuple[str, ...] = CONTROLLER_ROOTS,
+                         source: str = "balance.c") -> dict[str, tuple[int, int]]:
     """The functions balance_step (and balance_init) run on the target, name -> (address,
-    size): those roots of balance.o and every routine they call, transitively (balance.o's
-    own static functions, libm, the soft-float library). The live table's accessors
+    size): those roots of balance.o (or of `source`'s object: IMU_ROOTS in balance_imu.o) and
+    every routine they call, transitively (the object's own static functions, libm, the
+    soft-float library). The live table's accessors
     (balance_param_*) are not among them: PARAM_ROOTS, reported apart."""
     table = symbols(image.elf)
     defined = [line.split()[-1] for line in _run([tool("nm"), "--defined-only",
-                                                  str(image.controller)]).splitlines()
+                                                  str(image.objects[source])]).splitlines()
                if line.split()[-2] in "tT"]
     own = [name for name in defined if name in roots]
     listing = _run([tool("objdump"), "-d", "--no-show-raw-insn", str(image.elf)])

@@ -54,6 +54,7 @@ FIRMWARE_IMAGES = {
                        "hal_board.c"),
     "hil": ("startup.c", "vectors_core.c", "main.c", "supervisor.c", *_SUPPORT, "hal_sim.c"),
     "pil": ("startup.c", "vectors_core.c", "pil_main.c"),
+    "pil-imu": ("startup.c", "vectors_core.c", "pil_imu_main.c"),
 }
 _RULE = re.compile(r"^(\S+?):\d+:\d+: .*\[misra-c2012-(\d+\.\d+)\]", re.M)
 # cppcheck's own findings that mean a file was not analysed (the addon then reports nothing)
@@ -129,7 +130,7 @@ def firmware_violations(c_dir: Path, board: Path | None = None) -> dict[str, Cou
     for image, names in FIRMWARE_IMAGES.items():
         files = [board if (board and name.endswith("hal_board.c") and image == "flight")
                  else FIRMWARE_SRC / name for name in names]
-        if image != "pil":
+        if not image.startswith("pil"):
             files.append(link / "balance_link.c")
         out[image] = check_files(files, headers)
     return out

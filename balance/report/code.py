@@ -50,10 +50,12 @@ def target_table(progress: Callable[[str], None]) -> str:
         share = r["instructions_per_step"] / (t.usual_clock_hz * 0.01)
         rows.append([name, t.machine, r["instructions_per_step"], r["controller_flash_bytes"],
                      r["text"], r["data"] + r["bss"], f"{t.usual_clock_hz / 1e6:g} MHz",
-                     f"{100 * share:.2g} %", r["bit_exact_vs_host"]])
+                     f"{100 * share:.2g} %", r["bit_exact_vs_host"],
+                     r["imu_filter"]["instructions_per_step"], r["imu_filter"]["bit_exact_vs_python"]])
     return _table(["target", "QEMU machine", "instructions/step", "controller flash (B)",
                    "flight image flash (B)", "static RAM (B)", "usual clock",
-                   "share of a 100 Hz period", "PIL bit-exact with host"], rows)
+                   "share of a 100 Hz period", "PIL bit-exact with host",
+                   "tilt filter instructions/step", "filter bit-exact with Python"], rows)
 
 
 def misra_table(progress: Callable[[str], None]) -> str:

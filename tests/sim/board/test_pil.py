@@ -99,6 +99,30 @@ def test_every_target_is_bit_exact_with_the_host(on_target):
     assert on_target["machine"] == TARGETS[on_target["name"]].machine
 
 
+def test_the_boards_tilt_filter_is_bit_exact_with_the_python_one_on_every_target(on_target):
+    """c/balance_imu.c on the target (soft float on the M0 and M3) against python/balance_imu.py,
+    every tilt and rate bit for bit, the edge cases of its counts included."""
+    imu = on_target["imu_filter"]
+    assert imu["bit_exact_vs_python"] and imu["steps"] == 1005, on_target["name"]
+    assert 0 < imu["instructions_per_step"] < on_target["instructions_per_step"]
+
+
+def test_a_changed_filter_bit_is_caught(tmp_path, monkeypatch):
+    """The comparison can fail: a Python filter one ulp off in its blend is not bit-exact."""
+    from codegen.outputs import Generated
+    from sim.board import pil as pil_module
+
+    real = Generated.imu_module
+
+    def skewed(self):  # noqa: ANN001, ANN202
+        module = real(self)
+        monkeypatch.setattr(module, "BLEND", np.nextafter(module.BLEND, np.float32(0)))
+        return module
+
+    monkeypatch.setattr(Generated, "imu_module", skewed)
+    assert not pil_module.imu_pil(ANKLE, tmp_path)["bit_exact_vs_python"]
+
+
 def test_every_target_counts_its_instructions(on_target):
     assert 0 < on_target["instructions_per_step"] <= TARGET_INSTRUCTIONS[on_target["name"]]
 

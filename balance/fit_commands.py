@@ -50,6 +50,31 @@ def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...], out: 
     return result, fit
 
 
+def reuse_identify(fit_path: Path, log_path: Path, params_path: Path, out: Path
+                   ) -> tuple[dict[str, object], object]:
+    """A fit `identify --json` wrote, of this log from this parameter file, written as the
+    identified file without fitting again: as run_identify's result."""
+    from derive.params import load
+    from sim.ident.identify import Found, nominal_values, read, write_identified
+
+    try:
+        data = json.loads(fit_path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise UsageError(f"--fit {fit_path}: {getattr(e, 'strerror', None) or e}") from None
+    found = Found.from_json(data, f"--fit {fit_path}")
+    _, log_hash = read(log_path)
+    if found.log_sha256 != log_hash:
+        raise UsageError(f"--fit {fit_path}: a fit of another log (sha256 {found.log_sha256[:16]}, "
+                         f"{log_path} is {log_hash[:16]})")
+    started = nominal_values(load(params_path))
+    moved = [k for k in found.free if abs(started[k] - found.nominal[k]) > 1e-9 * abs(found.nominal[k])]
+    if moved:
+        raise UsageError(f"--fit {fit_path}: it started from another parameter file than "
+                         f"{params_path} ({', '.join(moved)} differ)")
+    write_identified(found, params_path, out, log_path, log_hash)
+    return {**data, "out": str(out), "reused": str(fit_path)}, found
+
+
 def cmd_identify(args: argparse.Namespace) -> int:
     free = free_keys(args.free)
     _check_out(args.out, "--out")
@@ -120,7 +145,10 @@ def cmd_retune(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise UsageError(f"--runs {args.runs}: must be at least 1")
     old_folder = generated_folder(args.params, args.design, args.generated)
-    identified, fit = run_identify(args.log, args.params, free, args.out)
+    if args.fit is None:
+        identified, fit = run_identify(args.log, args.params, free, args.out)
+    else:
+        identified, fit = reuse_identify(args.fit, args.log, args.params, args.out)
     steps = {"identify_s": round(time.perf_counter() - began, 1)}
     generate([args.out], args.generated, (args.design,), derive=True)
     steps["generate_s"] = round(time.perf_counter() - began - sum(steps.values()), 1)
@@ -181,6 +209,9 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
                         "controller is generated as generated/<design>/NAME/")
     add_design(p)
     p.add_argument("--free", metavar="KEYS", help="as identify --free")
+    p.add_argument("--fit", type=Path, metavar="JSON",
+                   help="what `balance identify --json` printed for this log and parameter file: "
+                        "its estimates and covariance, used instead of fitting the log again")
     p.add_argument("--runs", type=int, default=200,
                    help="robots drawn from the identified covariance for the stand rate")
     p.add_argument("--generated", type=Path, default=GENERATED_DIR,

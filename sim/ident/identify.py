@@ -144,8 +144,7 @@ def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
         raise UserError(f"the log has {len(log['t'])} samples; identification needs at least "
                         f"{WARM_UP + 2 * SEGMENT} ({(WARM_UP + 2 * SEGMENT) * params.Ts:g} s)")
     hw = Hardware.of(params)
-    nominal = ({k: float(getattr(params, k)) for k in ROBOT_KEYS}
-               | {k: float(getattr(hw, k)) for k in HARDWARE_KEYS})
+    nominal = nominal_values(params)
     imu = ImuSignals(hw.imu, np.asarray(params.g), params.Ts) if hw.imu else None
     tilt = discrete.filter_step_sigma(hw.imu, params.Ts) if hw.imu else hw.theta_noise
     sigma = np.array([tilt or 1e-3, params.encoder_resolution / np.sqrt(12.0) or 1e-5])
@@ -544,25 +543,79 @@ def simulated_fit(fit: Fit) -> dict[str, np.ndarray]:
 
 
 
-def write_identified(fit: Fit, params_path: Path, out: Path, log_path: Path, log_hash: str) -> Path:
+def nominal_values(params: Params) -> dict[str, float]:
+    """Where the fit starts: the file's robot and its hardware as the simulator reads them."""
+    hw = Hardware.of(params)
+    return ({k: float(getattr(params, k)) for k in ROBOT_KEYS}
+            | {k: float(getattr(hw, k)) for k in HARDWARE_KEYS})
+
+
+@dataclass(frozen=True)
+class Found:
+    """What a fit found, as `identify --json` writes it: enough to write the identified file
+    and to draw robots from its uncertainty (sim/ident/retune.py) without fitting again."""
+
+    free: tuple[str, ...]
+    estimate: dict[str, float]
+    std: dict[str, float]
+    correlation: np.ndarray
+    delay: int
+    delay_costs: dict[int, float]
+    samples: int
+    nominal: dict[str, float]  # the parameter file's values the fit started from
+    warnings: tuple[str, ...]
+    log_sha256: str
+
+    def interval(self, key: str) -> tuple[float, float]:
+        return (self.estimate[key] - Z95 * self.std[key], self.estimate[key] + Z95 * self.std[key])
+
+    @classmethod
+    def of(cls, fit: Fit, log_hash: str) -> Found:
+        return cls(fit.free, dict(fit.estimate), dict(fit.std), fit.correlation, fit.delay,
+                   dict(fit.delay_costs), fit.samples, {k: fit.prob.nominal[k] for k in fit.free},
+                   tuple(warnings_of(fit)), log_hash)
+
+    @classmethod
+    def from_json(cls, data: dict, where: str) -> Found:
+        """identify --json's output; a UserError naming `where` for anything else."""
+        try:
+            free = tuple(data["correlation"]["keys"])
+            rows = data["parameters"]
+            found = cls(free, {k: float(rows[k]["estimate"]) for k in free},
+                        {k: float(rows[k]["std"]) for k in free},
+                        np.array(data["correlation"]["matrix"], dtype=float),
+                        int(data["delay_steps"]["estimate"]),
+                        {int(d): float(c) for d, c in data["delay_steps"]["cost_by_delay"].items()},
+                        int(data["samples"]), {k: float(rows[k]["file"]) for k in free},
+                        tuple(data["warnings"]), str(data["log_sha256"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise UserError(f"{where}: not the output of `balance identify --json` ({e})") from None
+        if found.correlation.shape != (len(free), len(free)) or set(free) - set(UNKNOWNS):
+            raise UserError(f"{where}: its correlation matrix does not match its keys")
+        return found
+
+
+def write_identified(fit: Fit | Found, params_path: Path, out: Path, log_path: Path,
+                     log_hash: str) -> Path:
     """The parameter file `params_path` with the estimates in, validated before it replaces
     `out`; its comments record the log's hash and each interval."""
     from derive.params import load, rewrite
 
+    found = fit if isinstance(fit, Found) else Found.of(fit, log_hash)
     changes: dict[str, tuple[object, str]] = {}
     header = [f"Identified by `balance identify` from {log_path.name} (sha256 {log_hash}),",
-              f"{fit.samples} samples, starting from {params_path.name}; 95 % intervals:"]
-    for k in fit.free:
-        lo, hi = fit.interval(k)
+              f"{found.samples} samples, starting from {params_path.name}; 95 % intervals:"]
+    for k in found.free:
+        lo, hi = found.interval(k)
         unit = UNKNOWNS[k].unit
         changes[f"{UNKNOWNS[k].table}.{k}"] = (
-            float(fit.estimate[k]), f"{unit}, identified: 95 % [{lo:.5g}, {hi:.5g}] "
-                                    f"(was {fit.prob.nominal[k]:.5g})")
-        header.append(f"  {k} = {fit.estimate[k]:.6g} {unit}, [{lo:.5g}, {hi:.5g}]")
-    changes["hardware.delay_steps"] = (fit.delay, "samples, identified (cost profile over "
-                                       f"{', '.join(map(str, fit.delay_costs))})")
-    header.append(f"  delay_steps = {fit.delay} samples")
-    header += [f"  warning: {w}" for w in warnings_of(fit)]
+            float(found.estimate[k]), f"{unit}, identified: 95 % [{lo:.5g}, {hi:.5g}] "
+                                    f"(was {found.nominal[k]:.5g})")
+        header.append(f"  {k} = {found.estimate[k]:.6g} {unit}, [{lo:.5g}, {hi:.5g}]")
+    changes["hardware.delay_steps"] = (found.delay, "samples, identified (cost profile over "
+                                       f"{', '.join(map(str, found.delay_costs))})")
+    header.append(f"  delay_steps = {found.delay} samples")
+    header += [f"  warning: {w}" for w in found.warnings]
     text = rewrite(params_path, changes, header, out)
     tmp = out.with_name(out.name + ".partial")
     tmp.write_text(text, encoding="utf-8")

@@ -44,6 +44,30 @@ def test_retune_identifies_regenerates_checks_and_judges(tmp_path):
         assert isinstance(numbers["linear_stable"], bool)
     assert report["uncertainty"]["kind"] == "gaussian"
     assert set(report["uncertainty"]["mean"]) == set(report["identified"]["parameters"])
+    _a_saved_fit_is_the_fit_again(tmp_path, report, log, out)
+
+
+def _a_saved_fit_is_the_fit_again(tmp_path, report, log, out):
+    """retune --fit: identify's JSON of this log gives the same identified file and the same
+    uncertainty without fitting again; of another log, or not identify's, it is refused."""
+    from balance.fit_commands import reuse_identify
+    from sim.ident.retune import uncertainty
+
+    saved = tmp_path / "fit.json"
+    saved.write_text(json.dumps(report["identified"]))
+    again = tmp_path / "again.toml"
+    _, found = reuse_identify(saved, log, PARAMS, again)
+    assert again.read_text() == out.read_text()
+    assert uncertainty(found).to_json() == report["uncertainty"]
+    other = tmp_path / "other.csv"
+    other.write_text("".join(log.read_text().splitlines(keepends=True)[:-1]))  # a row shorter
+    refused = _balance("retune", "--log", str(other), "--params", str(PARAMS), "--fit", str(saved),
+                       "--out", str(tmp_path / "x.toml"))
+    assert "a fit of another log" in _one_line(refused, 2)
+    saved.write_text("{}")
+    refused = _balance("retune", "--log", str(log), "--params", str(PARAMS), "--fit", str(saved),
+                       "--out", str(tmp_path / "x.toml"))
+    assert "not the output of `balance identify --json`" in _one_line(refused, 2)
 
 
 def test_retune_refuses_an_out_that_is_not_a_parameter_file(tmp_path):

@@ -11,6 +11,9 @@ from balance.codegen_commands import add_design, checked_out_dir
 from codegen.paths import GENERATED_DIR
 from derive.errors import UsageError
 
+FORCE_HELP = ("fit a log identify refuses (a fall, an experiment the board stopped) anyway; "
+              "the fit says so in its warnings")
+
 
 def free_keys(text: str | None) -> tuple[str, ...]:
     from sim.ident.identify import DEFAULT_FREE, UNKNOWNS
@@ -34,15 +37,15 @@ def _check_out(out: Path | None, option: str) -> None:
         raise UsageError(f"{option} {out}: no folder {out.parent}")
 
 
-def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...], out: Path | None
-                 ) -> tuple[dict[str, object], object]:
+def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...], out: Path | None,
+                 force: bool = False) -> tuple[dict[str, object], object]:
     """The fit as JSON (and the Fit), and the identified file written to `out` if given."""
     from derive.params import load
     from sim.ident.identify import identify, read, to_json, write_identified
 
     params = load(params_path)
     log, log_hash = read(log_path)
-    fit = identify(params, log, free)
+    fit = identify(params, log, free, force=force)
     result = to_json(fit, log_path, log_hash)
     if out is not None:
         write_identified(fit, params_path, out, log_path, log_hash)
@@ -80,7 +83,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     _check_out(args.out, "--out")
     if args.plot is not None:
         checked_out_dir(args.plot, "--plot")
-    result, fit = run_identify(args.log, args.params, free, args.out)
+    result, fit = run_identify(args.log, args.params, free, args.out, args.force)
     if args.plot is not None:
         from sim.ident.fit_figure import plot_fit
 
@@ -146,7 +149,7 @@ def cmd_retune(args: argparse.Namespace) -> int:
         raise UsageError(f"--runs {args.runs}: must be at least 1")
     old_folder = generated_folder(args.params, args.design, args.generated)
     if args.fit is None:
-        identified, fit = run_identify(args.log, args.params, free, args.out)
+        identified, fit = run_identify(args.log, args.params, free, args.out, args.force)
     else:
         identified, fit = reuse_identify(args.fit, args.log, args.params, args.out)
     steps = {"identify_s": round(time.perf_counter() - began, 1)}
@@ -196,6 +199,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--out", type=Path, help="write the identified parameter file (.toml)")
     p.add_argument("--plot", type=Path, metavar="DIR",
                    help="draw measured against replayed theta and y, and the residuals")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "retune", cmd_retune,
@@ -209,6 +213,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
                         "controller is generated as generated/<design>/NAME/")
     add_design(p)
     p.add_argument("--free", metavar="KEYS", help="as identify --free")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument("--fit", type=Path, metavar="JSON",
                    help="what `balance identify --json` printed for this log and parameter file: "
                         "its estimates and covariance, used instead of fitting the log again")

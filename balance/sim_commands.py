@@ -158,7 +158,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """A plan (.json), or with --simulate its run's log (.csv) on the simulated robot."""
-    from sim.ident.experiment import check, design, run
+    from sim.ident.experiment import check, design, judged, run, unsafe_reason
     from sim.ident.log import write_log
 
     _check_options(args)
@@ -188,6 +188,12 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                             f"{result.t_fall[0]:g} s ({result.fall_reason[0]}) under the plan, and "
                             "a fall is no log to identify from (a smaller plan: --duration or a "
                             "plan of your own, --plan)")
+        found = judged(setup, plan, result)
+        if not found["safe"]:
+            kept = write_log(args.out.with_name(f"{args.out.stem}.unsafe.csv"), result)
+            raise UserError(f"--out {args.out}: not written: the plan is unsafe on this robot "
+                            f"({unsafe_reason(plan, found)}); its log is kept as {kept.name}, "
+                            "for a look, not to identify from")
         write_log(args.out, result)
     out["out"] = str(args.out)
     _emit(out, args.json)

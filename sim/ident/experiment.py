@@ -174,6 +174,18 @@ def judged(setup: Setup, plan: Plan, result) -> dict[str, object]:  # noqa: ANN0
             "tau_rms": float(np.sqrt(np.mean(result.tau[:, 0] ** 2)))}
 
 
+def unsafe_reason(plan: Plan, found: dict[str, object]) -> str:
+    """Why judged() calls a run unsafe, in words."""
+    if found["fell"]:
+        return "the robot falls"
+    if found["excitation_stopped_s"] is not None:
+        return (f"the excitation stopped at {found['excitation_stopped_s']:g} s: the measured tilt "
+                "or the cart left the plan's bounds")
+    if found["max_abs_theta_deg"] >= plan.theta_bound_deg:
+        return f"|theta| reaches {found['max_abs_theta_deg']:.3g} degrees (bound {plan.theta_bound_deg:g})"
+    return f"the cart comes within {found['cart_room_m']:.3g} m of a rail end (margin {plan.cart_margin_m:g})"
+
+
 def design(setup: Setup, design_name: str, duration: float, seed: int = 1,
            theta_bound_deg: float = THETA_BOUND_DEG, cart_margin_m: float = CART_MARGIN_M) -> Plan:
     """The largest amplitudes (START_SHARE of the bounds, halved as needed) whose simulated

@@ -41,6 +41,7 @@ import numpy as np
 from scipy import sparse
 
 from derive import discrete
+from derive.contract import BOARD_STATUS
 from derive.errors import UserError
 from derive.params import Params
 from derive.safety import FALL_THETA_RAD, FALL_WHY
@@ -360,13 +361,16 @@ class Fit:
     samples: int
     prob: Problem
     solution: np.ndarray       # the scaled unknowns: free parameters, then segment states
+    forced: tuple[str, ...] = ()  # the log's refusals that --force overrode
 
     def interval(self, key: str) -> tuple[float, float]:
         return (self.estimate[key] - Z95 * self.std[key], self.estimate[key] + Z95 * self.std[key])
 
 
 def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] = DEFAULT_FREE,
-             delays: range | None = None) -> Fit:
+             delays: range | None = None, force: bool = False) -> Fit:
+    """The grey-box fit of `log`; a log _check_log refuses is a UserError, unless `force`
+    (then each refusal is a warning of the fit)."""
     began = time.perf_counter()
     unknown = [k for k in free if k not in UNKNOWNS]
     if unknown:
@@ -374,7 +378,9 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     if params.ankle_interface != "torque":
         raise UserError(f"{params.path}: identify replays an ankle that takes a torque command "
                         f"(hardware.ankle_interface = \"torque\"), not \"{params.ankle_interface}\"")
-    _check_log(params, log)
+    refusals = _check_log(params, log)
+    if refusals and not force:
+        raise UserError(f"{refusals[0]} (--force fits it anyway)")
     file_delay = int(params.delay_steps)
     delays = delays or range(max(0, file_delay - 2), max(3, file_delay + 2) + 1)
     costs = delay_profile(params, log, free, delays) if len(delays) > 1 else {delays[0]: 0.0}
@@ -395,7 +401,8 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     corr = cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
     return Fit(free, prob.values(result.x[:g]), dict(zip(free, std, strict=True)), corr, delay,
                costs, prob.sigma.copy(), float(result.cost), int(result.nfev),
-               time.perf_counter() - began, len(prob.starts), len(log["t"]), prob, result.x)
+               time.perf_counter() - began, len(prob.starts), len(log["t"]), prob, result.x,
+               tuple(refusals))
 
 
 def _covariance(J: np.ndarray, g: int) -> np.ndarray:
@@ -404,18 +411,33 @@ def _covariance(J: np.ndarray, g: int) -> np.ndarray:
     return np.linalg.pinv(info, rcond=1e-14, hermitian=True)[:g, :g]
 
 
-def _check_log(params: Params, log: dict[str, np.ndarray]) -> None:
+EXPERIMENT_STOPPED = next(value for name, value, _ in BOARD_STATUS if name == "EXPERIMENT_STOPPED")
+
+
+def _check_log(params: Params, log: dict[str, np.ndarray]) -> list[str]:
+    """Why the log is no log to identify from (empty: it is one): a fall, or an experiment the
+    board stopped (its telemetry's board_status, EXPERIMENT_STOPPED). A sample time not the
+    file's is an error --force cannot override."""
     Ts = float(np.mean(np.diff(log["t"])))
     if abs(Ts - params.Ts) > 1e-6 * params.Ts:
         raise UserError(f"the log's sample time is {Ts:g} s, the parameter file's Ts "
                         f"{params.Ts:g} s: identify replays the log at the file's rate")
+    refusals = []
     fallen = np.abs(log["theta"]) >= FALL_THETA_RAD
     off_rail = (log["y"] <= params.y_min) | (log["y"] >= params.y_max)
     for where, what in ((fallen, FALL_WHY["theta"]), (off_rail, FALL_WHY["cart_travel"])):
         if where.any():
             t = float(log["t"][int(np.argmax(where))])
-            raise UserError(f"the log holds a fall at t = {t:g} s ({what}): identify fits a robot "
+            refusals.append(f"the log holds a fall at t = {t:g} s ({what}): identify fits a robot "
                             f"that stands; cut the log before the fall, or run a smaller plan")
+    if "board_status" in log:
+        stopped = (log["board_status"].astype(np.int64) & EXPERIMENT_STOPPED) != 0
+        if stopped.any():
+            t = float(log["t"][int(np.argmax(stopped))])
+            refusals.append(f"the board stopped the experiment at t = {t:g} s (EXPERIMENT_STOPPED: "
+                            "the measured tilt or the cart left the plan's bounds, or the board "
+                            "disarmed): the log is not the plan's; run a smaller plan")
+    return refusals
 
 
 LB_LAGS = 20        # the residual tests' lags (0.2 s at 100 Hz), inside a segment
@@ -462,8 +484,8 @@ def residual_tests(fit: Fit) -> dict[str, dict[str, float]]:
 
 
 def read(path: Path) -> tuple[dict[str, np.ndarray], str]:
-    """The log's columns and its SHA-256."""
-    log = read_log(path)
+    """The log's columns (and board_status, in a telemetry log) and its SHA-256."""
+    log = read_log(path, extra=("board_status",))
     return log, hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -502,6 +524,7 @@ def warnings_of(fit: Fit) -> list[str]:
                        f"over {LB_LAGS} lags, lag-1 autocorrelation {test['lag1_autocorrelation']:.2f}): "
                        "the model misses what the log shows, and the intervals, which assume white "
                        "residuals, are too narrow")
+    out += [f"--force: {why}" for why in fit.forced]
     ordered = sorted(fit.delay_costs.values())
     if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:
         out.append(f"delay_steps: the next best delay fits almost as well "

@@ -117,3 +117,17 @@ def test_a_simulated_experiment_that_fells_the_robot_writes_no_log(tmp_path):
     line = _one_line(_balance("experiment", "--params", str(PARAMS), "--out", str(out), "--simulate",
                               "--robot", "m=8", "--duration", "10"), 2)
     assert "not written: the simulated robot falls at" in line and not out.exists()
+
+
+def test_an_unsafe_simulated_experiment_writes_no_log_and_keeps_one_named_unsafe(plan, tmp_path):
+    """A plan that leaves its tilt bound on this robot: exit 2 with the reason, no log under
+    --out, and the run kept as <stem>.unsafe.csv (issue 36, section 3)."""
+    from ...balance.test_cli import _balance, _one_line
+
+    tight = tmp_path / "tight.json"
+    tight.write_text(json.dumps(replace(plan, theta_bound_deg=0.3, duration=3.0).to_json()))
+    out = tmp_path / "log.csv"
+    line = _one_line(_balance("experiment", "--params", str(PARAMS), "--out", str(out), "--simulate",
+                              "--plan", str(tight)), 2)
+    assert "not written: the plan is unsafe on this robot (the excitation stopped at" in line
+    assert not out.exists() and (tmp_path / "log.unsafe.csv").exists()

@@ -185,6 +185,19 @@ def test_a_log_with_a_fall_is_refused(fitted):
         identify(load(PARAMS), fallen)
 
 
+def test_an_experiment_the_board_stopped_is_refused_and_force_says_so(fitted):
+    """A telemetry log whose board_status shows EXPERIMENT_STOPPED (the plan left its bounds)
+    is refused before any fitting; --force fits it, and the fit's warnings carry the refusal."""
+    from sim.ident.identify import EXPERIMENT_STOPPED
+
+    log, fit = fitted
+    status = np.where(log["t"] >= 5.0, EXPERIMENT_STOPPED, 0).astype(float)
+    with pytest.raises(UserError, match=r"the board stopped the experiment at t = 5 s .*--force"):
+        identify(load(PARAMS), {**log, "board_status": status})
+    forced = replace(fit, forced=("the board stopped the experiment at t = 5 s",))
+    assert "--force: the board stopped the experiment at t = 5 s" in warnings_of(forced)
+
+
 @pytest.mark.slow
 def test_the_residuals_of_the_fit_s_own_simulator_are_white(fitted):
     """After the autocorrelation the segments' state fit leaves is taken out, the tilt's and

@@ -304,6 +304,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
                                               target_name, board)
     arm = int(safety_constants(setup.params)["arm_samples"])
     sensor_faults = tuple(f for f in faults if f.kind != "push")
+    # the board filters the IMU's counts itself unless a fault is one of the filtered tilt
+    filters_imu = not any(f.kind in TILT_FAULTS for f in sensor_faults)
     with tempfile.TemporaryDirectory(prefix="balance-hil-run-") as tmp:
         if io == "uart":
             from sim.board.hil_uart import UartLink
@@ -313,12 +315,10 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
             link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
                             arm_samples=arm, tunables=tunables, param_writes=param_writes,
                             experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)),
-                            servo=Servo.of(p),
-                            filters_imu=not any(f.kind in TILT_FAULTS for f in sensor_faults))
+                            servo=Servo.of(p), filters_imu=filters_imu)
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
-                           Ts=setup.params.Ts, arm_samples=arm,
-                           filters_imu=not any(f.kind in TILT_FAULTS for f in sensor_faults))
+                           Ts=setup.params.Ts, arm_samples=arm, filters_imu=filters_imu)
         start = time.perf_counter()
         try:
             result = simulate(replace(setup, runs=1, external=link))

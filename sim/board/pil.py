@@ -74,15 +74,19 @@ def run_on_target(image: Image, inputs: np.ndarray, workdir: Path) -> np.ndarray
 def instructions_per_step(image: Image, inputs: np.ndarray, workdir: Path) -> float:
     """Instructions executed in balance_step and everything it calls, per step (QEMU's
     single-step execution trace, filtered to those functions' addresses)."""
-    ranges = ",".join(f"{hex(addr & ~1)}+{hex(size)}"
-                      for addr, size in controller_functions(image).values())
     inputs.astype(np.float32).tofile(workdir / "pil_in.bin")
+    return _executed(image, workdir, controller_functions(image)) / len(inputs)
+
+
+def _executed(image: Image, workdir: Path, functions: dict[str, tuple[int, int]]) -> int:
+    """Instructions the image executes inside `functions` on the input already in workdir
+    (QEMU's single-step execution trace, filtered to their addresses)."""
+    ranges = ",".join(f"{hex(addr & ~1)}+{hex(size)}" for addr, size in functions.values())
     log = workdir / "exec.log"
     _run_qemu(image, workdir, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
                              "-D", str(log)])
     with log.open() as fh:
-        executed = sum(1 for line in fh if line.startswith("Trace"))
-    return executed / len(inputs)
+        return sum(1 for line in fh if line.startswith("Trace"))
 
 
 def imu_count_sequence(gyro_rad_s_per_count: float, steps: int = 1000, seed: int = 1) -> np.ndarray:
@@ -113,18 +117,13 @@ def imu_pil(generated: Path, build_dir: Path, target_name: str = DEFAULT_TARGET)
     records = np.zeros(len(counts), dtype=IMU_IN_DTYPE)
     for i, name in enumerate(("accel_y", "accel_z", "gyro_x")):
         records[name] = counts[:, i]
-    ranges = ",".join(f"{hex(addr & ~1)}+{hex(size)}" for addr, size in
-                      controller_functions(image, IMU_ROOTS, "balance_imu.c").values())
     with tempfile.TemporaryDirectory(prefix="qemu-") as tmp:
         work = Path(tmp)
         records.tofile(work / "pil_imu_in.bin")
         _run_qemu(image, work, [])
         on_target = np.fromfile(work / "pil_imu_out.bin", dtype=IMU_OUT_DTYPE)
         records[:100].tofile(work / "pil_imu_in.bin")
-        _run_qemu(image, work, ["-singlestep", "-d", "exec,nochain", "-dfilter", ranges,
-                                "-D", str(work / "exec.log")])
-        with (work / "exec.log").open() as fh:
-            executed = sum(1 for line in fh if line.startswith("Trace"))
+        executed = _executed(image, work, controller_functions(image, IMU_ROOTS, "balance_imu.c"))
     state = module.init(1, 1.0)
     host = np.zeros(len(counts), dtype=IMU_OUT_DTYPE)
     for k, (ay, az, gx) in enumerate(counts):

@@ -71,7 +71,7 @@
 #endif
 /* FILL IN: the cart encoder's scale and the count at B (after homing); the motor's force
  * at full duty, and the IMU's mounting (the axis theta turns about, and its sign). */
-#define ENCODER_M_PER_COUNT 0.00002f
+#define ENCODER_M_PER_COUNT 0.00005f               /* the parameter file's [hardware] encoder_resolution */
 #define ENCODER_Y_AT_ZERO_M 0.0f
 #define MOTOR_FORCE_AT_FULL_DUTY_N 20.0f
 #define IMU_SIGN 1.0f

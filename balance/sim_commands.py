@@ -520,15 +520,19 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--io", choices=IOS, default="semihosting",
                    help="semihosting (default): the HIL image, hal_sim.c in place of the board "
                         "file; uart: the flight image with the STM32F405 board file, the host on "
-                        "USART1 (link frames) and USART2 (the wCK servo)")
+                        "USART1 (link frames) and USART2 (the wCK servo); twin: the flight image "
+                        "on the register-level STM32F405 (sim/board/twin), its board file's SPI "
+                        "IMU, TIM2 encoder, TIM3 PWM and direction pin, USARTs and IWDG driven "
+                        "by the simulated robot")
     p.add_argument("--fault", action="append", metavar="KIND@T",
                    help="inject a fault at T s (repeatable): lost, nan, stuck, encoder, push; "
                         "late (semihosting); corrupt, drop, duplicate, servo-silent, servo-bad "
-                        "(uart)")
+                        "(uart); push, who-am-i, spi-bitflip, imu-stuck, data-ready-missed, "
+                        "encoder-glitch, servo-bus-silent, watchdog-starved (twin)")
     p.add_argument("--board", type=Path,
                    help="the flight image's board file (default: with semihosting "
-                        "board/hal_board.c where it exists; with uart the shipped STM32F405 "
-                        "board support)")
+                        "board/hal_board.c where it exists; with uart and twin the shipped "
+                        "STM32F405 board support)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE@T",
                    help="--io uart: write a live parameter at T s (repeatable), sent as given: "
                         "the board checks its bounds and the table's CRC, and swaps it in at "

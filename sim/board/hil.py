@@ -263,7 +263,8 @@ def _safety_record(record: dict[str, list]) -> dict[str, int]:
             "nonzero_commands_after_cut_off": int(np.sum(after & ((u_c != 0.0) | (tau != 0.0))))}
 
 
-IOS = ("semihosting", "uart")
+IOS = ("semihosting", "uart", "twin")
+TWIN_TARGETS = ("cortex-m4f",)   # the parts sim/board/twin models: the STM32F405
 SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no byte on a wire
 
 
@@ -285,29 +286,30 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     if pushes:
         setup = replace(setup, pushes=np.array([[pushes[0].t, *PUSH]]))
     setup = replace(setup, after_fall=AFTER_FALL_S)
-    wrong = [f.kind for f in faults if f.kind in (SEMIHOSTING_ONLY if io == "uart" else WIRE_FAULTS)]
-    if wrong:
-        other = "semihosting" if io == "uart" else "uart"
-        raise UsageError(f"--fault {wrong[0]}: not with --io {io} (the {other} link has it)")
+    _check_faults(faults, io)
     if param_writes and io != "uart":
         raise UsageError("--set: live parameters travel on the link: needs --io uart")
     if plan is not None and io != "uart":
         raise UsageError("--plan: the experiment plan travels on the link: needs --io uart")
     if plan is not None and param_writes:
         raise UsageError("--plan and --set: one at a time (the host's run models either)")
+    if io == "twin" and target_name not in TWIN_TARGETS:
+        raise UsageError(f"--io twin: target {target_name} has no twin; the cortex-m4f (STM32F405) has")
     if io == "uart" and board_dir(target_name) is None:
         raise UsageError(f"--io uart: target {target_name} has no board support package; "
                          "the cortex-m4f (STM32F405) has")
     board = board or board_start(target_name)
     flight = build(setup.generated, build_dir / "flight", "flight", target_name, board)
-    image = flight if io == "uart" else build(setup.generated, build_dir / "hil", "hil",
-                                              target_name, board)
+    image = flight if io in ("uart", "twin") else build(setup.generated, build_dir / "hil", "hil",
+                                                        target_name, board)
     arm = int(safety_constants(setup.params)["arm_samples"])
     sensor_faults = tuple(f for f in faults if f.kind != "push")
     # the board filters the IMU's counts itself unless a fault is one of the filtered tilt
     filters_imu = not any(f.kind in TILT_FAULTS for f in sensor_faults)
     with tempfile.TemporaryDirectory(prefix="balance-hil-run-") as tmp:
-        if io == "uart":
+        if io == "twin":
+            link = _twin_link(setup, image, arm, sensor_faults)
+        elif io == "uart":
             from sim.board.hil_uart import UartLink
 
             tunables = [dict(t) for t in record_of(setup.generated).tunables]
@@ -359,7 +361,14 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     }
     if plan is not None:
         out["experiment"] = _experiment_outcome(link, host_controller.stopped_at)
-    if io == "uart":
+    if io == "twin":
+        out |= {"hello": {"build_id": bytes(link.hello["build_id"]).hex(),
+                          "core_clock_hz": link.hello["core_clock_hz"]},
+                "twin": link.report(wall) | {"commands_vs_host_c": link.board_commands(setup.generated)},
+                "servo_commands": len(link.servo_commands),
+                "sha256": {"flight_bin": _sha256(flight.bin)},
+                "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
+    elif io == "uart":
         out |= {"sensor_frames": "sensors_imu" if link.sent_imu else "sensors",
                 "hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
@@ -379,6 +388,35 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
                 "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
                 **object_comparison(flight, image)}
     return out
+
+
+def _check_faults(faults: tuple[Fault, ...], io: str) -> None:
+    """Each link has its own faults: the wire's on the UART, the registers' on the twin."""
+    from sim.board.hil_faults import TWIN_FAULTS, TWIN_PLANT_FAULTS
+
+    for f in faults:
+        if io == "twin":
+            ok = f.kind in TWIN_FAULTS or f.kind in TWIN_PLANT_FAULTS
+        else:
+            ok = f.kind not in TWIN_FAULTS and f.kind not in (SEMIHOSTING_ONLY if io == "uart"
+                                                              else WIRE_FAULTS)
+        if not ok:
+            where = ("twin" if f.kind in TWIN_FAULTS else "uart" if f.kind in WIRE_FAULTS
+                     else "semihosting")
+            raise UsageError(f"--fault {f.kind}: not with --io {io} (--io {where} has it)")
+
+
+def _twin_link(setup: Setup, image: Image, arm: int, faults: tuple[Fault, ...]):  # noqa: ANN202
+    """The flight image on the twin; it reads the MPU-6000's registers, so the run needs the
+    [imu] model mpu6000 and no tilt noise added after the board's filter."""
+    from sim.board.twin.link import TwinLink
+    from sim.loop.hardware import Hardware
+
+    p = setup.params
+    if Hardware.of(p).imu is None or setup.noise_theta_deg:
+        raise UsageError("--io twin: the twin's board reads the MPU-6000's registers: the "
+                         "parameter file's [imu] model must be mpu6000, without --noise-theta")
+    return TwinLink(image, p.Ts, arm_samples=arm, servo=Servo.of(p), faults=faults)
 
 
 def _host_controller(setup: Setup, swaps: list[tuple[int, str, float]], plan):  # noqa: ANN001, ANN202

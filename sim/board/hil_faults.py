@@ -40,6 +40,18 @@ class Fault:
         return cls(kind, t)
 
 
+# faults at the register level: --io twin only (sim/board/twin/link.py injects them)
+TWIN_GLITCH_M = 0.02       # encoder-glitch: the channels jump this far within one tick
+TWIN_FAULTS = {
+    "who-am-i": "the MPU-6000 answers WHO_AM_I with 0x70, not 0x68 (from power-on)",
+    "spi-bitflip": "one bit (bit 6 of ACCEL_YOUT_H) flips on the SPI bus in one burst",
+    "imu-stuck": "the MPU-6000's data registers stop updating",
+    "data-ready-missed": "the MPU-6000 skips one sample: its registers keep the last one",
+    "encoder-glitch": f"the encoder's channels run {TWIN_GLITCH_M} m within one tick and stay off",
+    "servo-bus-silent": "the wCK servo stops answering its commands",
+    "watchdog-starved": "the main loop stops (SysTick no longer reaches the core): the PWM holds "
+                        "its last duty and nothing kicks the IWDG until it resets the part",
+}
 LOST_FRAMES = 3            # lost: this many sensor frames in a row
 ENCODER_JUMP_M = 0.03      # encoder: the count jumps by this much and stays off
 PUSH = (0.3, 30.0)         # push: s, N on the body at hip height (the robot falls)
@@ -51,7 +63,9 @@ FAULTS = {
     "late": "one sensor frame arrives after the next tick (the tick overruns)",
     "push": f"a push of {PUSH[1]} N on the body for {PUSH[0]} s: the robot falls",
     **WIRE_FAULTS,
+    **TWIN_FAULTS,
 }
+TWIN_PLANT_FAULTS = ("push",)  # the one host-side fault the twin takes: it acts on the plant
 
 
 # The faults on the filtered tilt itself: with one, the host sends the tilt (sensors frames),

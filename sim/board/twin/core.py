@@ -189,6 +189,7 @@ class Core:
         self.deadline = 0
         self.stop: str | None = None
         self.changed = False
+        self.systick_blocked = False   # a fault: SysTick stops reaching the core until a reset
         self.lines: Callable[[], set[int]] = set  # the device lines asserted now
         self.resets: list[tuple[int, str]] = []   # (cycle, why)
         self.reset_request: str | None = None
@@ -302,6 +303,7 @@ class Core:
         self.systick.reset()
         self.vector_base, self.cpacr = 0x08000000, 0
         self.reset_request = None
+        self.systick_blocked = False
         sp, pc = struct.unpack("<II", bytes(self.uc.mem_read(self.vector_base, 8)))
         for reg in (*_CORE, *_FP):
             self.uc.reg_write(reg, 0)
@@ -384,6 +386,8 @@ class Core:
         return True
 
     def pend_systick_wraps(self, start: int, end: int) -> None:
+        if self.systick_blocked:
+            return
         if self.systick.csr & 0x2 and self.systick.wrapped(start, end):
             self.nvic.pending.add(SYSTICK)
 

@@ -13,15 +13,13 @@ what the firmware itself computed and reported.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from codegen.firmware import Image
 from derive.contract import GAINS, OUTPUT_NAMES
 from derive.imu import BURST
 from derive.safety import SUPERVISOR_BIT, decode
-from sim.board.hil_faults import ARMING_LIMIT
+from sim.board.hil_faults import ARMING_LIMIT, TWIN_GLITCH_M, Fault
 from sim.board.hil_uart import BOARD_SERVO, wck_commands, wck_count
 from sim.board.link import Frame, Receiver
 from sim.board.twin.core import TwinFault
@@ -32,14 +30,6 @@ BOOT_LIMIT_S = 0.5      # s of guest time from reset to the main loop's first WF
 WCK_REPLY_BYTES = 2
 
 
-@dataclass(frozen=True)
-class TwinFaultPlan:
-    """A fault at the register level, from sample k on (sim/board/twin/faults.py names them)."""
-
-    kind: str
-    k: int
-
-
 class TwinLink:
     """The image on the twin, in lockstep with the plant; step_imu() is one sample."""
 
@@ -47,13 +37,14 @@ class TwinLink:
 
     def __init__(self, image: Image, Ts: float, wiring: Wiring | None = None, part: Part = STM32F405,
                  arm_samples: int = 1, servo: Servo | None = None,
-                 faults: tuple[TwinFaultPlan, ...] = ()) -> None:
+                 faults: tuple[Fault, ...] = ()) -> None:
         self.image, self.Ts, self.arm_samples = image, Ts, arm_samples
         self.wiring = wiring or Wiring()
         self.ankle_servo = servo
-        self.faults = faults
+        self.faults = tuple((f.kind, int(round(f.t / Ts))) for f in faults)  # (kind, sample)
         self.machine = Machine(part, self.wiring)
         self.machine.load(image.elf)
+        self._applied: set[tuple[str, int]] = set()
         self._apply_faults(-1)
         self.machine.reset("power-on")
         self.receiver = Receiver()
@@ -122,23 +113,27 @@ class TwinLink:
 
     # --- the robot's side of the pins ---
     def _apply_faults(self, k: int) -> None:
+        """The faults (sim/board/hil_faults.py TWIN_FAULTS) due at sample k; -1 is power-on."""
         imu = self.machine.imu
-        for f in self.faults:
-            if f.kind == "who_am_i" and k == -1:
+        due = [(kind, at) for kind, at in self.faults if (kind, at) not in self._applied
+               and (at == k or (kind == "who-am-i" and k == -1))]
+        self._applied.update(due)
+        for kind, _at in due:
+            if kind == "who-am-i":
                 imu.identity = 0x70
-            elif f.kind == "spi_bitflip" and k == f.k:
-                imu.flip = (0x3D, 6)   # ACCEL_YOUT_H's bit 6: a tilt of about 0.1 g
-            elif f.kind == "imu_stuck" and k == f.k:
+            elif kind == "spi-bitflip":
+                imu.flip = (0x3D, 6)   # ACCEL_YOUT_H's bit 6: about 0.06 g
+            elif kind == "imu-stuck":
                 imu.stuck = True
-            elif f.kind == "data_ready_missed" and k == f.k:
+            elif kind == "data-ready-missed":
                 imu.missed = True
-            elif f.kind == "watchdog_starved" and k == f.k:
-                self.machine.blocks["IWDG"].starved = True  # type: ignore[attr-defined]
-            elif f.kind == "encoder_glitch" and k == f.k:
-                self.machine.encoder.jump += int(round(0.02 / self.wiring.encoder_m_per_count))
+            elif kind == "watchdog-starved":
+                self.machine.core.systick_blocked = True
+            elif kind == "encoder-glitch":
+                self.machine.encoder.jump += int(round(TWIN_GLITCH_M / self.wiring.encoder_m_per_count))
 
     def _silent(self, k: int) -> bool:
-        return any(f.kind == "servo_silent" and k >= f.k for f in self.faults)
+        return any(kind == "servo-bus-silent" and k >= at for kind, at in self.faults)
 
     def _robot(self, k: int, counts: dict[str, int], y: float) -> None:
         self._apply_faults(k)
@@ -187,9 +182,12 @@ class TwinLink:
         self._robot(k, counts, y)
         self._period()
         fresh = self.telemetry[before:]
-        reply: dict[str, object] = dict(fresh[-1]) if fresh else {
-            "u_c": 0.0, "tau": 0.0, "status": SUPERVISOR_BIT["DISARMED"],
+        # no frame this period (a hung loop, a reset): the actuators hold what they were given
+        reply: dict[str, object] = dict(fresh[-1]) if fresh else dict(self.last) or {
+            **{name: 0.0 for name in OUTPUT_NAMES}, "status": SUPERVISOR_BIT["DISARMED"],
             "theta": float("nan"), "theta_dot": float("nan"), **{g: float("nan") for g in GAINS}}
+        if not fresh:
+            reply["u_c"] = reply.get("u_c_board", 0.0)
         reply["u_c_board"] = reply["u_c"]
         reply["u_c"] = self.machine.motor_force()
         self.last = reply
@@ -205,6 +203,9 @@ class TwinLink:
             self.arming_samples += 1
             self.disarmed_commands = max(self.disarmed_commands,
                                          abs(float(reply["u_c"])) + abs(float(reply["tau"])))
+        if self.faults:  # a fault that keeps the board disarmed: the run goes on, unheld
+            self.arming_telemetry = len(self.telemetry) - 1
+            return reply
         raise TwinFault(f"the board did not arm within {ARMING_LIMIT * self.arm_samples} samples "
                         f"(status {', '.join(decode(int(reply['status'])))})")
 
@@ -250,6 +251,47 @@ class TwinLink:
 
     def close(self) -> int:
         return 0
+
+    # --- what the run showed ---
+    def touched(self) -> dict[str, bool]:
+        """Whether the image read the IMU (SPI1 DR), the encoder (TIM2 CNT) and drove the
+        motor (TIM3 CCR1 and the direction pin's BSRR) at all."""
+        b, w = self.machine.blocks, self.wiring
+        port = b[f"GPIO{w.motor_dir.port}"]
+        return {"imu": 0x0C in b[w.imu_spi[0]].touched, "encoder": 0x24 in b[w.encoder[0]].touched,
+                "motor": 0x34 in b[w.motor_pwm[0]].touched and 0x18 in port.touched}
+
+    def board_commands(self, generated) -> dict[str, object]:  # noqa: ANN001
+        """The board's commands against the host build of the C on the very inputs the board
+        read (its telemetry), from arming to the end or the cut-off: float32 equality."""
+        from sim.loop.controllers import CController
+
+        first = getattr(self, "arming_telemetry", None)
+        if first is None:
+            return {"compared_ticks": 0, "differing_ticks": 0}
+        host = CController(generated)
+        cut = SUPERVISOR_BIT["CUT_OFF"]
+        differing = compared = 0
+        for t in self.telemetry[first:first + self.steps]:
+            if int(t["status"]) & cut:
+                break
+            out = dict(zip(OUTPUT_NAMES, host.step(t["theta"], t["y"], t["y_dot"], t["theta_dot"]),
+                           strict=True))
+            compared += 1
+            differing += (np.float32(out["u_c"]) != np.float32(t["u_c"])
+                          or np.float32(out["tau"]) != np.float32(t["tau"]))
+        return {"compared_ticks": compared, "differing_ticks": int(differing)}
+
+    def report(self, wall_s: float) -> dict[str, object]:
+        m = self.machine
+        uc, board = np.asarray(self.record["u_c"]), np.asarray(self.record["u_c_board"])
+        return {"periods": self.periods, "ticks_per_s": self.periods / wall_s if wall_s > 0 else None,
+                "core_clock_hz": m.core.clock_hz,
+                "resets": [{"t": round(c / m.core.clock_hz, 6), "why": why} for c, why in m.core.resets],
+                "touched": self.touched(),
+                "max_abs_force_vs_command_n": float(np.max(np.abs(uc - board))) if uc.size else 0.0,
+                "servo_checksum_errors": self.servo_checksum_errors,
+                "imu_samples": m.imu.samples, "imu_clock_violations": m.imu.clock_violations}
 
     def instructions(self) -> int:
         return 0

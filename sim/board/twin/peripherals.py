@@ -387,7 +387,6 @@ class Iwdg(Peripheral):
     def reset(self) -> None:
         super().reset()
         self.unlocked = False
-        self.starved = False   # a fault: the kicks stop reaching it until the next reset
         self.expires: float | None = None
 
     def reset_values(self) -> dict[int, int]:
@@ -401,7 +400,7 @@ class Iwdg(Peripheral):
         now: Callable[[], float] = self.options["now"]  # type: ignore[assignment]
         if offset == 0x00:
             key = value & 0xFFFF
-            if key == 0xCCCC or (key == 0xAAAA and self.expires is not None and not self.starved):
+            if key == 0xCCCC or (key == 0xAAAA and self.expires is not None):
                 self.expires = now() + self.timeout_s()
             self.unlocked = key == 0x5555
         elif offset in (0x04, 0x08) and self.unlocked:

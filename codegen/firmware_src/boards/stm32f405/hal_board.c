@@ -83,7 +83,13 @@
 #define IMU_REG_CONFIG 0x1Au
 #define IMU_REG_GYRO_CONFIG 0x1Bu
 #define IMU_REG_ACCEL_CONFIG 0x1Cu
-#define IMU_REG_ACCEL_XOUT_H 0x3Bu
+#define IMU_REG_INT_STATUS 0x3Au                /* the SPI burst starts here, ACCEL_XOUT_H next */
+#define IMU_DATA_RDY 0x01u                      /* INT_STATUS: a sample since the last read */
+#define IMU_ACCEL_COUNTS_PER_G (16384.0f / (float)(1u << ((BALANCE_IMU_ACCEL_CONFIG >> 3) & 0x3u)))
+/* A reading whose acceleration is further than this from 1 g is refused as corrupt (a bit
+ * flipped on the bus); the robot's own accelerations at the mount stay well inside it. */
+#define IMU_ACCEL_TOLERANCE_G 0.25f
+#define SERVO_LOST_TICKS 2u                     /* replies missing in a row: the ankle is lost */
 #define IMU_READ 0x80u
 #define SPI_POLLS 10000u
 #define RING_BYTES 256u
@@ -340,20 +346,30 @@ static int16_t be16(const uint8_t *p)
 /* FILL IN with the mounting: theta turns about the IMU's X axis; gravity on Y and Z, and
  * IMU_SIGN makes the filter's tilt positive toward the cart's side. raw is the burst read
  * from ACCEL_XOUT_H (BALANCE_IMU_BURST_BYTES: accel X, Y, Z, temperature, gyro X, Y, Z, each
- * big-endian), from SPI1 or, in HIL, from the host's sensors_imu frame. */
-static void imu_filter_burst(const uint8_t *raw, float *theta)
+ * big-endian), from SPI1 or, in HIL, from the host's sensors_imu frame. False (the filter
+ * not stepped) when the acceleration is not about 1 g: the reading is corrupt. */
+static bool imu_filter_burst(const uint8_t *raw, float *theta)
 {
-    balance_imu_step(&imu_filter, be16(&raw[2]), be16(&raw[4]), be16(&raw[8]), theta, &imu_rate);
+    float ay = (float)be16(&raw[2]) / IMU_ACCEL_COUNTS_PER_G;
+    float az = (float)be16(&raw[4]) / IMU_ACCEL_COUNTS_PER_G;
+    float norm2 = (ay * ay) + (az * az);
+    float lo = 1.0f - IMU_ACCEL_TOLERANCE_G;
+    float hi = 1.0f + IMU_ACCEL_TOLERANCE_G;
+    bool plausible = (norm2 >= (lo * lo)) && (norm2 <= (hi * hi));
+    if (plausible) {
+        balance_imu_step(&imu_filter, be16(&raw[2]), be16(&raw[4]), be16(&raw[8]), theta, &imu_rate);
+    }
+    return plausible;
 }
 
+/* INT_STATUS and the burst in one transfer; false without a new sample (DATA_RDY clear: a
+ * missed or a stuck sensor) or with a corrupt one. */
 static bool imu_tilt(float *theta)
 {
-    uint8_t raw[BALANCE_IMU_BURST_BYTES] = {0};
-    bool ok = imu_present && imu_transfer(IMU_REG_ACCEL_XOUT_H | IMU_READ, raw, sizeof raw);
-    if (ok) {
-        imu_filter_burst(raw, theta);
-    }
-    return ok;
+    uint8_t raw[1u + BALANCE_IMU_BURST_BYTES] = {0};
+    bool ok = imu_present && imu_transfer(IMU_REG_INT_STATUS | IMU_READ, raw, sizeof raw);
+    ok = ok && ((raw[0] & IMU_DATA_RDY) != 0u);
+    return ok && imu_filter_burst(&raw[1], theta);
 }
 
 /* --- the cart: encoder and motor --- */
@@ -684,7 +700,7 @@ bool hal_read_sensors(balance_input_t *in)
         }
         if (fresh && link_imu_burst) {
             float theta = 0.0f;
-            imu_filter_burst(link_sensors_imu.imu, &theta);
+            fresh = imu_filter_burst(link_sensors_imu.imu, &theta);
             in->theta = theta;
             in->y = link_sensors_imu.y;
             in->y_dot = link_sensors_imu.y_dot;
@@ -709,6 +725,7 @@ bool hal_read_sensors(balance_input_t *in)
         y_last = y;
     }
     servo_collect();
+    fresh = fresh && (servo_silent_run < SERVO_LOST_TICKS);
     if (fresh) {
         theta_last = in->theta;
     }

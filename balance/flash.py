@@ -1,16 +1,19 @@
 """`balance flash`: the gate a controller passes before the probe programs it.
 
 1 fresh      the generated controller is the parameter file's and today's (codegen/provenance.py)
-2 board      the board file exists and is filled in (no FILL IN left)
+2 board      the board file exists and is filled in (no FILL IN left), and, on a part with a
+             twin (sim/board/twin), its image reads the IMU and the encoder and drives the
+             motor's registers there
 3 simulate   it stands on the file's [hardware] from 2 degrees and from 80 % of its
              recoverable tilt
 4 margins    every [hardware] margin at least its GATE factor beyond the file's value
              (sim/study/margins.py), and the loop linearised at the file's [hardware] stable
              (sim/study/linear.py)
-5 hil        the flight image itself stands under QEMU in HIL over its UART, the board file's
-             link, servo bus and IMU path in the loop (a target without board support: the
-             same objects with hal_sim.c, over semihosting); the sha256 of the image to
-             program and of the one that ran
+5 hil        the very image step 6 programs, the user's board file in it, stands 10 s from 2
+             degrees on the register-level twin of its part, every sensor and actuator through
+             the modelled registers; the sha256 of the image to program and of the one that
+             ran. A target whose part has no twin is refused as unproven unless
+             --unproven-board, and then runs the same objects with hal_sim.c under QEMU
 6 flash      the image's build ID (its ELF note) is the checkout's; openocd programs and
              verifies it (skipped with --dry-run); with --port, the board's hello must then
              carry that build ID
@@ -34,6 +37,7 @@ from derive.errors import UserError
 
 STEPS = ("fresh", "board", "simulate", "margins", "hil", "flash")
 FORCE_SKIPS = ("simulate", "margins", "hil")
+BOARD_PROBE_S = 0.05            # s held still after arming: the twin sees what the image drives
 START_DEG = 2.0
 RECOVERABLE_SHARE = 0.8
 DURATION_S = 10.0
@@ -55,6 +59,7 @@ class Gate:
     port: str | None = None
     force: bool = False
     root: Path | None = None  # where generated/ is (default: the checkout's)
+    unproven_board: bool = False  # a target without a twin: step 5 on hal_sim.c, said so
 
     def line(self, step: str, text: str) -> None:
         self.say(f"[{STEPS.index(step) + 1}/{len(STEPS)}] {step}: {text}")
@@ -89,7 +94,39 @@ class Gate:
         if state != "filled in":
             self.refuse("board", f"{repo_relative(self.board)} is {state}: fill it in (README, "
                                  "Put it on your robot, step 6)")
-        self.line("board", f"{repo_relative(self.board)} is filled in")
+        from sim.board.twin.machine import TWINS
+
+        if self.target not in TWINS:
+            self.line("board", f"{repo_relative(self.board)} is filled in (target {self.target} has "
+                               "no twin: what it drives is not checked)")
+            return
+        touched = self._twin_drives()
+        silent = [what for what, done in touched.items() if not done]
+        if silent:
+            self.refuse("board", f"{repo_relative(self.board)} is filled in, but its image never "
+                                 f"{_never(silent)} in the twin: it drives no robot")
+        self.line("board", f"{repo_relative(self.board)} is filled in; in the twin its image reads "
+                           "the IMU (SPI1) and the encoder (TIM2) and drives the motor (TIM3, "
+                           "direction pin)")
+
+    def _twin_drives(self) -> dict[str, bool]:
+        """Boot the flight image on the twin and hold the robot still for a few ticks."""
+        from dataclasses import replace
+
+        from codegen.firmware import build
+        from sim.board.twin.core import TwinFault
+        from sim.board.twin.link import TwinLink
+        from sim.loop.simulate import simulate
+
+        out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target / "flight"
+        image = build(self.generated, out, "flight", self.target, self.board)
+        setup = self.setup()
+        try:
+            link = TwinLink(image, setup.params.Ts, probe=True)
+            simulate(replace(setup, duration=BOARD_PROBE_S, runs=1, external=link))
+        except TwinFault as e:
+            self.refuse("board", f"{repo_relative(self.board)}: its image does not run in the twin: {e}")
+        return link.touched()
 
     def simulate(self) -> None:
         from sim.loop.simulate import simulate, summary
@@ -124,32 +161,37 @@ class Gate:
                              f"{result['linear']['at_hardware']['slowest_mode_per_s']:.3g} 1/s)")
 
     def hil(self) -> None:
-        """With board support for the target, the flight image itself, the board file's link,
-        servo bus and IMU path in the loop (HIL over its UART); else the same objects with
-        hal_sim.c for the board file (HIL over semihosting)."""
-        from codegen.firmware import board_dir
+        """On a part with a twin, the very image to program on it, the board file's drivers
+        in the loop; else (with --unproven-board) the same objects with hal_sim.c for the
+        board file, under QEMU over semihosting."""
         from sim.board.hil import hil
-        from sim.board.hil_uart import UartFailure
+        from sim.board.twin.core import TwinFault
+        from sim.board.twin.machine import TWINS
 
         out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target
-        uart = board_dir(self.target) is not None
+        twin = self.target in TWINS
+        if not twin and not self.unproven_board:
+            self.refuse("hil", f"target {self.target} has no twin, so {repo_relative(self.board)} "
+                               "is unproven: nothing runs its drivers (--unproven-board runs the "
+                               "controller under QEMU with hal_sim.c and flashes it anyway)")
+        where = "in the twin" if twin else "under QEMU"
         try:
-            r = hil(self.setup(), out, self.target, self.board, io="uart" if uart else "semihosting")
-        except UartFailure as e:
+            r = hil(self.setup(), out, self.target, self.board, io="twin" if twin else "semihosting")
+        except TwinFault as e:
             self.refuse("hil", f"the flight image with {repo_relative(self.board)} does not run in "
-                               f"HIL over its UART: {e}")
+                               f"the twin: {e}")
         if r["fell"] or r["nonzero_commands_after_cut_off"] or r["nan_commands"]:
-            self.refuse("hil", f"the image falls under QEMU at t = {r['t_fall']} s ({r['fall_reason']}; "
+            self.refuse("hil", f"the image falls {where} at t = {r['t_fall']} s ({r['fall_reason']}; "
                                f"board status {', '.join(r['status_final']) or 'none'})")
         self.flight_elf = Path(r["flight_elf"])
         programmed = r["sha256"]["flight_bin"][:16]
-        if uart:
-            ran = (f"image that ran sha256 {programmed} (the flight image itself, the board file "
-                   f"over its UART, its IMU path on the IMU's {r['sensor_frames']} frames)")
+        if twin:
+            ran = (f"image that ran sha256 {programmed} (the flight image itself on the "
+                   f"{self.target} twin, its drivers on the modelled registers)")
         else:
             ran = (f"image that ran sha256 {r['sha256']['hil_bin'][:16]} (the same objects, with "
-                   "hal_sim.c for the board file)")
-        self.line("hil", f"stands {DURATION_S:g} s from {START_DEG:g} degrees under QEMU "
+                   "hal_sim.c for the board file; the board file is unproven, --unproven-board)")
+        self.line("hil", f"stands {DURATION_S:g} s from {START_DEG:g} degrees {where} "
                          f"({self.target}, armed after {r['arming_samples'] + 1} samples); image "
                          f"to program sha256 {programmed}, {ran}")
 
@@ -194,6 +236,12 @@ class Gate:
                                  f"checkout's {ident.hex()}")
 
 
+def _never(silent: list[str]) -> str:
+    verbs = {"imu": "reads the IMU (SPI1 DR)", "encoder": "reads the encoder (TIM2 CNT)",
+             "motor": "drives the motor (TIM3 CCR1 and the direction pin)"}
+    return " or ".join(verbs[s] for s in silent)
+
+
 def run(gate: Gate, dry_run: bool = False, force: bool = False) -> None:
     """The gate's steps in order; GateRefused at the first that fails."""
     gate.fresh()
@@ -213,8 +261,8 @@ def cmd_flash(args: argparse.Namespace) -> int:
     from codegen.firmware import tool
 
     tool("gcc")
-    run(Gate(args.params, args.design, args.target, args.board, port=args.port, force=args.force),
-        args.dry_run, args.force)
+    run(Gate(args.params, args.design, args.target, args.board, port=args.port, force=args.force,
+             unproven_board=args.unproven_board), args.dry_run, args.force)
     return 0
 
 
@@ -232,6 +280,9 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--dry-run", action="store_true", help="run the gate, stop before the probe")
     p.add_argument("--port", help="the board's serial link (a device, a pty or socket://HOST:PORT): "
                    "after programming, its hello must carry the image's build ID")
+    p.add_argument("--unproven-board", action="store_true",
+                   help="a target whose part has no twin: flash a board file nothing has run "
+                        "(step 5 runs the controller with hal_sim.c under QEMU instead)")
     p.add_argument("--force", action="store_true",
                    help=f"skip the proving steps ({', '.join(FORCE_SKIPS)}); fresh and board always run")
 

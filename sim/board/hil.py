@@ -264,7 +264,6 @@ def _safety_record(record: dict[str, list]) -> dict[str, int]:
 
 
 IOS = ("semihosting", "uart", "twin")
-TWIN_TARGETS = ("cortex-m4f",)   # the parts sim/board/twin models: the STM32F405
 SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no byte on a wire
 
 
@@ -293,7 +292,9 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         raise UsageError("--plan: the experiment plan travels on the link: needs --io uart")
     if plan is not None and param_writes:
         raise UsageError("--plan and --set: one at a time (the host's run models either)")
-    if io == "twin" and target_name not in TWIN_TARGETS:
+    from sim.board.twin.machine import TWINS
+
+    if io == "twin" and target_name not in TWINS:
         raise UsageError(f"--io twin: target {target_name} has no twin; the cortex-m4f (STM32F405) has")
     if io == "uart" and board_dir(target_name) is None:
         raise UsageError(f"--io uart: target {target_name} has no board support package; "
@@ -410,13 +411,15 @@ def _twin_link(setup: Setup, image: Image, arm: int, faults: tuple[Fault, ...]):
     """The flight image on the twin; it reads the MPU-6000's registers, so the run needs the
     [imu] model mpu6000 and no tilt noise added after the board's filter."""
     from sim.board.twin.link import TwinLink
+    from sim.board.twin.machine import TWINS
     from sim.loop.hardware import Hardware
 
     p = setup.params
     if Hardware.of(p).imu is None or setup.noise_theta_deg:
         raise UsageError("--io twin: the twin's board reads the MPU-6000's registers: the "
                          "parameter file's [imu] model must be mpu6000, without --noise-theta")
-    return TwinLink(image, p.Ts, arm_samples=arm, servo=Servo.of(p), faults=faults)
+    return TwinLink(image, p.Ts, arm_samples=arm, servo=Servo.of(p), faults=faults,
+                    part=TWINS[image.target])
 
 
 def _host_controller(setup: Setup, swaps: list[tuple[int, str, float]], plan):  # noqa: ANN001, ANN202

@@ -44,7 +44,7 @@ class Fault:
 TWIN_GLITCH_M = 0.02       # encoder-glitch: the channels jump this far within one tick
 TWIN_FAULTS = {
     "who-am-i": "the MPU-6000 answers WHO_AM_I with 0x70, not 0x68 (from power-on)",
-    "spi-bitflip": "one bit (bit 6 of ACCEL_YOUT_H) flips on the SPI bus in one burst",
+    "spi-bitflip": "one bit (bit 6 of ACCEL_ZOUT_H, 1 g at +-2 g) flips on the SPI bus in one burst",
     "imu-stuck": "the MPU-6000's data registers stop updating",
     "data-ready-missed": "the MPU-6000 skips one sample: its registers keep the last one",
     "encoder-glitch": f"the encoder's channels run {TWIN_GLITCH_M} m within one tick and stay off",

@@ -37,8 +37,9 @@ class TwinLink:
 
     def __init__(self, image: Image, Ts: float, wiring: Wiring | None = None, part: Part = STM32F405,
                  arm_samples: int = 1, servo: Servo | None = None,
-                 faults: tuple[Fault, ...] = ()) -> None:
+                 faults: tuple[Fault, ...] = (), probe: bool = False) -> None:
         self.image, self.Ts, self.arm_samples = image, Ts, arm_samples
+        self.probe = probe   # only to see what the image drives: no hello and no arming needed
         self.wiring = wiring or Wiring()
         self.ankle_servo = servo
         self.faults = tuple((f.kind, int(round(f.t / Ts))) for f in faults)  # (kind, sample)
@@ -82,11 +83,11 @@ class TwinLink:
         wrap = core.systick.next_wrap(core.cycles)
         core.run(wrap)
         self._anchor = (0, core.cycles, core.clock_hz)
-        if not self.hellos:
+        if not self.hellos and not self.probe:
             raise TwinFault("the board sent no hello on USART1 at boot: its board file has no "
                             "link (the generic start), or the link's pins or baud are not the "
                             "board's wiring")
-        return self.hellos[0]
+        return self.hellos[0] if self.hellos else {}
 
     def _deadline(self, period: int) -> int:
         core = self.machine.core
@@ -122,7 +123,7 @@ class TwinLink:
             if kind == "who-am-i":
                 imu.identity = 0x70
             elif kind == "spi-bitflip":
-                imu.flip = (0x3D, 6)   # ACCEL_YOUT_H's bit 6: about 0.06 g
+                imu.flip = (0x3F, 6)   # ACCEL_ZOUT_H's bit 6: 1 g of the +-2 g scale
             elif kind == "imu-stuck":
                 imu.stuck = True
             elif kind == "data-ready-missed":
@@ -193,6 +194,11 @@ class TwinLink:
         self.last = reply
         return reply
 
+    def tick(self, counts: dict[str, int], y: float) -> dict[str, object]:
+        """One control period outside a simulated run: the MPU-6000's burst counts (BURST
+        names) and the cart's y in; the period's telemetry, u_c the force the pins drive."""
+        return self._exchange(self.periods, counts, y)
+
     def _arm(self, counts: dict[str, int], y: float) -> dict[str, object]:
         disarmed = SUPERVISOR_BIT["DISARMED"]
         for _ in range(ARMING_LIMIT * self.arm_samples):
@@ -203,7 +209,7 @@ class TwinLink:
             self.arming_samples += 1
             self.disarmed_commands = max(self.disarmed_commands,
                                          abs(float(reply["u_c"])) + abs(float(reply["tau"])))
-        if self.faults:  # a fault that keeps the board disarmed: the run goes on, unheld
+        if self.faults or self.probe:  # a board kept disarmed: the run goes on, unheld
             self.arming_telemetry = len(self.telemetry) - 1
             return reply
         raise TwinFault(f"the board did not arm within {ARMING_LIMIT * self.arm_samples} samples "

@@ -71,6 +71,9 @@ STM32F405 = Part(
 )
 
 
+TWINS = {"cortex-m4f": STM32F405}  # codegen/firmware.py's targets whose part has a twin
+
+
 @dataclass(frozen=True)
 class Wiring:
     """The actuator board's wiring and the robot's own numbers the board file must match:

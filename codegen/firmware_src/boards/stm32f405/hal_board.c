@@ -88,7 +88,7 @@
 #define IMU_ACCEL_COUNTS_PER_G (16384.0f / (float)(1u << ((BALANCE_IMU_ACCEL_CONFIG >> 3) & 0x3u)))
 /* A reading whose acceleration is further than this from 1 g is refused as corrupt (a bit
  * flipped on the bus); the robot's own accelerations at the mount stay well inside it. */
-#define IMU_ACCEL_TOLERANCE_G 0.25f
+#define IMU_ACCEL_TOLERANCE_G 0.5f
 #define SERVO_LOST_TICKS 2u                     /* replies missing in a row: the ankle is lost */
 #define IMU_READ 0x80u
 #define SPI_POLLS 10000u
@@ -737,7 +737,7 @@ void hal_motor_force_n(float u_c)
     float duty = fabsf(u_c) / MOTOR_FORCE_AT_FULL_DUTY_N;
     duty = (duty > 1.0f) ? 1.0f : duty;
     GPIO_BSRR(GPIOB_BASE) = (u_c < 0.0f) ? (1u << 5u) : (1u << (5u + 16u));
-    TIM_CCR1(TIM3_BASE) = (uint32_t)(duty * (float)TIM_ARR(TIM3_BASE));
+    TIM_CCR1(TIM3_BASE) = (uint32_t)(duty * (float)(TIM_ARR(TIM3_BASE) + 1u)); /* duty = CCR1 / (ARR + 1) */
 }
 
 /* The servo holds a position: a torque is an offset from where the servo stands, so 0

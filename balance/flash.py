@@ -74,6 +74,14 @@ class Gate:
         return Setup(params=load(self.params), generated=self.generated, duration=DURATION_S,
                      theta0_deg=theta0_deg)
 
+    def build_dir(self) -> Path:
+        """Where the gate builds: one folder per build ID, so that two board files (two
+        gates at once) never write the same image."""
+        from codegen.firmware import build_id
+
+        ident = build_id(self.generated, self.board, self.target).hex()[:16]
+        return BUILD_DIR / self.design / self.generated.name / "flash" / self.target / ident
+
     def fresh(self) -> None:
         from codegen.outputs import generated_folder
         from codegen.provenance import committed_producer
@@ -118,7 +126,7 @@ class Gate:
         from sim.board.twin.link import TwinLink
         from sim.loop.simulate import simulate
 
-        out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target / "flight"
+        out = self.build_dir() / "flight"
         image = build(self.generated, out, "flight", self.target, self.board)
         setup = self.setup()
         try:
@@ -168,7 +176,7 @@ class Gate:
         from sim.board.twin.core import TwinFault
         from sim.board.twin.machine import TWINS
 
-        out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target
+        out = self.build_dir()
         twin = self.target in TWINS
         if not twin and not self.unproven_board:
             self.refuse("hil", f"target {self.target} has no twin, so {repo_relative(self.board)} "
@@ -198,7 +206,7 @@ class Gate:
     def build_only(self) -> None:
         from codegen.firmware import build
 
-        out = BUILD_DIR / self.design / self.generated.name / "flash" / self.target / "flight"
+        out = self.build_dir() / "flight"
         self.flight_elf = build(self.generated, out, "flight", self.target, self.board).elf
 
     def flash(self, dry_run: bool) -> None:

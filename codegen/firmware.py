@@ -18,6 +18,7 @@ import re
 import shutil
 import string
 import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -245,16 +246,22 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
         if stored is not None:  # these bytes were built before, by this compiler and these flags
             for file_name, path in outputs.items():
                 shutil.copyfile(stored / file_name, path)
-        else:
-            for source in sources:
-                _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source),
-                      "-o", str(objects[source.name])])
-            _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T",
-                  str(linker_script(t, out)), "-Wl,--gc-sections", f"-Wl,-Map={out / name}.map",
-                  *map(str, objects.values()), *link, "-o", str(outputs[f"{name}.elf"])])
-            _run([tool("objcopy"), "-O", "binary", str(outputs[f"{name}.elf"]), str(out / f"{name}.bin")])
-            _run([tool("objcopy"), "-O", "ihex", str(outputs[f"{name}.elf"]), str(out / f"{name}.hex")])
-            tool_cache.store("image", digest, outputs)
+        else:  # built in a folder of its own: a build beside it into `out` cannot mix in
+            with tempfile.TemporaryDirectory(prefix=f".{out.name}-", dir=out.parent) as tmp:
+                staged = {file_name: Path(tmp) / file_name for file_name in outputs}
+                for source in sources:
+                    _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source),
+                          "-o", str(staged[objects[source.name].name])])
+                elf_out = staged[f"{name}.elf"]
+                _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T",
+                      str(linker_script(t, Path(tmp))), "-Wl,--gc-sections",
+                      f"-Wl,-Map={staged[f'{name}.map']}",
+                      *(str(staged[o.name]) for o in objects.values()), *link, "-o", str(elf_out)])
+                _run([tool("objcopy"), "-O", "binary", str(elf_out), str(staged[f"{name}.bin"])])
+                _run([tool("objcopy"), "-O", "ihex", str(elf_out), str(staged[f"{name}.hex"])])
+                tool_cache.store("image", digest, staged)
+                for file_name, path in outputs.items():
+                    shutil.copyfile(staged[file_name], path)
     elf = outputs[f"{name}.elf"]
     text, data, bss = size(elf)
     return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, objects,
@@ -263,8 +270,6 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
 
 def elf_build_id(elf: Path) -> bytes:
     """The build ID in an image's .note.balance section (build_id.c), b"" without one."""
-    import tempfile
-
     with tempfile.TemporaryDirectory() as tmp:
         note = Path(tmp) / "note"
         run = subprocess.run([tool("objcopy"), "-O", "binary", "--only-section=.note.balance",

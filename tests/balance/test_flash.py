@@ -2,7 +2,10 @@
 
 import pytest
 
-from codegen.firmware import BOARD_START, FILL_IN
+from balance.flash import Gate, GateRefused
+from codegen.firmware import BOARD_GENERIC, BOARD_START, FILL_IN
+from derive.designs import DEFAULT_DESIGN
+from sim.board.twin.boards import write_board
 from sim.study.margins import GATE, gate_required, gate_shortfalls
 
 from ..conftest import PARAMS, free_port, qemu_board
@@ -35,15 +38,38 @@ def test_ankle_assist_passes_the_gate_with_a_filled_in_board(board):
     assert f"sha256 {programmed}" in flash and "--dry-run" in flash
 
 
-def test_a_board_file_with_its_imu_sign_negated_is_refused_at_the_hil(board, tmp_path):
-    """Step 5 runs the image it programs, the board file's IMU path on the MPU-6000's burst:
-    a tilt the board file negates throws the robot over there (issue 35)."""
-    flipped = tmp_path / "flipped.c"
-    text = board.read_text()
-    assert text.count("#define IMU_SIGN 1.0f") == 1
-    flipped.write_text(text.replace("#define IMU_SIGN 1.0f", "#define IMU_SIGN -1.0f"))
-    run = _flash("--board", str(flipped), "--dry-run")
-    assert "refused at step 5 (hil): the image falls under QEMU" in _one_line(run, 2)
+def test_a_board_file_with_its_imu_sign_negated_is_refused_at_the_hil(tmp_path):
+    """Step 5 runs the image it programs on the twin, the board file's drivers on the
+    modelled registers: a tilt the board file negates throws the robot over there (issue 35)."""
+    run = _flash("--board", str(write_board(tmp_path, "tilt-negated")), "--dry-run")
+    assert "refused at step 5 (hil): the image falls in the twin at t = 0.43 s" in _one_line(run, 2)
+
+
+@pytest.mark.parametrize("name, reason", [("motor-reversed", "falls in the twin at t = 0.3"),
+                                          ("counts-per-metre", "falls in the twin at t = 0.3"),
+                                          ("encoder-swapped", "did not arm")])
+def test_the_wrong_board_files_are_refused_at_step_5_with_the_reason(name, reason, tmp_path):
+    """Steps 3 and 4 do not read the board file, so the gate's own steps 1, 2 and 5 run here."""
+    gate = Gate(PARAMS[0], DEFAULT_DESIGN, "cortex-m4f", write_board(tmp_path, name), say=lambda _: None)
+    gate.fresh()
+    gate.board_file()
+    with pytest.raises(GateRefused, match=r"refused at step 5 \(hil\)") as refused:
+        gate.hil()
+    assert reason in str(refused.value)
+
+
+def test_a_filled_in_stub_that_drives_nothing_is_refused_at_step_2(tmp_path):
+    stub = tmp_path / "stub.c"
+    stub.write_text(BOARD_GENERIC.read_text().replace(FILL_IN, "done"))
+    line = _one_line(_flash("--board", str(stub), "--dry-run"), 2)
+    assert "refused at step 2 (board)" in line and "never reads the IMU (SPI1 DR)" in line
+
+
+def test_a_target_without_a_twin_is_refused_as_unproven_unless_told(board):
+    gate = Gate(PARAMS[0], DEFAULT_DESIGN, "cortex-m7", board, say=lambda _: None)
+    gate.fresh()
+    with pytest.raises(GateRefused, match="has no twin, so .* is unproven"):
+        gate.hil()
 
 
 def test_paper_is_refused_at_the_simulation(board):

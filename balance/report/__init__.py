@@ -46,6 +46,7 @@ from balance.report.robustness import (
     push_table,
     robustness_table,
 )
+from balance.report.twin import twin_tables
 from codegen.generate import tree_diff
 from codegen.paths import REPO, shipped_params
 from derive.designs import DESIGNS
@@ -114,6 +115,8 @@ JOBS = (
     (Section(("derivation",), ("balance derive",), (), _derivation),),  # 9
     (Section(("pushes",), ("balance sweep",), ALL, lambda pr: {"pushes": push_table(pr)}),),  # 8
     (Section(("faults",), ("balance hil --fault",), (DEFAULT,), lambda pr: {"faults": fault_table(pr)}),),
+    (Section(("twin", "twin-boards", "twin-faults", "twin-coverage"),
+             ("balance hil --io twin", "balance flash --dry-run"), (DEFAULT,), twin_tables),),
 )
 SECTIONS = tuple(section for job in JOBS for section in job)
 FIGURES_AFTER = 9  # the figures (about 40 s) take their place among the jobs by their time
@@ -122,7 +125,7 @@ FIGURES_AFTER = 9  # the figures (about 40 s) take their place among the jobs by
 ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "audit", "design", "closed-loop",
          "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
-         "uart", "board", "link", "params",
+         "uart", "board", "link", "params", "twin", "twin-boards", "twin-faults", "twin-coverage",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
          "experiment", "identify", "identify-coverage", "retune", "sweep-scaling")
 
@@ -198,6 +201,16 @@ TITLES = {
            "flight image itself, the STM32F405 board file on USART1 and USART2)",
     "uart": "HIL over the emulated UART (`balance hil --io uart`): wire faults and live parameter "
             f"writes, {DEFAULT}, scenario 1, in lockstep (the overruns are the board's own)",
+    "twin": f"The flight image on the register-level twin of the STM32F405 (`balance hil --io twin`), "
+            f"{DEFAULT}, scenario 1, the STM32F405 start filled in: 10 s from 2 degrees, every sensor "
+            "and actuator through the modelled registers, in lockstep",
+    "twin-boards": "Wrong board files (sim/board/twin/boards.py, each one or two lines off the "
+                   f"filled-in start) at the gate (`balance flash --dry-run`), {DEFAULT}, scenario 1",
+    "twin-faults": f"Faults at the register level (`balance hil --io twin --fault KIND@1 --duration 2`), "
+                   f"{DEFAULT}, scenario 1: what the board file's drivers detect",
+    "twin-coverage": "The board file's functions in the flight image: instructions the twin executed "
+                     "over the 10 s run and the fault runs above (inlined helpers count in their "
+                     "caller; the HIL link paths run under QEMU, not here)",
     "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
     "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/board/link.py)",
     "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "

@@ -72,10 +72,11 @@ def fault_table(progress: Callable[[str], None]) -> str:
     """`balance hil --fault KIND@2 --duration 4`, ankle-assist, scenario 1, one run per fault."""
     from derive.params import load
     from sim.board.hil import FAULTS, WIRE_FAULTS, Fault, hil
+    from sim.board.hil_faults import TWIN_FAULTS
     from sim.loop.simulate import Setup
 
     rows = []
-    for kind in (k for k in FAULTS if k not in WIRE_FAULTS):  # the wire's: uart_table
+    for kind in (k for k in FAULTS if k not in WIRE_FAULTS and k not in TWIN_FAULTS):  # uart, twin
         progress(f"report: HIL fault {kind}")
         setup = Setup(params=load(shipped_params()[0]), generated=_folder(DEFAULT, "scenario1"),
                       duration=4.0)

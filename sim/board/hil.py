@@ -269,7 +269,8 @@ SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no
 
 def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         board: Path | None = None, faults: tuple[Fault, ...] = (), io: str = "semihosting",
-        log: Path | None = None, param_writes: tuple = (), plan=None) -> dict[str, object]:  # noqa: ANN001
+        log: Path | None = None, param_writes: tuple = (), plan=None,  # noqa: ANN001
+        keep: list | None = None) -> dict[str, object]:
     """One coupled run of `setup` with the board as the controller, and the same run with
     the host build of the C (balance simulate --controller c) to compare against, up to the
     first sensor fault or the fall. With io "semihosting" the board is the HIL image (the
@@ -322,6 +323,8 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
                            Ts=setup.params.Ts, arm_samples=arm, filters_imu=filters_imu)
+        if keep is not None:  # the caller reads the link after the run (the twin's coverage)
+            keep.append(link)
         start = time.perf_counter()
         try:
             result = simulate(replace(setup, runs=1, external=link))

@@ -48,13 +48,14 @@ class TwinFault(ToolFailure):
     """The image did something the part would not survive, or that the twin does not model."""
 
 
+WIDE = (0x1D, 0x1E, 0x1F)  # a halfword's top five bits that start a 32-bit Thumb-2 instruction
+
+
 def thumb_lengths(code: bytes) -> int:
-    """Instructions in a block of Thumb-2 code: a halfword whose top five bits are 0b11101,
-    0b11110 or 0b11111 starts a 32-bit instruction."""
+    """Instructions in a block of Thumb-2 code."""
     n, i = 0, 0
     while i < len(code):
-        first = code[i + 1] >> 3
-        i += 4 if first in (0x1D, 0x1E, 0x1F) else 2
+        i += 4 if code[i + 1] >> 3 in WIDE else 2
         n += 1
     return n
 
@@ -196,7 +197,6 @@ class Core:
         self.cpacr = 0
         self.fault: str | None = None
         self._lengths: dict[tuple[int, int], tuple[int, bool]] = {}
-        self.hits: dict[int, int] = {}            # block address -> times entered (coverage)
         self.pc = 0
 
     # --- the guest clock ---
@@ -207,7 +207,6 @@ class Core:
             code = bytes(uc.mem_read(address, size))
             known = (thumb_lengths(code), size == 2 and struct.unpack("<H", code)[0] == SPIN)
             self._lengths[key] = known
-        self.hits[address] = self.hits.get(address, 0) + 1
         if known[1]:
             self.stop = "spin"
             uc.emu_stop()
@@ -218,6 +217,10 @@ class Core:
             uc.emu_stop()
             return
         self.cycles += known[0]
+
+    def blocks_entered(self) -> list[tuple[int, int]]:
+        """(address, bytes) of every translated block the core has entered."""
+        return list(self._lengths)
 
     def _interrupt(self, uc: Uc, number: int, _: object) -> None:
         self.stop = "return" if number == EXCP_EXCEPTION_EXIT else f"exception {number}"

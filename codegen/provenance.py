@@ -4,8 +4,9 @@ design.json records the parameter file's hash and every key's value, and the pro
 hash: sha256 over the design program (generated/program/), the templates and the printer's
 code. Every command that uses a generated controller calls `fresh_folder` first. It needs
 no sympy and no CasADi (a few milliseconds): it compares the keys that shape the
-controller (every table but [hardware], which only the simulated loop reads) and the
-producer hash with what design.json recorded.
+controller (every table but [hardware], which only the simulated loop reads, and of
+[hardware] the keys that shape the C: derive/params.py SHAPING_HARDWARE) and the producer
+hash with what design.json recorded.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from codegen.paths import GENERATED_DIR, REPO, folder
 from derive.errors import UserError
-from derive.params import CONTROLLER_TABLES, Params, load, values
+from derive.params import CONTROLLER_TABLES, SHAPING_HARDWARE, Params, load, values
 from derive.record import ControllerRecord, RecordError
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -99,7 +100,8 @@ def check_owner(out: Path, p: Params) -> None:
 
 
 def _controller_keys(recorded: dict[str, object]) -> dict[str, object]:
-    return {k: v for k, v in recorded.items() if k.split(".")[0] in CONTROLLER_TABLES}
+    return {k: v for k, v in recorded.items()
+            if k.split(".")[0] in CONTROLLER_TABLES or k in SHAPING_HARDWARE}
 
 
 def changed_keys(recorded: dict[str, object], now: dict[str, object]) -> list[str]:

@@ -175,6 +175,9 @@ class Params:
 
 ROBOT_KEYS = tuple(SCHEMA["robot"])  # the robot's keys: the programs' and the plants' inputs
 CONTROLLER_TABLES = tuple(t for t in SCHEMA if t != "hardware")  # [hardware] is the simulated loop's
+# ... but for the keys that shape the generated C: the ankle's interface and its servo
+# (balance.h's BALANCE_ANKLE_POSITION, the torque bound, balance_ankle_position)
+SHAPING_HARDWARE = ("hardware.preset", "hardware.ankle_interface", *(f"hardware.{k}" for k in SERVO_KEYS))
 
 
 def values(p: Params) -> dict[str, object]:
@@ -205,21 +208,29 @@ def load(path: str | Path) -> Params:
     )
 
 
+SHIPPED_PARAMS = Path(__file__).resolve().parent.parent / "params"  # the presets shipped with the toolchain
+
+
 def _with_preset(path: Path, raw: dict) -> bytes:
-    """Fill [hardware] from its `preset` file (relative to this file), keys given here first;
-    returns the preset's bytes, which the file's hash covers too."""
+    """Fill [hardware] from its `preset` file (relative to this file, else to the shipped
+    params/: `hardware/wck-1413.toml` works from robots/ too), keys given here first; returns
+    the preset's bytes, which the file's hash covers too."""
     hardware = raw.get("hardware")
     if not isinstance(hardware, dict) or not hardware.get("preset"):
         return b""
     name = hardware["preset"]
     if not isinstance(name, str):
         raise ParamError(path, "hardware.preset", f"must be a file name, got {name!r}")
-    preset = path.parent / name
+    places = [path.parent / name, SHIPPED_PARAMS / name]
+    preset = next((p for p in places if p.is_file()), places[0])
     try:
         data = preset.read_bytes()
         table = tomllib.loads(data.decode("utf-8"))
     except OSError as exc:
-        raise ParamError(path, "hardware.preset", f"{preset}: cannot read ({exc.strerror})") from None
+        looked = " nor ".join(str(p) for p in dict.fromkeys(places))
+        raise ParamError(path, "hardware.preset", f"{name}: neither {looked} can be read "
+                         f"({exc.strerror})" if len(set(places)) > 1 else
+                         f"{preset}: cannot read ({exc.strerror})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ParamError(path, "hardware.preset", f"{preset}: not valid TOML ({exc})") from None
     given = table.get("hardware")

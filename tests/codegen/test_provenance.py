@@ -12,7 +12,7 @@ from codegen import provenance
 from codegen.generate import generate
 from codegen.provenance import StaleController, fresh_folder
 from derive.designs import DEFAULT_DESIGN, DESIGNS
-from derive.params import SCHEMA
+from derive.params import SCHEMA, SERVO_KEYS, SHAPING_HARDWARE
 
 from ..balance.test_cli import _balance, _one_line
 from ..conftest import PARAMS, REPO
@@ -59,6 +59,22 @@ def test_comments_and_the_hardware_table_do_not_make_a_controller_stale(robot):
     assert "hardware" in SCHEMA and "hardware" not in provenance.CONTROLLER_TABLES
     path.write_text(path.read_text() + "\n# a note\n[hardware]\ndelay_steps = 3\n")
     assert fresh_folder(path, "ankle-assist", root) == root / "ankle-assist" / "pytest-robot-not-yours"
+
+
+@pytest.mark.parametrize("key, value", [("preset", '"hardware/wck-1413.toml"'),
+                                        ("ankle_interface", '"position"\npreset = "hardware/wck-1413.toml"'),
+                                        *((k, "1.5") for k in SERVO_KEYS)])
+def test_each_hardware_key_that_shapes_the_c_makes_the_controller_stale(robot, key, value):
+    """ankle_interface, the preset and the servo's keys shape balance.h (issue 35 section 4):
+    appending one after generating is named, with the fix."""
+    path, root = robot
+    assert f"hardware.{key}" in SHAPING_HARDWARE
+    preset = REPO / "params" / "hardware" / "wck-1413.toml"
+    (path.parent / "hardware").mkdir(exist_ok=True)
+    shutil.copyfile(preset, path.parent / "hardware" / "wck-1413.toml")
+    path.write_text(path.read_text() + f"\n[hardware]\n{key} = {value}\n")
+    with pytest.raises(StaleController, match=rf"is stale for .*hardware\.{key} "):
+        fresh_folder(path, "ankle-assist", root)
 
 
 def test_another_producer_is_stale(robot):

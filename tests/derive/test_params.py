@@ -204,6 +204,16 @@ def test_a_preset_fills_the_hardware_table_and_the_file_wins(tmp_path):
     assert plain.ankle_interface == "torque" and plain.sha256 != p.sha256  # the hash covers the preset
 
 
+def test_a_shipped_preset_resolves_from_a_file_outside_params(tmp_path):
+    """The README's `preset = "hardware/wck-1413.toml"` in robots/mybot.toml: not beside the
+    file, so from the shipped params/; a name in neither is refused naming both places."""
+    p = load(_with_hardware(tmp_path, 'preset = "hardware/wck-1413.toml"\n'))
+    assert p.ankle_interface == "position"
+    places = (tmp_path / "hardware" / "nope.toml", REPO / "params" / "hardware" / "nope.toml")
+    with pytest.raises(ParamError, match=re.escape(f"neither {places[0]} nor {places[1]}")):
+        load(_with_hardware(tmp_path, 'preset = "hardware/nope.toml"\n'))
+
+
 @pytest.mark.parametrize(("table", "preset", "message"), [
     ('ankle_interface = "current"\n', None, "hardware.ankle_interface: must be one of torque, position"),
     ('ankle_interface = "position"\n', None, "hardware.servo_stiffness: must be positive"),

@@ -61,7 +61,7 @@ def cmd_plot_log(args: argparse.Namespace) -> int:
 
 def cmd_param(args: argparse.Namespace) -> int:
     """get NAME | set NAME=VALUE on the board's live table, after the host's own checks."""
-    from codegen.firmware import board_start, build_id
+    from codegen.firmware import build_id, default_board
     from codegen.outputs import generated_folder
     from derive.errors import UserError
     from derive.params import load
@@ -75,7 +75,7 @@ def cmd_param(args: argparse.Namespace) -> int:
         row, value = assignment(args.what, generated)
     else:
         row, value = entry(generated, args.what), None
-    board = args.board or board_start(args.target)
+    board = args.board or default_board(args.target)
     ident = build_id(generated, board, args.target)
     found = board_build_id(args.port, args.baud)
     if found != ident and not args.force:
@@ -137,7 +137,8 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     add_design(p)
     add_target(p)
     p.add_argument("--board", type=Path, help="the board file the board's image was built with "
-                   "(default the target's board support): part of the build ID")
+                   "(default board/hal_board.c, as balance flash; the target's start while "
+                   "there is none): part of the build ID")
     p.add_argument("--baud", type=int, default=LINK_BAUD, help=f"bit/s (default {LINK_BAUD})")
     p.add_argument("--force", action="store_true",
                    help="talk to a board of another build ID, and write a value the linearised "

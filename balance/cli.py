@@ -200,6 +200,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.exit_code
     except BrokenPipeError:
         return 0
+    except KeyboardInterrupt:  # every folder and process was let go on the way up
+        print(f"balance {args.command}: interrupted (Ctrl-C); nothing was half-written",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from codegen.outputs import generated_folder
-from codegen.paths import BOARD_FILE, BUILD_DIR, GENERATED_DIR, shipped_params
+from codegen.paths import BUILD_DIR, GENERATED_DIR, shipped_params
 from derive.errors import UsageError
 
 
@@ -43,7 +43,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_firmware(args: argparse.Namespace) -> int:
-    from codegen.firmware import DEFAULT_TARGET, board_status, build, init_board, tool
+    from codegen.firmware import DEFAULT_TARGET, board_status, build, default_board, init_board, tool
 
     if args.init_board:
         print(f"wrote the starting point of your board file to "
@@ -52,7 +52,7 @@ def cmd_firmware(args: argparse.Namespace) -> int:
     tool("gcc")
     out_root = checked_out_dir(args.out or BUILD_DIR, "--out")
     folders = [generated_folder(path, args.design) for path in _param_files(args)]
-    board = args.board
+    board = args.board or default_board(args.target)
     state = board_status(board)
     if state == "missing":
         raise UsageError(f"--board {board}: no such board file; `balance firmware --init-board "
@@ -117,8 +117,9 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--params", type=Path, nargs="+", action="extend")
     add_design(p)
     p.add_argument("--out", type=Path, help="build folder (default build/)")
-    p.add_argument("--board", type=Path, default=BOARD_FILE,
-                   help="your board file, the HAL (default board/hal_board.c)")
+    p.add_argument("--board", type=Path,
+                   help="your board file, the HAL (default board/hal_board.c; the target's start "
+                        "while there is none)")
     p.add_argument("--init-board", type=Path, metavar="FILE",
                    help="write the starting point of a board file to FILE (never over an existing "
                         "file) and stop")

@@ -12,7 +12,7 @@ from pathlib import Path
 from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
 from codegen.outputs import Generated, generated_folder, record_of
-from codegen.paths import BOARD_FILE, BUILD_DIR, shipped_params
+from codegen.paths import BUILD_DIR, shipped_params
 from derive.designs import ADAPTIVE, DESIGNS
 from derive.errors import UsageError, UserError
 from derive.imu import MODELS as IMU_MODELS
@@ -413,8 +413,9 @@ def cmd_hil(args: argparse.Namespace) -> int:
     if args.log is not None and args.io != "uart":
         raise UsageError("--log: the telemetry log needs --io uart (the semihosting board "
                          "file sends no telemetry)")
-    default_board = BOARD_FILE if (BOARD_FILE.exists() and args.io == "semihosting") else None
-    board = args.board if args.board is not None else default_board
+    from codegen.firmware import default_board
+
+    board = args.board if args.board is not None else default_board(args.target)
     if board is not None and not board.is_file():
         raise UsageError(f"--board {board}: no such board file")
     from sim.board.hil_uart import ParamWrite
@@ -530,9 +531,8 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
                         "(uart); push, who-am-i, spi-bitflip, imu-stuck, data-ready-missed, "
                         "encoder-glitch, servo-bus-silent, watchdog-starved (twin)")
     p.add_argument("--board", type=Path,
-                   help="the flight image's board file (default: with semihosting "
-                        "board/hal_board.c where it exists; with uart and twin the shipped "
-                        "STM32F405 board support)")
+                   help="the flight image's board file (default board/hal_board.c, as "
+                        "balance flash; the target's start while there is none)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE@T",
                    help="--io uart: write a live parameter at T s (repeatable), sent as given: "
                         "the board checks its bounds and the table's CRC, and swaps it in at "

@@ -123,6 +123,15 @@ def board_start(target_name: str) -> Path:
 BOARD_START = FIRMWARE_SRC / "boards" / "stm32f405" / "hal_board.c"  # the default target's
 
 
+def default_board(target_name: str) -> Path:
+    """The board file a command uses without --board, the same for all of them (flash,
+    param, firmware, hil): yours at board/hal_board.c once `--init-board` wrote it, else the
+    target's start (which `balance flash` refuses as unedited)."""
+    from codegen.paths import BOARD_FILE
+
+    return BOARD_FILE if BOARD_FILE.is_file() else board_start(target_name)
+
+
 FILL_IN = "FILL IN"  # the starting point marks every part a board file must write
 
 

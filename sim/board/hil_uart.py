@@ -42,6 +42,7 @@ from sim.loop.hardware import Servo
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
 REPLY_TIMEOUT_S = 20.0  # s: a board that stopped answering (a hang guard, not a deadline of the run)
+HELLO_TIMEOUT_S = 10.0  # s: QEMU boots the image to its hello in well under one, loaded or not
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 @dataclass(frozen=True)
 class ParamWrite:
@@ -67,6 +68,12 @@ class ParamWrite:
 
 class UartFailure(ToolFailure):
     """The board under QEMU stopped answering, or answered out of step."""
+
+
+class NoHello(UartFailure):
+    """The board file never says hello on USART1: the wrong board file for the link (exit 2)."""
+
+    exit_code = 2
 
 
 def wck_checksum(data: bytes) -> int:
@@ -233,8 +240,8 @@ class UartLink:
                               f"{self.proc.stderr.read().decode(errors='replace')[:300]}")
         self.pending += self.receiver.feed(self.link.read_available(wait))
 
-    def _next(self, kind: str, accept=lambda f: True) -> Frame:  # noqa: ANN001
-        deadline = time.monotonic() + REPLY_TIMEOUT_S
+    def _next(self, kind: str, accept=lambda f: True, timeout: float = REPLY_TIMEOUT_S) -> Frame:  # noqa: ANN001
+        deadline = time.monotonic() + timeout
         while True:
             while self.pending:
                 frame = self.pending.pop(0)
@@ -243,7 +250,7 @@ class UartLink:
                 if frame.kind == kind and accept(frame):
                     return frame
             if time.monotonic() > deadline:
-                raise UartFailure(f"no {kind} frame from the board within {REPLY_TIMEOUT_S:.0f} s "
+                raise UartFailure(f"no {kind} frame from the board within {timeout:.0f} s "
                                   f"at step {self.steps}")
             self._frames(0.2)
 
@@ -251,11 +258,12 @@ class UartLink:
         """The lockstep request, sent once the boot hello shows the board's USART is on (so
         no byte of it is lost), and the hello of the boot into lockstep it answers with."""
         try:
-            self._next("hello")
+            self._next("hello", timeout=HELLO_TIMEOUT_S)
         except UartFailure:
-            raise UartFailure(f"no boot hello from the board within {REPLY_TIMEOUT_S:.0f} s: its "
-                              "board file sends none on USART1 (the generic start has no link; "
-                              "the STM32F405 board support has)") from None
+            raise NoHello(f"no boot hello from the board within {HELLO_TIMEOUT_S:.0f} s: its "
+                          "board file sends none on USART1 (the generic start has no link; "
+                          "start from the STM32F405 board support: balance firmware "
+                          "--init-board FILE)") from None
         os.write(self.link.tx, encode("request", 0, what=LINK_REQUEST["hil_lockstep"]))
         hello = self._next("hello")
         v = hello.values

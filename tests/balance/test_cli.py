@@ -51,6 +51,28 @@ def test_only_init_board_writes_a_board_file(tmp_path):
     assert board.read_text().endswith("/* my board */\n")
 
 
+def test_the_readmes_board_path_is_free_on_a_fresh_clone_and_every_command_defaults_to_it():
+    """README step 5 writes board/hal_board.c: the checkout commits none there, so the
+    command works on a fresh clone; flash, param, firmware and hil then all default to it
+    (codegen/firmware.py default_board; issue 35 section 4)."""
+    import subprocess
+
+    from balance.cli import build_parser as parser
+    from codegen.firmware import BOARD_START, default_board
+    from codegen.paths import BOARD_FILE
+
+    tracked = subprocess.run(["git", "ls-files", "board/"], capture_output=True, text=True,
+                             cwd=REPO, check=True).stdout.split()
+    assert "board/hal_board.c" not in tracked
+    if not BOARD_FILE.exists():
+        assert default_board("cortex-m4f") == BOARD_START
+    flash = parser().parse_args(["flash", "--params", str(PARAMS[0])])
+    assert flash.board == BOARD_FILE
+    for argv in (["param", "get", "k1_a", "--port", "x", "--params", str(PARAMS[0])],
+                 ["firmware", "--params", str(PARAMS[0])], ["hil", "--params", str(PARAMS[0])]):
+        assert parser().parse_args(argv).board is None  # resolved by default_board: BOARD_FILE first
+
+
 def test_missing_host_compiler_stops_generation(tmp_path):
     env = {**os.environ, "PATH": "/nonexistent"}
     line = _one_line(_balance("generate", "--params", str(PARAMS[0]), "--out", str(tmp_path), env=env), 3)

@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,6 +223,56 @@ def test_a_board_file_without_the_lockstep_request_is_named_not_run(tmp_path):
         hil(_setup(DEFAULT_DESIGN, duration=0.2), tmp_path / "run", io="uart", board=old)
     left = subprocess.run(["pgrep", "-f", str(tmp_path / "run")], capture_output=True, text=True)
     assert left.stdout == "", "a QEMU was left running"
+
+
+def _left_in(folder) -> list[int]:
+    """Processes whose working folder is inside `folder` (QEMU runs in the run's own)."""
+    import os
+
+    left = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            if os.readlink(f"/proc/{pid}/cwd").startswith(str(folder)):
+                left.append(int(pid))
+        except OSError:
+            continue
+    return left
+
+
+def test_a_board_that_never_says_hello_is_one_line_exit_2_and_leaves_no_qemu(tmp_path):
+    """The generic start has no link: the host says so, with the hint, and ends QEMU."""
+    from codegen.firmware import BOARD_GENERIC
+
+    generic = tmp_path / "generic.c"
+    generic.write_text(BOARD_GENERIC.read_text())
+    run = subprocess.run([sys.executable, "-m", "balance", "hil", "--io", "uart", "--params",
+                          str(REPO / "params" / "scenario1.toml"), "--board", str(generic),
+                          "--duration", "0.5"], capture_output=True, text=True, cwd=REPO,
+                         env={**__import__("os").environ, "TMPDIR": str(tmp_path)})
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "no boot hello" in run.stderr and "--init-board" in run.stderr
+    assert _left_in(tmp_path) == []
+
+
+def test_ctrl_c_is_one_line_and_ends_every_process_it_started(tmp_path):
+    import os
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "balance", "hil", "--io", "uart", "--params",
+                             str(REPO / "params" / "scenario1.toml"), "--duration", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+                            env={**os.environ, "TMPDIR": str(tmp_path)})
+    deadline = time.monotonic() + 60
+    while not any("qemu" in Path(f"/proc/{pid}/cmdline").read_text(errors="replace")
+                  for pid in _left_in(tmp_path)):
+        assert time.monotonic() < deadline and proc.poll() is None, "QEMU never started"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip().splitlines() == [
+        "balance hil: interrupted (Ctrl-C); nothing was half-written"], err
+    assert _left_in(tmp_path) == []
 
 
 def test_the_semihosting_only_fault_is_refused_over_the_uart(tmp_path):

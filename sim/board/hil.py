@@ -316,10 +316,13 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
 
             tunables = [dict(t) for t in record_of(setup.generated).tunables]
             p = setup.params
+            from sim.board.hil_uart import board_servo
+
             link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
                             arm_samples=arm, tunables=tunables, param_writes=param_writes,
                             experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)),
-                            servo=Servo.of(p), filters_imu=filters_imu)
+                            servo=Servo.of(p), filters_imu=filters_imu,
+                            board_constants=board_servo(board))
         else:
             link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
                            Ts=setup.params.Ts, arm_samples=arm, filters_imu=filters_imu)
@@ -373,10 +376,15 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
                 "sha256": {"flight_bin": _sha256(flight.bin)},
                 "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
     elif io == "uart":
+        servo_match = _servo_positions_match(link, Ts)
+        if link.servo_commands and not servo_match:
+            raise HilFailure("the board's wCK commands are not the counts its own telemetry asks "
+                             f"for with the servo numbers {board.name} defines (SERVO_CENTRE_COUNT, "
+                             "SERVO_RESOLUTION_RAD, SERVO_STIFFNESS_NM_PER_RAD)")
         out |= {"sensor_frames": "sensors_imu" if link.sent_imu else "sensors",
                 "hello": link.hello, "link_counters": link.counters(), "param_writes": params,
                 "servo_commands": len(link.servo_commands),
-                "servo_positions_match": _servo_positions_match(link, Ts),
+                "servo_positions_match": servo_match,
                 "sha256": {"flight_bin": _sha256(flight.bin)},
                 "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
         if log is not None:
@@ -460,11 +468,17 @@ def _servo_positions_match(link, Ts: float) -> bool:  # noqa: ANN001 (sim.board.
     from sim.board.hil_uart import board_servo_count, driven_servo_count
 
     pairs = list(zip(link.telemetry, link.servo_commands, strict=False))
-    servo = link.ankle_servo
+    servo, constants = link.ankle_servo, link.board_constants
+    thetas, last = [], 0.0  # a tick without a fresh reading commands from the last tilt read
+    for t, _ in pairs:
+        if not int(t["status"]) & SUPERVISOR_BIT["FRAME_LOST"]:
+            last = float(t["theta"])
+        thetas.append(last)
     if servo is None:
-        return bool(pairs) and all(cmd[2] == board_servo_count(float(t["theta"]), float(t["tau"]))
-                                   for t, cmd in pairs)
+        return bool(pairs) and all(cmd[2] == board_servo_count(theta, float(t["tau"]), constants)
+                                   for theta, (t, cmd) in zip(thetas, pairs, strict=True))
     readings = [None, *link.servo_replies]
+    centre = int(constants["SERVO_CENTRE_COUNT"])
     return bool(pairs) and all(
-        cmd[2] == driven_servo_count(servo, readings[i], float(t["theta"]), float(t["tau"]))
+        cmd[2] == driven_servo_count(servo, readings[i], thetas[i], float(t["tau"]), centre)
         for i, (t, cmd) in enumerate(pairs))

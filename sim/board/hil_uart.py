@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import re
 import select
 import subprocess
 import termios
@@ -103,7 +104,7 @@ def wck_commands(data: bytes) -> tuple[list[tuple[int, int, int]], int]:
 # boards/stm32f405/hal_board.c's servo defaults (the wCK-1413 preset, params/hardware/);
 # tests/sim/board/test_hil_uart.py reads them back from the board file
 BOARD_SERVO = {"SERVO_STIFFNESS_NM_PER_RAD": 17.0, "SERVO_RESOLUTION_RAD": 0.0185,
-               "SERVO_CENTRE_COUNT": 127}
+               "SERVO_CENTRE_COUNT": 127, "SERVO_ID": 0}
 
 
 def wck_count(angle: float, resolution: float, centre: int = 127) -> int:
@@ -115,19 +116,29 @@ def wck_count(angle: float, resolution: float, centre: int = 127) -> int:
     return WCK_POSITION_MAX if count >= WCK_POSITION_MAX else int(count + f(0.5))
 
 
-def board_servo_count(theta: float, tau: float) -> int:
+def board_servo(board: Path) -> dict[str, float]:
+    """The servo's numbers a board file defines (SERVO_ID, SERVO_CENTRE_COUNT, and for a
+    torque design its stiffness and resolution), the shipped ones for any it leaves out: the
+    host's servo answers as the board file says its servo does."""
+    found = {m.group(1): float(m.group(2)) for m in re.finditer(
+        r"^#define (SERVO_[A-Z_]+) ([0-9.]+)[fu]?\b", board.read_text(errors="replace"), re.M)}
+    return {**BOARD_SERVO, **{k: v for k, v in found.items() if k in BOARD_SERVO}}
+
+
+def board_servo_count(theta: float, tau: float, constants: dict[str, float] = BOARD_SERVO) -> int:
     """The count the board file commands for a tick's tilt and torque (a design for a
     torque-commanded ankle: the board file's own stiffness, from the tilt)."""
     f = np.float32
-    angle = f(theta) + f(tau) / f(BOARD_SERVO["SERVO_STIFFNESS_NM_PER_RAD"])
-    return wck_count(float(angle), BOARD_SERVO["SERVO_RESOLUTION_RAD"], BOARD_SERVO["SERVO_CENTRE_COUNT"])
+    angle = f(theta) + f(tau) / f(constants["SERVO_STIFFNESS_NM_PER_RAD"])
+    return wck_count(float(angle), constants["SERVO_RESOLUTION_RAD"], int(constants["SERVO_CENTRE_COUNT"]))
 
 
-def driven_servo_count(servo: Servo, reading: int | None, theta: float, tau: float) -> int:
+def driven_servo_count(servo: Servo, reading: int | None, theta: float, tau: float,
+                       centre: int = 127) -> int:
     """The count the board commands with a position design: the generated
     balance_ankle_position from the servo's last reply (`reading`; the tilt without one),
     in float32 as the board computes it."""
-    f, centre = np.float32, BOARD_SERVO["SERVO_CENTRE_COUNT"]
+    f = np.float32
     q = f(theta) if reading is None else (f(reading) - f(centre)) * f(servo.resolution)
     stall = f(servo.stall_torque)
     angle = q + np.clip(f(tau), -stall, stall) / f(servo.stiffness)
@@ -194,13 +205,14 @@ class UartLink:
                  arm_samples: int = 1, tunables: list[dict] | None = None,
                  param_writes: tuple[ParamWrite, ...] = (),
                  experiment: dict[str, float | int] | None = None, servo: Servo | None = None,
-                 filters_imu: bool = False) -> None:
+                 filters_imu: bool = False, board_constants: dict[str, float] = BOARD_SERVO) -> None:
         self.arming_limit = ARMING_LIMIT
         # the board filters the tilt from the IMU's burst (sensors_imu frames, step_imu), as on
         # the robot; else it takes the filtered tilt and rate from the host (sensors frames)
         self.filters_imu = filters_imu
         self.burst: bytes | None = None
         self.ankle_servo = servo  # a position design's servo; None: the board file's stand-in
+        self.board_constants = board_constants  # the board file's servo numbers (board_servo)
         self.image, self.faults, self.Ts, self.arm_samples = image, faults, Ts, arm_samples
         self.proc, self.link, self.servo = start_board(image, workdir)
         self.receiver = Receiver()
@@ -368,7 +380,7 @@ class UartLink:
         if not commands:
             return
         self.servo_commands.append(commands[-1])
-        if self._fault_at("servo-silent", k):
+        if self._fault_at("servo-silent", k) or commands[-1][1] != int(self.board_constants["SERVO_ID"]):
             self.servo_replies.append(None)
             return
         self.reply_due = (self._fault_at("servo-bad", k), theta)
@@ -382,11 +394,12 @@ class UartLink:
         bad, theta = self.reply_due
         self.reply_due = None
         servo = self.ankle_servo
+        centre = int(self.board_constants["SERVO_CENTRE_COUNT"])
         if servo is None or self.foot_angle is None:
-            angle, resolution = theta, BOARD_SERVO["SERVO_RESOLUTION_RAD"]
+            angle, resolution = theta, self.board_constants["SERVO_RESOLUTION_RAD"]
         else:
             angle, resolution = self.foot_angle, servo.resolution
-        position = 0xFF if bad else wck_count(angle, resolution)
+        position = 0xFF if bad else wck_count(angle, resolution, centre)
         self.servo_replies.append(None if bad else position)
         os.write(self.servo.tx, bytes([0, position]))
         self.servo.drain(time.monotonic() + REPLY_TIMEOUT_S)
@@ -402,7 +415,7 @@ class UartLink:
         servo = self.ankle_servo
         if servo is None or not self.servo_commands:
             return self.foot_angle or 0.0
-        return (self.servo_commands[-1][2] - BOARD_SERVO["SERVO_CENTRE_COUNT"]) * servo.resolution
+        return (self.servo_commands[-1][2] - self.board_constants["SERVO_CENTRE_COUNT"]) * servo.resolution
 
     def _exchange(self, k: int, values: tuple[float, ...]) -> dict[str, object]:
         fresh = self._send_turn(k, values)

@@ -282,6 +282,23 @@ def test_the_semihosting_only_fault_is_refused_over_the_uart(tmp_path):
         hil(_setup(DEFAULT_DESIGN), tmp_path, io="uart", faults=(Fault.parse("late@1"),))
 
 
+def test_the_host_servo_answers_as_the_board_file_says_its_servo_does(tmp_path):
+    """A user's servo ID and centre count (issue 35 section 4): the host takes them from the
+    board file, so the run matches; the board's commands against the shipped numbers would not."""
+    from sim.board.hil_uart import board_servo
+
+    mine = tmp_path / "hal_board.c"
+    text = BOARD_START.read_text()
+    for old, new in (("#define SERVO_ID 0u", "#define SERVO_ID 5u"),
+                     ("#define SERVO_CENTRE_COUNT 127u", "#define SERVO_CENTRE_COUNT 120u")):
+        assert text.count(old) == 1
+        text = text.replace(old, new)
+    mine.write_text(text)
+    assert board_servo(mine)["SERVO_ID"] == 5 and board_servo(mine)["SERVO_CENTRE_COUNT"] == 120
+    out = hil(_setup(DEFAULT_DESIGN, duration=0.5), tmp_path / "run", io="uart", board=mine)
+    assert out["servo_positions_match"] and out["link_counters"]["servo_missing"] == 0
+
+
 def test_the_host_servo_uses_the_board_files_constants():
     text = BOARD_START.read_text()
     for name, value in BOARD_SERVO.items():

@@ -86,9 +86,11 @@
 #define IMU_REG_INT_STATUS 0x3Au                /* the SPI burst starts here, ACCEL_XOUT_H next */
 #define IMU_DATA_RDY 0x01u                      /* INT_STATUS: a sample since the last read */
 #define IMU_ACCEL_COUNTS_PER_G (16384.0f / (float)(1u << ((BALANCE_IMU_ACCEL_CONFIG >> 3) & 0x3u)))
-/* A reading whose acceleration is further than this from 1 g is refused as corrupt (a bit
- * flipped on the bus); the robot's own accelerations at the mount stay well inside it. */
-#define IMU_ACCEL_TOLERANCE_G 0.5f
+/* A reading whose acceleration is further than this from 1 g is refused as corrupt: a bit
+ * flipped in the high byte of accel Z on the bus (1 g at +-2 g) takes it near 0 g. The
+ * robot's own accelerations at the mount stay inside it until well past a fall; a flip in
+ * a low bit passes as noise (the MPU-6000 has no CRC). */
+#define IMU_ACCEL_TOLERANCE_G 0.9f
 #define SERVO_LOST_TICKS 2u                     /* replies missing in a row: the ankle is lost */
 #define IMU_READ 0x80u
 #define SPI_POLLS 10000u

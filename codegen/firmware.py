@@ -95,6 +95,19 @@ def _run(cmd: list[str]) -> str:
     return run.stdout
 
 
+_ERROR = re.compile(r"error|undefined reference|multiple definition|overflow", re.I)
+
+
+def _run_board(cmd: list[str], board: Path, what: str) -> None:
+    """A step that fails because of the board file: the user's input, one line and exit 2,
+    with the tool's first error."""
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        lines = run.stderr.strip().splitlines() or ["no output"]
+        first = next((line for line in lines if _ERROR.search(line)), lines[0])
+        raise UserError(f"{board}: {what}: {first.strip()}")
+
+
 def size(elf: Path) -> tuple[int, int, int]:
     out = _run([tool("size"), str(elf)]).splitlines()[1].split()
     return int(out[0]), int(out[1]), int(out[2])
@@ -259,13 +272,21 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
             with tempfile.TemporaryDirectory(prefix=f".{out.name}-", dir=out.parent) as tmp:
                 staged = {file_name: Path(tmp) / file_name for file_name in outputs}
                 for source in sources:
-                    _run([tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source),
-                          "-o", str(staged[objects[source.name].name])])
+                    compile_ = [tool("gcc"), *t.cflags, *CFLAGS, *defines, *includes, "-c", str(source),
+                                "-o", str(staged[objects[source.name].name])]
+                    if source == board:
+                        _run_board(compile_, board, "does not compile")
+                    else:
+                        _run(compile_)
                 elf_out = staged[f"{name}.elf"]
-                _run([tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T",
-                      str(linker_script(t, Path(tmp))), "-Wl,--gc-sections",
-                      f"-Wl,-Map={staged[f'{name}.map']}",
-                      *(str(staged[o.name]) for o in objects.values()), *link, "-o", str(elf_out)])
+                linking = [tool("gcc"), *t.cflags, *CFLAGS, "-nostartfiles", "-T",
+                           str(linker_script(t, Path(tmp))), "-Wl,--gc-sections",
+                           f"-Wl,-Map={staged[f'{name}.map']}",
+                           *(str(staged[o.name]) for o in objects.values()), *link, "-o", str(elf_out)]
+                if image == "flight":  # the board file is in it: a link error is the user's
+                    _run_board(linking, board, "the image does not link")
+                else:
+                    _run(linking)
                 _run([tool("objcopy"), "-O", "binary", str(elf_out), str(staged[f"{name}.bin"])])
                 _run([tool("objcopy"), "-O", "ihex", str(elf_out), str(staged[f"{name}.hex"])])
                 tool_cache.store("image", digest, staged)

@@ -73,6 +73,20 @@ def test_the_readmes_board_path_is_free_on_a_fresh_clone_and_every_command_defau
         assert parser().parse_args(argv).board is None  # resolved by default_board: BOARD_FILE first
 
 
+@pytest.mark.toolchain
+def test_a_board_file_that_compiles_but_does_not_link_is_exit_2_with_the_linkers_error(tmp_path):
+    from codegen.firmware import BOARD_START
+
+    board = tmp_path / "hal_board.c"
+    text = BOARD_START.read_text()
+    assert text.count("void hal_watchdog_kick(void)\n{") == 1
+    board.write_text(text.replace("void hal_watchdog_kick(void)\n{", "void hal_watchdog_kicks(void)\n{")
+                     .replace("FILL IN", "done"))
+    line = _one_line(_balance("firmware", "--params", str(PARAMS[0]), "--board", str(board),
+                              "--out", str(tmp_path / "b")), 2)
+    assert "the image does not link" in line and "undefined reference to `hal_watchdog_kick'" in line
+
+
 def test_missing_host_compiler_stops_generation(tmp_path):
     env = {**os.environ, "PATH": "/nonexistent"}
     line = _one_line(_balance("generate", "--params", str(PARAMS[0]), "--out", str(tmp_path), env=env), 3)

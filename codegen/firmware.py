@@ -62,7 +62,8 @@ TARGETS = {
 DEFAULT_TARGET = "cortex-m4f"
 IMAGES = ("flight", "hil", "pil", "pil-imu")  # pil-imu: the board's tilt filter alone
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
-          "-ffunction-sections", "-fdata-sections", "-ffp-contract=off"]
+          "-ffunction-sections", "-fdata-sections", "-ffp-contract=off",
+          "-g"]  # debug information only (no change to the code): the twin's line coverage
 
 
 @dataclass(frozen=True)

@@ -208,9 +208,10 @@ TITLES = {
                    f"filled-in start) at the gate (`balance flash --dry-run`), {DEFAULT}, scenario 1",
     "twin-faults": f"Faults at the register level (`balance hil --io twin --fault KIND@1 --duration 2`), "
                    f"{DEFAULT}, scenario 1: what the board file's drivers detect",
-    "twin-coverage": "The board file's functions in the flight image: instructions the twin executed "
-                     "over the 10 s run and the fault runs above (inlined helpers count in their "
-                     "caller; the HIL link paths run under QEMU, not here)",
+    "twin-coverage": "The board file's lines the twin executed, by function (the flight ELF's line "
+                     "table against the blocks the twin entered; inlined helpers are their own "
+                     "lines), over the 10 s run, the fault runs above and a boot without the "
+                     "crystal; the HIL link's lines run in `balance hil --io uart`, not here",
     "board": "The flight image for the STM32F405 (`balance firmware`), scenario 1",
     "link": "The serial link's frames (derive/contract.py LINK_FRAMES; balance_link.h, sim/board/link.py)",
     "params": "The live parameter table (derive/controller.py tunables; balance_params_t, "

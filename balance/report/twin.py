@@ -28,8 +28,9 @@ def twin_tables(progress: Callable[[str], None]) -> dict[str, str]:
     from derive.params import load
     from sim.board.hil import hil
     from sim.board.hil_faults import TWIN_FAULTS, Fault
+    from sim.board.hil_uart import BOARD_BIT
     from sim.board.twin.boards import WRONG_BOARDS, write_board
-    from sim.board.twin.coverage import coverage
+    from sim.board.twin.coverage import DRIVERS, coverage
     from sim.loop.simulate import Setup
 
     params = shipped_params()[0]
@@ -53,7 +54,9 @@ def twin_tables(progress: Callable[[str], None]) -> dict[str, str]:
                                f["samples_to_safe"], ", ".join(resets) or "-",
                                f"falls at {_fmt(r['t_fall'])} s" if r["fell"] else "stands"])
         image = build(_folder(), scratch / "image", "flight", board=board)
-        cover = coverage(image, board, [link.machine.core for link in links])
+        progress("report: twin, a board without its crystal")
+        crystal = _without_crystal(image, setup)
+        cover = coverage(image, board, [link.machine.core for link in [*links, crystal]])
         wrong_rows = []
         for name, (what, _) in WRONG_BOARDS.items():
             progress(f"report: twin, wrong board {name}")
@@ -82,14 +85,30 @@ def twin_tables(progress: Callable[[str], None]) -> dict[str, str]:
          ", ".join("yes" if t["touched"][k] else "no" for k in ("imu", "encoder", "motor"))],
         ["largest theta difference from the host's run", f"{_fmt(run['max_abs_diff_vs_sim'])} rad"],
         ["sha256 of the run's telemetry (lockstep: the same at any load)", digest.hexdigest()[:16]],
-        ["board file instructions executed (these runs)",
-         f"{cover['executed']} of {cover['instructions']} ({cover['share']:.1%})"],
+        ["without its crystal: the clock, and the board status of its hello",
+         f"{crystal.hello['core_clock_hz'] / 1e6:g} MHz (the PLL from the HSI), "
+         + ", ".join(n for n, b in BOARD_BIT.items() if crystal.hello["board_status"] & b)],
+        ["the board file's driver lines executed (these runs, the fault runs, the one without "
+         "a crystal)",
+         f"{cover['driver_executed']} of {cover['driver_lines']} ({cover['driver_share']:.1%})"],
+        ["all its lines executed", f"{cover['executed']} of {cover['lines']} ({cover['share']:.1%})"],
     ])
-    cover_rows = [[name, r["instructions"], r["executed"], f"{r['executed'] / r['instructions']:.0%}"]
-                  for name, r in cover["functions"].items()]
+    cover_rows = [[name, "driver" if name in DRIVERS else "HIL link", r["lines"], r["executed"],
+                   f"{r['executed'] / r['lines']:.0%}"] for name, r in cover["functions"].items()]
     return {"twin": loop,
             "twin-boards": _table(["board file", "what is wrong", "balance flash --dry-run"], wrong_rows),
             "twin-faults": _table(["fault", "what", "at (s)", "status bits from then on",
                                    "samples to zero commands", "resets", "robot"], fault_rows),
-            "twin-coverage": _table(["board file function", "instructions", "executed", "share"],
-                                    cover_rows)}
+            "twin-coverage": _table(["board file function", "part", "lines with code", "executed",
+                                     "share"], cover_rows)}
+
+
+def _without_crystal(image, setup):  # noqa: ANN001, ANN202
+    """The image booted on a board whose HSE never starts, then held still a few ticks."""
+    from sim.board.twin.link import TwinLink
+    from sim.board.twin.machine import Wiring
+    from sim.loop.simulate import simulate
+
+    link = TwinLink(image, setup.params.Ts, wiring=Wiring(hse_hz=0), probe=True)
+    simulate(replace(setup, duration=0.05, runs=1, external=link))
+    return link

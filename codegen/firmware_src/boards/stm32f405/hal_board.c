@@ -85,7 +85,7 @@
 #define IMU_REG_ACCEL_CONFIG 0x1Cu
 #define IMU_REG_INT_STATUS 0x3Au                /* the SPI burst starts here, ACCEL_XOUT_H next */
 #define IMU_DATA_RDY 0x01u                      /* INT_STATUS: a sample since the last read */
-#define IMU_ACCEL_COUNTS_PER_G (16384.0f / (float)(1u << ((BALANCE_IMU_ACCEL_CONFIG >> 3) & 0x3u)))
+#define IMU_ACCEL_FS_SEL ((BALANCE_IMU_ACCEL_CONFIG >> 3) & 0x3u)  /* AFS_SEL: +-2 g << it */
 /* A reading whose acceleration is further than this from 1 g is refused as corrupt: a bit
  * flipped in the high byte of accel Z on the bus (1 g at +-2 g) takes it near 0 g. The
  * robot's own accelerations at the mount stay inside it until well past a fall; a flip in
@@ -352,8 +352,10 @@ static int16_t be16(const uint8_t *p)
  * not stepped) when the acceleration is not about 1 g: the reading is corrupt. */
 static bool imu_filter_burst(const uint8_t *raw, float *theta)
 {
-    float ay = (float)be16(&raw[2]) / IMU_ACCEL_COUNTS_PER_G;
-    float az = (float)be16(&raw[4]) / IMU_ACCEL_COUNTS_PER_G;
+    uint32_t per_g_shifted = 1u << IMU_ACCEL_FS_SEL;
+    float counts_per_g = 16384.0f / (float)per_g_shifted;   /* the datasheet's LSB per g */
+    float ay = (float)be16(&raw[2]) / counts_per_g;
+    float az = (float)be16(&raw[4]) / counts_per_g;
     float norm2 = (ay * ay) + (az * az);
     float lo = 1.0f - IMU_ACCEL_TOLERANCE_G;
     float hi = 1.0f + IMU_ACCEL_TOLERANCE_G;
@@ -739,7 +741,8 @@ void hal_motor_force_n(float u_c)
     float duty = fabsf(u_c) / MOTOR_FORCE_AT_FULL_DUTY_N;
     duty = (duty > 1.0f) ? 1.0f : duty;
     GPIO_BSRR(GPIOB_BASE) = (u_c < 0.0f) ? (1u << 5u) : (1u << (5u + 16u));
-    TIM_CCR1(TIM3_BASE) = (uint32_t)(duty * (float)(TIM_ARR(TIM3_BASE) + 1u)); /* duty = CCR1 / (ARR + 1) */
+    uint32_t period = TIM_ARR(TIM3_BASE) + 1u;
+    TIM_CCR1(TIM3_BASE) = (uint32_t)(duty * (float)period); /* duty = CCR1 / (ARR + 1) */
 }
 
 /* The servo holds a position: a torque is an offset from where the servo stands, so 0

@@ -192,3 +192,19 @@ def test_thumb_block_lengths_count_32_bit_instructions_once():
     from sim.board.twin.core import thumb_lengths
 
     assert thumb_lengths(struct.pack("<HHH", 0x4770, 0xF000, 0xB800)) == 2  # bx lr; b.w
+
+
+def test_coverage_maps_the_board_files_lines_to_its_functions(filled, link):
+    """The line table of the ELF (its -g) against the blocks one boot entered: hal_init ran
+    in full, the HIL link's request handling not at all."""
+    from sim.board.twin.coverage import DRIVERS, coverage, functions
+
+    board = next(p for p in filled.objects if p.startswith("hal_board"))
+    source = filled.elf.parent.parent / "board" / board
+    owner = functions(source.read_text())
+    assert set(DRIVERS) <= set(owner.values())
+    link.tick(UPRIGHT, 0.1)
+    found = coverage(filled, source, [link.machine.core])
+    assert found["functions"]["hal_init"]["executed"] == found["functions"]["hal_init"]["lines"]
+    assert found["functions"]["handle_request"]["executed"] == 0
+    assert 0.0 < found["driver_share"] <= 1.0

@@ -19,7 +19,7 @@ import struct
 import subprocess
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +36,8 @@ from sim.board.hil_faults import (  # noqa: F401 (sim.board.hil.Fault and FAULTS
     LOST_FRAMES,
     PUSH,
     TILT_FAULTS,
+    TWIN_FAULTS,
+    TWIN_PLANT_FAULTS,
     WIRE_FAULTS,
     Fault,
     sensor_values,
@@ -263,8 +265,163 @@ def _safety_record(record: dict[str, list]) -> dict[str, int]:
             "nonzero_commands_after_cut_off": int(np.sum(after & ((u_c != 0.0) | (tau != 0.0))))}
 
 
-IOS = ("semihosting", "uart", "twin")
 SEMIHOSTING_ONLY = ("late",)  # a frame held past the tick: hal_sim.c's flag, no byte on a wire
+
+
+@dataclass
+class Run:
+    """One HIL run as the link that carries it sees it (LINKS)."""
+
+    setup: Setup
+    target: str
+    board: Path
+    flight: Image
+    image: Image              # the image that runs: the flight image, or the HIL image
+    faults: tuple[Fault, ...]
+    arm: int
+    workdir: Path
+    param_writes: tuple = ()
+    plan: object = None
+    log: Path | None = None
+
+    @property
+    def sensor_faults(self) -> tuple[Fault, ...]:
+        return tuple(f for f in self.faults if f.kind != "push")
+
+    @property
+    def filters_imu(self) -> bool:
+        """The board filters the IMU's counts itself unless a fault is one of the filtered tilt."""
+        return not any(f.kind in TILT_FAULTS for f in self.sensor_faults)
+
+
+class Semihosting:
+    """The HIL image (the flight image's objects with hal_sim.c for the board file) under
+    QEMU, its frames over semihosted named pipes."""
+
+    image = "hil"
+    link_frames = False       # no live parameters, no experiment plans
+    faults = tuple(k for k in FAULTS if k not in WIRE_FAULTS and k not in TWIN_FAULTS)
+
+    def usable(self, target_name: str) -> str | None:
+        return None
+
+    def open(self, run: Run):  # noqa: ANN201
+        return HilLink(run.image, run.workdir, count_instructions=not run.faults,
+                       faults=run.sensor_faults, Ts=run.setup.params.Ts, arm_samples=run.arm,
+                       filters_imu=run.filters_imu)
+
+    def outcome(self, run: Run, link, executed: int, wall: float) -> dict[str, object]:  # noqa: ANN001
+        return {"instructions_per_step": executed / max(_controller_steps(link.record), 1)
+                if not run.faults else None,
+                "sha256": {"flight_bin": _sha256(run.flight.bin), "hil_bin": _sha256(run.image.bin)},
+                **object_comparison(run.flight, run.image)}
+
+
+class Uart:
+    """The flight image under QEMU's netduinoplus2, the host on its USART1 and USART2."""
+
+    image = "flight"
+    link_frames = True
+    faults = tuple(k for k in FAULTS if k not in SEMIHOSTING_ONLY and k not in TWIN_FAULTS)
+
+    def usable(self, target_name: str) -> str | None:
+        from codegen.firmware import board_dir
+
+        if board_dir(target_name) is None:
+            return (f"target {target_name} has no board support package; the cortex-m4f "
+                    "(STM32F405) has")
+        return None
+
+    def open(self, run: Run):  # noqa: ANN201
+        from sim.board.hil_uart import UartLink, board_servo
+
+        p = run.setup.params
+        tunables = [dict(t) for t in record_of(run.setup.generated).tunables]
+        plan = None if run.plan is None else frame_fields(run.plan, (p.y_min, p.y_max))
+        return UartLink(run.image, run.workdir, faults=run.sensor_faults, Ts=p.Ts,
+                        arm_samples=run.arm, tunables=tunables, param_writes=run.param_writes,
+                        experiment=plan, servo=Servo.of(p), filters_imu=run.filters_imu,
+                        board_constants=board_servo(run.board))
+
+    def outcome(self, run: Run, link, executed: int, wall: float) -> dict[str, object]:  # noqa: ANN001
+        Ts = run.setup.params.Ts
+        servo_match = _servo_positions_match(link, Ts)
+        if link.servo_commands and not servo_match:
+            raise HilFailure("the board's wCK commands are not the counts its own telemetry asks "
+                             f"for with the servo numbers {run.board.name} defines "
+                             "(SERVO_CENTRE_COUNT, SERVO_RESOLUTION_RAD, SERVO_STIFFNESS_NM_PER_RAD)")
+        out = {"sensor_frames": "sensors_imu" if link.sent_imu else "sensors",
+               "hello": link.hello, "link_counters": link.counters(),
+               "param_writes": link.param_outcomes(), "servo_commands": len(link.servo_commands),
+               "servo_positions_match": servo_match, **_flight_numbers(run.flight)}
+        if run.log is not None:
+            from sim.board.telemetry import rows, write
+
+            first = link.arming_telemetry
+            frames = link.telemetry[first:first + link.steps]
+            write(run.log, rows(frames, (k * Ts for k in range(len(frames)))))
+            out["log"] = str(run.log)
+        return out
+
+
+class Twin:
+    """The flight image on the register-level twin of its part (sim/board/twin): every
+    sensor and actuator through the modelled registers."""
+
+    image = "flight"
+    link_frames = False
+    faults = (*TWIN_FAULTS, *TWIN_PLANT_FAULTS)
+
+    def usable(self, target_name: str) -> str | None:
+        from sim.board.twin.machine import TWINS
+
+        return None if target_name in TWINS else (f"target {target_name} has no twin; the "
+                                                  "cortex-m4f (STM32F405) has")
+
+    def open(self, run: Run):  # noqa: ANN201
+        from sim.board.twin.link import TwinLink
+        from sim.board.twin.machine import TWINS
+        from sim.loop.hardware import Hardware
+
+        p = run.setup.params
+        if Hardware.of(p).imu is None or run.setup.noise_theta_deg:
+            raise UsageError("--io twin: the twin's board reads the MPU-6000's registers: the "
+                             "parameter file's [imu] model must be mpu6000, without --noise-theta")
+        return TwinLink(run.image, p.Ts, arm_samples=run.arm, servo=Servo.of(p),
+                        faults=run.sensor_faults, part=TWINS[run.target])
+
+    def outcome(self, run: Run, link, executed: int, wall: float) -> dict[str, object]:  # noqa: ANN001
+        return {"hello": {"build_id": bytes(link.hello["build_id"]).hex(),
+                          "core_clock_hz": link.hello["core_clock_hz"]},
+                "twin": link.report(wall) | {"commands_vs_host_c": link.board_commands(run.setup.generated)},
+                "servo_commands": len(link.servo_commands), **_flight_numbers(run.flight)}
+
+
+LINKS = {"semihosting": Semihosting(), "uart": Uart(), "twin": Twin()}
+IOS = tuple(LINKS)
+
+
+def _flight_numbers(flight: Image) -> dict[str, object]:
+    return {"sha256": {"flight_bin": _sha256(flight.bin)},
+            "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
+
+
+def _check(kind, io: str, target_name: str, faults: tuple[Fault, ...], param_writes: tuple,  # noqa: ANN001
+           plan: object) -> None:
+    """What a link cannot carry: its target, others' faults, link frames without a link."""
+    for f in faults:
+        if f.kind not in kind.faults:
+            where = next(name for name, other in LINKS.items() if f.kind in other.faults)
+            raise UsageError(f"--fault {f.kind}: not with --io {io} (--io {where} has it)")
+    if param_writes and not kind.link_frames:
+        raise UsageError("--set: live parameters travel on the link: needs --io uart")
+    if plan is not None and not kind.link_frames:
+        raise UsageError("--plan: the experiment plan travels on the link: needs --io uart")
+    if plan is not None and param_writes:
+        raise UsageError("--plan and --set: one at a time (the host's run models either)")
+    unusable = kind.usable(target_name)
+    if unusable:
+        raise UsageError(f"--io {io}: {unusable}")
 
 
 def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
@@ -273,60 +430,32 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         keep: list | None = None) -> dict[str, object]:
     """One coupled run of `setup` with the board as the controller, and the same run with
     the host build of the C (balance simulate --controller c) to compare against, up to the
-    first sensor fault or the fall. With io "semihosting" the board is the HIL image (the
-    flight image with hal_sim.c); with "uart" it is the flight image itself, its board file
-    talking over USART1 and USART2. A push is applied to the plant; the other faults to the
-    frames. A fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off.
-    With an experiment `plan` (sim/ident/experiment.py, io "uart") the board runs the plan's
+    first sensor fault or the fall. The link (LINKS) says how the board runs: "semihosting",
+    the HIL image (the flight image with hal_sim.c); "uart", the flight image itself, its
+    board file talking over USART1 and USART2; "twin", the flight image on the register-level
+    twin. A push is applied to the plant; the other faults to what the link carries. A
+    fallen run goes on for AFTER_FALL_S, so the JSON shows the board's cut-off. With an
+    experiment `plan` (sim/ident/experiment.py, io "uart") the board runs the plan's
     excitation from its first armed sample, and the host's run adds the same excitation to
-    the host build of the C."""
-    from codegen.firmware import board_dir, board_start
+    the host build of the C. `keep` gets the link, for a caller that reads it after the run."""
+    from codegen.firmware import board_start
 
+    kind = LINKS[io]
+    _check(kind, io, target_name, faults, param_writes, plan)
     pushes = [f for f in faults if f.kind == "push"]
     if pushes:
         setup = replace(setup, pushes=np.array([[pushes[0].t, *PUSH]]))
     setup = replace(setup, after_fall=AFTER_FALL_S)
-    _check_faults(faults, io)
-    if param_writes and io != "uart":
-        raise UsageError("--set: live parameters travel on the link: needs --io uart")
-    if plan is not None and io != "uart":
-        raise UsageError("--plan: the experiment plan travels on the link: needs --io uart")
-    if plan is not None and param_writes:
-        raise UsageError("--plan and --set: one at a time (the host's run models either)")
-    from sim.board.twin.machine import TWINS
-
-    if io == "twin" and target_name not in TWINS:
-        raise UsageError(f"--io twin: target {target_name} has no twin; the cortex-m4f (STM32F405) has")
-    if io == "uart" and board_dir(target_name) is None:
-        raise UsageError(f"--io uart: target {target_name} has no board support package; "
-                         "the cortex-m4f (STM32F405) has")
     board = board or board_start(target_name)
     flight = build(setup.generated, build_dir / "flight", "flight", target_name, board)
-    image = flight if io in ("uart", "twin") else build(setup.generated, build_dir / "hil", "hil",
-                                                        target_name, board)
+    image = flight if kind.image == "flight" else build(setup.generated, build_dir / kind.image,
+                                                        kind.image, target_name, board)
     arm = int(safety_constants(setup.params)["arm_samples"])
-    sensor_faults = tuple(f for f in faults if f.kind != "push")
-    # the board filters the IMU's counts itself unless a fault is one of the filtered tilt
-    filters_imu = not any(f.kind in TILT_FAULTS for f in sensor_faults)
     with tempfile.TemporaryDirectory(prefix="balance-hil-run-") as tmp:
-        if io == "twin":
-            link = _twin_link(setup, image, arm, sensor_faults)
-        elif io == "uart":
-            from sim.board.hil_uart import UartLink
-
-            tunables = [dict(t) for t in record_of(setup.generated).tunables]
-            p = setup.params
-            from sim.board.hil_uart import board_servo
-
-            link = UartLink(image, Path(tmp), faults=sensor_faults, Ts=p.Ts,
-                            arm_samples=arm, tunables=tunables, param_writes=param_writes,
-                            experiment=None if plan is None else frame_fields(plan, (p.y_min, p.y_max)),
-                            servo=Servo.of(p), filters_imu=filters_imu,
-                            board_constants=board_servo(board))
-        else:
-            link = HilLink(image, Path(tmp), count_instructions=not faults, faults=sensor_faults,
-                           Ts=setup.params.Ts, arm_samples=arm, filters_imu=filters_imu)
-        if keep is not None:  # the caller reads the link after the run (the twin's coverage)
+        run = Run(setup, target_name, board, flight, image, faults, arm, Path(tmp), param_writes,
+                  plan, log)
+        link = kind.open(run)
+        if keep is not None:
             keep.append(link)
         start = time.perf_counter()
         try:
@@ -337,14 +466,14 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
         executed = link.instructions()
     if status != 0:
         raise HilFailure(f"{image.elf.name}: QEMU exit status {status} after {link.steps} steps")
-    params = link.param_outcomes() if io == "uart" else []
+    params = link.param_outcomes() if kind.link_frames else []
     swaps = [(w["swap_sample"], w["name"], w["value"]) for w in params if w["swap_sample"] is not None]
     # the host runs the C with the board's live parameter swaps, at the same samples
     host_controller = _host_controller(setup, swaps, plan)
     preroll = link.arming_samples if link.sent_imu else 0
     host = simulate(replace(setup, runs=1, external=host_controller, imu_preroll=preroll))
     Ts = setup.params.Ts
-    ends = [int(round(f.t / Ts)) for f in sensor_faults]  # the host sees no sensor fault
+    ends = [int(round(f.t / Ts)) for f in run.sensor_faults]  # the host sees no sensor fault
     ends += [int(round(t / Ts)) for t in (host.t_fall[0], result.t_fall[0]) if not np.isnan(t)]
     n = min(len(result.theta), len(host.theta), link.steps, *ends)
     apart = np.flatnonzero(result.theta[:n, 0] != host.theta[:n, 0])
@@ -368,69 +497,7 @@ def hil(setup: Setup, build_dir: Path, target_name: str = DEFAULT_TARGET,
     }
     if plan is not None:
         out["experiment"] = _experiment_outcome(link, host_controller.stopped_at)
-    if io == "twin":
-        out |= {"hello": {"build_id": bytes(link.hello["build_id"]).hex(),
-                          "core_clock_hz": link.hello["core_clock_hz"]},
-                "twin": link.report(wall) | {"commands_vs_host_c": link.board_commands(setup.generated)},
-                "servo_commands": len(link.servo_commands),
-                "sha256": {"flight_bin": _sha256(flight.bin)},
-                "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
-    elif io == "uart":
-        servo_match = _servo_positions_match(link, Ts)
-        if link.servo_commands and not servo_match:
-            raise HilFailure("the board's wCK commands are not the counts its own telemetry asks "
-                             f"for with the servo numbers {board.name} defines (SERVO_CENTRE_COUNT, "
-                             "SERVO_RESOLUTION_RAD, SERVO_STIFFNESS_NM_PER_RAD)")
-        out |= {"sensor_frames": "sensors_imu" if link.sent_imu else "sensors",
-                "hello": link.hello, "link_counters": link.counters(), "param_writes": params,
-                "servo_commands": len(link.servo_commands),
-                "servo_positions_match": servo_match,
-                "sha256": {"flight_bin": _sha256(flight.bin)},
-                "flash_bytes": flight.text + flight.data, "ram_bytes": flight.data + flight.bss}
-        if log is not None:
-            from sim.board.telemetry import rows, write
-
-            first = link.arming_telemetry
-            frames = link.telemetry[first:first + link.steps]
-            write(log, rows(frames, (k * Ts for k in range(len(frames)))))
-            out["log"] = str(log)
-    else:
-        out |= {"instructions_per_step": executed / max(_controller_steps(link.record), 1)
-                if not faults else None,
-                "sha256": {"flight_bin": _sha256(flight.bin), "hil_bin": _sha256(image.bin)},
-                **object_comparison(flight, image)}
-    return out
-
-
-def _check_faults(faults: tuple[Fault, ...], io: str) -> None:
-    """Each link has its own faults: the wire's on the UART, the registers' on the twin."""
-    from sim.board.hil_faults import TWIN_FAULTS, TWIN_PLANT_FAULTS
-
-    for f in faults:
-        if io == "twin":
-            ok = f.kind in TWIN_FAULTS or f.kind in TWIN_PLANT_FAULTS
-        else:
-            ok = f.kind not in TWIN_FAULTS and f.kind not in (SEMIHOSTING_ONLY if io == "uart"
-                                                              else WIRE_FAULTS)
-        if not ok:
-            where = ("twin" if f.kind in TWIN_FAULTS else "uart" if f.kind in WIRE_FAULTS
-                     else "semihosting")
-            raise UsageError(f"--fault {f.kind}: not with --io {io} (--io {where} has it)")
-
-
-def _twin_link(setup: Setup, image: Image, arm: int, faults: tuple[Fault, ...]):  # noqa: ANN202
-    """The flight image on the twin; it reads the MPU-6000's registers, so the run needs the
-    [imu] model mpu6000 and no tilt noise added after the board's filter."""
-    from sim.board.twin.link import TwinLink
-    from sim.board.twin.machine import TWINS
-    from sim.loop.hardware import Hardware
-
-    p = setup.params
-    if Hardware.of(p).imu is None or setup.noise_theta_deg:
-        raise UsageError("--io twin: the twin's board reads the MPU-6000's registers: the "
-                         "parameter file's [imu] model must be mpu6000, without --noise-theta")
-    return TwinLink(image, p.Ts, arm_samples=arm, servo=Servo.of(p), faults=faults,
-                    part=TWINS[image.target])
+    return out | kind.outcome(run, link, executed, wall)
 
 
 def _host_controller(setup: Setup, swaps: list[tuple[int, str, float]], plan):  # noqa: ANN001, ANN202

@@ -168,7 +168,9 @@ BOARD_STATUS = (("HSE_FAILED", 0x1, "the crystal did not start: the PLL runs fro
                 ("EXPERIMENT_REFUSED", 0x40, "the last experiment plan sent is one the board "
                  "cannot run (nothing was staged)"),
                 ("LOCKSTEP", 0x80, "HIL in lockstep: the board booted into it, and its tick "
-                 "clock stops while it waits for the host's sync"))
+                 "clock stops while it waits for the host's sync"),
+                ("WATCHDOG_RESET", 0x100, "the part's last reset was its watchdog's (RCC_CSR "
+                 "IWDGRSTF): the main loop stopped kicking it; the board came back disarmed"))
 LINK_FRAME_OVERHEAD = 5    # kind, seq, crc
 
 

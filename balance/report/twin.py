@@ -51,6 +51,7 @@ def twin_tables(progress: Callable[[str], None]) -> dict[str, str]:
             f = r["faults"][0]
             resets = [x["why"] for x in r["twin"]["resets"][1:]]
             fault_rows.append([kind, what, _fmt(at), ", ".join(f["status_bits"]) or "-",
+                               ", ".join(r["board_status_final"]) or "-",
                                f["samples_to_safe"], ", ".join(resets) or "-",
                                f"falls at {_fmt(r['t_fall'])} s" if r["fell"] else "stands"])
         image = build(_folder(), scratch / "image", "flight", board=board)
@@ -98,7 +99,8 @@ def twin_tables(progress: Callable[[str], None]) -> dict[str, str]:
     return {"twin": loop,
             "twin-boards": _table(["board file", "what is wrong", "balance flash --dry-run"], wrong_rows),
             "twin-faults": _table(["fault", "what", "at (s)", "status bits from then on",
-                                   "samples to zero commands", "resets", "robot"], fault_rows),
+                                   "board status at the end", "samples to zero commands", "resets",
+                                   "robot"], fault_rows),
             "twin-coverage": _table(["board file function", "part", "lines with code", "executed",
                                      "share"], cover_rows)}
 

@@ -391,8 +391,12 @@ class Twin:
                         faults=run.sensor_faults, part=TWINS[run.target])
 
     def outcome(self, run: Run, link, executed: int, wall: float) -> dict[str, object]:  # noqa: ANN001
+        from sim.board.telemetry import board_status_names
+
+        last = link.telemetry[-1] if link.telemetry else {}
         return {"hello": {"build_id": bytes(link.hello["build_id"]).hex(),
                           "core_clock_hz": link.hello["core_clock_hz"]},
+                "board_status_final": board_status_names(int(last.get("board_status", 0))),
                 "twin": link.report(wall) | {"commands_vs_host_c": link.board_commands(run.setup.generated)},
                 "servo_commands": len(link.servo_commands), **_flight_numbers(run.flight)}
 

@@ -396,8 +396,8 @@ class Core:
 
     def run(self, until: int) -> str:
         """Execute to cycle `until` (SysTick's wraps on the way pend its exception):
-        "deadline" when it is reached, "reset" at once after a reset request (the core is then
-        reset). Time spent in WFI (or in a `b .`) with nothing to wake the core is skipped."""
+        "deadline" when it is reached, "reset" at once after a reset request (the machine then
+        resets the part). Time spent in WFI (or in a `b .`) with nothing to wake the core is skipped."""
         self.sleeping = False
         while True:
             while self._take():
@@ -422,8 +422,7 @@ class Core:
                     self.sleeping = True
                     self.cycles = max(self.cycles, self.deadline)
             self.pend_systick_wraps(start, self.cycles)
-            if self.reset_request is not None:
-                self.reset(self.reset_request)
+            if self.reset_request is not None:  # the machine resets the part (reset_request says why)
                 return "reset"
             if self.stop == "return":
                 self._return(self.pc | 1)

@@ -108,7 +108,7 @@ class TwinLink:
                 self.machine.reset("IWDG")
                 continue
             if core.run(limit) == "reset":
-                self.machine.reset(core.resets[-1][1])
+                self.machine.reset(str(core.reset_request))
         self.periods += 1
         self._collect()
 

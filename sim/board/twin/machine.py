@@ -170,7 +170,10 @@ class Machine:
         """A system reset: every peripheral and device to its reset state, the core from
         the vector table; RAM keeps its contents."""
         for block in self.blocks.values():
-            block.reset()
+            if block is self.rcc:
+                self.rcc.reset_by(why)
+            else:
+                block.reset()
         self.imu.reset()
         self._time_base = (self.core.cycles, self.now())
         self.core.clock_hz = Rcc.HSI_HZ

@@ -73,11 +73,22 @@ class Rcc(Peripheral):
 
     HSI_HZ = 16_000_000
 
+    CSR_FLAGS = {"power-on": 0x0C000000, "SYSRESETREQ": 0x10000000, "IWDG": 0x20000000}  # RM0090 7.3.21
+
     def reset_values(self) -> dict[int, int]:
-        return {0x00: 0x00000083, 0x04: 0x24003010, 0x08: 0}
+        return {0x00: 0x00000083, 0x04: 0x24003010, 0x08: 0, 0x74: 0x0E000000}
+
+    def reset_by(self, why: str) -> None:
+        """A system reset keeps CSR's reset flags (only RMVF or a power-on clears them) and
+        adds the one of this reset."""
+        flags = self.regs.get(0x74, 0) & 0xFE000000 if why != "power-on" else 0
+        self.reset()
+        self.regs[0x74] = flags | self.CSR_FLAGS.get(why, 0)
 
     def store(self, offset: int, value: int) -> None:
-        if offset == 0x00:  # HSIRDY, HSERDY and PLLRDY follow HSION, HSEON and PLLON
+        if offset == 0x74:  # RMVF clears every reset flag
+            value = (value & 0x1) | (0 if value & 0x01000000 else self.regs.get(0x74, 0) & 0xFE000000)
+        elif offset == 0x00:  # HSIRDY, HSERDY and PLLRDY follow HSION, HSEON and PLLON
             value &= ~0x02020002
             if value & 0x1:
                 value |= 0x2

@@ -664,6 +664,10 @@ static void servo_reply_wait(void)
 /* --- the HAL --- */
 void hal_init(uint32_t control_hz)
 {
+    if ((RCC_CSR & RCC_CSR_IWDGRSTF) != 0u) {
+        board_status |= BALANCE_BOARD_WATCHDOG_RESET;  /* said in every hello and telemetry frame */
+    }
+    RCC_CSR |= RCC_CSR_RMVF;
     lockstep = lockstep_requested();
     sensors_from_link = lockstep;
     if (lockstep) {

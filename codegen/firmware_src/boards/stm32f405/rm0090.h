@@ -17,6 +17,7 @@
 #define RCC_AHB1ENR REG32(RCC_BASE + 0x30u)
 #define RCC_APB1ENR REG32(RCC_BASE + 0x40u)
 #define RCC_APB2ENR REG32(RCC_BASE + 0x44u)
+#define RCC_CSR REG32(RCC_BASE + 0x74u)
 #define RCC_CR_HSION 0x00000001u
 #define RCC_CR_HSEON 0x00010000u
 #define RCC_CR_HSERDY 0x00020000u
@@ -37,6 +38,8 @@
 #define RCC_APB1ENR_PWREN 0x10000000u
 #define RCC_APB2ENR_USART1EN 0x00000010u
 #define RCC_APB2ENR_SPI1EN 0x00001000u
+#define RCC_CSR_RMVF 0x01000000u                 /* write 1: clear the reset flags */
+#define RCC_CSR_IWDGRSTF 0x20000000u             /* the last reset was the IWDG's */
 
 /* Flash interface (RM0090 3.9) and power controller (5.4) */
 #define FLASH_ACR REG32(0x40023C00u)

@@ -166,6 +166,7 @@ def test_every_register_level_fault_ends_in_zero_commands_and_says_so(faulted):
     if kind == "watchdog-starved":   # the IWDG's 51 ms, then the reset: disarmed
         assert outcome["samples_to_safe"] <= 6 and "DISARMED" in outcome["status_bits"]
         assert [x["why"] for x in r["twin"]["resets"]] == ["power-on", "IWDG"]
+        assert "WATCHDOG_RESET" in r["board_status_final"]  # RCC_CSR's IWDGRSTF, read at boot
     elif kind == "encoder-glitch":
         assert outcome["samples_to_safe"] <= 2 and "FAULT_ENCODER_JUMP" in outcome["status_bits"]
     elif kind == "who-am-i":
@@ -195,8 +196,8 @@ def test_thumb_block_lengths_count_32_bit_instructions_once():
 
 
 def test_coverage_maps_the_board_files_lines_to_its_functions(filled, link):
-    """The line table of the ELF (its -g) against the blocks one boot entered: hal_init ran
-    in full, the HIL link's request handling not at all."""
+    """The line table of the ELF (its -g) against the blocks one boot entered: the drivers'
+    start-up ran in full, the HIL link's request handling not at all."""
     from sim.board.twin.coverage import DRIVERS, coverage, functions
 
     board = next(p for p in filled.objects if p.startswith("hal_board"))
@@ -205,6 +206,7 @@ def test_coverage_maps_the_board_files_lines_to_its_functions(filled, link):
     assert set(DRIVERS) <= set(owner.values())
     link.tick(UPRIGHT, 0.1)
     found = coverage(filled, source, [link.machine.core])
-    assert found["functions"]["hal_init"]["executed"] == found["functions"]["hal_init"]["lines"]
+    for name in ("imu_init", "encoder_init", "motor_init", "usart_init"):
+        assert found["functions"][name]["executed"] == found["functions"][name]["lines"], name
     assert found["functions"]["handle_request"]["executed"] == 0
     assert 0.0 < found["driver_share"] <= 1.0

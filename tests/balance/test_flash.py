@@ -58,6 +58,19 @@ def test_the_wrong_board_files_are_refused_at_step_5_with_the_reason(name, reaso
     assert reason in str(refused.value)
 
 
+def test_a_board_file_edited_during_the_gate_is_refused_as_a_stale_image(board, tmp_path):
+    """The image built at step 5 (here --force's build) is of the board file as it was; an
+    edit before step 6 makes it another build, and step 6 will not program it."""
+    mine = tmp_path / "hal_board.c"
+    mine.write_text(board.read_text())
+    gate = Gate(PARAMS[0], DEFAULT_DESIGN, "cortex-m4f", mine, say=lambda _: None)
+    gate.fresh()
+    gate.build_only()
+    mine.write_text(mine.read_text() + "\n/* edited while the gate ran */\n")
+    with pytest.raises(GateRefused, match=r"refused at step 6 \(flash\): .* a stale image"):
+        gate.flash(dry_run=True)
+
+
 def test_a_filled_in_stub_that_drives_nothing_is_refused_at_step_2(tmp_path):
     stub = tmp_path / "stub.c"
     stub.write_text(BOARD_GENERIC.read_text().replace(FILL_IN, "done"))

@@ -102,13 +102,20 @@ class Encoder:
         self.count = 0
         self.jump = 0   # counts added once, as an impossible jump of the channels (a glitch)
 
-    def move_to(self, y: float) -> None:
+    def move_to(self, y: float) -> list[int]:
+        """The channels that toggle, in order, as the cart goes to y (each also to `edge`,
+        when given)."""
         target = int(round(y / self.m_per_count)) + self.jump
+        channels = []
         while self.count != target:
             step = 1 if target > self.count else -1
             before, after = QUADRATURE[self.count % 4], QUADRATURE[(self.count + step) % 4]
-            self.edge(0 if before[0] != after[0] else 1)
+            channels.append(0 if before[0] != after[0] else 1)
             self.count += step
+        if self.edge is not None:
+            for channel in channels:
+                self.edge(channel)
+        return channels
 
 
 @dataclass(frozen=True)

@@ -139,7 +139,7 @@ class TwinLink:
     def _robot(self, k: int, counts: dict[str, int], y: float) -> None:
         self._apply_faults(k)
         self.machine.imu.sample(counts)
-        self.machine.encoder.move_to(y)
+        self.machine.move_cart(y)
         if self.reply_due:
             self.reply_due = False
             self._answer_servo(k)

@@ -118,7 +118,7 @@ class Machine:
             self._pages[base >> 10] = block
         for block in self.blocks.values():
             block.rcc = self.rcc
-        self.encoder = Encoder(self.wiring.encoder_m_per_count, self._encoder_edge)
+        self.encoder = Encoder(self.wiring.encoder_m_per_count, None)
         self.core.lines = self._lines
         self.unmodelled: set[int] = set()
 
@@ -216,13 +216,21 @@ class Machine:
             return None
         return self.imu.transfer(mode, hz, byte)
 
-    def _encoder_edge(self, channel: int) -> None:
+    def move_cart(self, y: float) -> None:
+        """The encoder's channels walked, edge by edge, to the cart's y; each edge reaches the
+        timer through its pin when the pin is configured for it."""
         name, a, b = self.wiring.encoder
         timer: Timer = self.blocks[name]  # type: ignore[assignment]
-        if self.routed((a, b)[channel]):
-            timer.edge(channel)
-        else:
-            timer.ti[channel] = not timer.ti[channel]
+        routed = (self.routed(a), self.routed(b))
+        channels = self.encoder.move_to(y)
+        if all(routed):
+            timer.walk(channels)
+            return
+        for channel in channels:
+            if routed[channel]:
+                timer.edge(channel)
+            else:
+                timer.ti[channel] = not timer.ti[channel]
 
     def motor_force(self) -> float:
         """The cart's force from what the PWM and direction pins drive now."""

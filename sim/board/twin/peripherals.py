@@ -363,6 +363,25 @@ class Timer(Peripheral):
             up = (rising != other) if channel == 0 else (rising == other)
             self._count(1 if up else -1)
 
+    def walk(self, channels: list[int]) -> None:
+        """edge() for each channel in turn, the timer's configuration read once."""
+        sms = self.regs.get(0x08, 0) & 0x7
+        (d0, i0), (d1, i1) = self._mapped(0), self._mapped(1)
+        if not (self.counting() and sms in (1, 2, 3) and d0 and d1):
+            for channel in channels:
+                self.edge(channel)
+            return
+        top = self.regs.get(0x2C, (1 << self.bits) - 1)
+        cnt, ti = self.regs.get(0x24, 0), self.ti
+        for channel in channels:
+            a, b = ti[0] ^ i0, ti[1] ^ i1
+            ti[channel] = not ti[channel]
+            if channel == 0 and sms != 2:
+                cnt += 1 if ((not a) != b) else -1        # TI1FP1 moved, TI2FP2 the other
+            elif channel == 1 and sms != 1:
+                cnt += 1 if ((not b) == a) else -1        # TI2FP2 moved, TI1FP1 the other
+        self.regs[0x24] = cnt % (top + 1) if top else 0
+
     def _count(self, step: int) -> None:
         top = self.regs.get(0x2C, (1 << self.bits) - 1)
         cnt = self.regs.get(0x24, 0)

@@ -112,7 +112,7 @@ def test_the_encoder_driver_reads_every_count_through_reversals_and_zero(link):
     0xFFFFFFFF): the board's y is the count times ENCODER_M_PER_COUNT in float32, every tick."""
     rng = np.random.default_rng(35)
     count, edges, errors = 0, 0, 0
-    for _ in range(1000):
+    for _ in range(2000):
         step = int(rng.integers(-1000, 1001))
         if abs(count + step) > 20_000:
             step = -step
@@ -120,7 +120,7 @@ def test_the_encoder_driver_reads_every_count_through_reversals_and_zero(link):
         edges += abs(step)
         reply = link.tick(UPRIGHT, count * 5e-5)
         errors += reply["y"] != np.float32(np.float32(count) * np.float32(5e-5))
-    assert edges >= 400_000 and errors == 0
+    assert edges >= 1_000_000 and errors == 0
 
 
 def test_the_pwm_duty_is_the_boards_command_over_its_full_scale(link):

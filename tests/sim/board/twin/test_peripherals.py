@@ -24,14 +24,21 @@ def test_a_million_random_quadrature_edges_count_without_an_error():
     around a 16-bit counter's top: the count is the edges' sum, modulo ARR + 1."""
     rng = np.random.default_rng(35)
     for bits, top in ((32, 0xFFFFFFFF), (16, 999)):
-        timer = _timer(bits, top)
+        timer, walked = _timer(bits, top), _timer(bits, top)
         position = 0
         steps = np.where(rng.random(500_000) < 0.5, 1, -1)
+        chunk: list[int] = []
         for step in steps:
             before, after = QUADRATURE[position % 4], QUADRATURE[(position + step) % 4]
-            timer.edge(0 if before[0] != after[0] else 1)
+            channel = 0 if before[0] != after[0] else 1
+            timer.edge(channel)
+            chunk.append(channel)
             position += int(step)
             assert timer.regs[0x24] == position % (top + 1)
+            if len(chunk) == 1000:  # the twin's path: a tick's edges at once
+                walked.walk(chunk)
+                chunk = []
+                assert walked.regs[0x24] == timer.regs[0x24] and walked.ti == timer.ti
 
 
 def test_encoder_walks_one_edge_per_count_from_its_homing_position():

@@ -80,6 +80,10 @@ class TwinLink:
                                 f"guest time (pc 0x{core.pc:08x}): {core.fault or 'no fault'}")
             core.run(min(limit, core.cycles + 100_000))
             self._collect()
+        if self._hard_float() and (core.cpacr >> 20) & 0xF != 0xF:
+            raise TwinFault("the image runs float code, but its start-up never gave the FPU "
+                            "full access (SCB CPACR CP10 and CP11): the part would take a "
+                            "UsageFault at the first float instruction")
         wrap = core.systick.next_wrap(core.cycles)
         core.run(wrap)
         self._anchor = (0, core.cycles, core.clock_hz)
@@ -88,6 +92,12 @@ class TwinLink:
                             "link (the generic start), or the link's pins or baud are not the "
                             "board's wiring")
         return self.hellos[0] if self.hellos else {}
+
+    def _hard_float(self) -> bool:
+        """The ELF's attributes say VFP registers carry arguments (Tag_ABI_VFP_args)."""
+        from codegen.firmware import _run, tool
+
+        return "Tag_ABI_VFP_args: VFP registers" in _run([tool("readelf"), "-A", str(self.image.elf)])
 
     def _deadline(self, period: int) -> int:
         core = self.machine.core

@@ -210,3 +210,19 @@ def test_coverage_maps_the_board_files_lines_to_its_functions(filled, link):
         assert found["functions"][name]["executed"] == found["functions"][name]["lines"], name
     assert found["functions"]["handle_request"]["executed"] == 0
     assert 0.0 < found["driver_share"] <= 1.0
+
+
+def test_an_image_that_never_enables_the_fpu_is_refused_at_boot(filled, monkeypatch):
+    """The twin's unicorn runs float code either way; the part would fault, so the twin
+    checks that the start-up gave CP10 and CP11 full access (here: the write is lost)."""
+    from sim.board.twin.core import Core, TwinFault
+
+    write = Core._scs_write
+
+    def lose_cpacr(self, uc, offset, size, value, data):  # noqa: ANN001
+        if offset != 0xD88:
+            write(self, uc, offset, size, value, data)
+
+    monkeypatch.setattr(Core, "_scs_write", lose_cpacr)
+    with pytest.raises(TwinFault, match="never gave the FPU full access"):
+        TwinLink(filled, PARAMS.Ts, arm_samples=ARM)

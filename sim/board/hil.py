@@ -40,6 +40,7 @@ from sim.board.hil_faults import (  # noqa: F401 (sim.board.hil.Fault and FAULTS
     TWIN_PLANT_FAULTS,
     WIRE_FAULTS,
     Fault,
+    hold_until_armed,
     sensor_values,
 )
 from sim.board.pil import qemu_command
@@ -122,14 +123,10 @@ class HilLink:
 
     def _arm(self, frame: tuple[float, ...]) -> dict[str, float]:
         """Hold the robot still and repeat the first frame until the board arms."""
-        disarmed = SUPERVISOR_BIT["DISARMED"]
-        for _ in range(ARMING_LIMIT * self.arm_samples):
-            reply = self._exchange(frame)
-            if not int(reply["status"]) & disarmed:
-                return reply
-            self.arming_samples += 1
-            self.disarmed_commands = max(self.disarmed_commands,
-                                         abs(reply["u_c"]) + abs(reply["tau"]))
+        reply, armed = hold_until_armed(self, lambda: self._exchange(frame),
+                                        ARMING_LIMIT * self.arm_samples)
+        if armed:
+            return reply
         raise HilFailure(f"the board did not arm within {ARMING_LIMIT * self.arm_samples} samples "
                          f"held at theta = {frame[0]:.4g} rad, y = {frame[1]:.4g} m (status "
                          f"{', '.join(decode(int(reply['status'])))})")

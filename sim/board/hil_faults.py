@@ -9,6 +9,28 @@ from derive.contract import INPUT_NAMES
 from derive.errors import UsageError
 
 ARMING_LIMIT = 4  # times the arming samples: a board that has not armed by then never will
+
+
+def hold_until_armed(link, exchange, limit: int) -> tuple[dict, bool]:  # noqa: ANN001
+    """Hold the robot still, the first sample's readings repeated (`exchange()`), until the
+    board arms or `limit` samples have passed: the last reply and whether it armed. Counts the
+    link's arming_samples and its largest command while disarmed, and marks where the run's
+    telemetry starts (arming_telemetry) on a link that keeps telemetry."""
+    from derive.safety import SUPERVISOR_BIT
+
+    reply: dict = {}
+    armed = False
+    for _ in range(limit):
+        reply = exchange()
+        armed = not int(reply["status"]) & SUPERVISOR_BIT["DISARMED"]
+        if armed:
+            break
+        link.arming_samples += 1
+        link.disarmed_commands = max(link.disarmed_commands,
+                                     abs(float(reply["u_c"])) + abs(float(reply["tau"])))
+    if hasattr(link, "telemetry"):
+        link.arming_telemetry = len(link.telemetry) - 1
+    return reply, armed
 # faults on the wire: --io uart only
 WIRE_FAULTS = {
     "corrupt": "one sensor frame has one byte flipped on the wire (its CRC fails)",

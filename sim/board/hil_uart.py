@@ -33,8 +33,8 @@ from codegen.firmware import Image, target
 from derive.contract import BOARD_STATUS, GAINS, INPUT_NAMES, LINK_REQUEST, OUTPUT_NAMES
 from derive.errors import ToolFailure, UsageError
 from derive.imu import burst_bytes
-from derive.safety import SUPERVISOR_BIT, decode
-from sim.board.hil_faults import ARMING_LIMIT, LOST_FRAMES, sensor_values
+from derive.safety import decode
+from sim.board.hil_faults import ARMING_LIMIT, LOST_FRAMES, hold_until_armed, sensor_values
 from sim.board.link import SCHEMA, Frame, Receiver, encode
 from sim.board.live_params import RESULT_NAME, f32, table_crc
 from sim.board.pil import qemu
@@ -459,15 +459,10 @@ class UartLink:
         return np.array([float(last["theta"])]), np.array([float(last["theta_dot"])])
 
     def _arm(self, values: tuple[float, ...]) -> dict[str, object]:
-        disarmed = SUPERVISOR_BIT["DISARMED"]
-        for _ in range(self.arming_limit * self.arm_samples):
-            reply = self._exchange(0, values)
-            if not int(reply["status"]) & disarmed:
-                self.arming_telemetry = len(self.telemetry) - 1
-                return reply
-            self.arming_samples += 1
-            self.disarmed_commands = max(self.disarmed_commands,
-                                         abs(float(reply["u_c"])) + abs(float(reply["tau"])))
+        reply, armed = hold_until_armed(self, lambda: self._exchange(0, values),
+                                        self.arming_limit * self.arm_samples)
+        if armed:
+            return reply
         raise UartFailure(f"the board did not arm within {self.arming_limit * self.arm_samples} "
                           f"samples (status {', '.join(decode(int(reply['status'])))})")
 

@@ -19,7 +19,7 @@ from codegen.firmware import Image
 from derive.contract import GAINS, OUTPUT_NAMES
 from derive.imu import BURST
 from derive.safety import SUPERVISOR_BIT, decode
-from sim.board.hil_faults import ARMING_LIMIT, TWIN_GLITCH_M, Fault
+from sim.board.hil_faults import ARMING_LIMIT, TWIN_GLITCH_M, Fault, hold_until_armed
 from sim.board.hil_uart import BOARD_SERVO, wck_commands, wck_count
 from sim.board.link import Frame, Receiver
 from sim.board.twin.core import TwinFault
@@ -210,17 +210,9 @@ class TwinLink:
         return self._exchange(self.periods, counts, y)
 
     def _arm(self, counts: dict[str, int], y: float) -> dict[str, object]:
-        disarmed = SUPERVISOR_BIT["DISARMED"]
-        for _ in range(ARMING_LIMIT * self.arm_samples):
-            reply = self._exchange(0, counts, y)
-            if not int(reply["status"]) & disarmed:
-                self.arming_telemetry = len(self.telemetry) - 1
-                return reply
-            self.arming_samples += 1
-            self.disarmed_commands = max(self.disarmed_commands,
-                                         abs(float(reply["u_c"])) + abs(float(reply["tau"])))
-        if self.faults or self.probe:  # a board kept disarmed: the run goes on, unheld
-            self.arming_telemetry = len(self.telemetry) - 1
+        reply, armed = hold_until_armed(self, lambda: self._exchange(0, counts, y),
+                                        ARMING_LIMIT * self.arm_samples)
+        if armed or self.faults or self.probe:  # a board kept disarmed: the run goes on, unheld
             return reply
         raise TwinFault(f"the board did not arm within {ARMING_LIMIT * self.arm_samples} samples "
                         f"(status {', '.join(decode(int(reply['status'])))})")

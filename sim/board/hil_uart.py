@@ -43,7 +43,7 @@ from sim.loop.hardware import Servo
 WCK_HEADER, WCK_POSITION_MAX = 0xFF, 254
 BOARD_BIT = {name: value for name, value, _ in BOARD_STATUS}
 REPLY_TIMEOUT_S = 20.0  # s: a board that stopped answering (a hang guard, not a deadline of the run)
-HELLO_TIMEOUT_S = 10.0  # s: QEMU boots the image to its hello in well under one, loaded or not
+HELLO_TIMEOUT_S = 5.0   # s: QEMU boots the image to its hello in well under one, loaded or not
 ICOUNT = ["-icount", "shift=0,align=off,sleep=off"]
 @dataclass(frozen=True)
 class ParamWrite:

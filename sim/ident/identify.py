@@ -362,15 +362,24 @@ class Fit:
     prob: Problem
     solution: np.ndarray       # the scaled unknowns: free parameters, then segment states
     forced: tuple[str, ...] = ()  # the log's refusals that --force overrode
+    # the structure the file fixes, fitted once more with it free (STRUCTURE): key ->
+    # (estimate, std) where the log says the file's value is wrong
+    structure: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def interval(self, key: str) -> tuple[float, float]:
         return (self.estimate[key] - Z95 * self.std[key], self.estimate[key] + Z95 * self.std[key])
 
 
+STRUCTURE = ("I_c",)  # fixed by the file unless freed: a body inertia the model may leave out
+
+
 def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] = DEFAULT_FREE,
-             delays: range | None = None, force: bool = False) -> Fit:
+             delays: range | None = None, force: bool = False, structure: bool = True) -> Fit:
     """The grey-box fit of `log`; a log _check_log refuses is a UserError, unless `force`
-    (then each refusal is a warning of the fit)."""
+    (then each refusal is a warning of the fit). With `structure`, the fit is made once more
+    with each STRUCTURE key the fit holds at the file's value freed, at the delay found: a key
+    whose 95 % interval there excludes the file's value is a model the log contradicts, and
+    the estimates above are biased by it (Fit.structure; warnings_of says so)."""
     began = time.perf_counter()
     unknown = [k for k in free if k not in UNKNOWNS]
     if unknown:
@@ -399,10 +408,16 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     scales = np.array([prob.scale(k) for k in free])
     std = np.sqrt(np.diag(cov)) * scales
     corr = cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
+    fixed = [k for k in STRUCTURE if k not in free] if structure else []
+    found = {}
+    if fixed:  # a Wald test of the file's value, on the fit with the key freed
+        wider = identify(params, log, (*free, *fixed), range(delay, delay + 1), force, structure=False)
+        found = {k: (wider.estimate[k], wider.std[k]) for k in fixed
+                 if abs(wider.estimate[k] - float(getattr(params, k))) > Z95 * wider.std[k]}
     return Fit(free, prob.values(result.x[:g]), dict(zip(free, std, strict=True)), corr, delay,
                costs, prob.sigma.copy(), float(result.cost), int(result.nfev),
                time.perf_counter() - began, len(prob.starts), len(log["t"]), prob, result.x,
-               tuple(refusals))
+               tuple(refusals), found)
 
 
 def _covariance(J: np.ndarray, g: int) -> np.ndarray:
@@ -524,6 +539,11 @@ def warnings_of(fit: Fit) -> list[str]:
                        f"over {LB_LAGS} lags, lag-1 autocorrelation {test['lag1_autocorrelation']:.2f}): "
                        "the model misses what the log shows, and the intervals, which assume white "
                        "residuals, are too narrow")
+    for k, (value, std) in fit.structure.items():
+        out.append(f"{k}: the log shows {value:.3g} +- {Z95 * std:.2g} {UNKNOWNS[k].unit} (95 %), "
+                   f"where the file holds {float(getattr(fit.prob.params, k)):.3g}: the model the "
+                   "file fixes is not this robot's, and the estimates and intervals above are "
+                   f"biased by it; fit it too: --free {','.join((*fit.free, k))}")
     out += [f"--force: {why}" for why in fit.forced]
     ordered = sorted(fit.delay_costs.values())
     if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:

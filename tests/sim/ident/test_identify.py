@@ -213,6 +213,25 @@ def test_the_residuals_of_the_fit_s_own_simulator_are_white(fitted):
 
 
 @pytest.mark.slow
+def test_a_body_inertia_the_file_leaves_out_is_found_and_warned(plan, fitted):
+    """The paper's point mass against a robot with I_c = 0.01 kg m^2: the fit with I_c held
+    at 0 is biased (its intervals miss; the residuals look white), and the second fit with
+    I_c freed says so, naming the --free that fits it. The log of the point mass says nothing."""
+    from sim.ident.experiment import run
+
+    robot = on_robot(_setup(), TRUTH, seed=3)
+    log = log_of(run(replace(robot, robot={**robot.robot, "I_c": 0.01}), plan))
+    fit = identify(load(PARAMS), log)
+    assert set(fit.structure) == {"I_c"}
+    value, std = fit.structure["I_c"]
+    assert abs(value - 0.01) <= Z95 * std
+    said = [w for w in warnings_of(fit) if w.startswith("I_c: the log shows")]
+    assert said and "--free m,M,y_m,b,cart_coulomb,theta_bias,cart_lag,ankle_lag,I_c" in said[0]
+    assert fitted[1].structure == {}
+    assert not any(w.startswith("I_c:") for w in warnings_of(fitted[1]))
+
+
+@pytest.mark.slow
 def test_a_vibration_the_model_lacks_makes_the_tilt_residual_coloured_and_warned(fitted):
     """A 7 Hz body vibration of three times the tilt's noise, which no parameter can explain:
     the tilt's residuals fail the Ljung-Box test and the fit says so."""

@@ -17,7 +17,7 @@ import numpy as np
 
 from codegen.firmware import Image
 from derive.contract import GAINS, OUTPUT_NAMES
-from derive.imu import BURST
+from derive.imu import BURST, COUNT_INPUTS
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.board.hil_faults import ARMING_LIMIT, TWIN_GLITCH_M, Fault, hold_until_armed
 from sim.board.hil_uart import BOARD_SERVO, wck_commands, wck_count
@@ -64,7 +64,6 @@ class TwinLink:
         self.record: dict[str, list] = {"u_c": [], "tau": [], "status": [], "u_c_board": []}
         self.last: dict[str, object] = {}
         self.last_gains = np.full((1, 3), np.nan)
-        self.burst_counts: dict[str, int] = {}
         self.hello = self._boot()
 
     # --- boot and time ---
@@ -220,9 +219,8 @@ class TwinLink:
     def step_imu(self, readings: tuple[np.ndarray, ...], y, y_dot):  # noqa: ANN001, ANN201
         """One sample: the MPU-6000's counts (accel_y, accel_z, gyro_x) and the cart's y; the
         board differences y_dot from its encoder itself."""
-        values = (int(np.asarray(r).ravel()[0]) for r in readings)
-        self.burst_counts = dict(zip(("accel_y", "accel_z", "gyro_x"), values, strict=True))
-        counts = {name: self.burst_counts.get(name, 0) for name in BURST}
+        given = dict(zip(COUNT_INPUTS, (int(np.asarray(r).ravel()[0]) for r in readings), strict=True))
+        counts = {name: given.get(name, 0) for name in BURST}
         y_now = float(np.asarray(y).ravel()[0])
         k = self.steps
         reply = self._arm(counts, y_now) if k == 0 else self._exchange(k, counts, y_now)

@@ -120,7 +120,6 @@ class Machine:
             block.rcc = self.rcc
         self.encoder = Encoder(self.wiring.encoder_m_per_count, None)
         self.core.lines = self._lines
-        self.unmodelled: set[int] = set()
 
     # --- construction ---
     def _options(self, name: str, model: type[Peripheral], options: dict) -> dict:
@@ -148,7 +147,6 @@ class Machine:
     def _decode(self, address: int) -> Peripheral:
         block = self._pages.get(address >> 10)
         if block is None:
-            self.unmodelled.add(address)
             raise TwinFault(f"the image accessed 0x{address:08x}, where the twin's "
                             f"{self.part.name} has no peripheral modelled")
         return block

@@ -377,15 +377,19 @@ class Twin:
 
     def open(self, run: Run):  # noqa: ANN201
         from sim.board.twin.link import TwinLink
-        from sim.board.twin.machine import TWINS
+        from sim.board.twin.machine import TWINS, Wiring
         from sim.loop.hardware import Hardware
 
         p = run.setup.params
         if Hardware.of(p).imu is None or run.setup.noise_theta_deg:
             raise UsageError("--io twin: the twin's board reads the MPU-6000's registers: the "
                              "parameter file's [imu] model must be mpu6000, without --noise-theta")
+        if not p.encoder_resolution > 0:
+            raise UsageError("--io twin: the twin's encoder counts the cart in [hardware] "
+                             "encoder_resolution's steps, and the file's is 0")
         return TwinLink(run.image, p.Ts, arm_samples=run.arm, servo=Servo.of(p),
-                        faults=run.sensor_faults, part=TWINS[run.target])
+                        faults=run.sensor_faults, part=TWINS[run.target],
+                        wiring=Wiring(encoder_m_per_count=p.encoder_resolution))
 
     def outcome(self, run: Run, link, executed: int, wall: float) -> dict[str, object]:  # noqa: ANN001
         from sim.board.telemetry import board_status_names

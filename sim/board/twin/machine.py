@@ -9,6 +9,8 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from derive.contract import LINK_BAUD
+from derive.params import SCHEMA
 from sim.board.twin.core import Core, TwinFault
 from sim.board.twin.devices import Encoder, Motor, Mpu6000
 from sim.board.twin.peripherals import (
@@ -89,9 +91,9 @@ class Wiring:
     motor_pwm: tuple[str, Pin] = ("TIM3", Pin("B", 4, 2))
     motor_dir: Pin = Pin("B", 5)
     hse_hz: int = 8_000_000
-    link_baud: int = 921_600
+    link_baud: int = LINK_BAUD
     servo_baud: int = 115_200
-    encoder_m_per_count: float = 5e-5
+    encoder_m_per_count: float = SCHEMA["hardware"]["encoder_resolution"]  # type: ignore[assignment]
     motor_force_at_full_duty: float = 20.0
     motor_dir_high_is_negative: bool = True
     imu_who_am_i: int = 0x68

@@ -226,3 +226,11 @@ def test_an_image_that_never_enables_the_fpu_is_refused_at_boot(filled, monkeypa
     monkeypatch.setattr(Core, "_scs_write", lose_cpacr)
     with pytest.raises(TwinFault, match="never gave the FPU full access"):
         TwinLink(filled, PARAMS.Ts, arm_samples=ARM)
+
+
+def test_the_twin_needs_an_encoder_resolution(tmp_path):
+    from derive.errors import UsageError
+
+    setup = replace(_setup(duration=0.1), params=replace(PARAMS, encoder_resolution=0.0))
+    with pytest.raises(UsageError, match="encoder_resolution"):
+        hil(setup, tmp_path, io="twin")

@@ -259,10 +259,13 @@ def test_ctrl_c_is_one_line_and_ends_every_process_it_started(tmp_path):
     import signal
     import time
 
+    # a pytest-xdist worker ignores SIGINT, and a child inherits that: Ctrl-C is the
+    # terminal's default disposition, so the command under test gets it back
     proc = subprocess.Popen([sys.executable, "-m", "balance", "hil", "--io", "uart", "--params",
                              str(REPO / "params" / "scenario1.toml"), "--duration", "60"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
-                            env={**os.environ, "TMPDIR": str(tmp_path)})
+                            env={**os.environ, "TMPDIR": str(tmp_path)},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while not any("qemu" in Path(f"/proc/{pid}/cmdline").read_text(errors="replace")
                   for pid in _left_in(tmp_path)):

@@ -413,7 +413,7 @@ def cmd_hil(args: argparse.Namespace) -> int:
     if args.log is not None and args.io != "uart":
         raise UsageError("--log: the telemetry log needs --io uart (the semihosting board "
                          "file sends no telemetry)")
-    from codegen.firmware import default_board
+    from codegen.firmware import build_id, default_board
 
     board = args.board if args.board is not None else default_board(args.target)
     if board is not None and not board.is_file():
@@ -422,7 +422,9 @@ def cmd_hil(args: argparse.Namespace) -> int:
 
     writes = tuple(ParamWrite.parse(text) for text in args.set or [])
     plan = _read_plan(args.plan, setup.params) if args.plan is not None else None
-    result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target,
+    # one folder per build ID: two runs with two board files never share an image
+    ident = build_id(setup.generated, board, args.target).hex()[:16]
+    result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target / ident,
                  args.target, board, faults, io=args.io, log=args.log, param_writes=writes,
                  plan=plan)
     _emit({"params": str(args.params), "design": args.design, "duration": args.duration,

@@ -14,6 +14,7 @@ Outputs ELF, .bin and .hex into the build folder.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import string
@@ -237,6 +238,14 @@ def build_id(generated: Path, board: Path, target_name: str) -> bytes:
     return digest.digest()[:BUILD_ID_BYTES]
 
 
+def _replace_with_copy(source: Path, path: Path) -> None:
+    """`path` becomes a copy of `source` at once: a reader (QEMU, the twin, a second build)
+    sees the old file or the new one, never half of one."""
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    shutil.copyfile(source, partial)
+    os.replace(partial, path)
+
+
 def build(generated: Path, out: Path, image: str = "flight", target_name: str = DEFAULT_TARGET,
           board: Path | None = None) -> Image:
     """One image (IMAGES) of the controller in `generated` for a target, into `out`; the
@@ -268,7 +277,7 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
     with tool_cache.claimed("image", digest) as stored:
         if stored is not None:  # these bytes were built before, by this compiler and these flags
             for file_name, path in outputs.items():
-                shutil.copyfile(stored / file_name, path)
+                _replace_with_copy(stored / file_name, path)
         else:  # built in a folder of its own: a build beside it into `out` cannot mix in
             with tempfile.TemporaryDirectory(prefix=f".{out.name}-", dir=out.parent) as tmp:
                 staged = {file_name: Path(tmp) / file_name for file_name in outputs}
@@ -292,7 +301,7 @@ def build(generated: Path, out: Path, image: str = "flight", target_name: str = 
                 _run([tool("objcopy"), "-O", "ihex", str(elf_out), str(staged[f"{name}.hex"])])
                 tool_cache.store("image", digest, staged)
                 for file_name, path in outputs.items():
-                    shutil.copyfile(staged[file_name], path)
+                    _replace_with_copy(staged[file_name], path)
     elf = outputs[f"{name}.elf"]
     text, data, bss = size(elf)
     return Image(elf, out / f"{name}.bin", out / f"{name}.hex", text, data, bss, objects,

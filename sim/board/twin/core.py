@@ -245,7 +245,7 @@ class Core:
     def _scs_word(self, offset: int) -> int:
         if 0x10 <= offset < 0x20:
             return self.systick.read(offset - 0x10)
-        if 0x100 <= offset < 0x180 or 0x180 <= offset < 0x200:
+        if 0x100 <= offset < 0x200:  # ISER and ICER both read the enables
             return self._bits(self.nvic.enabled, (offset & 0x7F) // 4)
         if 0x200 <= offset < 0x300:
             return self._bits({e - IRQ0 for e in self.nvic.pending if e >= IRQ0}, (offset & 0x7F) // 4)

@@ -155,8 +155,6 @@ class Gpio(Peripheral):
     and the alternate-function registers; IDR reads the output latch and the inputs the
     machine drives."""
 
-    clock = ("AHB1ENR", 0)
-
     def __init__(self, name: str, base: int, **options: object) -> None:
         self.clock = ("AHB1ENR", int(options["port"]))  # type: ignore[arg-type]
         self.inputs = 0

@@ -531,7 +531,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
                    help="inject a fault at T s (repeatable): lost, nan, stuck, encoder, push; "
                         "late (semihosting); corrupt, drop, duplicate, servo-silent, servo-bad "
                         "(uart); push, who-am-i, spi-bitflip, imu-stuck, data-ready-missed, "
-                        "encoder-glitch, servo-bus-silent, watchdog-starved (twin)")
+                        "encoder-glitch, servo-bus-silent, main-loop-stuck, tick-lost (twin)")
     p.add_argument("--board", type=Path,
                    help="the flight image's board file (default board/hal_board.c, as "
                         "balance flash; the target's start while there is none)")

@@ -51,6 +51,11 @@ SENSOR_LOSS_TIME_S = 0.05  # invalid or lost sensor samples in a row (5 at 100 H
 IMU_STUCK_TIME_S = 0.5     # the tilt bit-identical this long: a fused IMU at 100 Hz never is
 ENCODER_JUMP_M = 0.02      # per sample: 2 m/s, beyond any speed F_max can give the cart
 WATCHDOG_TIME_S = 0.05     # the independent watchdog resets the part after this without a kick
+# The tick interrupt turns both outputs off while the main loop is more than this many ticks
+# behind: one overrun is allowed, a second missed tick is a stuck loop. It acts long before
+# the IWDG (the backstop for a lost tick interrupt); a bench HIL frame later than this also
+# finds the outputs off until the loop commands again.
+DEADMAN_SAMPLES = 2
 
 # The supervisor's status bits: name, value, meaning. Bits 24-31 count overruns (saturating).
 SUPERVISOR_STATUS = (
@@ -107,7 +112,7 @@ def safety_constants(p) -> dict[str, float | int]:  # noqa: ANN001 (derive.param
             "sensor_loss_samples": samples(SENSOR_LOSS_TIME_S, p.Ts),
             "imu_stuck_samples": samples(IMU_STUCK_TIME_S, p.Ts),
             "encoder_jump_m": ENCODER_JUMP_M,
-            "watchdog_ms": round(WATCHDOG_TIME_S * 1000)}
+            "deadman_samples": DEADMAN_SAMPLES, "watchdog_ms": round(WATCHDOG_TIME_S * 1000)}
 
 
 def decode(status: int) -> list[str]:

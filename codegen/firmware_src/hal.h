@@ -22,6 +22,9 @@ bool hal_read_sensors(balance_input_t *in);
 void hal_motor_force_n(float u_c);      /* cart force command; 0 drives nothing */
 void hal_ankle_torque_nm(float tau);    /* ankle servo torque command; 0 drives nothing */
 void hal_watchdog_kick(void);           /* once per tick, after the commands */
+/* From the tick interrupt while the main loop is stuck (main.c): both outputs to what drives
+ * nothing, at once, without waiting on anything the main loop may hold. */
+void hal_outputs_off(void);
 void hal_report(uint32_t status);       /* the status word of the tick (LED, log, telemetry) */
 /* The tick's telemetry frame, last: main.c fills in what the loop knows (tick, inputs,
  * outputs, status, adaptive gains, overruns); the board file adds its link and servo

@@ -64,5 +64,6 @@ bool hal_read_sensors(balance_input_t *in)
 void hal_motor_force_n(float u_c) { (void)u_c; }              /* FILL IN */
 void hal_ankle_torque_nm(float tau) { (void)tau; }            /* FILL IN */
 void hal_watchdog_kick(void) { IWDG_KR = IWDG_RELOAD; }
+void hal_outputs_off(void) {}                                 /* FILL IN: PWM duty 0, servo held */
 void hal_report(uint32_t status) { (void)status; }            /* FILL IN */
 void hal_telemetry(balance_link_telemetry_t *t) { (void)t; } /* FILL IN: the link, or none */

@@ -145,6 +145,11 @@ bool hal_read_sensors(balance_input_t *in)
 void hal_motor_force_n(float u_c) { frame_out.u_c = u_c; }
 void hal_ankle_torque_nm(float tau) { frame_out.tau = tau; }
 void hal_watchdog_kick(void) { kicked = true; }
+void hal_outputs_off(void)
+{
+    frame_out.u_c = 0.0f;
+    frame_out.tau = 0.0f;
+}
 
 void hal_report(uint32_t status)
 {

@@ -1,7 +1,10 @@
 /* Firmware support shipped with the toolchain (codegen/firmware_src/), the same for every design; compiled with the generated c/balance.c. */
 /* The control loop: SysTick at 1/Ts raises a tick; each tick reads the sensors, runs the
  * supervisor (arming, fall cut-off, sensor faults) around balance_step (Eq. 7-37,
- * generated), commands the actuators, kicks the watchdog and reports the status word. A
+ * generated), commands the actuators, kicks the watchdog and reports the status word. The
+ * tick interrupt is the deadman: while the main loop is more than BALANCE_DEADMAN_SAMPLES
+ * ticks behind (stuck: a tick missed beyond one overrun), it turns both outputs off at every
+ * tick (hal_outputs_off) until the loop commands again or the IWDG resets the part. A
  * tick whose work runs into the next tick is an overrun: counted in the status word's top
  * byte and flagged for that tick. Last, the tick's telemetry frame goes to the board file.
  * A parameter table the link staged (params.c) is swapped in at the start of a tick; an
@@ -18,12 +21,16 @@
 #define OVERRUNS_MAX 255u
 
 static volatile uint32_t ticks;
+static volatile uint32_t commanded; /* the last tick whose commands the main loop wrote */
 
 void SysTick_Handler(void); /* the vector table's (startup.c) */
 
 void SysTick_Handler(void)
 {
     ticks++;
+    if ((ticks - commanded) > BALANCE_DEADMAN_SAMPLES) {
+        hal_outputs_off();
+    }
 }
 
 static void telemetry(uint32_t tick, const balance_input_t *in, const balance_output_t *out,
@@ -71,6 +78,7 @@ int main(void)
         experiment_apply(&in, &out);
         hal_motor_force_n(out.u_c);
         hal_ankle_torque_nm(out.tau);
+        commanded = done;
         hal_watchdog_kick();
         uint32_t status = out.status;
         if (ticks != done) {

@@ -71,8 +71,10 @@ TWIN_FAULTS = {
     "data-ready-missed": "the MPU-6000 skips one sample: its registers keep the last one",
     "encoder-glitch": f"the encoder's channels run {TWIN_GLITCH_M} m within one tick and stay off",
     "servo-bus-silent": "the wCK servo stops answering its commands",
-    "watchdog-starved": "the main loop stops (SysTick no longer reaches the core): the PWM holds "
-                        "its last duty and nothing kicks the IWDG until it resets the part",
+    "main-loop-stuck": "the main loop stops where it is (interrupts still run): nothing kicks the "
+                       "IWDG until it resets the part",
+    "tick-lost": "SysTick no longer reaches the core, so the main loop waits for ever: no "
+                 "deadman runs, the PWM holds its duty until the IWDG resets the part",
 }
 LOST_FRAMES = 3            # lost: this many sensor frames in a row
 ENCODER_JUMP_M = 0.03      # encoder: the count jumps by this much and stays off

@@ -191,6 +191,7 @@ class Core:
         self.stop: str | None = None
         self.changed = False
         self.systick_blocked = False   # a fault: SysTick stops reaching the core until a reset
+        self.thread_stuck = False      # a fault: thread mode makes no progress until a reset
         self.lines: Callable[[], set[int]] = set  # the device lines asserted now
         self.resets: list[tuple[int, str]] = []   # (cycle, why)
         self.reset_request: str | None = None
@@ -306,7 +307,7 @@ class Core:
         self.systick.reset()
         self.vector_base, self.cpacr = 0x08000000, 0
         self.reset_request = None
-        self.systick_blocked = False
+        self.systick_blocked = self.thread_stuck = False
         sp, pc = struct.unpack("<II", bytes(self.uc.mem_read(self.vector_base, 8)))
         for reg in (*_CORE, *_FP):
             self.uc.reg_write(reg, 0)
@@ -407,6 +408,10 @@ class Core:
             if self.cycles >= until:
                 return "deadline"
             start = self.cycles
+            if self.thread_stuck and not self.nvic.active:  # as if a `b .` at its pc
+                self.cycles = self.deadline
+                self.pend_systick_wraps(start, self.cycles)
+                continue
             self.stop = None
             try:
                 self.uc.emu_start(self.pc | 1, 0xFFFFFFFF)

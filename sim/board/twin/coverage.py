@@ -20,7 +20,7 @@ DRIVERS = ("ring_put", "ring_get", "ring_clear", "usart_irq", "USART1_IRQHandler
            "apb1_hz", "apb2_hz", "gpio_af", "gpio_output", "pins_init", "spi_byte", "imu_transfer",
            "imu_write", "imu_init", "be16", "imu_filter_burst", "imu_tilt", "encoder_init",
            "encoder_y", "motor_init", "servo_collect", "hal_init", "hal_motor_force_n",
-           "hal_ankle_torque_nm", "hal_watchdog_kick")
+           "hal_ankle_torque_nm", "hal_watchdog_kick", "hal_outputs_off")
 
 
 def functions(source: str) -> dict[int, str]:

@@ -20,7 +20,7 @@ from derive.contract import GAINS, OUTPUT_NAMES
 from derive.imu import BURST, COUNT_INPUTS
 from derive.safety import SUPERVISOR_BIT, decode
 from sim.board.hil_faults import ARMING_LIMIT, TWIN_GLITCH_M, Fault, hold_until_armed
-from sim.board.hil_uart import BOARD_SERVO, wck_commands, wck_count
+from sim.board.hil_uart import BOARD_SERVO, board_servo_count, driven_servo_count, wck_commands, wck_count
 from sim.board.link import Frame, Receiver
 from sim.board.twin.core import TwinFault
 from sim.board.twin.machine import STM32F405, Machine, Part, Wiring
@@ -57,6 +57,7 @@ class TwinLink:
         self.servo_checksum_errors = 0
         self.foot_angle: float | None = None
         self.reply_due = False
+        self._reply_read: int | None = None   # the servo's reply the board last collected
         self.steps = 0
         self.periods = 0
         self.arming_samples = 0
@@ -137,7 +138,9 @@ class TwinLink:
                 imu.stuck = True
             elif kind == "data-ready-missed":
                 imu.missed = True
-            elif kind == "watchdog-starved":
+            elif kind == "main-loop-stuck":
+                self.machine.core.thread_stuck = True
+            elif kind == "tick-lost":
                 self.machine.core.systick_blocked = True
             elif kind == "encoder-glitch":
                 self.machine.encoder.jump += int(round(TWIN_GLITCH_M / self.wiring.encoder_m_per_count))
@@ -188,20 +191,32 @@ class TwinLink:
 
     # --- the controller interface of sim/loop/simulate.py ---
     def _exchange(self, k: int, counts: dict[str, int], y: float) -> dict[str, object]:
-        before = len(self.telemetry)
+        before, commands, replies = len(self.telemetry), len(self.servo_commands), len(self.servo_replies)
         self._robot(k, counts, y)
         self._period()
         fresh = self.telemetry[before:]
+        if fresh and len(self.servo_replies) > replies:
+            self._reply_read = self.servo_replies[-1]
         # no frame this period (a hung loop, a reset): the actuators hold what they were given
         reply: dict[str, object] = dict(fresh[-1]) if fresh else dict(self.last) or {
             **{name: 0.0 for name in OUTPUT_NAMES}, "status": SUPERVISOR_BIT["DISARMED"],
             "theta": float("nan"), "theta_dot": float("nan"), **{g: float("nan") for g in GAINS}}
         if not fresh:
             reply["u_c"] = reply.get("u_c_board", 0.0)
+            if len(self.servo_commands) > commands and self._pushes_nothing(reply):
+                reply["tau"] = 0.0
         reply["u_c_board"] = reply["u_c"]
         reply["u_c"] = self.machine.motor_force()
         self.last = reply
         return reply
+
+    def _pushes_nothing(self, last: dict[str, object]) -> bool:
+        """A wCK command sent in a period without a telemetry frame (the deadman's) commands
+        the count the board gives a zero torque, from its last tilt and servo reading."""
+        theta, count = float(last.get("theta", 0.0)), self.servo_commands[-1][2]
+        if self.ankle_servo is None:
+            return count == board_servo_count(theta, 0.0)
+        return count == driven_servo_count(self.ankle_servo, self._reply_read, theta, 0.0)
 
     def tick(self, counts: dict[str, int], y: float) -> dict[str, object]:
         """One control period outside a simulated run: the MPU-6000's burst counts (BURST

@@ -30,7 +30,9 @@
  *   staged and swapped in at the next tick boundary.
  * - Experiment plans: the experiment frame on the link (experiment.h); the board status
  *   says whether a plan runs, was stopped or was refused.
- * - Independent watchdog at BALANCE_WATCHDOG_MS. */
+ * - Deadman: while the main loop is stuck, the tick interrupt (main.c) calls
+ *   hal_outputs_off every tick: zero duty, and the servo told once to stand where a zero
+ *   torque puts it. The IWDG at BALANCE_WATCHDOG_MS is the backstop for a lost tick. */
 #include <math.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -609,6 +611,7 @@ static uint16_t servo_bad;
 static uint32_t servo_silent_run;
 static float theta_last;
 static float servo_reading;      /* rad: the position in the servo's last valid reply */
+static bool servo_held;          /* the deadman has told the servo to push nothing */
 static bool servo_reading_valid;
 
 /* The reply to the last tick's command: two bytes, a load and a position. */
@@ -765,6 +768,18 @@ void hal_ankle_torque_nm(float tau)
                          command);
     ring_clear(&servo_port.rx);
     servo_commanded = usart_send(&servo_port, command, sizeof command);
+    servo_held = false;
+}
+
+/* The main loop is stuck, so the interrupt is the servo ring's only writer; a loop stuck
+ * while queueing a command (the ring not empty) leaves that command to go out. */
+void hal_outputs_off(void)
+{
+    TIM_CCR1(TIM3_BASE) = 0u;
+    if (!servo_held && (servo_port.tx.head == servo_port.tx.tail)) {
+        hal_ankle_torque_nm(0.0f);
+        servo_held = true;
+    }
 }
 
 void hal_watchdog_kick(void)

@@ -45,6 +45,7 @@ typedef float balance_real_t;
 #define BALANCE_SENSOR_LOSS_SAMPLES 5u /* samples */
 #define BALANCE_IMU_STUCK_SAMPLES 50u /* samples */
 #define BALANCE_ENCODER_JUMP_M 0.02f /* m */
+#define BALANCE_DEADMAN_SAMPLES 2u /* samples */
 #define BALANCE_WATCHDOG_MS 50u /* ms */
 /* supervisor status bits, in the same status word; bits 24-31 count overruns */
 #define BALANCE_STATUS_DISARMED 0x00100u /* not armed yet: both commands are zero */

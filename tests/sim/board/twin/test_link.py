@@ -163,8 +163,11 @@ def test_every_register_level_fault_ends_in_zero_commands_and_says_so(faulted):
     kind, r = faulted
     outcome = r["faults"][0]
     assert outcome["actuators_zero"], outcome
-    if kind == "watchdog-starved":   # the IWDG's 51 ms, then the reset: disarmed
-        assert outcome["samples_to_safe"] <= 6 and "DISARMED" in outcome["status_bits"]
+    if kind in ("main-loop-stuck", "tick-lost"):   # the IWDG resets the part: disarmed
+        # stuck: the tick interrupt's deadman (main.c) zeroes the PWM and holds the servo;
+        # a lost tick leaves only the IWDG's 51 ms (derive/safety.py DEADMAN_SAMPLES)
+        assert outcome["samples_to_safe"] == (2 if kind == "main-loop-stuck" else 6), outcome
+        assert "DISARMED" in outcome["status_bits"]
         assert [x["why"] for x in r["twin"]["resets"]] == ["power-on", "IWDG"]
         assert "WATCHDOG_RESET" in r["board_status_final"]  # RCC_CSR's IWDGRSTF, read at boot
     elif kind == "encoder-glitch":

@@ -42,6 +42,8 @@ class Weights:
     w_torque: float       # N m, 1 sigma per sample of a torque at the ankle actuator's input
     w_force: float        # N, 1 sigma per sample of a force at the cart drive's input
     w_bias: float         # rad/s, 1 sigma per sample of the gyro bias' random walk
+    r_dtau: float = 0.0   # 1/(N m)^2, on tau_k - tau_(k-1): a torque that moves slowly
+    r_duc: float = 0.0    # 1/N^2, on u_c_k - u_c_(k-1)
 
     @classmethod
     def of(cls, p: object) -> Weights:
@@ -97,8 +99,9 @@ def design(A: np.ndarray, B: np.ndarray, p: object, accel: tuple[float, float],
     Q = np.zeros(As.shape)
     Q[0, 0], Q[2, 2], Q[-1, -1] = weights.q_theta, weights.q_y, weights.q_tau_integral
     R = np.diag([weights.r_u, weights.r_tau])
-    X = la.solve_discrete_are(As, Bs, Q, R)
-    K = np.linalg.solve(R + Bs.T @ X @ Bs, Bs.T @ X @ As)
+    N = _rate_weights(Q, R, n_p, d, weights)
+    X = la.solve_discrete_are(As, Bs, Q, R, s=N)
+    K = np.linalg.solve(R + Bs.T @ X @ Bs, Bs.T @ X @ As + N.T)
     W, V = _noise(Gam, hw, weights, n_p, sensor_sigmas(p, hw))
     P = la.solve_discrete_are(Phi_e.T, C_e.T, W, V)
     L = P @ C_e.T @ np.linalg.inv(C_e @ P @ C_e.T + V)
@@ -120,6 +123,23 @@ def design(A: np.ndarray, B: np.ndarray, p: object, accel: tuple[float, float],
         condition=condition, K=K, L=L, closed_loop=_poles(closed, Ts),
         estimator=_poles(np.linalg.eigvals(Phi_e @ M), Ts), Phi_e=Phi_e, Gam_e=Gam_e, C_e=C_e,
         start=start)
+
+
+def _rate_weights(Q: np.ndarray, R: np.ndarray, n_p: int, d: int, w: Weights) -> np.ndarray:
+    """r (u_k - u_(k-1))^2 for each command, as Q, R and the cross weight N of the LQR cost
+    (u_(k-1) is the ring's newest entry); Q and R are added to in place."""
+    from derive.errors import UserError
+
+    N = np.zeros((Q.shape[0], 2))
+    rates = (w.r_duc, w.r_dtau)
+    if d == 0 and any(rates):
+        raise UserError("[lqg] r_dtau and r_duc weigh a command against the last one, which the "
+                        "delay ring keeps: with [hardware] delay_steps = 0 there is none (set them 0)")
+    for j, r in enumerate(rates):
+        R[j, j] += r
+        Q[n_p + j, n_p + j] += r
+        N[n_p + j, j] = -r
+    return N
 
 
 def _estimator_model(Phi: np.ndarray, Gam: np.ndarray, Cm: np.ndarray

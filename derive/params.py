@@ -50,8 +50,11 @@ SCHEMA: dict[str, dict[str, object]] = {
     # ankle torque's integral, and on u_c and tau; the Kalman filter's process noise (a
     # torque and a force at the actuators' inputs, the gyro bias' walk, 1 sigma per sample).
     # Chosen with bench/gyro_lqg_weights.py against the gate's figures in both friction regimes.
+    # r_dtau and r_duc weigh the change of each command from one sample to the next (0: off);
+    # they trade the disk margin for fewer sign changes (the bench's frontier).
     "lqg": {"q_theta": 0.000214, "q_y": 9350.0, "q_tau_integral": 1.51, "r_u": 2.75,
-            "r_tau": 0.63, "w_torque": 122.0, "w_force": 0.2, "w_bias": 2.67e-5},
+            "r_tau": 0.63, "w_torque": 122.0, "w_force": 0.2, "w_bias": 2.67e-5,
+            "r_dtau": 0.0, "r_duc": 0.0},
 }
 ANKLE_INTERFACES = ("torque", "position")
 SERVO_KEYS = ("servo_stiffness", "servo_damping", "servo_resolution", "servo_stall_torque",
@@ -68,7 +71,7 @@ NON_NEGATIVE = {"robot.b", "robot.I_c", "robot.h", "mrac.dead_zone", "hardware.c
                 "hardware.theta_lag", "hardware.encoder_resolution",
                 *(f"hardware.{k}" for k in SERVO_KEYS), "imu.accel_noise_density",
                 "imu.gyro_noise_density", "lqg.q_theta", "lqg.q_y", "lqg.q_tau_integral",
-                "lqg.w_torque", "lqg.w_force", "lqg.w_bias"}
+                "lqg.w_torque", "lqg.w_force", "lqg.w_bias", "lqg.r_dtau", "lqg.r_duc"}
 POSITIVE_HARDWARE = {"hardware.ankle_rate_max"}
 INTEGERS = {"hardware.delay_steps"}
 CHOICES = {"imu.model": imu.MODELS, "imu.dlpf": tuple(imu.DLPF),
@@ -160,6 +163,8 @@ class Params:
     lqg_w_torque: float = SCHEMA["lqg"]["w_torque"]  # type: ignore[assignment]
     lqg_w_force: float = SCHEMA["lqg"]["w_force"]  # type: ignore[assignment]
     lqg_w_bias: float = SCHEMA["lqg"]["w_bias"]  # type: ignore[assignment]
+    lqg_r_dtau: float = SCHEMA["lqg"]["r_dtau"]  # type: ignore[assignment]
+    lqg_r_duc: float = SCHEMA["lqg"]["r_duc"]  # type: ignore[assignment]
 
     def robot(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in SCHEMA["robot"]}

@@ -442,22 +442,45 @@ def both_regimes(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray,
     return worst
 
 
-def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
-                         ) -> dict[str, float]:
-    """noise_rms for any linear controller (as loop_figures takes it)."""
-    from scipy.linalg import solve_discrete_lyapunov
-
+def _noise_loop(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+                ) -> tuple[np.ndarray, ...] | None:
+    """The closed loop from the sensors' unit white noises (sensor_noise's columns) to the
+    commands (u_c, tau): (A, B, C, D), or None when the loop is unstable."""
     c = open_loops(plant, hw, controller, Ts)["commands"]
     Ac, Bc, Cc, Dc = controller
     n, n_c = c.A.shape[0], Ac.shape[0]
     N_x, N_m = sensor_noise(hw, n - n_c, Ts)
     E_K = np.vstack([np.zeros((n - n_c, n_c)), np.eye(n_c)])
-    closed = c.A + c.B @ c.C
     B_n = np.vstack([N_x, np.zeros((n_c, N_x.shape[1]))]) + E_K @ Bc @ N_m + c.B @ Dc @ N_m
-    C_n, D_n = c.C, Dc @ N_m
-    seen = loop_modes(c)
-    if not seen["stable"]:
+    if not loop_modes(c)["stable"]:
+        return None
+    return c.A + c.B @ c.C, B_n, c.C, Dc @ N_m
+
+
+def controller_noise_series(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...],
+                            Ts: float, samples: int, seed: int = 0) -> np.ndarray | None:
+    """The commands (samples x [u_c, tau]) the sensors' noise alone drives in the linear loop,
+    one seeded realisation from rest (the first second dropped); None when unstable."""
+    import scipy.signal
+
+    loop = _noise_loop(plant, hw, controller, Ts)
+    if loop is None:
+        return None
+    settle = int(round(1.0 / Ts))
+    noise = np.random.default_rng(seed).standard_normal((samples + settle, loop[1].shape[1]))
+    _, out, _ = scipy.signal.dlsim((*loop, Ts), noise)
+    return out[settle:]
+
+
+def controller_noise_rms(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float
+                         ) -> dict[str, float]:
+    """noise_rms for any linear controller (as loop_figures takes it)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    loop = _noise_loop(plant, hw, controller, Ts)
+    if loop is None:
         return {"u_c": float("inf"), "tau": float("inf")}
+    closed, B_n, C_n, D_n = loop
     P = solve_discrete_lyapunov(closed, B_n @ B_n.T)
     var = np.diag(C_n @ P @ C_n.T + D_n @ D_n.T)
     return {"u_c": float(np.sqrt(var[0])), "tau": float(np.sqrt(var[1]))}

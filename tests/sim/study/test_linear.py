@@ -237,3 +237,46 @@ def test_the_lqg_s_linear_controller_is_what_the_generated_step_computes():
     omega = linear.frequencies(p.Ts)[::200]
     responses = [linear.System(Ac, Bc, Cc, Dc, p.Ts).response(omega) for Ac, Bc, Cc, Dc in (ours, generated)]
     np.testing.assert_allclose(responses[0], responses[1], rtol=1e-5, atol=1e-6 * np.abs(responses[0]).max())
+
+
+def _gyro_lqg(p):
+    from codegen.programs import IMU_MODULE, committed, design
+    from derive.lqg import Weights, linear_controller
+    from derive.lqg import design as lqg_design
+
+    d = design(p, "gyro-lqg")
+    A, B = d.linearisation.A, np.column_stack([d.linearisation.B[:, 0], d.linearisation.B_tau])
+    accel = committed(IMU_MODULE).accel_tilt_linear(p.imu_mount_height, p.g)
+    return d.linear_model(), linear_controller(lqg_design(A, B, p, accel, Weights.of(p)), p.Ts)
+
+
+def test_the_noise_series_has_the_rms_the_lyapunov_equation_gives():
+    p = load(PARAMS[0])
+    plant, ctrl = _gyro_lqg(p)
+    out = linear.controller_noise_series(plant, Hardware.of(p), ctrl, p.Ts, 20000)
+    rms = linear.controller_noise_rms(plant, Hardware.of(p), ctrl, p.Ts)
+    # tau decorrelates within a few samples (thousands of independent ones in 200 s); u_c
+    # follows the slow cart mode (-0.56 1/s), so 200 s hold about a hundred: ~7 % of spread
+    np.testing.assert_allclose(out[:, 1].std(), rms["tau"], rtol=0.02)
+    np.testing.assert_allclose(out[:, 0].std(), rms["u_c"], rtol=0.15)
+
+
+def test_a_torque_rate_weight_makes_the_noise_driven_torque_change_sign_less_often():
+    """[lqg] r_dtau weighs tau_k - tau_(k-1) (derive/lqg.py): the IMU's noise then moves the
+    torque more slowly, fewer sign changes through the +-0.01 N m band; 0 is the plain LQR."""
+    from sim.loop.simulate import SIGN_BAND, sign_changes
+
+    p = load(PARAMS[0])
+    counts = []
+    for r in (0.0, 5.0):
+        plant, ctrl = _gyro_lqg(p.replace(lqg_r_dtau=r))
+        out = linear.controller_noise_series(plant, Hardware.of(p), ctrl, p.Ts, 6000)
+        counts.append(sign_changes(out[:, 1], SIGN_BAND["tau"]))
+    assert counts[1] < 0.5 * counts[0]
+
+
+def test_a_rate_weight_without_a_delay_ring_is_refused():
+    from derive.errors import UserError
+
+    with pytest.raises(UserError, match="delay_steps = 0"):
+        _gyro_lqg(load(PARAMS[0]).replace(lqg_r_dtau=1.0, delay_steps=0))

@@ -16,11 +16,13 @@ RECORDS = "docs/records"
 NOISE_RECORD = f"{RECORDS}/noise-study.json"
 COVERAGE_RECORD = f"{RECORDS}/identify-coverage.json"
 SCALING_RECORD = f"{RECORDS}/sweep-scaling.json"
+PUSH_RECORD = f"{RECORDS}/push-bound.json"
 
 NOISE_DURATIONS_S = (600.0, 3600.0)
 NOISE_PROBE_S = 5.0     # s: the short noise study
 COVERAGE_PROBE_S = 8.0  # s: the plan of the short coverage study, one robot
 SCALING_PROBE_RUNS = 40  # runs of the short sweep
+PUSH_PROBE_NS = 0.5      # N s: the push of the one recovery solved
 
 
 def rounded(value: object) -> object:
@@ -81,6 +83,41 @@ def scaling_probe() -> str:
     return _digest(result)
 
 
+def push_probe() -> str:
+    """One recovery of the push bound's (sim/study/push_bound.py), PUSH_PROBE_NS toward the
+    cart, at the record's limits: whether it is found and its cost, to 6 digits (IPOPT's last
+    digits follow the BLAS it runs on)."""
+    from codegen.outputs import record_of
+    from derive.params import load
+    from sim.study import push_bound
+
+    path = shipped_params()[0]
+    p = load(path)
+    y_eq = record_of(GENERATED_DIR / DEFAULT_DESIGN / path.stem).y_eq
+    ok, status, cost = push_bound.recoverable(p, y_eq, push_bound.sole_torque(p), PUSH_PROBE_NS)
+    return _digest({"ok": ok, "status": status, "cost": float(f"{cost:.6g}"),
+                    "settings": [push_bound.HORIZON_S, push_bound.SUBSTEPS, push_bound.BISECTIONS,
+                                 push_bound.UPPER_NS], "variants": list(push_bound.variants(p, 1.0))})
+
+
+MAKERS = {COVERAGE_RECORD: "bench/identify_coverage.py", SCALING_RECORD: "bench/sweep_scaling.py",
+          PUSH_RECORD: "bench/push_bound.py --record"}  # the noise study's: `balance report --long`
+
+
+def stored(rel: str) -> tuple[dict[str, object] | None, str]:
+    """A bench's stored record, and a line saying it is missing or stale ('' when fresh)."""
+    from codegen.paths import REPO
+
+    path, command = REPO / rel, MAKERS[rel]
+    if not path.exists():
+        return None, f"\n**No record**: run `.venv/bin/python {command}`.\n"
+    record = json.loads(path.read_text())
+    stale = record.get("probe_sha256") != PROBES[rel]()
+    return record, (f"\n**The record is stale**: the code it was produced with has changed "
+                    f"since; run `.venv/bin/python {command}`.\n" if stale else "")
+
+
 PROBES: dict[str, Callable[[], str]] = {NOISE_RECORD: noise_probe,
                                         COVERAGE_RECORD: coverage_probe,
-                                        SCALING_RECORD: scaling_probe}
+                                        SCALING_RECORD: scaling_probe,
+                                        PUSH_RECORD: push_probe}

@@ -36,7 +36,7 @@ from balance.report.format import (  # noqa: F401 (write: balance/cli.py)
     write,
 )
 from balance.report.gate import fault_table, gate_text, refusals_table
-from balance.report.goals import goals_table
+from balance.report.goals import goals_table, push_bound_table
 from balance.report.imu import imu_keys_table, imu_sensitivity_table, imu_table
 from balance.report.margins import margins_table, tradeoff_table
 from balance.report.robustness import (
@@ -97,12 +97,13 @@ JOBS = (
              (DEFAULT, PUBLISHED, *ONE_PER_LOOP),
              lambda pr: {"uart": uart_table(pr), "board": board_table(pr), "link": link_table(),
                          "params": params_table()}),),  # 35
-    (Section(("experiment", "identify-coverage", "sweep-scaling"),
+    (Section(("experiment", "identify-coverage", "sweep-scaling", "push-bound"),
              ("balance experiment", "balance hil --io uart --plan", "bench/identify_coverage.py",
-              "bench/sweep_scaling.py"), (DEFAULT,),
+              "bench/sweep_scaling.py", "bench/push_bound.py"), (DEFAULT,),
              lambda pr: {"experiment": report_identify.experiment_table(pr, _fmt, _table),
                          "identify-coverage": report_identify.coverage_table(_fmt, _table),
-                         "sweep-scaling": report_identify.scaling_table(_fmt, _table)}),),  # 23
+                         "sweep-scaling": report_identify.scaling_table(_fmt, _table),
+                         "push-bound": push_bound_table()}),),  # 25
     (Section(("targets",), ("balance pil --target",), (DEFAULT,),
              lambda pr: {"targets": target_table(pr)}),),  # 18
     (Section(("ankle-tradeoff",), ("bench/ankle_tradeoff.py", "balance simulate"), (POLE_PLACED_ANKLE,),
@@ -122,8 +123,8 @@ SECTIONS = tuple(section for job in JOBS for section in job)
 FIGURES_AFTER = 9  # the figures (about 40 s) take their place among the jobs by their time
 
 
-ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "audit", "design", "closed-loop",
-         "closed-loop-scenario1", "effort", "code",
+ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "push-bound", "audit", "design",
+         "closed-loop", "closed-loop-scenario1", "effort", "code",
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params", "twin", "twin-boards", "twin-faults", "twin-coverage",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
@@ -183,6 +184,10 @@ TITLES = {
     "imu-sensitivity": "The designs that read the gyro, generated for the MPU-6000's nominal figures, "
                        "on robots whose IMU differs, scenario 1 at its `[hardware]`, 10 s from rest; "
                        "and generated for the wCK-1413 position servo",
+    "push-bound": "The largest push any controller could recover, scenario 1 (sim/study/push_bound.py: "
+                  "an open-loop recovery IPOPT finds, with the push and the state known; "
+                  "bench/push_bound.py, docs/records/push-bound.json): the file's limits, then one "
+                  "relaxed at a time",
     "goals": "The hardware goals for every design (issue 34), scenario 1 at its `[hardware]` "
              "and `[imu]` (the MPU-6000): the run from 2 degrees, the linear loop, the simulated "
              "delay margin, `balance recoverable`, the sweep's mass trouble, the push search "

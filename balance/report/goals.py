@@ -109,3 +109,22 @@ def goals_table(progress: Callable[[str], None]) -> str:
                      sum(not _met(design, k, figures[k]) for k in GOALS)])
     rows.append(["goal", *(goal for _, goal, _ in GOALS.values()), 0])
     return _table(["design", *(what for what, _, _ in GOALS.values()), "goals missed"], rows)
+
+
+def push_bound_table() -> str:
+    """The stored bound on the push any controller could recover (bench/push_bound.py)."""
+    from balance import records
+
+    record, note = records.stored(records.PUSH_RECORD)
+    if record is None:
+        return note
+    rows = [[r["limits"], _fmt(r["tau_max_Nm"]),
+             *(f"{_fmt(r[k]['recoverable_Ns'])} ({_fmt(r[k]['none_found_Ns'])}: {r[k]['ipopt']})"
+               for k in ("toward_cart", "away_from_cart"))] for r in record["rows"]]
+    return _table(["limits", "tau_max (N m)", "toward the cart: found recoverable (none found at: "
+                   "IPOPT)", "away from the cart"], rows) + (
+        f"\n{record['params']}, from rest at y = {_fmt(record['y_eq_m'])} m: the derived plant with "
+        f"{record['delay_steps']} sample(s) of delay and {_fmt(1e3 * record['cart_lag_s'])} / "
+        f"{_fmt(1e3 * record['ankle_lag_s'])} ms lags, F_max {_fmt(record['F_max_N'])} N, the rail "
+        f"{record['rail_m']} m, at rest within {_fmt(record['horizon_s'])} s; bisection to "
+        f"{_fmt(record['resolution_Ns'])} N s (`{record['command']}`, {record['seconds']} s).\n" + note)

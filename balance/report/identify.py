@@ -5,29 +5,15 @@ robots, the sweep's speed-up), each keyed by its probe (balance/records.py)."""
 from __future__ import annotations
 
 import hashlib
-import json
 import tempfile
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 from balance import records
-from balance.records import COVERAGE_RECORD, PROBES, SCALING_RECORD
-from codegen.paths import REPO, shipped_params
+from balance.records import COVERAGE_RECORD, SCALING_RECORD
+from codegen.paths import shipped_params
 from derive.designs import DEFAULT_DESIGN
-
-
-def _record(rel: str) -> tuple[dict[str, object] | None, str]:
-    """The stored record, and a line saying it is missing or stale ('' when fresh)."""
-    path = REPO / rel
-    command = {COVERAGE_RECORD: "bench/identify_coverage.py",
-               SCALING_RECORD: "bench/sweep_scaling.py"}[rel]
-    if not path.exists():
-        return None, f"\n**No record**: run `.venv/bin/python {command}`.\n"
-    record = json.loads(path.read_text())
-    stale = record.get("probe_sha256") != PROBES[rel]()
-    return record, (f"\n**The record is stale**: the code it was produced with has changed "
-                    f"since; run `.venv/bin/python {command}`.\n" if stale else "")
 
 
 def _setup(**changes):  # noqa: ANN202
@@ -130,7 +116,7 @@ def _calibration(trials: list[dict], key: str) -> tuple[int, float]:
 
 
 def coverage_table(fmt, table) -> str:  # noqa: ANN001
-    record, note = _record(COVERAGE_RECORD)
+    record, note = records.stored(COVERAGE_RECORD)
     if record is None:
         return note
     s, trials = record["summary"], record["trials"]
@@ -155,7 +141,7 @@ def coverage_table(fmt, table) -> str:  # noqa: ANN001
 
 
 def scaling_table(fmt, table) -> str:  # noqa: ANN001
-    record, note = _record(SCALING_RECORD)
+    record, note = records.stored(SCALING_RECORD)
     if record is None:
         return note
     rows = [[r["how"], r["runs"], r["seconds"], r["speed_up"], r["identical_to_serial"]]

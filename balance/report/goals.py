@@ -119,7 +119,7 @@ def push_bound_table() -> str:
     if record is None:
         return note
     rows = [[r["limits"], _fmt(r["tau_max_Nm"]),
-             *(f"{_fmt(r[k]['recoverable_Ns'])} ({_fmt(r[k]['none_found_Ns'])}: {r[k]['ipopt']})"
+             *(f"{r[k]['recoverable_Ns']:.3f} ({r[k]['none_found_Ns']:.3f}: {r[k]['ipopt']})"
                for k in ("toward_cart", "away_from_cart"))] for r in record["rows"]]
     return _table(["limits", "tau_max (N m)", "toward the cart: found recoverable (none found at: "
                    "IPOPT)", "away from the cart"], rows) + (

@@ -93,11 +93,11 @@ def push_probe() -> str:
 
     path = shipped_params()[0]
     p = load(path)
-    y_eq = record_of(GENERATED_DIR / DEFAULT_DESIGN / path.stem).y_eq
-    ok, status, cost = push_bound.recoverable(p, y_eq, push_bound.sole_torque(p), PUSH_PROBE_NS)
-    return _digest({"ok": ok, "status": status, "cost": float(f"{cost:.6g}"),
-                    "settings": [push_bound.HORIZON_S, push_bound.SUBSTEPS, push_bound.BISECTIONS,
-                                 push_bound.UPPER_NS], "variants": list(push_bound.variants(p, 1.0))})
+    y_eq, tau_max, sole = push_bound.limits(record_of(GENERATED_DIR / DEFAULT_DESIGN / path.stem))
+    ok, status, cost = push_bound.recoverable(p, y_eq, tau_max, PUSH_PROBE_NS)
+    settings = [push_bound.HORIZON_S, push_bound.SUBSTEPS, push_bound.BISECTIONS, push_bound.UPPER_NS]
+    return _digest({"ok": ok, "status": status, "cost": float(f"{cost:.6g}"), "settings": settings,
+                    "variants": list(push_bound.variants(p, tau_max, sole))})
 
 
 MAKERS = {COVERAGE_RECORD: "bench/identify_coverage.py", SCALING_RECORD: "bench/sweep_scaling.py",

@@ -30,7 +30,7 @@ from derive.lqg import design as lqg_design  # noqa: E402
 from derive.params import load  # noqa: E402
 from sim.loop.hardware import Hardware  # noqa: E402
 from sim.loop.simulate import SIGN_BAND, sign_changes  # noqa: E402
-from sim.study.linear import FRICTION_NS_M, both_regimes, controller_noise_series, with_cart_damping  # noqa: E402
+from sim.study.linear import both_regimes, controller_noise_series, friction_regimes  # noqa: E402
 
 TARGETS = {"disk_gain_db": 6.0, "disk_phase_deg": 35.0, "slowest_mode_per_s": -0.5,
            "tau_rms": 0.05, "u_c_rms": 0.3, "sign_changes_per_s": 5.0}
@@ -55,7 +55,7 @@ def figures(p, d, weights: dict[str, float], delay_limit: bool = False) -> dict[
     if not f["stable"]:
         return None
     rates = []
-    for plant in (lin, with_cart_damping(lin, FRICTION_NS_M)):
+    for plant in friction_regimes(lin).values():
         out = controller_noise_series(plant, hw, ctrl, p.Ts, int(round(NOISE_S / p.Ts)))
         rates.append(sign_changes(out[:, 1], SIGN_BAND["tau"]) / NOISE_S)
     return {"disk_gain_db": f["mimo_disk_margin"]["disk_gain_db"],

@@ -30,15 +30,15 @@ def main() -> int:
     ap.add_argument("--record", action="store_true", help=f"store the table in {PUSH_RECORD}")
     args = ap.parse_args()
     p = load(args.params)
-    y_eq = record_of(GENERATED_DIR / DEFAULT_DESIGN / args.params.stem).y_eq
+    design = record_of(GENERATED_DIR / DEFAULT_DESIGN / args.params.stem)
     started = time.perf_counter()
-    rows = push_bound.study(p, y_eq)
+    rows = push_bound.study(p, design)
     for row in rows:
         print(row["limits"], *(f"{k}: {row[k]['recoverable_Ns']:.3f} N s (none found at "
                                 f"{row[k]['none_found_Ns']:.3f}: {row[k]['ipopt']})"
                                 for k in ("toward_cart", "away_from_cart")), sep="\n  ")
     if args.record:
-        record = {"probe_sha256": push_probe(), "params": args.params.name, "y_eq_m": y_eq,
+        record = {"probe_sha256": push_probe(), "params": args.params.name, "y_eq_m": design.y_eq,
                   "delay_steps": p.delay_steps, "cart_lag_s": p.cart_lag, "ankle_lag_s": p.ankle_lag,
                   "F_max_N": p.F_max, "rail_m": [p.y_min, p.y_max], "horizon_s": push_bound.HORIZON_S,
                   "resolution_Ns": push_bound.UPPER_NS / 2 ** push_bound.BISECTIONS, "rows": rows,

@@ -16,6 +16,12 @@ from codegen.programs import plant
 from derive.params import ROBOT_KEYS
 
 
+def accelerations(M11, M12, M21, M22, f1, f2):  # noqa: ANN001, ANN201 (arrays or CasADi)
+    """(theta_dd, y_dd) from M(q) q_dd = f, by Cramer's rule."""
+    det = M11 * M22 - M12 * M21
+    return (M22 * f1 - M12 * f2) / det, (M11 * f2 - M21 * f1) / det
+
+
 @dataclass
 class Plant:
     name: str
@@ -33,13 +39,10 @@ class Plant:
                 out: np.ndarray | None = None) -> np.ndarray:
         """The real closed loop: M(q) q_dd = f(q, q_dot, u, tau) for both coordinates; `out`
         (n, 4 or more) receives d/dt of the four states in its first columns."""
-        M11, M12, M21, M22, f1, f2 = self.terms(x, u, tau)
-        det = M11 * M22 - M12 * M21
         out = np.empty((x.shape[0], 4)) if out is None else out
         out[:, 0] = x[:, 1]
-        out[:, 1] = (M22 * f1 - M12 * f2) / det
+        out[:, 1], out[:, 3] = accelerations(*self.terms(x, u, tau))
         out[:, 2] = x[:, 3]
-        out[:, 3] = (M11 * f2 - M21 * f1) / det
         return out
 
     def cascade(self, x: np.ndarray, u: np.ndarray, y_ref: np.ndarray,

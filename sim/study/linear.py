@@ -420,6 +420,11 @@ def sensor_noise(hw: Hardware, n_plant: int, Ts: float) -> tuple[np.ndarray, np.
 FRICTION_NS_M = 100.0  # N s/m: the cart's 0.5 N Coulomb friction smoothed over 5 mm/s, near rest
 
 
+def friction_regimes(plant: LinearModel) -> dict[str, LinearModel]:
+    """The plant without friction and with the cart's Coulomb friction linearised near rest."""
+    return {"no friction": plant, "friction": with_cart_damping(plant, FRICTION_NS_M)}
+
+
 def both_regimes(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray, ...], Ts: float,
                  delay_limit: bool = True) -> dict[str, object]:
     """The criterion a design is judged by: loop_figures without friction and with the cart's
@@ -427,9 +432,8 @@ def both_regimes(plant: LinearModel, hw: Hardware, controller: tuple[np.ndarray,
     figure; unstable if the loop is unstable in either (a loop that holds only without
     friction falls on the robot, whose friction is not a damper far from rest, and one that
     holds only with it falls when the cart moves)."""
-    runs = {"no friction": loop_figures(plant, hw, controller, Ts, delay_limit),
-            "friction": loop_figures(with_cart_damping(plant, FRICTION_NS_M), hw, controller, Ts,
-                                     delay_limit)}
+    runs = {name: loop_figures(regime, hw, controller, Ts, delay_limit)
+            for name, regime in friction_regimes(plant).items()}
     if not all(r["stable"] for r in runs.values()):
         return {"stable": False, "regimes": runs}
     worst = {"stable": True, "regimes": runs,

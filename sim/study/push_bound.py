@@ -26,7 +26,8 @@ import casadi as ca
 
 from codegen.programs import plant
 from derive.params import ROBOT_KEYS
-from derive.safety import FALL_THETA_RAD, tipping_torque
+from derive.safety import FALL_THETA_RAD
+from sim.loop.plant import accelerations
 from sim.study.sweep import PUSH_TEST
 
 HORIZON_S = 3.0
@@ -74,10 +75,9 @@ def _sample(p):  # noqa: ANN001, ANN202
     dynamics, _ = plant("derived")(**{k: getattr(p, k) for k in ROBOT_KEYS})
     z, command, push = ca.SX.sym("z", 6), ca.SX.sym("command", 2), ca.SX.sym("push")
     theta, theta_dot, y, y_dot, f, tau = (z[i] for i in range(6))
-    M11, M12, M21, M22, f1, f2 = dynamics(theta, theta_dot, y, y_dot, f, tau + push * p.L)
-    det = M11 * M22 - M12 * M21
+    theta_dd, y_dd = accelerations(*dynamics(theta, theta_dot, y, y_dot, f, tau + push * p.L))
     rates = ca.Function("rates", [z, command, push], [ca.vertcat(
-        theta_dot, (M22 * f1 - M12 * f2) / det, y_dot, (M11 * f2 - M21 * f1) / det,
+        theta_dot, theta_dd, y_dot, y_dd,
         (command[0] - f) / p.cart_lag, (command[1] - tau) / p.ankle_lag)])
     h, x = float(p.Ts) / SUBSTEPS, z
     for _ in range(SUBSTEPS):
@@ -107,26 +107,29 @@ def bound(p, y_eq: float, tau_max: float, sign: float) -> tuple[float, float, st
     return low, high, status
 
 
-def sole_torque(p) -> float:  # noqa: ANN001
-    """N m: the designs' bound on the ankle torque, the centre of pressure at cop_margin of
-    the sole's half-width (derive/ankle.py torque_limit)."""
-    return p.cop_margin * tipping_torque(p.M, p.m, p.g, p.half_width)
+def limits(record) -> tuple[float, float, float]:  # noqa: ANN001 (derive.record.ControllerRecord)
+    """(y_eq, tau_max, the whole sole's torque) of a design record: where the robot rests, the
+    design's bound on tau (the centre of pressure at cop_margin of the sole), and the torque
+    that puts it at the sole's edge (the supervisor's tipping torque)."""
+    tau_max = next(float(t["default"]) for t in record.tunables if t["name"] == "tau_max")
+    return float(record.y_eq), tau_max, float(record.safety["fall_tip_tau_nm"])
 
 
-def variants(p, tau_max: float) -> dict[str, tuple[object, float]]:  # noqa: ANN001
+def variants(p, tau_max: float, sole: float) -> dict[str, tuple[object, float]]:  # noqa: ANN001
     """What binds: the file, then one limit relaxed at a time."""
     return {"the file": (p, tau_max),
             "the rail 1 m long each way": (p.replace(y_min=p.y_min - 1.0, y_max=p.y_max + 1.0), tau_max),
             "F_max doubled": (p.replace(F_max=2 * p.F_max), tau_max),
-            "tau_max at the whole sole (cop_margin 1: the centre of pressure at its edge)":
-                (p, tau_max / p.cop_margin),
+            "tau_max at the whole sole (cop_margin 1: the centre of pressure at its edge)": (p, sole),
             "no delay, 1 ms lags": (p.replace(delay_steps=0, cart_lag=1e-3, ankle_lag=1e-3), tau_max)}
 
 
-def study(p, y_eq: float) -> list[dict[str, object]]:  # noqa: ANN001
-    """bound() toward and away from the cart for each of variants()."""
+def study(p, record) -> list[dict[str, object]]:  # noqa: ANN001
+    """bound() toward and away from the cart for each of variants(), from the design record's
+    limits."""
+    y_eq, design_tau, sole = limits(record)
     rows = []
-    for name, (q, tau_max) in variants(p, sole_torque(p)).items():
+    for name, (q, tau_max) in variants(p, design_tau, sole).items():
         row: dict[str, object] = {"limits": name, "tau_max_Nm": tau_max}
         for key, sign in (("toward_cart", 1.0), ("away_from_cart", -1.0)):
             found, missed, status = bound(q, y_eq, tau_max, sign)

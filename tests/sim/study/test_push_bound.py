@@ -13,15 +13,10 @@ from ...conftest import PARAMS, REPO
 FOLDER = REPO / "generated" / "gyro-lqg" / "scenario1"
 
 
-def test_the_sole_torque_is_the_designs_bound_on_tau():
-    tau_max = next(t["default"] for t in record_of(FOLDER).tunables if t["name"] == "tau_max")
-    assert push_bound.sole_torque(load(PARAMS[0])) == pytest.approx(tau_max, rel=1e-12)
-
-
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_a_small_push_is_recovered_and_one_three_times_the_bound_is_not(sign):
     p = load(PARAMS[0])
-    y_eq, tau_max = record_of(FOLDER).y_eq, push_bound.sole_torque(p)
+    y_eq, tau_max, sole = push_bound.limits(record_of(FOLDER))
     ok, status, _ = push_bound.recoverable(p, y_eq, tau_max, sign * 0.3)
     assert ok and status == "Solve_Succeeded"
     ok, status, _ = push_bound.recoverable(p, y_eq, tau_max, sign * 3.0)
@@ -32,6 +27,6 @@ def test_a_wider_sole_recovers_more():
     """Toward the cart the ankle's torque binds: the push found with the whole sole is one
     the designs' 80 % of it cannot recover."""
     p = load(PARAMS[0])
-    y_eq, tau_max = record_of(FOLDER).y_eq, push_bound.sole_torque(p)
-    assert push_bound.recoverable(p, y_eq, tau_max / p.cop_margin, 1.2)[0]
+    y_eq, tau_max, sole = push_bound.limits(record_of(FOLDER))
+    assert push_bound.recoverable(p, y_eq, sole, 1.2)[0]
     assert not push_bound.recoverable(p, y_eq, tau_max, 1.2)[0]

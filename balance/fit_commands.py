@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from balance.codegen_commands import add_design, checked_out_dir
@@ -37,15 +38,32 @@ def _check_out(out: Path | None, option: str) -> None:
         raise UsageError(f"{option} {out}: no folder {out.parent}")
 
 
+def max_seconds(value: float | None) -> float:
+    from sim.ident.identify import MAX_SECONDS
+
+    if value is None:
+        return MAX_SECONDS
+    if not value > 0:
+        raise UsageError(f"--max-seconds {value:g}: the fit's time cap is a positive number of seconds")
+    return value
+
+
+def _progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...], out: Path | None,
-                 force: bool = False) -> tuple[dict[str, object], object]:
-    """The fit as JSON (and the Fit), and the identified file written to `out` if given."""
+                 force: bool = False, seconds: float | None = None
+                 ) -> tuple[dict[str, object], object]:
+    """The fit as JSON (and the Fit), and the identified file written to `out` if given; a
+    progress line on stderr every few seconds, and the fit stopped at `seconds`."""
     from derive.params import load
-    from sim.ident.identify import identify, read, to_json, write_identified
+    from sim.ident.identify import Budget, identify, read, to_json, write_identified
 
     params = load(params_path)
     log, log_hash = read(log_path)
-    fit = identify(params, log, free, force=force)
+    fit = identify(params, log, free, force=force,
+                   budget=Budget(max_seconds(seconds), progress=_progress))
     result = to_json(fit, log_path, log_hash)
     if out is not None:
         write_identified(fit, params_path, out, log_path, log_hash)
@@ -83,7 +101,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     _check_out(args.out, "--out")
     if args.plot is not None:
         checked_out_dir(args.plot, "--plot")
-    result, fit = run_identify(args.log, args.params, free, args.out, args.force)
+    max_seconds(args.max_seconds)
+    result, fit = run_identify(args.log, args.params, free, args.out, args.force, args.max_seconds)
     if args.plot is not None:
         from sim.ident.fit_figure import plot_fit
 
@@ -147,9 +166,11 @@ def cmd_retune(args: argparse.Namespace) -> int:
     _check_out(args.out, "--out")
     if args.runs < 1:
         raise UsageError(f"--runs {args.runs}: must be at least 1")
+    max_seconds(args.max_seconds)
     old_folder = generated_folder(args.params, args.design, args.generated)
     if args.fit is None:
-        identified, fit = run_identify(args.log, args.params, free, args.out, args.force)
+        identified, fit = run_identify(args.log, args.params, free, args.out, args.force,
+                                       args.max_seconds)
     else:
         identified, fit = reuse_identify(args.fit, args.log, args.params, args.out)
     steps = {"identify_s": round(time.perf_counter() - began, 1)}
@@ -183,8 +204,10 @@ def cmd_retune(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
-    from sim.ident.identify import DEFAULT_FREE, UNKNOWNS
+    from sim.ident.identify import DEFAULT_FREE, MAX_SECONDS, UNKNOWNS
 
+    cap = (f"the fit's time cap in s (default {MAX_SECONDS:g}): past it the fit stops where it is "
+           "and its warnings say what did not converge")
     p = add(sub, "identify", cmd_identify,
             "fit the robot's physical parameters to a log (grey-box, on the derived plant), "
             "with 95-percent intervals, and write them as a parameter file")
@@ -200,6 +223,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--plot", type=Path, metavar="DIR",
                    help="draw measured against replayed theta and y, and the residuals")
     p.add_argument("--force", action="store_true", help=FORCE_HELP)
+    p.add_argument("--max-seconds", type=float, metavar="S", help=cap)
     p.add_argument("--json", action="store_true")
 
     p = add(sub, "retune", cmd_retune,
@@ -214,6 +238,7 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     add_design(p)
     p.add_argument("--free", metavar="KEYS", help="as identify --free")
     p.add_argument("--force", action="store_true", help=FORCE_HELP)
+    p.add_argument("--max-seconds", type=float, metavar="S", help=cap)
     p.add_argument("--fit", type=Path, metavar="JSON",
                    help="what `balance identify --json` printed for this log and parameter file: "
                         "its estimates and covariance, used instead of fitting the log again")

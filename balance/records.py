@@ -17,6 +17,11 @@ NOISE_RECORD = f"{RECORDS}/noise-study.json"
 COVERAGE_RECORD = f"{RECORDS}/identify-coverage.json"
 SCALING_RECORD = f"{RECORDS}/sweep-scaling.json"
 PUSH_RECORD = f"{RECORDS}/push-bound.json"
+SOURCES_RECORD = f"{RECORDS}/identify-sources.json"
+# the second coverage record: the same study on MuJoCo's plant with the foot free
+COVERAGE_SOURCE = "mujoco-free"
+COVERAGE_FREE_RECORD = f"{RECORDS}/identify-coverage-{COVERAGE_SOURCE}.json"
+SOURCE_PROBE_S = 2.0    # s: each source's log in the sources record's probe
 
 NOISE_DURATIONS_S = (600.0, 3600.0)
 NOISE_PROBE_S = 5.0     # s: the short noise study
@@ -60,17 +65,37 @@ def noise_probe() -> str:
     return _digest({"durations": NOISE_DURATIONS_S, "study": study})
 
 
-def coverage_probe() -> str:
-    """The first robot of bench/identify_coverage.py's stream 0, through a plan of
-    COVERAGE_PROBE_S designed as the bench designs its 60 s one, fitted and judged."""
+def coverage_probe(source: str = "simulator") -> str:
+    """The first robot of bench/identify_coverage.py's stream 0 on `source`, through a plan
+    of COVERAGE_PROBE_S designed as the bench designs its 60 s one, fitted and judged."""
     from sim.ident.experiment import design
     from sim.ident.identify_study import attempt
 
     robot = setup(theta0_deg=0.5)
-    trial = attempt(robot, design(robot, DEFAULT_DESIGN, COVERAGE_PROBE_S), seed=0, index=0)
+    trial = attempt(robot, design(robot, DEFAULT_DESIGN, COVERAGE_PROBE_S), seed=0, index=0,
+                    source=source)
     if trial is not None:
         trial.pop("seconds")
     return _digest(trial)
+
+
+def sources_probe() -> str:
+    """Each source's log of a SOURCE_PROBE_S cut of the 60 s plan (sim/ident/sources.py), and
+    the coverage probe's fit: what the sources record's logs and fits come from."""
+    from dataclasses import replace
+
+    from sim.ident.experiment import design
+    from sim.ident.identify_study import SHOWCASE
+    from sim.ident.sources import SOURCES
+
+    robot = setup(theta0_deg=0.5)
+    plan = replace(design(robot, DEFAULT_DESIGN, 60.0), duration=SOURCE_PROBE_S)
+    logs = {}
+    for name, source in SOURCES.items():
+        log, failed, truth = source.log(robot, plan, dict(SHOWCASE["A"]), 20)
+        logs[name] = {"failed": failed, "truth": truth,
+                      "log": {k: [float(x) for x in v[::10]] for k, v in log.items()}}
+    return _digest({"logs": logs, "fit": coverage_probe()})
 
 
 def scaling_probe() -> str:
@@ -101,7 +126,9 @@ def push_probe() -> str:
 
 
 MAKERS = {COVERAGE_RECORD: "bench/identify_coverage.py", SCALING_RECORD: "bench/sweep_scaling.py",
-          PUSH_RECORD: "bench/push_bound.py --record"}  # the noise study's: `balance report --long`
+          PUSH_RECORD: "bench/push_bound.py --record",
+          COVERAGE_FREE_RECORD: f"bench/identify_coverage.py --source {COVERAGE_SOURCE}",
+          SOURCES_RECORD: "bench/identify_sources.py"}  # the noise study's: `balance report --long`
 
 
 def stored(rel: str) -> tuple[dict[str, object] | None, str]:
@@ -120,4 +147,6 @@ def stored(rel: str) -> tuple[dict[str, object] | None, str]:
 PROBES: dict[str, Callable[[], str]] = {NOISE_RECORD: noise_probe,
                                         COVERAGE_RECORD: coverage_probe,
                                         SCALING_RECORD: scaling_probe,
-                                        PUSH_RECORD: push_probe}
+                                        PUSH_RECORD: push_probe,
+                                        COVERAGE_FREE_RECORD: lambda: coverage_probe(COVERAGE_SOURCE),
+                                        SOURCES_RECORD: sources_probe}

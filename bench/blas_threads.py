@@ -23,7 +23,8 @@ sys.path.insert(0, {repo!r})
 from balance.report.identify import DEFAULT_DESIGN, _setup
 from sim.ident.experiment import design, run
 from sim.ident.identify import identify
-from sim.ident.identify_study import SHOWCASE, on_robot
+from sim.ident.identify_study import SHOWCASE
+from sim.ident.sources import on_robot
 from sim.ident.log import log_of
 setup = _setup()
 truth = SHOWCASE["A"]

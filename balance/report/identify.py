@@ -55,9 +55,10 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
     from derive.params import load
     from sim.ident.experiment import design, run
     from sim.ident.identify import DEFAULT_FREE, identify, write_identified
-    from sim.ident.identify_study import SHOWCASE, on_robot
+    from sim.ident.identify_study import SHOWCASE
     from sim.ident.log import log_of, write_columns
     from sim.ident.retune import numbers, uncertainty
+    from sim.ident.sources import on_robot
     from sim.loop.simulate import Setup
 
     setup = _setup()
@@ -101,18 +102,19 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
 
 def _calibration(trials: list[dict], key: str) -> tuple[int, float]:
     """How many of the trials' intervals missed the truth, and the mean square of the
-    standardised error (estimate - truth) / sigma: 1 for intervals of the right width."""
+    standardised error (estimate - truth) / sigma, sigma the white residuals' (std_noise):
+    1 where the noise alone explains the errors."""
     import numpy as np
 
     from sim.ident.identify import Z95
 
-    z = []
+    z, missed = [], 0
     for t in trials:
         p = t["parameters"][key]
-        sigma = (p["interval_95"][1] - p["interval_95"][0]) / (2 * Z95)
+        sigma = p.get("std_noise", (p["interval_95"][1] - p["interval_95"][0]) / (2 * Z95))
         z.append((p["estimate"] - p["truth"]) / sigma)
-    z = np.array(z)
-    return int(np.sum(np.abs(z) > Z95)), float(np.mean(z ** 2))
+        missed += not p["inside"]
+    return missed, float(np.mean(np.array(z) ** 2))
 
 
 def coverage_table(fmt, table) -> str:  # noqa: ANN001

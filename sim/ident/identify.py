@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -47,19 +48,25 @@ from derive.params import Params
 from derive.safety import FALL_THETA_RAD, FALL_WHY
 from sim.ident.log import read_log
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
-from sim.loop.hardware import Hardware, Lag, coulomb, direct
+from sim.loop.hardware import Hardware, Lag, coulomb, direct, shortest_lag, substeps
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
 from sim.loop.simulate import SUBSTEPS, ImuSignals, hold_stepper, lags_of, measured_tilt
 
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
 DELAY_SCAN = 1000     # samples (from the start) the delay profile is fitted on
-FLOOR_FACTOR = 2.0    # a profile cost beyond this many times its noise floor is not conclusive,
-CLOSE = 3.0           # nor a second-best delay within this factor of the best
+CLOSE = 3.0           # a second-best delay within this factor of the best is fitted too
+MAX_SECONDS = 180.0   # the fit's time cap (identify --max-seconds)
+PROGRESS_EVERY = 2.0  # s between progress lines
 Z95 = 1.959963984540054
 WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
 WARN_CORRELATION = 0.98
-START_TILT_SIGMA = 1e-3  # rad: the tilt's weight the fit starts with (_continued)
+START_TILT_SIGMA = 1e-3  # rad: the tilt's weight the fit starts with (_continued),
+LOOSE_EVALUATIONS = 15   # for at most this many evaluations: it finds the valley, not its floor
+# s: the lags' lower bound; a lag this short on a 1 N step moves the cart by 2 um in a sample,
+# a seventh of the encoder's count, so the log resolves no shorter one (the hold integrates it
+# in 16 RK4 steps a sample, sim/loop/hardware.py substeps)
+LAG_FLOOR = 5e-4
 STATE_SCALE = np.array([0.01, 0.05, 0.01, 0.05])  # rad, rad/s, m, m/s: unknowns of order one
 
 
@@ -95,8 +102,8 @@ UNKNOWNS: dict[str, Unknown] = {
                             "smaller cart PRBS as well as a large one"),
     "theta_bias": Unknown("hardware", "rad", 0.01, -0.2, 0.2, "cart-force excitation (the cart's "
                           "weight along the tilted rail shows the true tilt)"),
-    "cart_lag": Unknown("hardware", "s", 0.02, 2e-3, 0.1, "faster cart PRBS bits (hold 1-2 samples)"),
-    "ankle_lag": Unknown("hardware", "s", 0.02, 2e-3, 0.1, "faster ankle PRBS bits (hold 1-2 "
+    "cart_lag": Unknown("hardware", "s", 0.02, LAG_FLOOR, 0.1, "faster cart PRBS bits (hold 1-2 samples)"),
+    "ankle_lag": Unknown("hardware", "s", 0.02, LAG_FLOOR, 0.1, "faster ankle PRBS bits (hold 1-2 "
                          "samples)"),
 }
 DEFAULT_FREE = ("m", "M", "y_m", "b", "cart_coulomb", "theta_bias", "cart_lag", "ankle_lag")
@@ -135,6 +142,42 @@ class Problem:
             hi.append((b - value) / self.scale(k))
         n = 4 * len(self.starts)
         return np.r_[lo, np.full(n, -np.inf)], np.r_[hi, np.full(n, np.inf)]
+
+
+class OutOfTime(Exception):
+    """The fit's time cap passed (Budget.check)."""
+
+
+@dataclass
+class Budget:
+    """The fit's time cap and its progress line: every evaluation of the residuals counts,
+    a line goes to `progress` every PROGRESS_EVERY s, and past `seconds` the solver in
+    progress stops where it is (_solve) and every later one returns its start."""
+
+    seconds: float = MAX_SECONDS
+    progress: Callable[[str], None] | None = None
+    began: float = field(default_factory=time.perf_counter)
+    evaluations: int = 0
+    stage: str = ""
+    stopped: str | None = None   # the stage the cap stopped, or None
+    _said: float = 0.0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.began
+
+    def over(self) -> bool:
+        return self.elapsed() > self.seconds
+
+    def counted(self, cost: float) -> None:
+        self.evaluations += 1
+        now = self.elapsed()
+        if self.progress is not None and now - self._said >= PROGRESS_EVERY:
+            self._said = now
+            self.progress(f"identify: {self.stage}: evaluation {self.evaluations}, cost {cost:.6g}, "
+                          f"{now:.0f} s")
+        if now > self.seconds:
+            self.stopped = self.stopped or self.stage
+            raise OutOfTime
 
 
 def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
@@ -228,7 +271,8 @@ def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lag
     cart, ankle = lags
     k0 = starts - WARM_UP
     a = np.column_stack([_delayed(u, k0 - 1, delay), _delayed(tau, k0 - 1, delay)])
-    dt = (hold / SUBSTEPS)[:, None]
+    count = substeps(SUBSTEPS, shortest_lag(hw), float(np.max(hold)))
+    dt = (hold / count)[:, None]
     for j in range(WARM_UP):
         k = k0 + j
         cmd_u, cmd_tau = _delayed(u, k, delay), _delayed(tau, k, delay)
@@ -238,7 +282,7 @@ def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lag
         def rate(s: np.ndarray, cu: np.ndarray = cmd_u, ct: np.ndarray = cmd_tau) -> np.ndarray:
             return np.column_stack([cart.rate(cu, s[:, 0]), ankle.rate(ct, s[:, 1])])
 
-        for _ in range(SUBSTEPS):
+        for _ in range(count):
             a = rk4(rate, a, dt)
     return a
 
@@ -252,10 +296,11 @@ class Residuals:
     """The weighted residuals and their finite-difference Jacobian, every column of which is
     one batch of runs of the simulator."""
 
-    def __init__(self, prob: Problem, delay: int) -> None:
-        self.prob, self.delay = prob, delay
+    def __init__(self, prob: Problem, delay: int, budget: Budget | None = None) -> None:
+        self.prob, self.delay, self.budget = prob, delay, budget
         self.theta, self.y = _measured(prob)
         self.segs = len(prob.starts)
+        self.best: tuple[float, np.ndarray, np.ndarray] | None = None  # cost, x, residuals
 
     def _split(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
         g = self.prob.n_free
@@ -268,7 +313,13 @@ class Residuals:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         values, states = self._split(x)
-        return self._weighted(*predict(self.prob, [values], states, self.delay))
+        r = self._weighted(*predict(self.prob, [values], states, self.delay))
+        cost = 0.5 * float(r @ r)
+        if self.best is None or cost < self.best[0]:
+            self.best = (cost, x.copy(), r)
+        if self.budget is not None:
+            self.budget.counted(cost)
+        return r
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         g, segs = self.prob.n_free, self.segs
@@ -298,58 +349,104 @@ class Residuals:
                                  shape=(n, len(x)))
 
 
-def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # noqa: ANN202
-    from scipy.optimize import least_squares  # 0.4 s to import: not for every `balance` command
+STOPPED = -99  # the status of a solve the time cap stopped
 
-    res = Residuals(prob, delay)
+
+def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50,  # noqa: ANN202
+           budget: Budget | None = None):
+    """least_squares from x0; past the budget's cap, the best point it reached (status
+    STOPPED)."""
+    from scipy.optimize import OptimizeResult, least_squares  # 0.4 s to import
+
+    res = Residuals(prob, delay, budget)
     lo, hi = prob.bounds()
     x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
-    return least_squares(res, x0, jac=res.jacobian, bounds=(lo, hi), method="trf",
-                         tr_solver="lsmr", tr_options={"atol": 1e-12, "btol": 1e-12},
-                         x_scale=1.0, max_nfev=max_nfev, xtol=1e-10,
-                         ftol=1e-10, gtol=1e-10), res
+    try:
+        if budget is not None and budget.over():
+            raise OutOfTime
+        return least_squares(res, x0, jac=res.jacobian, bounds=(lo, hi), method="trf",
+                             tr_solver="lsmr", tr_options={"atol": 1e-12, "btol": 1e-12},
+                             x_scale=1.0, max_nfev=max_nfev, xtol=1e-10,
+                             ftol=1e-10, gtol=1e-10), res
+    except OutOfTime:
+        if res.best is None:
+            res.budget = None
+            res(x0)
+        cost, x, r = res.best
+        return OptimizeResult(x=x, cost=cost, fun=r, nfev=0, status=STOPPED), res
 
 
-def _continued(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50):  # noqa: ANN202
+def _loosened(prob: Problem) -> Problem:
+    """prob with the tilt weighted as START_TILT_SIGMA where the log's is finer."""
+    if prob.sigma[0] >= START_TILT_SIGMA:
+        return prob
+    return replace(prob, sigma=np.array([START_TILT_SIGMA, prob.sigma[1]]))
+
+
+def _continued(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50,  # noqa: ANN202
+               budget: Budget | None = None):
     """_solve, first with the tilt weighted as START_TILT_SIGMA where the log's is finer (the
     MPU-6000's filter, 15 times finer than white_tilt's 1 mrad, makes the cost so steep in
     the tilt that the fit from the file's values stalls in a valley of the wrong delay and
     lags), then from there with the log's own weight."""
     if prob.sigma[0] < START_TILT_SIGMA:
-        loose = replace(prob, sigma=np.array([START_TILT_SIGMA, prob.sigma[1]]))
-        x0 = _solve(loose, delay, x0, max_nfev)[0].x
-    return _solve(prob, delay, x0, max_nfev)
+        x0 = _solve(_loosened(prob), delay, x0, LOOSE_EVALUATIONS, budget)[0].x
+    return _solve(prob, delay, x0, max_nfev, budget)
 
 
-def _start(prob: Problem) -> np.ndarray:
-    return np.r_[np.zeros(prob.n_free), _initial_states(prob).ravel()]
+SHORT_LAG = 2.5  # the second start point's lags, in multiples of their lower bound
+
+
+def start_points(prob: Problem) -> list[np.ndarray]:
+    """The free parameters' scaled start points: the file's values, and where lags are free
+    the same with short lags (a sample of delay and a lag stand in for each other, so a
+    robot whose lags are far shorter than the file's is found from there)."""
+    lags = [i for i, k in enumerate(prob.free) if k in ("cart_lag", "ankle_lag")]
+    points = [np.zeros(prob.n_free)]
+    if lags:
+        short = np.zeros(prob.n_free)
+        for i in lags:
+            k = prob.free[i]
+            short[i] = (SHORT_LAG * UNKNOWNS[k].lower - prob.nominal[k]) / prob.scale(k)
+        points.append(short)
+    return points
 
 
 def delay_profile(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
-                  candidates: range) -> dict[int, float]:
-    """The fit's cost on the log's first DELAY_SCAN samples for each candidate delay."""
-    prob = problem(params, log, free, DELAY_SCAN)
-    return {d: float(_continued(prob, d, _start(prob), max_nfev=8)[0].cost) for d in candidates}
+                  candidates: range, budget: Budget | None = None
+                  ) -> tuple[dict[int, float], dict[int, np.ndarray]]:
+    """The fit's cost on the log's first DELAY_SCAN samples for each candidate delay, from
+    each start point (the best kept), and the free parameters it reached (scaled). The tilt
+    is weighted as START_TILT_SIGMA (_loosened): a whole sample of delay shows at that
+    weight, and a model error the log's finer weight magnifies does not rank the delays."""
+    prob = _loosened(problem(params, log, free, DELAY_SCAN))
+    states = _initial_states(prob).ravel()
+    costs, reached = {}, {}
+    for d in candidates:
+        for point in start_points(prob):
+            if budget is not None:
+                budget.stage = f"delay profile, delay {d}"
+            result = _solve(prob, d, np.r_[point, states], 8, budget)[0]
+            if d not in costs or result.cost < costs[d]:
+                costs[d], reached[d] = float(result.cost), result.x[:prob.n_free]
+    return costs, reached
 
 
-def _finalists(costs: dict[int, float], params: Params, log: dict[str, np.ndarray],
-               free: tuple[str, ...]) -> list[int]:
-    """The delays to fit on the whole log: the profile's best, and the next as well when the
-    profile is not conclusive (its best fit is far above the noise floor, or the next came
-    close). A lag can stand in for a sample of delay on a short stretch, not on the whole log."""
+def _finalists(costs: dict[int, float]) -> list[int]:
+    """The delays to fit on the whole log: the profile's best, and the next as well when it
+    came within CLOSE of it. A lag can stand in for a sample of delay on a short stretch,
+    not on the whole log."""
     ranked = sorted(costs, key=costs.get)
-    if len(ranked) == 1:
-        return ranked
-    floor = 0.5 * 2 * SEGMENT * len(problem(params, log, free, DELAY_SCAN).starts)  # E[cost]
-    best, second = costs[ranked[0]], costs[ranked[1]]
-    return ranked[:2] if best > FLOOR_FACTOR * floor or second < CLOSE * best else ranked[:1]
+    if len(ranked) > 1 and costs[ranked[1]] < CLOSE * costs[ranked[0]]:
+        return ranked[:2]
+    return ranked[:1]
 
 
 @dataclass
 class Fit:
     free: tuple[str, ...]
     estimate: dict[str, float]
-    std: dict[str, float]
+    std: dict[str, float]      # with the model-error term (model_error); intervals use it
     correlation: np.ndarray
     delay: int
     delay_costs: dict[int, float]
@@ -362,24 +459,58 @@ class Fit:
     prob: Problem
     solution: np.ndarray       # the scaled unknowns: free parameters, then segment states
     forced: tuple[str, ...] = ()  # the log's refusals that --force overrode
-    # the structure the file fixes, fitted once more with it free (STRUCTURE): key ->
-    # (estimate, std) where the log says the file's value is wrong
+    # the STRUCTURE keys the file fixes, fitted once more with them free: key -> (estimate,
+    # std) for every one (widened), and for those whose 95 % interval excludes the file's value
+    # (structure: the model the log contradicts)
     structure: dict[str, tuple[float, float]] = field(default_factory=dict)
+    widened: dict[str, tuple[float, float]] = field(default_factory=dict)
+    widened_correlation: dict[str, dict[str, float]] = field(default_factory=dict)
+    std_noise: dict[str, float] = field(default_factory=dict)    # white residuals alone
+    model_error: dict[str, float] = field(default_factory=dict)  # |shift| with STRUCTURE freed
+    converged: bool = True
+    stopped: str | None = None  # the stage the time cap stopped
 
     def interval(self, key: str) -> tuple[float, float]:
-        return (self.estimate[key] - Z95 * self.std[key], self.estimate[key] + Z95 * self.std[key])
+        return interval(self.estimate[key], self.std[key], key, self.prob.nominal[key])
 
 
-STRUCTURE = ("I_c",)  # fixed by the file unless freed: a body inertia the model may leave out
+def limits(key: str, nominal: float) -> tuple[float, float]:
+    """The physical bounds the fit keeps `key` within (UNKNOWNS)."""
+    u = UNKNOWNS[key]
+    return (u.lower * nominal, u.upper * nominal) if u.relative else (u.lower, u.upper)
+
+
+def interval(estimate: float, std: float, key: str, nominal: float) -> tuple[float, float]:
+    """The 95 % interval, within the key's physical bounds."""
+    lo, hi = limits(key, nominal)
+    return max(estimate - Z95 * std, lo), min(estimate + Z95 * std, hi)
+
+
+def at_bound(fit: Fit, key: str) -> float | None:
+    """The bound the estimate of `key` rests on (within a millionth of its scale), or None."""
+    edge = 1e-6 * fit.prob.scale(key)
+    return next((b for b in limits(key, fit.prob.nominal[key]) if abs(fit.estimate[key] - b) < edge),
+                None)
+
+
+STRUCTURE = ("I_c", "h")  # fixed by the file unless freed: what the model may leave out
 
 
 def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] = DEFAULT_FREE,
-             delays: range | None = None, force: bool = False, structure: bool = True) -> Fit:
+             delays: range | None = None, force: bool = False, structure: bool = True,
+             budget: Budget | None = None) -> Fit:
     """The grey-box fit of `log`; a log _check_log refuses is a UserError, unless `force`
-    (then each refusal is a warning of the fit). With `structure`, the fit is made once more
-    with each STRUCTURE key the fit holds at the file's value freed, at the delay found: a key
-    whose 95 % interval there excludes the file's value is a model the log contradicts, and
-    the estimates above are biased by it (Fit.structure; warnings_of says so)."""
+    (then each refusal is a warning of the fit).
+
+    The model-error term: with `structure`, the fit is made once more at the delay found
+    with the STRUCTURE keys the file fixes freed (a body inertia, the rail's height), from
+    the first fit's solution. Each estimate's 95 % half-width is then the larger of its own
+    and its shift between the two fits plus the widened fit's: the interval holds both
+    models' intervals, so a log the file's structure does not describe widens it by as much
+    as that structure moves the estimate (Fit.model_error; Fit.std_noise is the white
+    residuals' alone). A key whose widened interval excludes the file's value is a model
+    the log contradicts (Fit.structure; warnings_of says so)."""
+    budget = budget or Budget()
     began = time.perf_counter()
     unknown = [k for k in free if k not in UNKNOWNS]
     if unknown:
@@ -392,32 +523,69 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
         raise UserError(f"{refusals[0]} (--force fits it anyway)")
     file_delay = int(params.delay_steps)
     delays = delays or range(max(0, file_delay - 2), max(3, file_delay + 2) + 1)
-    costs = delay_profile(params, log, free, delays) if len(delays) > 1 else {delays[0]: 0.0}
     prob = problem(params, log, free)
-    fits = {d: _continued(prob, d, _start(prob)) for d in _finalists(costs, params, log, free)}
+    if len(delays) > 1:
+        costs, reached = delay_profile(params, log, free, delays, budget)
+    else:
+        costs, reached = {delays[0]: 0.0}, {delays[0]: np.zeros(prob.n_free)}
+    states = _initial_states(prob).ravel()
+    fits = {}
+    for d in _finalists(costs):
+        budget.stage = f"delay {d}, whole log"
+        fits[d] = _continued(prob, d, np.r_[reached[d], states], budget=budget)
     delay = min(fits, key=lambda d: fits[d][0].cost)
     result, res = fits[delay]
     # the noise each channel shows, then the fit again weighted by it
     r = result.fun.reshape(len(prob.starts), 2, SEGMENT)
     dof = max(r.size - len(result.x), 1) / r.size
     prob.sigma = prob.sigma * np.sqrt((r ** 2).mean(axis=(0, 2)) / dof)
-    result, res = _solve(prob, delay, result.x, max_nfev=10)
-    J = res.jacobian(result.x)
-    cov = _covariance(J, prob.n_free)
+    converged = result.status > 0
+    budget.stage = f"delay {delay}, weighted by the noise the log shows"
+    result, res = _solve(prob, delay, result.x, 10, budget)
     g = prob.n_free
-    scales = np.array([prob.scale(k) for k in free])
-    std = np.sqrt(np.diag(cov)) * scales
-    corr = cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
+    std, corr = _std(prob, res.jacobian(result.x), g)
+    estimate = prob.values(result.x[:g])
+    fit = Fit(free, estimate, dict(std), corr, delay, costs, prob.sigma.copy(), float(result.cost),
+              budget.evaluations, 0.0, len(prob.starts), len(log["t"]), prob, result.x,
+              tuple(refusals), std_noise=dict(std), converged=converged or result.status > 0)
     fixed = [k for k in STRUCTURE if k not in free] if structure else []
-    found = {}
-    if fixed:  # a Wald test of the file's value, on the fit with the key freed
-        wider = identify(params, log, (*free, *fixed), range(delay, delay + 1), force, structure=False)
-        found = {k: (wider.estimate[k], wider.std[k]) for k in fixed
-                 if abs(wider.estimate[k] - float(getattr(params, k))) > Z95 * wider.std[k]}
-    return Fit(free, prob.values(result.x[:g]), dict(zip(free, std, strict=True)), corr, delay,
-               costs, prob.sigma.copy(), float(result.cost), int(result.nfev),
-               time.perf_counter() - began, len(prob.starts), len(log["t"]), prob, result.x,
-               tuple(refusals), found)
+    if fixed:
+        _widen(fit, fixed, budget)
+    fit.stopped = budget.stopped
+    fit.converged = fit.converged and fit.stopped is None
+    fit.iterations, fit.seconds = budget.evaluations, time.perf_counter() - began
+    return fit
+
+
+def _std(prob: Problem, J: sparse.csr_matrix, g: int) -> tuple[dict[str, float], np.ndarray]:
+    cov = _covariance(J, g)
+    scales = np.array([prob.scale(k) for k in prob.free[:g]])
+    d = np.sqrt(np.diag(cov))
+    return dict(zip(prob.free[:g], d * scales, strict=True)), cov / np.outer(d, d)
+
+
+def _widen(fit: Fit, keys: list[str], budget: Budget) -> None:
+    """The fit once more with `keys` freed, from its solution with them at the file's values:
+    the model-error term and the structure test (identify)."""
+    prob, g = fit.prob, fit.prob.n_free
+    wide = problem(prob.params, prob.log, (*prob.free, *keys))
+    wide.sigma = prob.sigma.copy()
+    budget.stage = f"delay {fit.delay}, {', '.join(keys)} freed"
+    result, res = _solve(wide, fit.delay, np.r_[fit.solution[:g], np.zeros(len(keys)),
+                                                fit.solution[g:]], 30, budget)
+    std, corr = _std(wide, res.jacobian(result.x), wide.n_free)
+    estimate = wide.values(result.x[:wide.n_free])
+    for k in prob.free:
+        shift = abs(estimate[k] - fit.estimate[k])
+        fit.model_error[k] = shift
+        fit.std[k] = max(fit.std_noise[k], (shift + Z95 * std[k]) / Z95)
+    for k in keys:
+        fit.widened[k] = (estimate[k], std[k])
+        row = wide.free.index(k)
+        fit.widened_correlation[k] = {other: float(corr[row, j]) for j, other in enumerate(wide.free)
+                                      if other != k}
+        if abs(estimate[k] - prob.nominal[k]) > Z95 * std[k]:
+            fit.structure[k] = (estimate[k], std[k])
 
 
 def _covariance(J: np.ndarray, g: int) -> np.ndarray:
@@ -518,13 +686,66 @@ def _fitted_autocorrelation(J, g: int, segs: int, channel: int, lags: np.ndarray
     return -off / diag
 
 
+def residual_band(fit: Fit, channel: str) -> tuple[float, float]:
+    """Hz: the band where the channel's residual holds most of its excess over white noise,
+    from the segments' pooled periodogram: the contiguous bins around the peak above twice
+    the median."""
+    d = simulated_fit(fit)
+    r = (d[channel] - d[f"{channel}_fit"]).reshape(len(fit.prob.starts), SEGMENT)
+    power = (np.abs(np.fft.rfft(r - r.mean(axis=1, keepdims=True), axis=1)) ** 2).mean(axis=0)[1:]
+    freq = np.fft.rfftfreq(SEGMENT, fit.prob.params.Ts)[1:]
+    peak, high = int(np.argmax(power)), power > 2.0 * np.median(power)
+    lo = hi = peak
+    while lo > 0 and high[lo - 1]:
+        lo -= 1
+    while hi < len(power) - 1 and high[hi + 1]:
+        hi += 1
+    return float(freq[lo]), float(freq[hi])
+
+
+def _cause(fit: Fit, channel: str, test: dict[str, float]) -> str:
+    """What a channel's coloured residual shows, and what to do about it."""
+    lo, hi = residual_band(fit, channel)
+    where = f"{lo:.0f} Hz" if lo == hi else f"{lo:.0f}-{hi:.0f} Hz"
+    quantum = fit.prob.params.encoder_resolution / np.sqrt(12.0)
+    if channel == "y" and quantum > 0 and fit.sigma[1] < 1.5 * quantum:
+        return (f"y residual correlated at {where}, within a count of the encoder ({fit.sigma[1]:.2g} m "
+                f"rms against the counts' {quantum:.2g}): the quantisation, not white where the cart "
+                "moves less than a count a sample, and no model error")
+    source = max(("u_c", "tau"), key=lambda u: test[f"max_cross_correlation_{u}"])
+    cross = test[f"max_cross_correlation_{source}"]
+    driven = (f"; correlated with {source} ({cross:.2f}, band +-{test['band_95']:.2g}): an actuator "
+              "the model lacks (a drive of higher order, a dead band, backlash)"
+              if cross > 2 * test["band_95"] else "")
+    free = ",".join((*fit.free, *[k for k in STRUCTURE if k not in fit.free]))
+    return (f"{channel} residual correlated at {where} (Ljung-Box p = {test['p_value']:.2g} over "
+            f"{LB_LAGS} lags, lag-1 autocorrelation {test['lag1_autocorrelation']:.2f}): a mode or "
+            f"coupling the model lacks (a body inertia, a compliant foot){driven}; the intervals "
+            "carry the model-error term; free the structure (--free " + free + "), fit a longer "
+            "log, or excite that band differently")
+
+
 def warnings_of(fit: Fit) -> list[str]:
-    """One line per parameter the log cannot pin down, naming the excitation that helps."""
+    """One line per parameter the log cannot pin down, naming the excitation that helps; one
+    per channel whose residuals are not white, with its cause; the structure the log
+    contradicts; a fit that did not converge."""
     out = []
+    if fit.stopped is not None:
+        out.append(f"the fit did not converge: its time cap stopped it in the fit of {fit.stopped} "
+                   f"after {fit.iterations} evaluations; the estimates are where it stopped, not a "
+                   "minimum: raise --max-seconds, fit a shorter log, or start from a parameter file "
+                   "nearer the robot")
+    elif not fit.converged:
+        out.append(f"the fit did not converge within its evaluations ({fit.iterations}): the "
+                   "estimates are where it stopped; start from a parameter file nearer the robot")
     for i, k in enumerate(fit.free):
         value, half = fit.estimate[k], Z95 * fit.std[k]
         ref = abs(value) if UNKNOWNS[k].relative else max(abs(value), UNKNOWNS[k].scale)
-        if half > WARN_RELATIVE * ref:
+        bound = at_bound(fit, k)
+        if bound is not None:
+            out.append(f"{k}: at its bound {bound:.3g} {UNKNOWNS[k].unit}: the log shows none this "
+                       f"model resolves; its interval is one-sided")
+        elif half > WARN_RELATIVE * ref:
             out.append(f"{k}: the 95 % interval is +-{half:.3g} {UNKNOWNS[k].unit} "
                        f"({100 * half / ref:.0f} % of {ref:.3g}); the log does not identify it "
                        f"well: {UNKNOWNS[k].helps}")
@@ -535,15 +756,12 @@ def warnings_of(fit: Fit) -> list[str]:
                        f"(a near-singular information matrix): {UNKNOWNS[k].helps}")
     for channel, test in residual_tests(fit).items():
         if test["p_value"] < WHITE_P:
-            out.append(f"{channel}: the residuals are not white (Ljung-Box p = {test['p_value']:.2g} "
-                       f"over {LB_LAGS} lags, lag-1 autocorrelation {test['lag1_autocorrelation']:.2f}): "
-                       "the model misses what the log shows, and the intervals, which assume white "
-                       "residuals, are too narrow")
+            out.append(_cause(fit, channel, test))
     for k, (value, std) in fit.structure.items():
         out.append(f"{k}: the log shows {value:.3g} +- {Z95 * std:.2g} {UNKNOWNS[k].unit} (95 %), "
                    f"where the file holds {float(getattr(fit.prob.params, k)):.3g}: the model the "
-                   "file fixes is not this robot's, and the estimates and intervals above are "
-                   f"biased by it; fit it too: --free {','.join((*fit.free, k))}")
+                   "file fixes is not this robot's, and the estimates above are biased by it (their "
+                   f"intervals carry the shift); fit it too: --free {','.join((*fit.free, k))}")
     out += [f"--force: {why}" for why in fit.forced]
     ordered = sorted(fit.delay_costs.values())
     if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:
@@ -552,17 +770,30 @@ def warnings_of(fit: Fit) -> list[str]:
     return out
 
 
+INTERVALS = ("95 %: +-1.96 sigma of (J^T W J)^-1, each channel weighted by the noise its "
+             "residuals show, widened by the model-error term: the half-width is at least the "
+             "estimate's shift when the structure the file fixes (I_c, h) is freed plus the "
+             "widened fit's own half-width; within the key's physical bounds")
+
+
 def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
     params = {}
     for k in fit.free:
         lo, hi = fit.interval(k)
         params[k] = {"estimate": fit.estimate[k], "interval_95": [lo, hi], "std": fit.std[k],
+                     "std_noise": fit.std_noise.get(k, fit.std[k]),
+                     "model_error": fit.model_error.get(k, 0.0), "at_bound": at_bound(fit, k),
                      "unit": UNKNOWNS[k].unit, "file": fit.prob.nominal[k]}
+    structure = {k: {"estimate": value, "interval_95": list(interval(value, std, k, fit.prob.nominal[k])),
+                     "file": fit.prob.nominal[k], "unit": UNKNOWNS[k].unit,
+                     "contradicts_file": k in fit.structure,
+                     "correlation": fit.widened_correlation[k]}
+                 for k, (value, std) in fit.widened.items()}
     return {"log": str(log_path), "log_sha256": log_hash, "samples": fit.samples,
             "segments": fit.segments, "segment_samples": SEGMENT,
             "delay_steps": {"estimate": fit.delay, "file": int(fit.prob.params.delay_steps),
                             "cost_by_delay": {str(d): c for d, c in fit.delay_costs.items()}},
-            "parameters": params,
+            "parameters": params, "intervals": INTERVALS, "structure": structure,
             "correlation": {"keys": list(fit.free), "matrix": fit.correlation.tolist()},
             "noise": {"theta_rms_rad": float(fit.sigma[0]), "y_rms_m": float(fit.sigma[1])},
             "residuals": residual_tests(fit),
@@ -570,6 +801,7 @@ def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
             "fit": {"solver": "scipy.optimize.least_squares (trf, LSMR steps on the sparse "
                               "Jacobian), multiple shooting",
                     "cost": fit.cost, "evaluations": fit.iterations,
+                    "converged": fit.converged, "stopped_in": fit.stopped,
                     "seconds": round(fit.seconds, 2)}}
 
 
@@ -610,7 +842,7 @@ class Found:
     log_sha256: str
 
     def interval(self, key: str) -> tuple[float, float]:
-        return (self.estimate[key] - Z95 * self.std[key], self.estimate[key] + Z95 * self.std[key])
+        return interval(self.estimate[key], self.std[key], key, self.nominal[key])
 
     @classmethod
     def of(cls, fit: Fit, log_hash: str) -> Found:

@@ -8,14 +8,11 @@ cannot carry the plan out on is not a log anyone would fit: it is redrawn, and c
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from sim.ident.experiment import Plan, judged, run
-from sim.ident.identify import DEFAULT_FREE, UNKNOWNS, identify
-from sim.ident.log import log_of
-from sim.loop.hardware import Hardware
+from sim.ident.experiment import Plan
+from sim.ident.identify import DEFAULT_FREE, identify, warnings_of
+from sim.ident.sources import SOURCES
 from sim.loop.simulate import Setup
 
 SPREAD = 0.30                 # relative, uniform, in each fitted parameter
@@ -32,47 +29,41 @@ def draw_truth(setup: Setup, rng: np.random.Generator, free: tuple[str, ...] = D
     return truth
 
 
-def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:
-    """`setup` with the robot and hardware of `truth`, and noise stream `seed`."""
-    robot = {k: v for k, v in truth.items() if UNKNOWNS.get(k) and UNKNOWNS[k].table == "robot"}
-    hardware = {k: v for k, v in truth.items() if k not in robot}
-    return replace(setup, robot=robot, hardware=Hardware.of(setup.params).with_values(**hardware),
-                   seed=seed)
-
-
-def trial(setup: Setup, plan: Plan, truth: dict[str, float], seed: int,
+def trial(setup: Setup, truth: dict[str, float], log: dict[str, np.ndarray], seed: int,
           free: tuple[str, ...] = DEFAULT_FREE, delays: range | None = None,
-          result=None) -> dict[str, object]:  # noqa: ANN001
-    """The fit of one simulated log of `truth`, judged against it (`delays`: the candidates
-    of the delay profile, identify's default range if None; `result`: the plan's run on
-    `truth` with noise stream `seed`, if already made)."""
-    result = result if result is not None else run(on_robot(setup, truth, seed), plan)
-    fit = identify(setup.params, log_of(result), free, delays)
+          judged: tuple[str, ...] | None = None) -> dict[str, object]:
+    """The fit of `log`, a log of `truth` with noise stream `seed`, judged against it on the
+    keys `judged` (all of `free` if None); `delays`: the candidates of the delay profile,
+    identify's default range if None."""
+    fit = identify(setup.params, log, free, delays)
     rows = {}
     for k in free:
         lo, hi = fit.interval(k)
-        rows[k] = {"truth": truth[k], "estimate": fit.estimate[k], "interval_95": [lo, hi],
-                   "inside": bool(lo <= truth[k] <= hi),
-                   "error_relative": (fit.estimate[k] - truth[k]) / truth[k]}
+        row = {"estimate": fit.estimate[k], "interval_95": [lo, hi],
+               "std_noise": fit.std_noise[k], "model_error": fit.model_error.get(k, 0.0)}
+        if judged is None or k in judged:
+            row |= {"truth": truth[k], "inside": bool(lo <= truth[k] <= hi),
+                    "error_relative": (fit.estimate[k] - truth[k]) / truth[k] if truth[k] else None}
+        rows[k] = row
     return {"seed": seed, "parameters": rows,
             "delay_steps": {"truth": truth["delay_steps"], "estimate": fit.delay},
-            "seconds": fit.seconds, "samples": fit.samples}
+            "warnings": warnings_of(fit), "seconds": fit.seconds, "samples": fit.samples}
 
 
-def attempt(setup: Setup, plan: Plan, seed: int, index: int,
-            free: tuple[str, ...] = DEFAULT_FREE) -> dict[str, object] | None:
-    """Robot `index` of stream `seed`: its trial (noise stream 1000 + index) if the plan's run
-    on it was safe, else None (a log nobody would fit: the experiment failed)."""
+def attempt(setup: Setup, plan: Plan, seed: int, index: int, free: tuple[str, ...] = DEFAULT_FREE,
+            source: str = "simulator") -> dict[str, object] | None:
+    """Robot `index` of stream `seed` on `source` (sim/ident/sources.py): its trial (noise
+    stream 1000 + index) if the plan's run on it was safe, else None (a log nobody would fit:
+    the experiment failed)."""
     truth = draw_truth(setup, np.random.default_rng([seed, index]), free)
-    robot = on_robot(setup, truth, 1000 + index)
-    result = run(robot, plan)
-    if not judged(robot, plan, result)["safe"]:
+    log, failed, truth = SOURCES[source].log(setup, plan, truth, 1000 + index)
+    if failed:
         return None
-    return trial(setup, plan, truth, seed=1000 + index, free=free, result=result)
+    return trial(setup, truth, log, 1000 + index, free, judged=SOURCES[source].judged)
 
 
 def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
-          progress=None) -> tuple[list[dict[str, object]], int]:  # noqa: ANN001
+          progress=None, source: str = "simulator") -> tuple[list[dict[str, object]], int]:  # noqa: ANN001
     """The trials of the first `count` robots of stream `seed` the plan is safe on, and how
     many robots that took; the same whatever `workers` (robots are tried in waves)."""
     from concurrent.futures import ProcessPoolExecutor
@@ -88,7 +79,8 @@ def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
             if len(results) > 20 * count:
                 raise RuntimeError(f"the plan is safe on too few of {len(results)} robots drawn")
             first = len(results)
-            futures = {i: pool.submit(attempt, setup, plan, seed, i) for i in range(first, first + wave)}
+            futures = {i: pool.submit(attempt, setup, plan, seed, i, source=source)
+                       for i in range(first, first + wave)}
             results |= {i: f.result() for i, f in futures.items()}
             if progress:
                 progress(f"{sum(r is not None for r in results.values())} of {count} safe "
@@ -99,9 +91,10 @@ def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
 
 def judge(trials: list[dict[str, object]]) -> dict[str, object]:
     """Coverage of each interval, the worst relative errors and whether the delay was exact."""
-    keys = list(trials[0]["parameters"])
+    keys = [k for k, row in trials[0]["parameters"].items() if "inside" in row]
     inside = {k: float(np.mean([t["parameters"][k]["inside"] for t in trials])) for k in keys}
-    worst = {k: float(max(abs(t["parameters"][k]["error_relative"]) for t in trials)) for k in keys}
+    worst = {k: float(max(abs(t["parameters"][k]["error_relative"] or 0.0) for t in trials))
+             for k in keys}
     return {"trials": len(trials), "coverage_95": inside, "worst_error_relative": worst,
             "accurate_within": TOLERANCE, "accurate": all(worst[k] <= TOLERANCE for k in ACCURATE
                                                           if k in worst),

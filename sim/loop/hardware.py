@@ -51,6 +51,24 @@ REASONS = {
                           "turn) on a 32 mm belt pulley",
 }
 CART_STICTION_SPEED = 5e-3  # m/s, width of the smoothed sign(y_dot) of the Coulomb force
+LAG_KEYS = ("cart_lag", "ankle_lag", "theta_lag")
+SUBSTEP_LAG = 1.25   # an RK4 step spans at most this many of the shortest lag it integrates
+MAX_SUBSTEPS = 64
+
+
+def shortest_lag(hw: dict[str, np.ndarray]) -> float:
+    """s: the shortest non-zero lag of any run (inf: none)."""
+    lags = np.concatenate([np.ravel(hw[k]) for k in LAG_KEYS])
+    return float(lags[lags > 0].min(initial=np.inf))
+
+
+def substeps(least: int, shortest: float, hold: float) -> int:
+    """RK4 steps over a hold of `hold` s: `least`, or as many as keep each step within
+    SUBSTEP_LAG of the shortest lag, at most MAX_SUBSTEPS. RK4 misstates a lag short against
+    its step: at 2 steps per 10 ms a 2 ms lag decays as one of 11.6 ms would, and one below
+    1.8 ms diverges."""
+    wanted = np.ceil(hold / (SUBSTEP_LAG * shortest) - 1e-9) if np.isfinite(shortest) else least
+    return int(min(MAX_SUBSTEPS, max(least, wanted)))
 
 
 @dataclass(frozen=True)

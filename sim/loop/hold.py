@@ -26,7 +26,8 @@ from codegen.paths import GENERATED_DIR
 from codegen.programs import plant_c_sources, plant_module
 from derive.program import ROBOT_INPUTS
 from sim.loop.controllers import HOST_CFLAGS, host_library
-from sim.loop.hardware import CART_STICTION_SPEED, Servo
+from sim.loop.hardware import CART_STICTION_SPEED, Servo, shortest_lag
+from sim.loop.hardware import substeps as rk4_steps
 
 SOURCE = Path(__file__).parent / "csrc" / "hold.c"
 PROGRAM_DIR = GENERATED_DIR / "program"
@@ -108,6 +109,7 @@ class CompiledHold:
                                *(_address(self._hw[k]) for k in HARDWARE), int(servo is not None),
                                *servo_values, CART_STICTION_SPEED, substeps)
         self._model_address = ctypes.addressof(self.model)
+        self._least, self._shortest = substeps, shortest_lag(self._hw)
 
     def __call__(self, z: np.ndarray, commands: tuple[np.ndarray, np.ndarray], hold: np.ndarray,
                  push: np.ndarray | float = 0.0, disturbance: np.ndarray | float = 0.0
@@ -116,6 +118,7 @@ class CompiledHold:
         work = z if (z.dtype == np.float64 and z.flags.c_contiguous) else np.ascontiguousarray(z, float)
         z_new, peak = np.empty_like(work), np.empty(n)
         u, ankle, hold = (_vector(x, n) for x in (*commands, hold))
+        self.model.substeps = rk4_steps(self._least, self._shortest, float(hold.max()))
         push, disturbance = (np.asarray(x, dtype=float).ravel() for x in (push, disturbance))
         self.lib.hold_step(self._model_address, n, _address(work), _address(z_new), _address(peak),
                            _address(u), _address(ankle), _address(hold),

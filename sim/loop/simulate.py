@@ -35,7 +35,7 @@ from derive.program import MODELS
 from derive.safety import FALL_THETA_DEG, FALL_THETA_RAD, FALL_WHY, FOOT_ROLL_FALL_RAD, TIP_TIME_S, samples
 from sim.loop import hold as compiled_hold
 from sim.loop.controllers import CController, python_controller
-from sim.loop.hardware import Hardware, Lag, Servo, coulomb, direct, quantise
+from sim.loop.hardware import Hardware, Lag, Servo, coulomb, direct, quantise, shortest_lag, substeps
 from sim.loop.mujoco_plant import FEET, MujocoPlant, advance
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
 
@@ -656,7 +656,7 @@ def hold_step(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray], lags: tupl
     _actuators_at_sample(z, commands, hw, hold, servo)
     f = partial(_with_hardware, plant=plant, hw=hw, commands=commands, push=push,
                 disturbance=disturbance, lags=lags, servo=servo)
-    return _substeps(f, z, hold)
+    return _substeps(f, z, hold, substeps(SUBSTEPS, shortest_lag(hw), float(np.max(hold))))
 
 
 HoldStep = Callable[..., tuple[np.ndarray, np.ndarray]]
@@ -680,11 +680,12 @@ def hold_stepper(plant: Plant, hw: dict[str, np.ndarray], servo: Servo | None = 
     return compiled_hold.CompiledHold(lib, plant.name, plant.robot, hw, servo, n, SUBSTEPS)
 
 
-def _substeps(f, z: np.ndarray, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
-    """SUBSTEPS of RK4 over the hold; also the peak |applied torque| they pass through."""
-    dt = (hold / SUBSTEPS)[:, None]
+def _substeps(f, z: np.ndarray, hold: np.ndarray, count: int  # noqa: ANN001
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """`count` steps of RK4 over the hold; also the peak |applied torque| they pass through."""
+    dt = (hold / count)[:, None]
     z_new, peak_tau = z, np.abs(z[:, 5])
-    for _ in range(SUBSTEPS):
+    for _ in range(count):
         z_new = rk4(f, z_new, dt)
         peak_tau = np.maximum(peak_tau, np.abs(z_new[:, 5]))
     return z_new, peak_tau

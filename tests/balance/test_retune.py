@@ -10,8 +10,8 @@ import pytest
 from derive.designs import DEFAULT_DESIGN
 from derive.params import load
 from sim.ident.experiment import design, run
-from sim.ident.identify_study import on_robot
 from sim.ident.log import write_log
+from sim.ident.sources import on_robot
 from sim.loop.simulate import Setup
 
 from ..conftest import REPO

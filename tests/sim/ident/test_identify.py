@@ -12,7 +12,7 @@ from derive.designs import DEFAULT_DESIGN
 from derive.discrete import filter_step_sigma
 from derive.errors import UserError
 from derive.params import load, rewrite
-from sim.ident.experiment import design
+from sim.ident.experiment import design, run
 from sim.ident.identify import (
     CLOSE,
     DEFAULT_FREE,
@@ -25,8 +25,9 @@ from sim.ident.identify import (
     warnings_of,
     write_identified,
 )
-from sim.ident.identify_study import on_robot, trial
+from sim.ident.identify_study import trial
 from sim.ident.log import log_of, write_columns
+from sim.ident.sources import on_robot
 from sim.loop.hardware import Hardware
 from sim.loop.simulate import Setup
 
@@ -52,7 +53,6 @@ def plan():
 @pytest.fixture(scope="module")
 def fitted(plan):
     """A 20 s log of TRUTH fitted from scenario 1's values, the delay by its profile."""
-    from sim.ident.experiment import run
 
     log = log_of(run(on_robot(_setup(), TRUTH, seed=3), plan))
     return log, identify(load(PARAMS), log)
@@ -102,12 +102,11 @@ def test_the_intervals_hold_the_truth_as_often_as_they_claim(plan):
     for seed in range(6):  # what is not fitted is the file's (else the fit is biased, rightly)
         truth = {k: float(getattr(setup.params, k)) for k in (*DEFAULT_FREE, "delay_steps")}
         truth |= {"m": TRUTH["m"] * (1 + 0.03 * seed), "M": TRUTH["M"], "b": TRUTH["b"]}
-        result = trial(setup, short, truth, seed=100 + seed, free=("m", "M", "b"),
-                       delays=range(1, 2))
+        log = log_of(run(on_robot(setup, truth, 100 + seed), short))
+        result = trial(setup, truth, log, 100 + seed, free=("m", "M", "b"), delays=range(1, 2))
         for key in ("m", "M", "b"):
             p = result["parameters"][key]
-            sigma = (p["interval_95"][1] - p["interval_95"][0]) / (2 * Z95)
-            z.append((p["estimate"] - p["truth"]) / sigma)
+            z.append((p["estimate"] - p["truth"]) / p["std_noise"])
     z = np.array(z)
     assert 0.3 < np.mean(z ** 2) < 3.0, z
     assert np.sum(np.abs(z) > Z95) <= 3, z
@@ -217,7 +216,6 @@ def test_a_body_inertia_the_file_leaves_out_is_found_and_warned(plan, fitted):
     """The paper's point mass against a robot with I_c = 0.01 kg m^2: the fit with I_c held
     at 0 is biased (its intervals miss; the residuals look white), and the second fit with
     I_c freed says so, naming the --free that fits it. The log of the point mass says nothing."""
-    from sim.ident.experiment import run
 
     robot = on_robot(_setup(), TRUTH, seed=3)
     log = log_of(run(replace(robot, robot={**robot.robot, "I_c": 0.01}), plan))

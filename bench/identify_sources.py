@@ -36,6 +36,7 @@ def one(name: str, robot, plan) -> dict[str, object]:  # noqa: ANN001
         made = time.perf_counter() - began
         if not failed:
             found = trial(robot, truth, log, 20, judged=source.judged)
+            found["delay_steps"]["judged"] = source.delay_judged
             return {"source": name, "what": source.what, "robot": which, "truth": truth,
                     "log_seconds": round(made, 1), **found}
         print(f"{name}: the plan is not safe on robot {which}", file=sys.stderr)

@@ -17,6 +17,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from balance.records import COVERAGE_FREE_RECORD
 from balance.report import identify as report_identify
 from balance.report.board import board_table, hil_table, link_table, params_table, uart_table
 from balance.report.closed_loop import _closed_loop_tables, _loop_tables
@@ -97,11 +98,15 @@ JOBS = (
              (DEFAULT, PUBLISHED, *ONE_PER_LOOP),
              lambda pr: {"uart": uart_table(pr), "board": board_table(pr), "link": link_table(),
                          "params": params_table()}),),  # 35
-    (Section(("experiment", "identify-coverage", "sweep-scaling", "push-bound"),
+    (Section(("experiment", "identify-coverage", "identify-coverage-free", "identify-sources",
+              "sweep-scaling", "push-bound"),
              ("balance experiment", "balance hil --io uart --plan", "bench/identify_coverage.py",
               "bench/sweep_scaling.py", "bench/push_bound.py"), (DEFAULT,),
              lambda pr: {"experiment": report_identify.experiment_table(pr, _fmt, _table),
                          "identify-coverage": report_identify.coverage_table(_fmt, _table),
+                         "identify-coverage-free": report_identify.coverage_table(
+                             _fmt, _table, COVERAGE_FREE_RECORD),
+                         "identify-sources": report_identify.sources_tables(_fmt, _table),
                          "sweep-scaling": report_identify.scaling_table(_fmt, _table),
                          "push-bound": push_bound_table()}),),  # 25
     (Section(("targets",), ("balance pil --target",), (DEFAULT,),
@@ -128,7 +133,8 @@ ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "push-bound"
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params", "twin", "twin-boards", "twin-faults", "twin-coverage",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
-         "experiment", "identify", "identify-coverage", "retune", "sweep-scaling")
+         "experiment", "identify", "identify-sources", "identify-coverage", "identify-coverage-free",
+         "retune", "sweep-scaling")
 
 
 def _job(index: int) -> dict[str, object]:
@@ -252,6 +258,11 @@ TITLES = {
                 "logs of the experiment at the default hardware's noise (`balance identify`)",
     "identify-coverage": "Interval coverage over robots drawn within +-30 % (bench/identify_coverage.py, "
                          "docs/records/identify-coverage.json)",
+    "identify-sources": "Identification on logs its own code did not make (bench/identify_sources.py, "
+                        "docs/records/identify-sources.json)",
+    "identify-coverage-free": "Interval coverage on MuJoCo's plant with the foot free "
+                              "(bench/identify_coverage.py --source mujoco-free, "
+                              "docs/records/identify-coverage-mujoco-free.json)",
     "retune": "Robot B retuned (`balance retune`): scenario 1's controller and the regenerated "
               "one on the identified robot, and over 100 robots drawn from its covariance",
     "sweep-scaling": "The sweep across processes (`balance sweep --workers`, `--scheduler`; "

@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from balance import records
-from balance.records import COVERAGE_RECORD, SCALING_RECORD
+from balance.records import COVERAGE_RECORD, SCALING_RECORD, SOURCES_RECORD
 from codegen.paths import shipped_params
 from derive.designs import DEFAULT_DESIGN
 
@@ -117,8 +117,10 @@ def _calibration(trials: list[dict], key: str) -> tuple[int, float]:
     return missed, float(np.mean(np.array(z) ** 2))
 
 
-def coverage_table(fmt, table) -> str:  # noqa: ANN001
-    record, note = records.stored(COVERAGE_RECORD)
+def coverage_table(fmt, table, rel: str = COVERAGE_RECORD) -> str:  # noqa: ANN001
+    """A coverage record's table: the fit's own simulator's logs (COVERAGE_RECORD), or a
+    source's of sim/ident/sources.py (COVERAGE_FREE_RECORD)."""
+    record, note = records.stored(rel)
     if record is None:
         return note
     s, trials = record["summary"], record["trials"]
@@ -129,17 +131,66 @@ def coverage_table(fmt, table) -> str:  # noqa: ANN001
         rows.append([key, f"{100 * s['coverage_95'][key]:.0f} %", missed, z2,
                      f"{100 * s['worst_error_relative'][key]:.3g} %"])
     pooled = inside / (len(trials) * len(rows))
+    source = record.get("source", "simulator")
     return table(["key", "95 % intervals holding the truth", "missed", "mean square of "
-                  "(estimate - truth) / sigma", "worst |error|"], rows) + (
-        f"\n{s['trials']} robots drawn within +-30 % of scenario 1 in every fitted parameter "
+                  "(estimate - truth) / sigma_noise", "worst |error|"], rows) + (
+        f"\nLogs from {source}: {record.get('source_what', SIMULATOR_WHAT)}. "
+        f"{s['trials']} robots drawn within +-30 % of scenario 1 in every fitted parameter "
         f"(delay 1 or 2 samples); the plan was safe on {record['robots_safe']} of the "
         f"{record['robots_drawn']} drawn (the others were redrawn). Pooled over the "
-        f"{len(rows)} parameters, {100 * pooled:.1f} % of the intervals hold the truth; a mean "
-        f"square near 1 says an interval has the right width (below 1: a little wide). Delay "
+        f"{len(rows)} parameters, {100 * pooled:.1f} % of the intervals hold the truth "
+        f"(goal 85-99 % each); the intervals carry the model-error term, and a mean square near "
+        f"1 says the white residuals' sigma alone explains the errors (above 1: it does not). Delay "
         f"exact in every trial: {fmt(s['delay_exact'])}; masses, y_m and b within "
         f"{fmt(100 * s['accurate_within'])} %: {fmt(s['accurate'])}. Longest identify: "
         f"{s['seconds_max']:.1f} s for a 60 s log (`{record['command']}`, "
         f"{record.get('workers', 1)} trial(s) at a time).\n" + note)
+
+
+SIMULATOR_WHAT = "the fit's own simulator (the first coverage record's logs)"
+ACCURATE = ("m", "M", "y_m", "b")  # within 5 % (issue 36)
+
+
+def _short(warning: str) -> str:
+    """A warning's first clause, for a table cell."""
+    quantised = "quantisation" in warning
+    for cut in (" (Ljung", " (95 %)", "; ", ": the log does not", ", within a count", " (cost"):
+        warning = warning.split(cut)[0]
+    return warning + (" (the encoder's counts)" if quantised else "")
+
+
+def sources_tables(fmt, table) -> str:  # noqa: ANN001
+    """docs/records/identify-sources.json: one row per log source, then its parameters."""
+    record, note = records.stored(SOURCES_RECORD)
+    if record is None:
+        return note
+    summary, detail = [], []
+    for row in record["rows"]:
+        if row.get("robot") is None:
+            summary.append([row["source"], "-", "no robot the plan is safe on", *["-"] * 6])
+            continue
+        params = row["parameters"]
+        judged = [k for k, p in params.items() if "inside" in p]
+        delay = row["delay_steps"]
+        summary.append([row["source"], row["robot"], f"{delay['truth']} / {delay['estimate']}"
+                        + ("" if delay.get("judged", True) else " (no truth: a second-order drive)"),
+                        *(f"{100 * params[k]['error_relative']:+.2f} %" for k in ACCURATE),
+                        f"{sum(params[k]['inside'] for k in judged)} of {len(judged)}",
+                        f"{row['seconds']:.1f}",
+                        "; ".join(_short(w) for w in row["warnings"]) or "none"])
+        for k, p in params.items():
+            lo, hi = p["interval_95"]
+            detail.append([row["source"], k, fmt(p["truth"], 4) if "truth" in p else "no truth",
+                           fmt(p["estimate"], 4), f"[{fmt(lo, 4)}, {fmt(hi, 4)}]",
+                           "-" if p.get("error_relative") is None else f"{100 * p['error_relative']:+.2f} %",
+                           fmt(p["model_error"], 3), fmt(p["inside"]) if "inside" in p else "-"])
+    what = "\n".join(f"* **{row['source']}**: {row['what']}." for row in record["rows"])
+    return (table(["source", "robot", "delay (truth / fit)", *(f"{k} error" for k in ACCURATE),
+                   "intervals holding the truth", "fit (s)", "warnings"], summary)
+            + f"\n{what}\n\nEach log is {fmt(record['duration_s'])} s of the experiment plan, "
+            f"fitted from scenario 1's values (`{record['command']}`). Per parameter:\n\n"
+            + table(["source", "key", "truth", "estimate", "95 % interval", "error",
+                     "model-error term", "inside"], detail) + note)
 
 
 def scaling_table(fmt, table) -> str:  # noqa: ANN001

@@ -180,10 +180,46 @@ class Budget:
             raise OutOfTime
 
 
+def gridded(log: dict[str, np.ndarray], Ts: float) -> dict[str, np.ndarray]:
+    """The log on its sample grid from its first t: a sample it lacks (a telemetry frame
+    lost) is NaN in every column but t. A log whose steps are not whole samples of the
+    parameter file's Ts is a UserError."""
+    t = log["t"]
+    index = (t - t[0]) / Ts
+    whole = np.round(index).astype(int)
+    if np.max(np.abs(index - whole)) > 1e-3 or np.any(np.diff(whole) < 1):
+        step = float(np.min(np.diff(t)))
+        raise UserError(f"the log's sample time is {step:g} s, the parameter file's Ts {Ts:g} s: "
+                        "identify replays the log at the file's rate")
+    out = {}
+    for name, column in log.items():
+        full = np.full(whole[-1] + 1, np.nan)
+        full[whole] = column
+        out[name] = full
+    out["t"] = t[0] + Ts * np.arange(whole[-1] + 1)
+    return out
+
+
+def segment_starts(log: dict[str, np.ndarray], samples: int) -> np.ndarray:
+    """Each segment's first sample: SEGMENT samples, after WARM_UP whose commands the
+    actuators' lags integrate, all of them in the log (none in a gap)."""
+    present = np.isfinite(log["theta"][:samples]) & np.isfinite(log["y"][:samples]) & \
+        np.isfinite(log["u_c"][:samples]) & np.isfinite(log["tau"][:samples])
+    starts, k = [], 0
+    while k + WARM_UP + SEGMENT <= samples:
+        window = present[k:k + WARM_UP + SEGMENT]
+        if window.all():
+            starts.append(k + WARM_UP)
+            k += SEGMENT
+        else:
+            k += int(np.flatnonzero(~window)[-1]) + 1
+    return np.array(starts, dtype=int)
+
+
 def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
             samples: int | None = None) -> Problem:
     n = len(log["t"]) if samples is None else min(samples, len(log["t"]))
-    starts = np.arange(WARM_UP, n - SEGMENT + 1, SEGMENT)
+    starts = segment_starts(log, n)
     if len(starts) < 2:
         raise UserError(f"the log has {len(log['t'])} samples; identification needs at least "
                         f"{WARM_UP + 2 * SEGMENT} ({(WARM_UP + 2 * SEGMENT) * params.Ts:g} s)")
@@ -269,6 +305,7 @@ def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lag
     limit) integrated over the WARM_UP samples before it, as the simulator integrates them,
     from the command that reached them then."""
     cart, ankle = lags
+    u, tau = np.nan_to_num(u), np.nan_to_num(tau)  # a gap just before: the lags forget it
     k0 = starts - WARM_UP
     a = np.column_stack([_delayed(u, k0 - 1, delay), _delayed(tau, k0 - 1, delay)])
     count = substeps(SUBSTEPS, shortest_lag(hw), float(np.max(hold)))
@@ -469,6 +506,7 @@ class Fit:
     model_error: dict[str, float] = field(default_factory=dict)  # |shift| with STRUCTURE freed
     converged: bool = True
     stopped: str | None = None  # the stage the time cap stopped
+    lost: tuple[int, int] = (0, 0)  # samples the log lacks, and the gaps they make
 
     def interval(self, key: str) -> tuple[float, float]:
         return interval(self.estimate[key], self.std[key], key, self.prob.nominal[key])
@@ -518,6 +556,10 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     if params.ankle_interface != "torque":
         raise UserError(f"{params.path}: identify replays an ankle that takes a torque command "
                         f"(hardware.ankle_interface = \"torque\"), not \"{params.ankle_interface}\"")
+    samples = len(log["t"])
+    log = gridded(log, params.Ts)
+    lost = np.isnan(log["theta"])
+    gaps = (int(lost.sum()), int(np.sum(np.diff(lost.astype(int)) == 1)))
     refusals = _check_log(params, log)
     if refusals and not force:
         raise UserError(f"{refusals[0]} (--force fits it anyway)")
@@ -546,8 +588,9 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     std, corr = _std(prob, res.jacobian(result.x), g)
     estimate = prob.values(result.x[:g])
     fit = Fit(free, estimate, dict(std), corr, delay, costs, prob.sigma.copy(), float(result.cost),
-              budget.evaluations, 0.0, len(prob.starts), len(log["t"]), prob, result.x,
-              tuple(refusals), std_noise=dict(std), converged=converged or result.status > 0)
+              budget.evaluations, 0.0, len(prob.starts), samples, prob, result.x,
+              tuple(refusals), std_noise=dict(std), converged=converged or result.status > 0,
+              lost=gaps)
     fixed = [k for k in STRUCTURE if k not in free] if structure else []
     if fixed:
         _widen(fit, fixed, budget)
@@ -598,23 +641,20 @@ EXPERIMENT_STOPPED = next(value for name, value, _ in BOARD_STATUS if name == "E
 
 
 def _check_log(params: Params, log: dict[str, np.ndarray]) -> list[str]:
-    """Why the log is no log to identify from (empty: it is one): a fall, or an experiment the
-    board stopped (its telemetry's board_status, EXPERIMENT_STOPPED). A sample time not the
-    file's is an error --force cannot override."""
-    Ts = float(np.mean(np.diff(log["t"])))
-    if abs(Ts - params.Ts) > 1e-6 * params.Ts:
-        raise UserError(f"the log's sample time is {Ts:g} s, the parameter file's Ts "
-                        f"{params.Ts:g} s: identify replays the log at the file's rate")
+    """Why the log, on its sample grid (gridded), is no log to identify from (empty: it is
+    one): a fall, or an experiment the board stopped (its telemetry's board_status,
+    EXPERIMENT_STOPPED)."""
     refusals = []
-    fallen = np.abs(log["theta"]) >= FALL_THETA_RAD
-    off_rail = (log["y"] <= params.y_min) | (log["y"] >= params.y_max)
+    fallen = np.abs(np.nan_to_num(log["theta"])) >= FALL_THETA_RAD
+    y = np.nan_to_num(log["y"], nan=0.5 * (params.y_min + params.y_max))
+    off_rail = (y <= params.y_min) | (y >= params.y_max)
     for where, what in ((fallen, FALL_WHY["theta"]), (off_rail, FALL_WHY["cart_travel"])):
         if where.any():
             t = float(log["t"][int(np.argmax(where))])
             refusals.append(f"the log holds a fall at t = {t:g} s ({what}): identify fits a robot "
                             f"that stands; cut the log before the fall, or run a smaller plan")
     if "board_status" in log:
-        stopped = (log["board_status"].astype(np.int64) & EXPERIMENT_STOPPED) != 0
+        stopped = (np.nan_to_num(log["board_status"]).astype(np.int64) & EXPERIMENT_STOPPED) != 0
         if stopped.any():
             t = float(log["t"][int(np.argmax(stopped))])
             refusals.append(f"the board stopped the experiment at t = {t:g} s (EXPERIMENT_STOPPED: "
@@ -668,7 +708,7 @@ def residual_tests(fit: Fit) -> dict[str, dict[str, float]]:
 
 def read(path: Path) -> tuple[dict[str, np.ndarray], str]:
     """The log's columns (and board_status, in a telemetry log) and its SHA-256."""
-    log = read_log(path, extra=("board_status",))
+    log = read_log(path, extra=("board_status",), gaps=True)
     return log, hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -763,6 +803,9 @@ def warnings_of(fit: Fit) -> list[str]:
                    "file fixes is not this robot's, and the estimates above are biased by it (their "
                    f"intervals carry the shift); fit it too: --free {','.join((*fit.free, k))}")
     out += [f"--force: {why}" for why in fit.forced]
+    if fit.lost[0]:
+        out.append(f"the log lacks {fit.lost[0]} samples in {fit.lost[1]} gaps (telemetry frames "
+                   f"lost): the fit uses the {fit.segments} segments clear of them")
     ordered = sorted(fit.delay_costs.values())
     if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:
         out.append(f"delay_steps: the next best delay fits almost as well "
@@ -791,6 +834,7 @@ def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
                  for k, (value, std) in fit.widened.items()}
     return {"log": str(log_path), "log_sha256": log_hash, "samples": fit.samples,
             "segments": fit.segments, "segment_samples": SEGMENT,
+            "lost": {"samples": fit.lost[0], "gaps": fit.lost[1]},
             "delay_steps": {"estimate": fit.delay, "file": int(fit.prob.params.delay_steps),
                             "cost_by_delay": {str(d): c for d, c in fit.delay_costs.items()}},
             "parameters": params, "intervals": INTERVALS, "structure": structure,

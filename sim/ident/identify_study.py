@@ -59,7 +59,9 @@ def attempt(setup: Setup, plan: Plan, seed: int, index: int, free: tuple[str, ..
     log, failed, truth = SOURCES[source].log(setup, plan, truth, 1000 + index)
     if failed:
         return None
-    return trial(setup, truth, log, 1000 + index, free, judged=SOURCES[source].judged)
+    found = trial(setup, truth, log, 1000 + index, free, judged=SOURCES[source].judged)
+    found["delay_steps"]["judged"] = SOURCES[source].delay_judged
+    return found
 
 
 def study(setup: Setup, plan: Plan, count: int, seed: int, workers: int = 1,
@@ -99,7 +101,7 @@ def judge(trials: list[dict[str, object]]) -> dict[str, object]:
             "accurate_within": TOLERANCE, "accurate": all(worst[k] <= TOLERANCE for k in ACCURATE
                                                           if k in worst),
             "delay_exact": all(t["delay_steps"]["truth"] == t["delay_steps"]["estimate"]
-                               for t in trials),
+                               for t in trials if t["delay_steps"].get("judged", True)),
             "seconds_max": float(max(t["seconds"] for t in trials))}
 
 

@@ -42,9 +42,9 @@ def write_columns(path: Path, columns: dict[str, np.ndarray]) -> Path:
     return path
 
 
-def read_log(path: Path, extra: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+def read_log(path: Path, extra: tuple[str, ...] = (), gaps: bool = False) -> dict[str, np.ndarray]:
     """The LOG_COLUMNS of a log as arrays, and those of `extra` the log has; t must rise by
-    a constant step."""
+    a constant step, or with `gaps` by whole multiples of its shortest step (rows lost)."""
     try:
         with Path(path).open(newline="") as fh:
             rows = list(csv.reader(fh))
@@ -65,6 +65,9 @@ def read_log(path: Path, extra: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     if len(data) < 2 or not np.isfinite(data[:, :len(NAMES)]).all():
         raise UserError(f"{path}: needs at least two rows of finite numbers")
     steps = np.diff(data[:, 0])
-    if steps.min() <= 0 or np.ptp(steps) > 1e-6 * steps.mean():
-        raise UserError(f"{path}: t must rise by one sample time per row")
+    ratio = steps / steps.min() if steps.min() > 0 else steps
+    off = np.abs(ratio - np.round(ratio)) if gaps else np.ptp(steps) / steps.mean()
+    if steps.min() <= 0 or np.max(off) > 1e-6:
+        raise UserError(f"{path}: t must rise by one sample time per row"
+                        + (" (or whole sample times where rows were lost)" if gaps else ""))
     return {n: data[:, i] for i, n in enumerate(names)}

@@ -257,7 +257,8 @@ def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:
 class Source:
     """A kind of robot a log comes from: `make(setup, plan, truth, seed)` gives the plan's log
     and whether the run failed (a fall, or the excitation stopped); `judged` are the keys
-    whose truth it defines (a first-order cart lag has none on a second-order drive)."""
+    whose truth it defines (a first-order cart lag has none on a second-order drive, whose
+    slow start a first-order model takes for one more sample of delay)."""
 
     name: str
     what: str
@@ -265,6 +266,7 @@ class Source:
     judged: tuple[str, ...]
     truth: dict[str, float] = field(default_factory=dict)  # values the source sets (I_c)
     plan: Callable[[Plan], Plan] | None = None              # its own excitation
+    delay_judged: bool = True  # False: the robot's lag is no first-order one after a delay
 
     def log(self, setup: Setup, plan: Plan, truth: dict[str, float], seed: int
             ) -> tuple[dict[str, np.ndarray], bool, dict[str, float]]:
@@ -312,7 +314,8 @@ SOURCES = {s.name: s for s in (
            "holds the file's 0)", _simulated(), ALL, {"I_c": INERTIA}),
     Source("cart-drive", "the independent robot (Kane's method) with a second-order cart drive "
            f"({CART_DRIVE[0]:g} Hz, damping {CART_DRIVE[1]:g}): no cart_lag to find",
-           _independent(cart_drive=CART_DRIVE), tuple(k for k in ALL if k != "cart_lag")),
+           _independent(cart_drive=CART_DRIVE), tuple(k for k in ALL if k != "cart_lag"),
+           delay_judged=False),
     Source("ankle-dead-band", f"the independent robot with a {DEAD_BAND} N m dead band on the "
            "ankle's command", _independent(ankle_dead_band=DEAD_BAND), ALL),
     Source("sharp-friction", f"the independent robot with a Coulomb friction that turns within "

@@ -21,6 +21,7 @@ from sim.ident.identify import (
     WHITE_P,
     Z95,
     identify,
+    residual_band,
     residual_tests,
     warnings_of,
     write_identified,
@@ -152,6 +153,7 @@ def test_rewrite_replaces_adds_and_keeps_the_preset_reachable(tmp_path):
     (["--free", "m,m"], "--free m,m: a comma-separated list"),
     (["--out", "robot.json"], "the identified parameter file is named .toml"),
     (["--log", "/nonexistent.csv"], "cannot read"),
+    (["--max-seconds", "0"], "--max-seconds 0: the fit's time cap is a positive number"),
 ])
 def test_bad_options_are_one_line_and_exit_2(argv, message, tmp_path):
     log = tmp_path / "log.csv"
@@ -237,4 +239,41 @@ def test_a_vibration_the_model_lacks_makes_the_tilt_residual_coloured_and_warned
     shaken = {**log, "theta": log["theta"] + 3 * fit.sigma[0] * np.sin(2 * np.pi * 7.0 * log["t"])}
     again = identify(load(PARAMS), shaken, delays=range(TRUTH["delay_steps"], TRUTH["delay_steps"] + 1))
     assert residual_tests(again)["theta"]["p_value"] < WHITE_P
-    assert any(w.startswith("theta: the residuals are not white") for w in warnings_of(again))
+    line = next(w for w in warnings_of(again) if w.startswith("theta residual correlated at"))
+    lo, hi = residual_band(again, "theta")  # 2 Hz bins: a segment is 50 samples
+    assert lo - 2.0 < 7.0 < hi + 2.0, line
+    assert f"{lo:.0f}" in line and "--free" in line
+
+
+@pytest.mark.slow
+def test_a_log_with_gaps_is_fitted_on_the_segments_clear_of_them(fitted):
+    """Telemetry frames lost in three places (1, 5 and 30 samples): the log is cut around
+    them, the fit uses the segments clear of them, finds what the whole log finds within
+    its intervals, and says what it left out."""
+    log, whole = fitted
+    keep = np.ones(len(log["t"]), dtype=bool)
+    for start, count in ((333, 1), (777, 5), (1400, 30)):
+        keep[start:start + count] = False
+    fit = identify(load(PARAMS), {k: v[keep] for k, v in log.items()},
+                   delays=range(whole.delay, whole.delay + 1))
+    assert fit.lost == (36, 3)
+    assert whole.segments - 6 <= fit.segments < whole.segments
+    for key in ("m", "M", "y_m", "b"):
+        assert abs(fit.estimate[key] - whole.estimate[key]) < Z95 * whole.std_noise[key] * 2, key
+    assert any("lacks 36 samples in 3 gaps" in w for w in warnings_of(fit))
+
+
+@pytest.mark.slow
+def test_the_time_cap_stops_the_fit_and_says_what_did_not_converge(fitted):
+    """A cap the fit cannot finish within: it returns where it stopped, with a first
+    warning naming the stage the cap stopped and what to do."""
+    from sim.ident.identify import Budget
+
+    log, _ = fitted
+    lines: list[str] = []
+    fit = identify(load(PARAMS), log, budget=Budget(seconds=1.5, progress=lines.append))
+    assert not fit.converged and fit.stopped is not None
+    said = warnings_of(fit)[0]
+    assert said.startswith(f"the fit did not converge: its time cap stopped it in the fit of {fit.stopped}")
+    assert "--max-seconds" in said
+    assert all(line.startswith("identify: ") for line in lines)

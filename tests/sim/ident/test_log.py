@@ -60,3 +60,12 @@ def test_cli_log_into_a_missing_folder_is_refused(tmp_path):
     argv = ["simulate", "--params", str(PARAMS[0]), "--log", str(tmp_path / "none" / "run.csv")]
     r = subprocess.run([sys.executable, "-m", "balance", *argv], capture_output=True, text=True, cwd=REPO)
     assert r.returncode == 2 and r.stderr.count("\n") == 1
+
+
+def test_a_log_with_lost_rows_is_read_where_gaps_are_allowed(tmp_path):
+    path = tmp_path / "gaps.csv"
+    path.write_text("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n0.04,0,0,0,0\n0.05,0,0,0,0\n")
+    assert read_log(path, gaps=True)["t"].tolist() == [0.0, 0.01, 0.04, 0.05]
+    path.write_text("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n0.025,0,0,0,0\n")
+    with pytest.raises(UserError, match="whole sample times where rows were lost"):
+        read_log(path, gaps=True)

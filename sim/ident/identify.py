@@ -507,6 +507,7 @@ class Fit:
     converged: bool = True
     stopped: str | None = None  # the stage the time cap stopped
     lost: tuple[int, int] = (0, 0)  # samples the log lacks, and the gaps they make
+    whole_costs: dict[int, float] = field(default_factory=dict)  # the finalists' on the whole log
 
     def interval(self, key: str) -> tuple[float, float]:
         return interval(self.estimate[key], self.std[key], key, self.prob.nominal[key])
@@ -532,6 +533,7 @@ def at_bound(fit: Fit, key: str) -> float | None:
 
 
 STRUCTURE = ("I_c", "h")  # fixed by the file unless freed: what the model may leave out
+STRUCTURE_WHAT = {"I_c": "a body inertia", "h": "the rail's height"}
 
 
 def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] = DEFAULT_FREE,
@@ -590,7 +592,7 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     fit = Fit(free, estimate, dict(std), corr, delay, costs, prob.sigma.copy(), float(result.cost),
               budget.evaluations, 0.0, len(prob.starts), samples, prob, result.x,
               tuple(refusals), std_noise=dict(std), converged=converged or result.status > 0,
-              lost=gaps)
+              lost=gaps, whole_costs={d: float(f[0].cost) for d, f in fits.items()})
     fixed = [k for k in STRUCTURE if k not in free] if structure else []
     if fixed:
         _widen(fit, fixed, budget)
@@ -800,15 +802,18 @@ def warnings_of(fit: Fit) -> list[str]:
     for k, (value, std) in fit.structure.items():
         out.append(f"{k}: the log shows {value:.3g} +- {Z95 * std:.2g} {UNKNOWNS[k].unit} (95 %), "
                    f"where the file holds {float(getattr(fit.prob.params, k)):.3g}: the model the "
-                   "file fixes is not this robot's, and the estimates above are biased by it (their "
-                   f"intervals carry the shift); fit it too: --free {','.join((*fit.free, k))}")
+                   f"file fixes does not describe this log ({STRUCTURE_WHAT[k]}, or an effect it "
+                   "stands in for), and the estimates above are biased by it (their intervals "
+                   f"carry the shift); fit it too: --free {','.join((*fit.free, k))}")
     out += [f"--force: {why}" for why in fit.forced]
     if fit.lost[0]:
         out.append(f"the log lacks {fit.lost[0]} samples in {fit.lost[1]} gaps (telemetry frames "
                    f"lost): the fit uses the {fit.segments} segments clear of them")
-    ordered = sorted(fit.delay_costs.values())
+    costs = fit.whole_costs if len(fit.whole_costs) > 1 else fit.delay_costs
+    ordered = sorted(costs.values())
     if len(ordered) > 1 and ordered[1] < 1.5 * ordered[0]:
-        out.append(f"delay_steps: the next best delay fits almost as well "
+        where = "on the whole log" if costs is fit.whole_costs else "on the profile's first 10 s"
+        out.append(f"delay_steps: the next best delay fits almost as well {where} "
                    f"(cost {ordered[1]:.4g} against {ordered[0]:.4g}): {DELAY_HELPS}")
     return out
 
@@ -836,7 +841,8 @@ def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
             "segments": fit.segments, "segment_samples": SEGMENT,
             "lost": {"samples": fit.lost[0], "gaps": fit.lost[1]},
             "delay_steps": {"estimate": fit.delay, "file": int(fit.prob.params.delay_steps),
-                            "cost_by_delay": {str(d): c for d, c in fit.delay_costs.items()}},
+                            "cost_by_delay": {str(d): c for d, c in fit.delay_costs.items()},
+                            "cost_whole_log": {str(d): c for d, c in fit.whole_costs.items()}},
             "parameters": params, "intervals": INTERVALS, "structure": structure,
             "correlation": {"keys": list(fit.free), "matrix": fit.correlation.tolist()},
             "noise": {"theta_rms_rad": float(fit.sigma[0]), "y_rms_m": float(fit.sigma[1])},

@@ -82,7 +82,7 @@ def _explained(warnings: list[str]) -> bool:
     cause (not the encoder's quantisation), or structure the file fixes that the log
     contradicts."""
     return any(("residual correlated" in w and "quantisation" not in w) or "the model the file "
-               "fixes is not this robot's" in w for w in warnings)
+               "fixes does not describe this log" in w for w in warnings)
 
 
 @pytest.mark.slow

@@ -125,6 +125,13 @@ def identify_table(result: dict[str, object]) -> str:
     delay = result["delay_steps"]
     rows.append(f"{'delay_steps':<13} {delay['file']:>10} {delay['estimate']:>11}"
                 f" {'(profile over ' + ', '.join(delay['cost_by_delay']) + ')':>25}  samples")
+    for key, p in result.get("structure", {}).items():
+        lo, hi = p["interval_95"]
+        related = ", ".join(f"{k} {c:+.2f}" for k, c in p["correlation"].items() if k in ("y_m", "L"))
+        rows.append(f"{key:<13} {p['file']:>10.4g} {p['estimate']:>11.5g} "
+                    f"{f'[{lo:.5g}, {hi:.5g}]':>25}  {p['unit']}  (freed once more: "
+                    f"{'contradicts the file' if p['contradicts_file'] else 'as the file'}"
+                    + (f"; correlation with {related}" if related else "") + ")")
     noise = result["noise"]
     rows.append(f"noise the log shows: theta {noise['theta_rms_rad']:.3g} rad, "
                 f"y {noise['y_rms_m']:.3g} m rms")

@@ -308,8 +308,8 @@ def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lag
     u, tau = np.nan_to_num(u), np.nan_to_num(tau)  # a gap just before: the lags forget it
     k0 = starts - WARM_UP
     a = np.column_stack([_delayed(u, k0 - 1, delay), _delayed(tau, k0 - 1, delay)])
-    count = substeps(SUBSTEPS, shortest_lag(hw), float(np.max(hold)))
-    dt = (hold / count)[:, None]
+    counts = substeps(SUBSTEPS, shortest_lag(hw), hold)
+    dt = (hold / counts)[:, None]
     for j in range(WARM_UP):
         k = k0 + j
         cmd_u, cmd_tau = _delayed(u, k, delay), _delayed(tau, k, delay)
@@ -319,8 +319,8 @@ def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lag
         def rate(s: np.ndarray, cu: np.ndarray = cmd_u, ct: np.ndarray = cmd_tau) -> np.ndarray:
             return np.column_stack([cart.rate(cu, s[:, 0]), ankle.rate(ct, s[:, 1])])
 
-        for _ in range(count):
-            a = rk4(rate, a, dt)
+        for s in range(int(counts.max())):
+            a = np.where((s < counts)[:, None], rk4(rate, a, dt), a)
     return a
 
 

@@ -56,19 +56,20 @@ SUBSTEP_LAG = 1.25   # an RK4 step spans at most this many of the shortest lag i
 MAX_SUBSTEPS = 64
 
 
-def shortest_lag(hw: dict[str, np.ndarray]) -> float:
-    """s: the shortest non-zero lag of any run (inf: none)."""
-    lags = np.concatenate([np.ravel(hw[k]) for k in LAG_KEYS])
-    return float(lags[lags > 0].min(initial=np.inf))
+def shortest_lag(hw: dict[str, np.ndarray]) -> np.ndarray:
+    """s, per run: its shortest non-zero lag (inf: none)."""
+    lags = np.stack(np.broadcast_arrays(*(np.asarray(hw[k], dtype=float) for k in LAG_KEYS)))
+    return np.where(lags > 0, lags, np.inf).min(axis=0)
 
 
-def substeps(least: int, shortest: float, hold: float) -> int:
-    """RK4 steps over a hold of `hold` s: `least`, or as many as keep each step within
-    SUBSTEP_LAG of the shortest lag, at most MAX_SUBSTEPS. RK4 misstates a lag short against
-    its step: at 2 steps per 10 ms a 2 ms lag decays as one of 11.6 ms would, and one below
-    1.8 ms diverges."""
-    wanted = np.ceil(hold / (SUBSTEP_LAG * shortest) - 1e-9) if np.isfinite(shortest) else least
-    return int(min(MAX_SUBSTEPS, max(least, wanted)))
+def substeps(least: int, shortest: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """RK4 steps over each run's hold: `least`, or as many as keep each step within
+    SUBSTEP_LAG of the run's shortest lag, at most MAX_SUBSTEPS; a run's own numbers alone
+    decide, so it integrates the same whatever shares its batch. RK4 misstates a lag short
+    against its step: at 2 steps per 10 ms a 2 ms lag decays as one of 11.6 ms would, and
+    one below 1.8 ms diverges."""
+    wanted = np.ceil(np.asarray(hold, dtype=float) / (SUBSTEP_LAG * shortest) - 1e-9)
+    return np.clip(np.maximum(wanted, least), least, MAX_SUBSTEPS).astype(np.uint32)
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ class HoldModel(ctypes.Structure):
     _fields_ = [("dynamics", _P), ("robot_inputs", ctypes.c_size_t), ("constants", ctypes.c_size_t),
                 ("robot", _P), ("c", _P), *((name, _P) for name in HARDWARE), ("servo", ctypes.c_int),
                 *((f"servo_{name}", ctypes.c_double) for name in SERVO),
-                ("stiction_speed", ctypes.c_double), ("substeps", ctypes.c_uint)]
+                ("stiction_speed", ctypes.c_double), ("substeps", _P)]
 
 
 def _sources() -> list[Path]:
@@ -107,7 +107,7 @@ class CompiledHold:
         self.model = HoldModel(ctypes.cast(getattr(lib, f"{stem}_dynamics"), _P).value,
                                len(ROBOT_INPUTS), count, _address(self._robot), _address(self._c),
                                *(_address(self._hw[k]) for k in HARDWARE), int(servo is not None),
-                               *servo_values, CART_STICTION_SPEED, substeps)
+                               *servo_values, CART_STICTION_SPEED, None)
         self._model_address = ctypes.addressof(self.model)
         self._least, self._shortest = substeps, shortest_lag(self._hw)
 
@@ -118,7 +118,8 @@ class CompiledHold:
         work = z if (z.dtype == np.float64 and z.flags.c_contiguous) else np.ascontiguousarray(z, float)
         z_new, peak = np.empty_like(work), np.empty(n)
         u, ankle, hold = (_vector(x, n) for x in (*commands, hold))
-        self.model.substeps = rk4_steps(self._least, self._shortest, float(hold.max()))
+        steps = rk4_steps(self._least, self._shortest, hold)  # kept alive through the call
+        self.model.substeps = _address(steps)
         push, disturbance = (np.asarray(x, dtype=float).ravel() for x in (push, disturbance))
         self.lib.hold_step(self._model_address, n, _address(work), _address(z_new), _address(peak),
                            _address(u), _address(ankle), _address(hold),

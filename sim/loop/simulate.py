@@ -656,7 +656,7 @@ def hold_step(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray], lags: tupl
     _actuators_at_sample(z, commands, hw, hold, servo)
     f = partial(_with_hardware, plant=plant, hw=hw, commands=commands, push=push,
                 disturbance=disturbance, lags=lags, servo=servo)
-    return _substeps(f, z, hold, substeps(SUBSTEPS, shortest_lag(hw), float(np.max(hold))))
+    return _substeps(f, z, hold, substeps(SUBSTEPS, shortest_lag(hw), hold))
 
 
 HoldStep = Callable[..., tuple[np.ndarray, np.ndarray]]
@@ -680,14 +680,16 @@ def hold_stepper(plant: Plant, hw: dict[str, np.ndarray], servo: Servo | None = 
     return compiled_hold.CompiledHold(lib, plant.name, plant.robot, hw, servo, n, SUBSTEPS)
 
 
-def _substeps(f, z: np.ndarray, hold: np.ndarray, count: int  # noqa: ANN001
+def _substeps(f, z: np.ndarray, hold: np.ndarray, counts: np.ndarray  # noqa: ANN001
               ) -> tuple[np.ndarray, np.ndarray]:
-    """`count` steps of RK4 over the hold; also the peak |applied torque| they pass through."""
-    dt = (hold / count)[:, None]
+    """counts[i] steps of RK4 over run i's hold; also the peak |applied torque| they pass
+    through."""
+    dt = (hold / counts)[:, None]
     z_new, peak_tau = z, np.abs(z[:, 5])
-    for _ in range(count):
-        z_new = rk4(f, z_new, dt)
-        peak_tau = np.maximum(peak_tau, np.abs(z_new[:, 5]))
+    for s in range(int(counts.max())):
+        active = s < counts
+        z_new = np.where(active[:, None], rk4(f, z_new, dt), z_new)
+        peak_tau = np.where(active, np.maximum(peak_tau, np.abs(z_new[:, 5])), peak_tau)
     return z_new, peak_tau
 
 

@@ -34,7 +34,7 @@ typedef struct {
     double servo_stall_torque;
     double servo_no_load_speed;
     double stiction_speed;      /* m/s, sim/loop/hardware.py CART_STICTION_SPEED */
-    unsigned substeps;          /* RK4 steps per hold, sim/loop/simulate.py SUBSTEPS */
+    const unsigned *substeps;   /* RK4 steps per hold, per run (sim/loop/hardware.py substeps) */
 } hold_model_t;
 
 /* What one run's rates need besides the state. */
@@ -158,7 +158,7 @@ void hold_step(const hold_model_t *m, size_t n, double *z, double *z_new, double
         double *xi = &z_new[i * (size_t)HOLD_STATES];
         const hold_run_t run = {m, i, u_cmd[i], ankle_cmd[i], push[i * push_stride],
                                 disturbance[i * disturbance_stride]};
-        const double dt = hold[i] / (double)m->substeps;
+        const double dt = hold[i] / (double)m->substeps[i];
         double peak;
 
         zi[Z_FORCE] = direct(u_cmd[i], zi[Z_FORCE], m->cart_lag[i], hold[i], INFINITY);
@@ -170,7 +170,7 @@ void hold_step(const hold_model_t *m, size_t n, double *z, double *z_new, double
             xi[j] = zi[j];
         }
         peak = fabs(zi[Z_TORQUE]);
-        for (s = 0U; s < (size_t)m->substeps; s++) {
+        for (s = 0U; s < (size_t)m->substeps[i]; s++) {
             rk4(&run, xi, dt);
             peak = np_maximum(peak, fabs(xi[Z_TORQUE]));
         }

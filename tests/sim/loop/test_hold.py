@@ -125,3 +125,24 @@ def test_the_library_is_built_from_the_committed_plant_c():
     names = {path.name for path in hold._sources()}
     assert {"hold.c", "plant_derived.c", "plant_paper.c", "plant_derived.h"} <= names
     assert all(Path(REPO / "generated" / "program" / n).exists() for n in names if n != "hold.c")
+
+
+def test_a_lag_short_against_the_step_takes_more_steps_and_decays_as_it_should():
+    """A 1 ms cart lag over a 10 ms hold: 8 RK4 steps, and the applied force is the exact
+    first-order response to within 1e-4 of the command (at 2 steps, RK4 diverged there);
+    a run's steps follow its own lags, not its batch-mates'."""
+    from sim.loop.hardware import shortest_lag, substeps
+
+    hw = {"cart_lag": np.array([1e-3, 0.02]), "ankle_lag": np.array([0.02, 0.02]),
+          "theta_lag": np.array([0.0048, 0.0048]), "ankle_rate_max": np.full(2, np.inf),
+          "cart_coulomb": np.zeros(2)}
+    held = np.full(2, 0.01)
+    assert substeps(SUBSTEPS, shortest_lag(hw), held).tolist() == [8, 2]
+    robot = {k: np.full(2, v) for k, v in _robot(1, np.random.default_rng(0)).items()}
+    z = np.zeros((2, 8))
+    z[:, 2] = 0.1
+    for step in (hold.CompiledHold(hold.library(), "derived", robot, hw, None, 2, SUBSTEPS),
+                 lambda z, c, h: hold_step(z, Plant("derived", robot), hw, lags_of(hw), c, h)):
+        z_new, _ = step(z.copy(), (np.ones(2), np.zeros(2)), held)
+        exact = 1.0 - np.exp(-held / hw["cart_lag"])
+        np.testing.assert_allclose(z_new[:, 4], exact, atol=1e-4)

@@ -406,6 +406,7 @@ def _solve(prob: Problem, delay: int, x0: np.ndarray, max_nfev: int = 50,  # noq
                              x_scale=1.0, max_nfev=max_nfev, xtol=1e-10,
                              ftol=1e-10, gtol=1e-10), res
     except OutOfTime:
+        budget.stopped = budget.stopped or budget.stage  # the cap may pass between evaluations
         if res.best is None:
             res.budget = None
             res(x0)

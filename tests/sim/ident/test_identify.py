@@ -265,14 +265,14 @@ def test_a_log_with_gaps_is_fitted_on_the_segments_clear_of_them(fitted):
 
 @pytest.mark.slow
 def test_the_time_cap_stops_the_fit_and_says_what_did_not_converge(fitted):
-    """A cap the fit cannot finish within: it returns where it stopped, with a first
-    warning naming the stage the cap stopped and what to do."""
+    """A cap already past when the fit starts: every stage returns where it began, and the
+    first warning names the stage the cap stopped and what to do."""
     from sim.ident.identify import Budget
 
     log, _ = fitted
     lines: list[str] = []
-    fit = identify(load(PARAMS), log, budget=Budget(seconds=1.5, progress=lines.append))
-    assert not fit.converged and fit.stopped is not None
+    fit = identify(load(PARAMS), log, budget=Budget(seconds=0.0, progress=lines.append))
+    assert not fit.converged and fit.stopped == "delay profile, delay 0"
     said = warnings_of(fit)[0]
     assert said.startswith(f"the fit did not converge: its time cap stopped it in the fit of {fit.stopped}")
     assert "--max-seconds" in said

@@ -56,7 +56,7 @@ SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
 DELAY_SCAN = 1000     # samples (from the start) the delay profile is fitted on
 CLOSE = 3.0           # a second-best delay within this factor of the best is fitted too
-MAX_SECONDS = 180.0   # the fit's time cap (identify --max-seconds)
+MAX_SECONDS = 180.0   # the command's time cap (identify --max-seconds); none in the library
 PROGRESS_EVERY = 2.0  # s between progress lines
 Z95 = 1.959963984540054
 WARN_RELATIVE = 0.10  # a 95 % half-width beyond this share of the estimate is a warning
@@ -152,9 +152,11 @@ class OutOfTime(Exception):
 class Budget:
     """The fit's time cap and its progress line: every evaluation of the residuals counts,
     a line goes to `progress` every PROGRESS_EVERY s, and past `seconds` the solver in
-    progress stops where it is (_solve) and every later one returns its start."""
+    progress stops where it is (_solve) and every later one returns its start. No cap by
+    default: a fit the report, a bench or a test makes must not depend on the host's speed;
+    the command sets one (MAX_SECONDS, --max-seconds) and says when it stopped a fit."""
 
-    seconds: float = MAX_SECONDS
+    seconds: float = float("inf")
     progress: Callable[[str], None] | None = None
     began: float = field(default_factory=time.perf_counter)
     evaluations: int = 0

@@ -510,10 +510,10 @@ def _host_controller(setup: Setup, swaps: list[tuple[int, str, float]], plan):  
     board's samples, or with the experiment's excitation in float32 as experiment.c adds it."""
     if plan is None:
         return RetunedC(setup.generated, swaps)
-    from sim.ident.experiment import ExcitedController, _tau_max
+    from sim.ident.experiment import ExcitedController, tau_bound
 
     p = setup.params
-    return ExcitedController(setup.generated, plan, p.F_max, _tau_max(setup), (p.y_min, p.y_max),
+    return ExcitedController(setup.generated, plan, p.F_max, tau_bound(setup), (p.y_min, p.y_max),
                              inner=HostC(CController(setup.generated)), board=True)
 
 

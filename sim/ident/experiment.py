@@ -139,7 +139,7 @@ def frame_fields(plan: Plan, y_range: tuple[float, float]) -> dict[str, float | 
                      "y_low": y_range[0] + plan.cart_margin_m, "y_high": y_range[1] - plan.cart_margin_m}
 
 
-def _tau_max(setup: Setup) -> float:
+def tau_bound(setup: Setup) -> float:
     return float(record_of(setup.generated).bounds["tau"])
 
 
@@ -147,7 +147,7 @@ def run(setup: Setup, plan: Plan):  # noqa: ANN201 (sim.loop.simulate.Result)
     """The plan on the simulated robot of `setup` (its [hardware] and --robot overrides)."""
     setup = replace(setup, duration=plan.duration, theta0_deg=plan.theta0_deg)
     p = setup.params
-    ctrl = ExcitedController(setup.generated, plan, p.F_max, _tau_max(setup), (p.y_min, p.y_max))
+    ctrl = ExcitedController(setup.generated, plan, p.F_max, tau_bound(setup), (p.y_min, p.y_max))
     result = simulate(replace(setup, runs=1, external=ctrl))
     result.excitation_stopped_at = ctrl.stopped_at
     return result
@@ -191,7 +191,7 @@ def design(setup: Setup, design_name: str, duration: float, seed: int = 1,
     """The largest amplitudes (START_SHARE of the bounds, halved as needed) whose simulated
     run stays inside the bounds; UserError if none does."""
     p = setup.params
-    tau_max = _tau_max(setup)
+    tau_max = tau_bound(setup)
     for halving in range(HALVINGS + 1):
         share = START_SHARE / 2 ** halving
         plan = Plan(design_name, Path(p.path).name, p.Ts, duration, setup.theta0_deg,

@@ -27,14 +27,14 @@ from functools import cache
 
 import numpy as np
 
-from codegen.outputs import Generated, record_of
+from codegen.outputs import Generated
 from derive.errors import UserError
 from derive.imu import Imu, counts
 from derive.safety import FALL_THETA_RAD
-from sim.ident.experiment import ExcitedController, Plan, plan_ticks, run
+from sim.ident.experiment import ExcitedController, Plan, plan_ticks, run, tau_bound
 from sim.ident.identify import UNKNOWNS
 from sim.ident.log import NAMES, log_of
-from sim.loop.hardware import CART_STICTION_SPEED, Hardware
+from sim.loop.hardware import CART_STICTION_SPEED, Hardware, quantise
 from sim.loop.plant import ROBOT_KEYS
 from sim.loop.simulate import Setup
 
@@ -202,18 +202,17 @@ def closed_loop(setup: Setup, plan: Plan, robot: Robot, seed: int) -> dict[str, 
     p, Ts = setup.params, setup.params.Ts
     steps = int(round(plan.duration / Ts))
     generated = Generated(setup.generated)
-    ctrl = ExcitedController(setup.generated, plan, p.F_max, float(record_of(setup.generated).bounds["tau"]),
-                             (p.y_min, p.y_max))
+    ctrl = ExcitedController(setup.generated, plan, p.F_max, tau_bound(setup), (p.y_min, p.y_max))
     imu_filter = generated.imu_module()
     state = imu_filter.init(1)
     rng = np.random.default_rng([seed, 36])
     s = robot.at_rest(np.deg2rad(plan.theta0_deg))
-    y_prev = _encoder(s[2], p.encoder_resolution)
+    y_prev = _encoder(s[2], p)
     sent = np.zeros((steps, 2))
     log = {name: np.zeros(steps) for name in NAMES}
     for k in range(steps):
         theta_m, theta_dot_m = imu_filter.step(state, *_readings(robot, s, k, Ts, rng.standard_normal(3)))
-        y_m = _encoder(s[2], p.encoder_resolution)
+        y_m = _encoder(s[2], p)
         out = dict(zip(ctrl.names, ctrl.step(np.asarray(theta_m, dtype=float), np.array([y_m]),
                                              np.array([(y_m - y_prev) / Ts]),
                                              np.asarray(theta_dot_m, dtype=float)), strict=True))
@@ -228,8 +227,8 @@ def closed_loop(setup: Setup, plan: Plan, robot: Robot, seed: int) -> dict[str, 
     return log
 
 
-def _encoder(y: float, resolution: float) -> float:
-    return float(np.round(y / resolution) * resolution) if resolution > 0 else float(y)
+def _encoder(y: float, p: object) -> float:
+    return float(quantise(np.asarray(y), np.asarray(p.encoder_resolution)))
 
 
 def robot_of(setup: Setup, truth: dict[str, float], **actuators: object) -> Robot:

@@ -16,11 +16,12 @@ FORCE_HELP = ("fit a log identify refuses (a fall, an experiment the board stopp
               "the fit says so in its warnings")
 
 
-def free_keys(text: str | None) -> tuple[str, ...]:
-    from sim.ident.identify import DEFAULT_FREE, UNKNOWNS
+def free_keys(text: str | None) -> tuple[str, ...] | None:
+    """--free's keys; None: identify's default for the file (sim/ident/identify.py default_free)."""
+    from sim.ident.identify import UNKNOWNS
 
     if text is None:
-        return DEFAULT_FREE
+        return None
     keys = tuple(k.strip() for k in text.split(",") if k.strip())
     unknown = [k for k in keys if k not in UNKNOWNS]
     if unknown or not keys or len(set(keys)) != len(keys):
@@ -52,7 +53,7 @@ def _progress(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...], out: Path | None,
+def run_identify(log_path: Path, params_path: Path, free: tuple[str, ...] | None, out: Path | None,
                  force: bool = False, seconds: float | None = None
                  ) -> tuple[dict[str, object], object]:
     """The fit as JSON (and the Fit), and the identified file written to `out` if given; a
@@ -211,7 +212,7 @@ def cmd_retune(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
-    from sim.ident.identify import DEFAULT_FREE, MAX_SECONDS, UNKNOWNS
+    from sim.ident.identify import DEFAULT_FREE, MAX_SECONDS, SERVO_FREE, UNKNOWNS
 
     cap = (f"the fit's time cap in s (default {MAX_SECONDS:g}): past it the fit stops where it is "
            "and its warnings say what did not converge")
@@ -220,12 +221,14 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
             "with 95-percent intervals, and write them as a parameter file")
     p.add_argument("--log", type=Path, required=True,
                    help="CSV with t (s), theta (rad), y (m) as measured, u_c (N), tau (N m) as "
-                        "commanded; extra columns are ignored")
+                        "commanded, and servo_position (rad) with a position servo; extra columns "
+                        "are ignored")
     p.add_argument("--params", type=Path, required=True,
                    help="the parameter file the robot was run with (its values start the fit)")
     p.add_argument("--free", metavar="KEYS",
                    help=f"comma-separated keys to fit, from {', '.join(UNKNOWNS)} "
-                        f"(default {','.join(DEFAULT_FREE)}); the delay is always fitted")
+                        f"(default {','.join(DEFAULT_FREE)}, and {','.join(SERVO_FREE)} with a "
+                        "position servo); the delay is always fitted")
     p.add_argument("--out", type=Path, help="write the identified parameter file (.toml)")
     p.add_argument("--plot", type=Path, metavar="DIR",
                    help="draw measured against replayed theta and y, and the residuals")

@@ -38,6 +38,11 @@ LOG_COLUMNS = (("t", "s", "time of the sample"),
                ("y", "m", "measured cart position"),
                ("u_c", "N", "commanded cart force"),
                ("tau", "N m", "commanded ankle torque"))
+# ... and with a position-servo ankle (hardware.ankle_interface = "position") one more: the
+# reading its driver turned tau into a position command from, so a fit can replay the command
+LOG_SERVO_COLUMN = ("servo_position", "rad", "the position the ankle's driver commanded from "
+                    "this sample: the servo's reported position (the tilt until it answers; "
+                    "0 where the board has no position servo)")
 
 INPUT_NAMES = tuple(name for name, *_ in INPUTS)
 OUTPUT_NAMES = tuple(name for name, *_ in OUTPUTS)
@@ -128,7 +133,7 @@ LINK_FRAMES = (
      (("tick", "u32"), ("sensor_seq", "u16"),
       *((name, "f32") for name in INPUT_NAMES),
       *((name, "f32" if kind == "real" else "u32") for name, kind, *_ in OUTPUTS),
-      *((name, "f32") for name in GAINS),
+      *((name, "f32") for name in GAINS), (LOG_SERVO_COLUMN[0], "f32"),
       ("overruns", "u32"), ("board_status", "u32"), ("frames_bad", "u16"),
       ("frames_duplicate", "u16"), ("frames_lost", "u16"), ("servo_missing", "u16"),
       ("servo_bad", "u16"), ("params_crc", "u16"), ("params_refused", "u16"))),

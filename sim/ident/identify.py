@@ -46,9 +46,9 @@ from derive.contract import BOARD_STATUS
 from derive.errors import UserError
 from derive.params import Params
 from derive.safety import FALL_THETA_RAD, FALL_WHY
-from sim.ident.log import read_log
+from sim.ident.log import SERVO, read_log
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
-from sim.loop.hardware import Hardware, Lag, coulomb, direct, shortest_lag, substeps
+from sim.loop.hardware import Hardware, Lag, Servo, coulomb, direct, shortest_lag, substeps
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
 from sim.loop.simulate import SUBSTEPS, ImuSignals, hold_stepper, lags_of, measured_tilt
 
@@ -68,6 +68,9 @@ LOOSE_EVALUATIONS = 15   # for at most this many evaluations: it finds the valle
 # in 16 RK4 steps a sample, sim/loop/hardware.py substeps)
 LAG_FLOOR = 5e-4
 STATE_SCALE = np.array([0.01, 0.05, 0.01, 0.05])  # rad, rad/s, m, m/s: unknowns of order one
+# N m: with a position servo a segment's fifth unknown, the ankle's applied torque at its start
+# (the torque the servo aims at follows the robot's true tilt, which no log holds)
+SERVO_TORQUE_SCALE = 0.1
 
 
 @dataclass(frozen=True)
@@ -105,8 +108,18 @@ UNKNOWNS: dict[str, Unknown] = {
     "cart_lag": Unknown("hardware", "s", 0.02, LAG_FLOOR, 0.1, "faster cart PRBS bits (hold 1-2 samples)"),
     "ankle_lag": Unknown("hardware", "s", 0.02, LAG_FLOOR, 0.1, "faster ankle PRBS bits (hold 1-2 "
                          "samples)"),
+    "servo_stiffness": Unknown("hardware", "N m/rad", 0.0, 0.2, 5.0, "a larger ankle-torque PRBS "
+                               "(more counts of position offset)", relative=True),
+    "servo_damping": Unknown("hardware", "N m s/rad", 0.05, 0.0, 2.0, "more tilt rate: a larger "
+                             "ankle-torque PRBS, or faster cart bits that swing the body"),
 }
 DEFAULT_FREE = ("m", "M", "y_m", "b", "cart_coulomb", "theta_bias", "cart_lag", "ankle_lag")
+SERVO_FREE = ("servo_stiffness", "servo_damping")  # also free by default with a position servo
+
+
+def default_free(params: Params) -> tuple[str, ...]:
+    """What identify frees unless told: DEFAULT_FREE, and a position servo's SERVO_FREE."""
+    return DEFAULT_FREE + (SERVO_FREE if params.ankle_interface == "position" else ())
 DELAY_HELPS = "PRBS bit edges on both actuators (the delay shows as the lag of every edge)"
 
 
@@ -121,10 +134,21 @@ class Problem:
     sigma: np.ndarray                     # theta (rad), y (m): the residuals' weights
     nominal: dict[str, float] = field(default_factory=dict)
     imu: ImuSignals | None = None         # the MPU-6000 and the board's filter; None: white_tilt
+    servo: Servo | None = None            # a position servo (its driver the file's)
+    ankle: np.ndarray | None = None       # the ankle command replayed: tau, or the servo's position
 
     @property
     def n_free(self) -> int:
         return len(self.free)
+
+    @property
+    def state_scale(self) -> np.ndarray:
+        """Each segment's unknowns' scales: its state, and a position servo's applied torque."""
+        return STATE_SCALE if self.servo is None else np.r_[STATE_SCALE, SERVO_TORQUE_SCALE]
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_scale)
 
     def scale(self, key: str) -> float:
         u = UNKNOWNS[key]
@@ -140,7 +164,7 @@ class Problem:
             a, b = (u.lower * value, u.upper * value) if u.relative else (u.lower, u.upper)
             lo.append((a - value) / self.scale(k))
             hi.append((b - value) / self.scale(k))
-        n = 4 * len(self.starts)
+        n = self.n_states * len(self.starts)
         return np.r_[lo, np.full(n, -np.inf)], np.r_[hi, np.full(n, np.inf)]
 
 
@@ -205,8 +229,8 @@ def gridded(log: dict[str, np.ndarray], Ts: float) -> dict[str, np.ndarray]:
 def segment_starts(log: dict[str, np.ndarray], samples: int) -> np.ndarray:
     """Each segment's first sample: SEGMENT samples, after WARM_UP whose commands the
     actuators' lags integrate, all of them in the log (none in a gap)."""
-    present = np.isfinite(log["theta"][:samples]) & np.isfinite(log["y"][:samples]) & \
-        np.isfinite(log["u_c"][:samples]) & np.isfinite(log["tau"][:samples])
+    columns = ("theta", "y", "u_c", "tau", *((SERVO,) if SERVO in log else ()))
+    present = np.all([np.isfinite(log[c][:samples]) for c in columns], axis=0)
     starts, k = [], 0
     while k + WARM_UP + SEGMENT <= samples:
         window = present[k:k + WARM_UP + SEGMENT]
@@ -230,18 +254,38 @@ def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
     imu = ImuSignals(hw.imu, np.asarray(params.g), params.Ts) if hw.imu else None
     tilt = discrete.filter_step_sigma(hw.imu, params.Ts) if hw.imu else hw.theta_noise
     sigma = np.array([tilt or 1e-3, params.encoder_resolution / np.sqrt(12.0) or 1e-5])
-    return Problem(params, log, free, starts, sigma, nominal, imu)
+    ankle = hw.servo.command_from(log[SERVO], log["tau"]) if hw.servo else log["tau"]
+    return Problem(params, log, free, starts, sigma, nominal, imu, hw.servo, ankle)
 
 
 def _initial_states(prob: Problem) -> np.ndarray:
     """Each segment's start from the log: tilt less the file's bias, and rates from a
-    central difference over two samples either side."""
+    central difference over two samples either side; with a position servo, the torque it
+    applies then (_servo_start)."""
     t, y, Ts = prob.log["theta"], prob.log["y"], prob.params.Ts
     s = prob.starts
     theta = t[s] - prob.nominal["theta_bias"]
     theta_dot = (t[s + 2] - t[s - 2]) / (4 * Ts)
     y_dot = (y[s + 2] - y[s - 2]) / (4 * Ts)
-    return np.column_stack([theta, theta_dot, y[s], y_dot]) / STATE_SCALE
+    columns = [theta, theta_dot, y[s], y_dot, *([_servo_start(prob)] if prob.servo else [])]
+    return np.column_stack(columns) / prob.state_scale
+
+
+def _servo_start(prob: Problem) -> np.ndarray:
+    """A position servo's applied torque at each segment's start, for the fit to start from:
+    its lag integrated over the WARM_UP samples before, towards the torque it aims at on the
+    log's tilt (less the bias) and its rate, at the file's values and delay."""
+    runs = {k: np.full(len(prob.starts), v) for k, v in prob.nominal.items()}
+    hw = {k: runs[k] for k in HARDWARE_KEYS}
+    theta = np.nan_to_num(prob.log["theta"])
+    rate = np.gradient(theta, prob.params.Ts)
+
+    def aims(position: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return prob.servo.torque(position, theta[k] - runs["theta_bias"], rate[k])
+
+    hold = np.full(len(prob.starts), prob.params.Ts)
+    return _warm_up(prob.starts, prob.log["u_c"], prob.ankle, int(prob.params.delay_steps),
+                    lags_of(hw)[:2], hw, hold, aims)[:, 1]
 
 
 def _delayed(command: np.ndarray, k: np.ndarray, delay: int) -> np.ndarray:
@@ -254,20 +298,24 @@ def _delayed(command: np.ndarray, k: np.ndarray, delay: int) -> np.ndarray:
 def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, delay: int
             ) -> tuple[np.ndarray, np.ndarray]:
     """The noise-free measured tilt and cart position (SEGMENT, variants * segments) of each
-    variant's parameter values, from each segment's initial state (variants * segments, 4)."""
+    variant's parameter values, from each segment's initial state (variants * segments,
+    n_states: a position servo's applied torque last)."""
     Ts, segs = prob.params.Ts, len(prob.starts)
     n = len(values) * segs
     runs = {k: np.repeat([v[k] if k in v else prob.nominal[k] for v in values], segs)
             for k in prob.nominal}
     hw = {k: runs[k] for k in HARDWARE_KEYS}
     plant = Plant("derived", {k: runs[k] for k in ROBOT_KEYS})
-    step = hold_stepper(plant, hw)
+    servo = prob.servo.with_values(**{k: runs[k] for k in SERVO_FREE}) if prob.servo else None
+    step = hold_stepper(plant, hw, servo)
     lags = lags_of(hw)
     hold = np.full(n, Ts)
     starts = np.tile(prob.starts, len(values))
-    u, tau = prob.log["u_c"], prob.log["tau"]
+    u, tau = prob.log["u_c"], prob.ankle
     applied = _warm_up(starts, u, tau, delay, lags[:2], hw, hold)
-    z = _lags_on_track(states, applied, plant, hw)
+    if servo is not None:
+        applied[:, 1] = states[:, 4]
+    z = _lags_on_track(states[:, :4], applied, plant, hw)
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
     for j in range(SEGMENT):
         k = starts + j
@@ -302,19 +350,27 @@ def _tilt(prob: Problem, z: np.ndarray, hw: dict[str, np.ndarray], k: np.ndarray
 
 
 def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lags: tuple[Lag, Lag],
-             hw: dict[str, np.ndarray], hold: np.ndarray) -> np.ndarray:
+             hw: dict[str, np.ndarray], hold: np.ndarray,
+             servo_torque: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+             ) -> np.ndarray:
     """The applied force and torque at each segment's start: the lags (and the ankle's slew
     limit) integrated over the WARM_UP samples before it, as the simulator integrates them,
-    from the command that reached them then."""
+    from the command that reached them then (a position servo's: the torque it aims at,
+    servo_torque)."""
     cart, ankle = lags
     u, tau = np.nan_to_num(u), np.nan_to_num(tau)  # a gap just before: the lags forget it
+
+    def target(k: np.ndarray) -> np.ndarray:
+        cmd = _delayed(tau, k, delay)
+        return cmd if servo_torque is None else servo_torque(cmd, np.maximum(k, 0))
+
     k0 = starts - WARM_UP
-    a = np.column_stack([_delayed(u, k0 - 1, delay), _delayed(tau, k0 - 1, delay)])
+    a = np.column_stack([_delayed(u, k0 - 1, delay), target(k0 - 1)])
     counts = substeps(SUBSTEPS, shortest_lag(hw), hold)
     dt = (hold / counts)[:, None]
     for j in range(WARM_UP):
         k = k0 + j
-        cmd_u, cmd_tau = _delayed(u, k, delay), _delayed(tau, k, delay)
+        cmd_u, cmd_tau = _delayed(u, k, delay), target(k)
         a[:, 0] = direct(cmd_u, a[:, 0], hw["cart_lag"], hold)
         a[:, 1] = direct(cmd_tau, a[:, 1], hw["ankle_lag"], hold, hw["ankle_rate_max"])
 
@@ -343,7 +399,7 @@ class Residuals:
 
     def _split(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
         g = self.prob.n_free
-        return self.prob.values(x[:g]), x[g:].reshape(self.segs, 4) * STATE_SCALE
+        return self.prob.values(x[:g]), x[g:].reshape(self.segs, self.prob.n_states) * self.prob.state_scale
 
     def _weighted(self, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
         r = np.concatenate([((theta - self.theta) / self.prob.sigma[0]).T,
@@ -361,16 +417,16 @@ class Residuals:
         return r
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        g, segs = self.prob.n_free, self.segs
+        g, segs, ns = self.prob.n_free, self.segs, self.prob.n_states
         step = 1e-6
         variants = [x.copy()]
         for i in range(g):
             v = x.copy()
             v[i] += step
             variants.append(v)
-        for c in range(4):
+        for c in range(ns):
             v = x.copy()
-            v[g + c::4] += step
+            v[g + c::ns] += step
             variants.append(v)
         split = [self._split(v) for v in variants]
         theta, y = predict(self.prob, [s[0] for s in split], np.concatenate([s[1] for s in split]),
@@ -379,11 +435,11 @@ class Residuals:
              for i in range(len(variants))]
         rows, n = 2 * SEGMENT, len(r[0])
         dense = np.column_stack([(r[1 + i] - r[0]) / step for i in range(g)]).reshape(n, g)
-        own = np.stack([(r[1 + g + c] - r[0]) / step for c in range(4)], axis=1)  # (n, 4)
-        # a segment's residuals depend on the free parameters and on its own 4 states only
+        own = np.stack([(r[1 + g + c] - r[0]) / step for c in range(ns)], axis=1)  # (n, ns)
+        # a segment's residuals depend on the free parameters and on its own states only
         segment = np.repeat(np.arange(segs), rows)
-        cols = np.r_[np.tile(np.arange(g), n), (g + 4 * segment[:, None] + np.arange(4)).ravel()]
-        where = np.r_[np.repeat(np.arange(n), g), np.repeat(np.arange(n), 4)]
+        cols = np.r_[np.tile(np.arange(g), n), (g + ns * segment[:, None] + np.arange(ns)).ravel()]
+        where = np.r_[np.repeat(np.arange(n), g), np.repeat(np.arange(n), ns)]
         return sparse.csr_matrix((np.r_[dense.ravel(), own.ravel()], (where, cols)),
                                  shape=(n, len(x)))
 
@@ -539,11 +595,11 @@ STRUCTURE = ("I_c", "h")  # fixed by the file unless freed: what the model may l
 STRUCTURE_WHAT = {"I_c": "a body inertia", "h": "the rail's height"}
 
 
-def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] = DEFAULT_FREE,
+def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] | None = None,
              delays: range | None = None, force: bool = False, structure: bool = True,
              budget: Budget | None = None) -> Fit:
     """The grey-box fit of `log`; a log _check_log refuses is a UserError, unless `force`
-    (then each refusal is a warning of the fit).
+    (then each refusal is a warning of the fit); `free`: default_free(params) if None.
 
     The model-error term: with `structure`, the fit is made once more at the delay found
     with the STRUCTURE keys the file fixes freed (a body inertia, the rail's height), from
@@ -555,12 +611,18 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] =
     the log contradicts (Fit.structure; warnings_of says so)."""
     budget = budget or Budget()
     began = time.perf_counter()
+    free = default_free(params) if free is None else free
     unknown = [k for k in free if k not in UNKNOWNS]
     if unknown:
         raise UserError(f"--free {','.join(unknown)}: identify fits {', '.join(UNKNOWNS)}")
-    if params.ankle_interface != "torque":
-        raise UserError(f"{params.path}: identify replays an ankle that takes a torque command "
-                        f"(hardware.ankle_interface = \"torque\"), not \"{params.ankle_interface}\"")
+    servo_keys = [k for k in free if k in SERVO_FREE]
+    if servo_keys and params.ankle_interface != "position":
+        raise UserError(f"--free {','.join(servo_keys)}: {params.path} has no position servo "
+                        "(hardware.ankle_interface = \"torque\")")
+    if params.ankle_interface == "position" and SERVO not in log:
+        raise UserError(f"the log has no {SERVO} column: with a position servo identify replays "
+                        "the position its driver commanded from (a telemetry log and `balance "
+                        "experiment --simulate` have it)")
     samples = len(log["t"])
     log = gridded(log, params.Ts)
     lost = np.isnan(log["theta"])
@@ -713,7 +775,7 @@ def residual_tests(fit: Fit) -> dict[str, dict[str, float]]:
 
 def read(path: Path) -> tuple[dict[str, np.ndarray], str]:
     """The log's columns (and board_status, in a telemetry log) and its SHA-256."""
-    log = read_log(path, extra=("board_status",), gaps=True)
+    log = read_log(path, extra=("board_status", SERVO), gaps=True)
     return log, hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -723,7 +785,8 @@ def _fitted_autocorrelation(J, g: int, segs: int, channel: int, lags: np.ndarray
     rows = 2 * SEGMENT
     off, diag = np.zeros(len(lags)), 0.0
     for s in range(segs):
-        block = J[s * rows:(s + 1) * rows, g + 4 * s:g + 4 * s + 4].toarray()
+        ns = (J.shape[1] - g) // segs
+        block = J[s * rows:(s + 1) * rows, g + ns * s:g + ns * (s + 1)].toarray()
         H = block @ np.linalg.pinv(block)
         h = H[channel * SEGMENT:(channel + 1) * SEGMENT, channel * SEGMENT:(channel + 1) * SEGMENT]
         off += [np.trace(h, offset=k) for k in lags]
@@ -874,8 +937,9 @@ def simulated_fit(fit: Fit) -> dict[str, np.ndarray]:
 def nominal_values(params: Params) -> dict[str, float]:
     """Where the fit starts: the file's robot and its hardware as the simulator reads them."""
     hw = Hardware.of(params)
+    servo = {k: float(getattr(params, k)) for k in SERVO_FREE} if hw.servo else {}
     return ({k: float(getattr(params, k)) for k in ROBOT_KEYS}
-            | {k: float(getattr(hw, k)) for k in HARDWARE_KEYS})
+            | {k: float(getattr(hw, k)) for k in HARDWARE_KEYS} | servo)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.ident.experiment import Plan
-from sim.ident.identify import DEFAULT_FREE, identify, warnings_of
+from sim.ident.identify import default_free, identify, warnings_of
 from sim.ident.sources import SOURCES
 from sim.loop.simulate import Setup
 
@@ -21,23 +21,24 @@ ACCURATE = ("m", "M", "y_m", "b")  # within TOLERANCE of the truth (issue 22 sec
 TOLERANCE = 0.05
 
 
-def draw_truth(setup: Setup, rng: np.random.Generator, free: tuple[str, ...] = DEFAULT_FREE
+def draw_truth(setup: Setup, rng: np.random.Generator, free: tuple[str, ...] | None = None
                ) -> dict[str, float]:
     p = setup.params
+    free = default_free(p) if free is None else free
     truth = {k: float(getattr(p, k)) * rng.uniform(1 - SPREAD, 1 + SPREAD) for k in free}
     truth["delay_steps"] = int(rng.choice(DELAYS))
     return truth
 
 
 def trial(setup: Setup, truth: dict[str, float], log: dict[str, np.ndarray], seed: int,
-          free: tuple[str, ...] = DEFAULT_FREE, delays: range | None = None,
+          free: tuple[str, ...] | None = None, delays: range | None = None,
           judged: tuple[str, ...] | None = None) -> dict[str, object]:
     """The fit of `log`, a log of `truth` with noise stream `seed`, judged against it on the
     keys `judged` (all of `free` if None); `delays`: the candidates of the delay profile,
     identify's default range if None."""
     fit = identify(setup.params, log, free, delays)
     rows = {}
-    for k in free:
+    for k in fit.free:
         lo, hi = fit.interval(k)
         row = {"estimate": fit.estimate[k], "interval_95": [lo, hi],
                "std_noise": fit.std_noise[k], "model_error": fit.model_error.get(k, 0.0)}
@@ -50,7 +51,7 @@ def trial(setup: Setup, truth: dict[str, float], log: dict[str, np.ndarray], see
             "warnings": warnings_of(fit), "seconds": fit.seconds, "samples": fit.samples}
 
 
-def attempt(setup: Setup, plan: Plan, seed: int, index: int, free: tuple[str, ...] = DEFAULT_FREE,
+def attempt(setup: Setup, plan: Plan, seed: int, index: int, free: tuple[str, ...] | None = None,
             source: str = "simulator") -> dict[str, object] | None:
     """Robot `index` of stream `seed` on `source` (sim/ident/sources.py): its trial (noise
     stream 1000 + index) if the plan's run on it was safe, else None (a log nobody would fit:

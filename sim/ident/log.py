@@ -9,21 +9,25 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.contract import LOG_COLUMNS
+from derive.contract import LOG_COLUMNS, LOG_SERVO_COLUMN
 from derive.errors import UserError
 
 NAMES = tuple(name for name, *_ in LOG_COLUMNS)
+SERVO = LOG_SERVO_COLUMN[0]  # a position servo's log has it too
 
 
 def log_of(result, run: int = 0) -> dict[str, np.ndarray]:  # noqa: ANN001 (sim.loop.simulate.Result)
     """The measured tilt and cart position and the commanded u_c and tau of one run, up to
-    its fall (a fallen run's held samples are not measurements)."""
+    its fall (a fallen run's held samples are not measurements); with a position servo, the
+    position its driver commanded from (SERVO)."""
     steps = len(result.t)
     if result.fell[run]:
         steps = min(steps, int(round(result.t_fall[run] / (result.t[1] - result.t[0]))))
     columns = {"t": result.t, "theta": result.theta_measured[:, run], "y": result.y_measured[:, run],
                "u_c": result.u_c[:, run], "tau": result.tau[:, run]}
-    return {n: np.asarray(columns[n][:steps], dtype=float) for n in NAMES}
+    if result.servo_position is not None:
+        columns[SERVO] = result.servo_position[:, run]
+    return {n: np.asarray(c[:steps], dtype=float) for n, c in columns.items()}
 
 
 def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.loop.simulate.Result)
@@ -32,12 +36,14 @@ def write_log(path: Path, result, run: int = 0) -> Path:  # noqa: ANN001 (sim.lo
 
 
 def write_columns(path: Path, columns: dict[str, np.ndarray]) -> Path:
-    """A log's columns (NAMES) as CSV, replacing `path` only once it is whole."""
+    """A log's columns (NAMES, and SERVO where it has one) as CSV, replacing `path` only
+    once it is whole."""
+    names = (*NAMES, *((SERVO,) if SERVO in columns else ()))
     tmp = path.with_name(path.name + ".partial")
     with tmp.open("w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(NAMES)
-        writer.writerows([[repr(float(columns[n][k])) for n in NAMES] for k in range(len(columns["t"]))])
+        writer.writerow(names)
+        writer.writerows([[repr(float(columns[n][k])) for n in names] for k in range(len(columns["t"]))])
     tmp.replace(path)
     return path
 

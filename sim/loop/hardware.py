@@ -80,14 +80,18 @@ class Servo:
     stiffness, from the servo's own position reading (both in whole counts):
     q_cmd = q_read + tau/k. The servo then applies k (q_cmd - q) - d q_dot, within its stall
     torque derated linearly with speed to zero at the no-load speed, reached through the
-    ankle_lag (the servo's torque response) and its slew limit. Foot flat: q = theta."""
+    ankle_lag (the servo's torque response) and its slew limit. Foot flat: q = theta.
 
-    stiffness: float
-    damping: float
+    The servo's own keys may be per run (a robot drawn, a fit's variants); the driver's k is
+    the file's, a constant of the generated code, whatever servo the robot has."""
+
+    stiffness: float | np.ndarray
+    damping: float | np.ndarray
     resolution: float
-    stall_torque: float
-    no_load_speed: float
+    stall_torque: float | np.ndarray
+    no_load_speed: float | np.ndarray
     bus_time: float
+    driver_stiffness: float = 0.0  # N m/rad the driver divides by; 0: stiffness
 
     @classmethod
     def of(cls, p: Params) -> Servo | None:
@@ -95,18 +99,40 @@ class Servo:
             return None
         return cls(*(float(getattr(p, k)) for k in SERVO_KEYS))
 
+    def with_values(self, **changes: object) -> Servo:
+        """This servo with other values of its keys (SERVO_KEYS, prefix and all), its
+        driver unchanged."""
+        values = {k.removeprefix("servo_"): v for k, v in changes.items()}
+        return replace(self, **values, driver_stiffness=self.driver_k)
+
+    @property
+    def driver_k(self) -> float:
+        return self.driver_stiffness or float(self.stiffness)
+
+    def reading(self, theta: np.ndarray) -> np.ndarray:
+        """The position the servo reports (rad, whole counts)."""
+        return quantise(theta, np.asarray(self.resolution))
+
     def command(self, theta: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The position command (rad, whole counts) for the wanted torque."""
-        reading = quantise(theta, np.asarray(self.resolution))
-        return quantise(reading + tau / self.stiffness, np.asarray(self.resolution))
+        return self.command_from(self.reading(theta), tau)
+
+    def command_from(self, reading: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The driver's position command from the servo's reported position (a log's
+        servo_position): the reading moved by tau / k, in whole counts."""
+        return quantise(reading + tau / self.driver_k, np.asarray(self.resolution))
 
     def torque(self, q_cmd: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
         available = self.stall_torque * np.clip(1.0 - np.abs(theta_dot) / self.no_load_speed, 0.0, 1.0)
         wanted = self.stiffness * (q_cmd - theta) - self.damping * theta_dot
         return np.clip(wanted, -available, available)
 
-    def to_json(self) -> dict[str, float]:
-        return {k: getattr(self, k.removeprefix("servo_")) for k in SERVO_KEYS}
+    def to_json(self) -> dict[str, object]:
+        def plain(x: object) -> object:
+            a = np.asarray(x)
+            return a.item() if a.ndim == 0 else a.tolist()
+
+        return {k: plain(getattr(self, k.removeprefix("servo_"))) for k in SERVO_KEYS}
 
 
 @dataclass(frozen=True)
@@ -139,7 +165,12 @@ class Hardware:
         return cls(**values, servo=Servo.of(p), imu=imu)
 
     def with_values(self, **changes: object) -> Hardware:
-        return replace(self, **changes)
+        """This hardware with other values of its keys; a servo key (SERVO_KEYS) changes the
+        servo (Servo.with_values)."""
+        servo = {k: changes.pop(k) for k in SERVO_KEYS if k in changes}
+        if servo and self.servo is None:
+            raise ValueError(f"{', '.join(servo)}: this hardware's ankle takes a torque command")
+        return replace(self, **changes, **({"servo": self.servo.with_values(**servo)} if servo else {}))
 
     def per_run(self, n: int) -> dict[str, np.ndarray]:
         return {k: np.broadcast_to(np.asarray(getattr(self, k), dtype=float), (n,))

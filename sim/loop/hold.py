@@ -41,7 +41,7 @@ class HoldModel(ctypes.Structure):
 
     _fields_ = [("dynamics", _P), ("robot_inputs", ctypes.c_size_t), ("constants", ctypes.c_size_t),
                 ("robot", _P), ("c", _P), *((name, _P) for name in HARDWARE), ("servo", ctypes.c_int),
-                *((f"servo_{name}", ctypes.c_double) for name in SERVO),
+                *((f"servo_{name}", _P) for name in SERVO),
                 ("stiction_speed", ctypes.c_double), ("substeps", _P)]
 
 
@@ -103,11 +103,12 @@ class CompiledHold:
         lib.hold_constants(ctypes.cast(getattr(lib, f"{stem}_constants"), _P), n,
                            _address(self._robot), len(ROBOT_INPUTS), _address(self._c), count)
         self._hw = {k: _vector(hw[k], n) for k in HARDWARE}
-        servo_values = [float(getattr(servo, k)) if servo else 0.0 for k in SERVO]
+        self._servo = {k: _vector(getattr(servo, k) if servo else 0.0, n) for k in SERVO}
         self.model = HoldModel(ctypes.cast(getattr(lib, f"{stem}_dynamics"), _P).value,
                                len(ROBOT_INPUTS), count, _address(self._robot), _address(self._c),
                                *(_address(self._hw[k]) for k in HARDWARE), int(servo is not None),
-                               *servo_values, CART_STICTION_SPEED, None)
+                               *(_address(self._servo[k]) for k in SERVO), CART_STICTION_SPEED,
+                               None)
         self._model_address = ctypes.addressof(self.model)
         self._least, self._shortest = substeps, shortest_lag(self._hw)
 

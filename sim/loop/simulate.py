@@ -106,6 +106,7 @@ class Result:
     unsolved_roots: np.ndarray | None = None  # cascade: (steps, runs), no candidate solved Eq. 12
     theta_measured: np.ndarray | None = None  # what the sensors gave the controller
     y_measured: np.ndarray | None = None
+    servo_position: np.ndarray | None = None  # a position servo: what its driver commanded from
 
 
 def _robot(setup: Setup) -> dict[str, np.ndarray]:
@@ -336,6 +337,7 @@ class _Recorder:
         self.t_fall = np.full(n, np.nan)
         self.reason: list[str | None] = [None] * n
         self.tipping = np.zeros(n, dtype=int)  # samples in a row at the tipping limit
+        self.servo: np.ndarray | None = None  # the servo's readings, where there is a servo
 
     def sample(self, k: int, x: np.ndarray, out: dict[str, np.ndarray], ctrl,  # noqa: ANN001
                measured: tuple[np.ndarray, np.ndarray] | None = None) -> None:
@@ -347,6 +349,11 @@ class _Recorder:
         for name in OUTPUT_NAMES:
             self.data[name][k] = out[name]
         _gains(ctrl, self.gains[k])
+
+    def servo_reading(self, k: int, reading: np.ndarray) -> None:
+        if self.servo is None:
+            self.servo = np.zeros_like(self.data["theta"])
+        self.servo[k] = reading
 
     def judge(self, k: int, x: np.ndarray, p: Params, tau: np.ndarray, sole: np.ndarray,
               foot_roll: np.ndarray | None = None) -> None:
@@ -372,14 +379,15 @@ class _Recorder:
         cascade's go on: its pendulum does not depend on the cart)."""
         for i in np.flatnonzero(self.fell if hold_fallen else []):
             last = int(round(self.t_fall[i] / Ts)) - 1
-            for values in (*self.data.values(), self.gains):
+            for values in (*self.data.values(), self.gains,
+                           *((self.servo,) if self.servo is not None else ())):
                 values[last + 1:, i] = values[last, i]
         r = self.data
         t = np.arange(r["theta"].shape[0]) * Ts
         return Result(t, r["theta"], r["y"], r["y_ref"], r["u_c"], r["v"], r["theta"] - lam * r["v"],
                       r["status"].astype(np.uint32), self.fell, self.t_fall, self.reason,
                       self.gains, r["tau"], theta_measured=r["theta_measured"],
-                      y_measured=r["y_measured"])
+                      y_measured=r["y_measured"], servo_position=self.servo)
 
 
 class _Draws:
@@ -580,6 +588,8 @@ def _coupled(setup: Setup, lam: float) -> Result:
         if not burst:
             out = _named(ctrl.step(theta_m, y_m, y_dot_m, theta_dot_m))
         rec.sample(k, z, out, ctrl, (theta_m, y_m))
+        if servo is not None:
+            rec.servo_reading(k, servo.reading(z[:, 0]))
         commands[k] = out["u_c"], _ankle_command(servo, bus, z[:, 0], out["tau"])
         since = k - delay
         u_cmd, tau_cmd = np.where(since >= 0, commands[np.maximum(since, 0), :, runs].T, 0.0)

@@ -29,10 +29,10 @@ typedef struct {
     const double *theta_lag;    /* s, the IMU filter */
     const double *cart_coulomb; /* N */
     int servo;                  /* nonzero: the ankle command is a servo position */
-    double servo_stiffness;
-    double servo_damping;
-    double servo_stall_torque;
-    double servo_no_load_speed;
+    const double *servo_stiffness;    /* N m/rad, per run */
+    const double *servo_damping;      /* N m s/rad */
+    const double *servo_stall_torque; /* N m */
+    const double *servo_no_load_speed; /* rad/s */
     double stiction_speed;      /* m/s, sim/loop/hardware.py CART_STICTION_SPEED */
     const unsigned *substeps;   /* RK4 steps per hold, per run (sim/loop/hardware.py substeps) */
 } hold_model_t;
@@ -78,11 +78,13 @@ static double direct(double command, double applied, double lag, double hold, do
 }
 
 /* sim/loop/hardware.py Servo.torque */
-static double servo_torque(const hold_model_t *m, double q_cmd, double theta, double theta_dot)
+static double servo_torque(const hold_model_t *m, size_t i, double q_cmd, double theta,
+                           double theta_dot)
 {
-    const double available = m->servo_stall_torque
-        * np_clip(1.0 - (fabs(theta_dot) / m->servo_no_load_speed), 0.0, 1.0);
-    const double wanted = (m->servo_stiffness * (q_cmd - theta)) - (m->servo_damping * theta_dot);
+    const double available = m->servo_stall_torque[i]
+        * np_clip(1.0 - (fabs(theta_dot) / m->servo_no_load_speed[i]), 0.0, 1.0);
+    const double wanted = (m->servo_stiffness[i] * (q_cmd - theta))
+        - (m->servo_damping[i] * theta_dot);
     return np_clip(wanted, -available, available);
 }
 
@@ -94,7 +96,7 @@ static void rates(const hold_run_t *r, const double z[HOLD_STATES], double out[H
     const double coulomb = m->cart_coulomb[i] * tanh(z[Z_Y_DOT] / m->stiction_speed);
     const double force = (z[Z_FORCE] - coulomb) + r->disturbance;
     const double target = (m->servo != 0)
-        ? servo_torque(m, r->ankle_cmd, z[Z_THETA], z[Z_THETA_DOT]) : r->ankle_cmd;
+        ? servo_torque(m, i, r->ankle_cmd, z[Z_THETA], z[Z_THETA_DOT]) : r->ankle_cmd;
     double t[HOLD_TERMS];
     double det;
 

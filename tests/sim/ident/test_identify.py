@@ -277,3 +277,64 @@ def test_the_time_cap_stops_the_fit_and_says_what_did_not_converge(fitted):
     assert said.startswith(f"the fit did not converge: its time cap stopped it in the fit of {fit.stopped}")
     assert "--max-seconds" in said
     assert all(line.startswith("identify: ") for line in lines)
+
+
+# A position-servo ankle (issue 36 section 3): the wCK-1413 preset on scenario 1, and a robot
+# within 10 % of it, its servo too, on which the plan sized for the file is safe (on noise
+# stream 3 the same robot leaves the cart's travel: the plan is near its edge on the wCK)
+SERVO_TRUTH = {"m": 4.4, "M": 2.2, "y_m": 0.045, "b": 4.3, "cart_coulomb": 0.55,
+               "theta_bias": 0.002, "cart_lag": 0.021, "ankle_lag": 0.019, "delay_steps": 1,
+               "servo_stiffness": 15.5, "servo_damping": 0.08}
+
+
+def wck_setup(folder) -> Setup:
+    """Scenario 1 with the wCK-1413 preset, its gyro-lqg design generated in `folder`."""
+    from codegen.generate import generate_params
+
+    path = folder / "scenario1-wck.toml"
+    preset = (REPO / "params" / "hardware" / "wck-1413.toml").as_posix()
+    path.write_text(PARAMS.read_text() + f'\n[hardware]\npreset = "{preset}"\n')
+    p = load(path)
+    generated = generate_params([p], folder / "generated", (DEFAULT_DESIGN,))[0]
+    return Setup(params=p, generated=generated, theta0_deg=0.5)
+
+
+@pytest.fixture(scope="module")
+def servo_fitted(tmp_path_factory):
+    setup = wck_setup(tmp_path_factory.mktemp("wck"))
+    plan = replace(design(setup, DEFAULT_DESIGN, 20.0), duration=20.0)
+    result = run(on_robot(setup, SERVO_TRUTH, seed=4), plan)
+    assert not result.fell[0]
+    log = log_of(result)
+    return setup, log, identify(setup.params, log)
+
+
+@pytest.mark.slow
+def test_a_position_servo_is_fitted_with_its_stiffness_and_damping(servo_fitted):
+    """The log carries the position the servo's driver commanded from, so the fit replays the
+    servo's command and frees its stiffness and damping: the robot within 1 %, the delay
+    exact, the stiffness within 1 %, and every interval holding the truth. The damping is the
+    loosest (the tilt rate is small), and the fit says so."""
+    setup, log, fit = servo_fitted
+    assert set(fit.free) == {*DEFAULT_FREE, "servo_stiffness", "servo_damping"}
+    assert fit.delay == SERVO_TRUTH["delay_steps"]
+    for key in ("m", "M", "y_m", "b", "servo_stiffness"):
+        assert fit.estimate[key] == pytest.approx(SERVO_TRUTH[key], rel=0.01), key
+    missed = [k for k in fit.free if not fit.interval(k)[0] <= SERVO_TRUTH[k] <= fit.interval(k)[1]]
+    assert not missed, [(k, fit.interval(k), SERVO_TRUTH[k]) for k in missed]
+    assert any(w.startswith("servo_damping: the 95 % interval") for w in warnings_of(fit))
+
+
+@pytest.mark.slow
+def test_a_position_servo_log_without_the_servo_position_is_refused(servo_fitted):
+    setup, log, _ = servo_fitted
+    plain = {k: v for k, v in log.items() if k != "servo_position"}
+    with pytest.raises(UserError, match="the log has no servo_position column"):
+        identify(setup.params, plain)
+
+
+@pytest.mark.slow
+def test_servo_keys_on_a_torque_ankle_are_refused(fitted):
+    log, _ = fitted
+    with pytest.raises(UserError, match="--free servo_damping: .* has no position servo"):
+        identify(load(PARAMS), log, ("m", "servo_damping"))

@@ -69,3 +69,20 @@ def test_a_log_with_lost_rows_is_read_where_gaps_are_allowed(tmp_path):
     path.write_text("t,theta,y,u_c,tau\n0,0,0,0,0\n0.01,0,0,0,0\n0.025,0,0,0,0\n")
     with pytest.raises(UserError, match="whole sample times where rows were lost"):
         read_log(path, gaps=True)
+
+
+def test_a_position_servos_log_carries_what_its_driver_commanded_from(tmp_path):
+    """With a position servo the log has one more column, servo_position: the servo's reading
+    in whole counts, from which the driver's command is replayed (sim/loop/hardware.py Servo)."""
+    preset = (REPO / "params" / "hardware" / "wck-1413.toml").as_posix()
+    path = tmp_path / "wck.toml"
+    path.write_text(PARAMS[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
+    p = load(path)
+    servo = Hardware.of(p).servo
+    run = simulate(Setup(params=p, generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
+                         duration=1.0, hardware=Hardware.of(p)))
+    log = read_log(write_log(tmp_path / "run.csv", run), extra=("servo_position",))
+    assert tuple(log) == (*(name for name, *_ in LOG_COLUMNS), "servo_position")
+    assert np.array_equal(log["servo_position"], servo.reading(run.theta[:, 0]))
+    counts = log["servo_position"] / servo.resolution
+    assert np.array_equal(counts, np.round(counts)) and np.ptp(counts) >= 1

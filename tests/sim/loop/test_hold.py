@@ -18,6 +18,10 @@ from ...conftest import PARAMS, REPO
 WCK = Servo(stiffness=17.0, damping=0.05, resolution=0.0185, stall_torque=1.27, no_load_speed=6.98,
             bus_time=0.001)
 N = 64
+# a servo of its own on every run (a fit's variants, a robot drawn from a fit): the driver's k
+# stays the file's
+PER_RUN = WCK.with_values(**{f"servo_{k}": getattr(WCK, k) * np.random.default_rng(5).uniform(0.5, 2.0, N)
+                             for k in ("stiffness", "damping", "stall_torque", "no_load_speed")})
 
 
 def _robot(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -60,7 +64,7 @@ def _both(model: str, servo: Servo | None, coulomb: bool, push: object, disturba
 
 
 @pytest.mark.parametrize("model", ["paper", "derived"])
-@pytest.mark.parametrize("servo", [None, WCK], ids=["torque", "servo"])
+@pytest.mark.parametrize("servo", [None, WCK, PER_RUN], ids=["torque", "servo", "servo-per-run"])
 @pytest.mark.parametrize("seed", range(3))
 def test_the_compiled_step_is_the_numpy_step_bit_for_bit(model, servo, seed):
     rng = np.random.default_rng(100 + seed)

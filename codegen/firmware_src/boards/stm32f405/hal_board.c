@@ -613,6 +613,7 @@ static float theta_last;
 static float servo_reading;      /* rad: the position in the servo's last valid reply */
 static bool servo_held;          /* the deadman has told the servo to push nothing */
 static bool servo_reading_valid;
+static float servo_commanded_from; /* rad: the position the last command was an offset from */
 
 /* The reply to the last tick's command: two bytes, a load and a position. */
 static void servo_collect(void)
@@ -759,8 +760,10 @@ void hal_ankle_torque_nm(float tau)
 {
     uint8_t command[WCK_POSITION_COMMAND_BYTES];
 #if BALANCE_ANKLE_POSITION
-    float angle = balance_ankle_position(tau, servo_reading_valid ? servo_reading : theta_last);
+    servo_commanded_from = servo_reading_valid ? servo_reading : theta_last;
+    float angle = balance_ankle_position(tau, servo_commanded_from);
 #else
+    servo_commanded_from = theta_last;
     float angle = theta_last + (tau / SERVO_STIFFNESS_NM_PER_RAD);
 #endif
     wck_position_command(SERVO_ID, SERVO_TORQUE_LEVEL,
@@ -804,6 +807,7 @@ void hal_telemetry(balance_link_telemetry_t *t)
     t->frames_lost = frames_lost;
     t->servo_missing = servo_missing;
     t->servo_bad = servo_bad;
+    t->servo_position = servo_commanded_from;
     balance_link_pack_telemetry(t, payload);
     link_send(BALANCE_LINK_TELEMETRY, payload, sizeof payload);
 }

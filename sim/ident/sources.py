@@ -42,13 +42,13 @@ SUBSTEPS = 10  # RK4 steps per sample of the independent robot
 
 
 @cache
-def kane_model() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
-    """(mass, forcing) of the independent plant as numpy functions of
+def kane_equations() -> tuple[object, object, tuple[object, ...]]:
+    """The independent plant's mass matrix and forcing (sympy) and their symbols
     (theta, y, theta_dot, y_dot, u_c, tau, m, M, y_m, b, L, g, I_c, h): Kane's method on
     the leg as a frame B turned by -theta about N.z, B at L along it, the body at C = B - y_m
     B.x with its inertia I_c, the cart at A = B + h B.y + y B.x. The cart's drive force and
     viscous friction act between the cart and the rail point under it, the ankle's torque
-    between the foot (N) and the leg."""
+    between the foot (N) and the leg. tests/derive/test_convention.py linearises it."""
     import sympy as sp
     from sympy.physics import mechanics as me
 
@@ -78,8 +78,14 @@ def kane_model() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
     kane.kanes_equations([leg, carriage], loads)
     plain = dict(zip((theta, y, w, v), sp.symbols("q_theta q_y q_w q_v"), strict=True))
     args = (*plain.values(), u_c, tau, m, M, y_m, b, L, g, I_c, h)
-    mass = kane.mass_matrix.subs(plain)
-    forcing = kane.forcing.subs(plain)
+    return kane.mass_matrix.subs(plain), kane.forcing.subs(plain), args
+
+
+def kane_model() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
+    """kane_equations' (mass, forcing) as numpy functions of its symbols."""
+    import sympy as sp
+
+    mass, forcing, args = kane_equations()
     f_mass = sp.lambdify(args, mass, "numpy")
     f_forcing = sp.lambdify(args, forcing, "numpy")
 

@@ -1,54 +1,35 @@
 """The derived linearisation against an independent derivation in the paper's convention:
 theta positive toward the cart's side, y the cart's distance from B, y_m the body's distance
-on the other side (Eq. 1). Built with sympy.physics.mechanics (frames, points, Kane's
-method, gravity and the cart force as applied forces), not from derive/lagrange.py."""
+on the other side (Eq. 1). The independent derivation is the independent robot's of
+sim/ident/sources.py: sympy.physics.mechanics (frames, points, Kane's method, gravity and the
+cart force as applied forces), not derive/lagrange.py."""
 
 import json
 
 import numpy as np
 import pytest
 import sympy as sp
-from sympy.physics import mechanics as me
 
 from codegen.programs import design
 from derive.params import load
+from sim.ident.sources import kane_equations
 
 from ..conftest import PARAMS, REPO
 
-ROBOT = ("L", "m", "M", "y_m", "b", "g", "I_c", "h")
-
 
 def _kane_linearisation(robot: dict[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A, B (u_c) and B_tau at the equilibrium, x = [theta, theta_dot, y, y_dot]."""
-    q1, q2, u1, u2 = me.dynamicsymbols("q1 q2 u1 u2")
-    F, T = sp.symbols("F T")
-    L, m, M, y_m, b, g, I_c, h = (robot[k] for k in ROBOT)
-    N = me.ReferenceFrame("N")  # N.x toward the cart's side, N.y up
-    leg = N.orientnew("leg", "Axis", (-q1, N.z))  # leg.y along the leg, leaning to +x for q1 > 0
-    D = me.Point("D")
-    D.set_vel(N, 0)
-    B = D.locatenew("B", L * leg.y)
-    B.v2pt_theory(D, N, leg)
-    C = B.locatenew("C", -y_m * leg.x)
-    C.v2pt_theory(D, N, leg)
-    A = B.locatenew("A", h * leg.y + q2 * leg.x)
-    A.set_vel(leg, u2 * leg.x)
-    A.v1pt_theory(D, N, leg)
-    A_leg = B.locatenew("A_leg", h * leg.y + q2 * leg.x)  # the rail point under the cart
-    A_leg.v2pt_theory(D, N, leg)
-    body = me.RigidBody("body", C, leg, m, (me.inertia(leg, 0, 0, I_c), C))
-    cart = me.Particle("cart", A, M)
-    drive = F - b * u2
-    loads = [(C, -m * g * N.y), (A, -M * g * N.y), (A, drive * leg.x), (A_leg, -drive * leg.x),
-             (leg, -T * N.z)]  # the ankle torque T acts along +theta
-    kane = me.KanesMethod(N, q_ind=[q1, q2], u_ind=[u1, u2], kd_eqs=[q1.diff() - u1, q2.diff() - u2])
-    kane.kanes_equations([body, cart], loads)
-    acc = kane.mass_matrix.LUsolve(kane.forcing)
-    x = [q1, u1, q2, u2]
-    f = sp.Matrix([u1, acc[0], u2, acc[1]])
-    at_eq = {q1: 0, u1: 0, u2: 0, q2: m * y_m / M, F: 0, T: 0}
+    """A, B (u_c) and B_tau at the equilibrium, x = [theta, theta_dot, y, y_dot], of the
+    independent robot's mechanics (sim/ident/sources.py kane_equations: Kane's method, not
+    derive/lagrange.py's Euler-Lagrange)."""
+    mass, forcing, symbols = kane_equations()
+    theta, y, theta_dot, y_dot, u_c, tau, *keys = symbols
+    values = {s: robot[str(s)] for s in keys}
+    acc = mass.subs(values).LUsolve(forcing.subs(values))
+    f = sp.Matrix([theta_dot, acc[0], y_dot, acc[1]])
+    at_eq = {theta: 0, theta_dot: 0, y_dot: 0, y: robot["m"] * robot["y_m"] / robot["M"], u_c: 0,
+             tau: 0}
     jac = lambda v: np.array(f.jacobian(v).subs(at_eq).evalf(), dtype=float)  # noqa: E731
-    return jac(x), jac([F]), jac([T])
+    return jac([theta, theta_dot, y, y_dot]), jac([u_c]), jac([tau])
 
 
 def _robots() -> list[dict[str, float]]:

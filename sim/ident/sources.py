@@ -81,8 +81,10 @@ def kane_equations() -> tuple[object, object, tuple[object, ...]]:
     return kane.mass_matrix.subs(plain), kane.forcing.subs(plain), args
 
 
+@cache
 def kane_model() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
-    """kane_equations' (mass, forcing) as numpy functions of its symbols."""
+    """kane_equations' (mass, forcing) as numpy functions of its symbols (once: the robot
+    calls them at every RK4 stage)."""
     import sympy as sp
 
     mass, forcing, args = kane_equations()

@@ -47,6 +47,7 @@ from derive.errors import UserError
 from derive.params import Params
 from derive.safety import FALL_THETA_RAD, FALL_WHY
 from sim.ident.log import SERVO, read_log
+from sim.loop import hold as compiled_hold
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
 from sim.loop.hardware import Hardware, Lag, Servo, coulomb, direct, shortest_lag, substeps
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
@@ -308,11 +309,10 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     plant = Plant("derived", {k: runs[k] for k in ROBOT_KEYS})
     servo = prob.servo.with_values(**{k: runs[k] for k in SERVO_FREE}) if prob.servo else None
     step = hold_stepper(plant, hw, servo)
-    lags = lags_of(hw)
     hold = np.full(n, Ts)
     starts = np.tile(prob.starts, len(values))
     u, tau = prob.log["u_c"], prob.ankle
-    applied = _warm_up(starts, u, tau, delay, lags[:2], hw, hold)
+    applied = _warm_up(starts, u, tau, delay, lags_of(hw)[:2], hw, hold)
     if servo is not None:
         applied[:, 1] = states[:, 4]
     z = _lags_on_track(states[:, :4], applied, plant, hw)
@@ -359,14 +359,17 @@ def _warm_up(starts: np.ndarray, u: np.ndarray, tau: np.ndarray, delay: int, lag
     servo_torque)."""
     cart, ankle = lags
     u, tau = np.nan_to_num(u), np.nan_to_num(tau)  # a gap just before: the lags forget it
+    k0 = starts - WARM_UP
+    counts = substeps(SUBSTEPS, shortest_lag(hw), hold)
+    lib = compiled_hold.library()
+    if servo_torque is None and lib is not None:
+        return compiled_hold.warm_up(lib, k0, WARM_UP, delay, u, tau, hw, hold, counts)
 
     def target(k: np.ndarray) -> np.ndarray:
         cmd = _delayed(tau, k, delay)
         return cmd if servo_torque is None else servo_torque(cmd, np.maximum(k, 0))
 
-    k0 = starts - WARM_UP
     a = np.column_stack([_delayed(u, k0 - 1, delay), target(k0 - 1)])
-    counts = substeps(SUBSTEPS, shortest_lag(hw), hold)
     dt = (hold / counts)[:, None]
     for j in range(WARM_UP):
         k = k0 + j

@@ -74,6 +74,9 @@ def library() -> ctypes.CDLL | None:
     lib.hold_step.restype = None
     lib.hold_constants.argtypes = [_P, ctypes.c_size_t, _P, ctypes.c_size_t, _P, ctypes.c_size_t]
     lib.hold_constants.restype = None
+    lib.hold_warm_up.argtypes = [ctypes.c_size_t, _P, ctypes.c_size_t, ctypes.c_long, _P, _P, _P, _P,
+                                 _P, _P, _P, _P]
+    lib.hold_warm_up.restype = None
     return lib
 
 
@@ -129,3 +132,22 @@ class CompiledHold:
         if work is not z:
             z[...] = work
         return z_new, peak
+
+
+def warm_up(lib: ctypes.CDLL, first: np.ndarray, samples: int, delay: int, u: np.ndarray,
+            tau: np.ndarray, hw: Mapping[str, np.ndarray], hold: np.ndarray,
+            substeps: np.ndarray) -> np.ndarray:
+    """hold.c hold_warm_up: sim/ident/identify.py _warm_up (a torque ankle) for n runs, the same
+    bits (tests/sim/ident/test_identify.py)."""
+    n = len(first)
+    starts = np.ascontiguousarray(first, dtype=np.int_)
+    if np.dtype(np.int_).itemsize != ctypes.sizeof(ctypes.c_long):
+        raise RuntimeError("hold_warm_up takes C longs")
+    commands = [np.ascontiguousarray(np.nan_to_num(np.asarray(c, dtype=float))) for c in (u, tau)]
+    lags = [_vector(hw[k], n) for k in ("cart_lag", "ankle_lag", "ankle_rate_max")]
+    held = _vector(hold, n)
+    steps = np.ascontiguousarray(substeps, dtype=np.uint32)
+    applied = np.empty((n, 2))
+    lib.hold_warm_up(n, _address(starts), samples, delay, *(_address(c) for c in commands),
+                     *(_address(a) for a in lags), _address(held), _address(steps), _address(applied))
+    return applied

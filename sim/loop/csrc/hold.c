@@ -192,3 +192,56 @@ void hold_constants(plant_constants_t constants_of, size_t n, const double *robo
         constants_of(&robot[i * robot_inputs], &c[i * constants]);
     }
 }
+
+/* sim/ident/identify.py _warm_up for an ankle that takes a torque command, n runs: the applied
+ * force and torque (applied, n x 2) after `samples` samples from first[i] of the log's commands
+ * u and tau (their NaNs zeroed), each reaching its actuator `delay` samples late (0 before the
+ * log's first), through the cart's lag and the ankle's lag and slew limit, at substeps[i] RK4
+ * steps a hold; from the commands that reached them the sample before first[i]. */
+static double delayed(const double *command, long k, long delay)
+{
+    const long i = k - delay;
+    return (i >= 0L) ? command[i] : 0.0;
+}
+
+void hold_warm_up(size_t n, const long *first, size_t samples, long delay, const double *u,
+                  const double *tau, const double *cart_lag, const double *ankle_lag,
+                  const double *ankle_rate_max, const double *hold, const unsigned *substeps,
+                  double *applied)
+{
+    size_t i;
+    size_t j;
+    size_t s;
+
+    for (i = 0U; i < n; i++) {
+        const double dt = hold[i] / (double)substeps[i];
+        const double half = 0.5 * dt;
+        const double sixth = dt / 6.0;
+        double force = delayed(u, first[i] - 1L, delay);
+        double torque = delayed(tau, first[i] - 1L, delay);
+
+        for (j = 0U; j < samples; j++) {
+            const long k = first[i] + (long)j;
+            const double cu = delayed(u, k, delay);
+            const double ct = delayed(tau, k, delay);
+
+            force = direct(cu, force, cart_lag[i], hold[i], INFINITY);
+            torque = direct(ct, torque, ankle_lag[i], hold[i], ankle_rate_max[i]);
+            for (s = 0U; s < (size_t)substeps[i]; s++) {
+                const double f1 = lag_rate(cu, force, cart_lag[i], INFINITY);
+                const double t1 = lag_rate(ct, torque, ankle_lag[i], ankle_rate_max[i]);
+                const double f2 = lag_rate(cu, force + (half * f1), cart_lag[i], INFINITY);
+                const double t2 = lag_rate(ct, torque + (half * t1), ankle_lag[i], ankle_rate_max[i]);
+                const double f3 = lag_rate(cu, force + (half * f2), cart_lag[i], INFINITY);
+                const double t3 = lag_rate(ct, torque + (half * t2), ankle_lag[i], ankle_rate_max[i]);
+                const double f4 = lag_rate(cu, force + (dt * f3), cart_lag[i], INFINITY);
+                const double t4 = lag_rate(ct, torque + (dt * t3), ankle_lag[i], ankle_rate_max[i]);
+
+                force = force + (sixth * (((f1 + (2.0 * f2)) + (2.0 * f3)) + f4));
+                torque = torque + (sixth * (((t1 + (2.0 * t2)) + (2.0 * t3)) + t4));
+            }
+        }
+        applied[2U * i] = force;
+        applied[(2U * i) + 1U] = torque;
+    }
+}

@@ -338,3 +338,33 @@ def test_servo_keys_on_a_torque_ankle_are_refused(fitted):
     log, _ = fitted
     with pytest.raises(UserError, match="--free servo_damping: .* has no position servo"):
         identify(load(PARAMS), log, ("m", "servo_damping"))
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_the_compiled_warm_up_is_the_numpy_warm_up_bit_for_bit(fitted, delay, monkeypatch):
+    """identify's warm-up of the actuators' lags before each segment, in sim/loop/csrc/hold.c,
+    against its numpy reference (BALANCE_HOLD=numpy): every branch (lags zero and short, slew
+    limits finite and not, a gap's NaNs) and the same bits."""
+    from sim.ident.identify import WARM_UP, _warm_up, lags_of
+    from sim.loop import hold
+
+    log, fit = fitted
+    starts = fit.prob.starts
+    n = len(starts)
+    rng = np.random.default_rng(delay)
+    hw = {"cart_lag": np.where(rng.random(n) < 0.3, 0.0, rng.uniform(4e-4, 0.05, n)),
+          "ankle_lag": np.where(rng.random(n) < 0.3, 0.0, rng.uniform(4e-4, 0.05, n)),
+          "ankle_rate_max": np.where(rng.random(n) < 0.5, np.inf, rng.uniform(1.0, 60.0, n)),
+          "theta_lag": np.full(n, 0.0048)}
+    tau = log["tau"].copy()
+    tau[starts[3] - WARM_UP // 2] = np.nan
+    held = np.full(n, fit.prob.params.Ts)
+    assert hold.library() is not None
+    compiled = _warm_up(starts, log["u_c"], tau, delay, lags_of(hw)[:2], hw, held)
+    monkeypatch.setenv("BALANCE_HOLD", "numpy")
+    hold.library.cache_clear()
+    try:
+        reference = _warm_up(starts, log["u_c"], tau, delay, lags_of(hw)[:2], hw, held)
+    finally:
+        hold.library.cache_clear()
+    assert np.array_equal(compiled, reference)

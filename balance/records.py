@@ -150,3 +150,23 @@ PROBES: dict[str, Callable[[], str]] = {NOISE_RECORD: noise_probe,
                                         PUSH_RECORD: push_probe,
                                         COVERAGE_FREE_RECORD: lambda: coverage_probe(COVERAGE_SOURCE),
                                         SOURCES_RECORD: sources_probe}
+
+
+WCK_PRESET = "params/hardware/wck-1413.toml"
+
+
+def wck_setup(folder, **changes):  # noqa: ANN001, ANN201 (Path; sim.loop.simulate.Setup)
+    """setup() with the wCK-1413 preset (a position servo): scenario 1 plus the preset as
+    `folder`/scenario1-wck.toml, its default design generated in `folder`/generated."""
+    from pathlib import Path
+
+    from codegen.generate import generate_params
+    from derive.params import load
+    from sim.loop.simulate import Setup
+
+    path = Path(folder) / "scenario1-wck.toml"
+    preset = (Path(__file__).resolve().parent.parent / WCK_PRESET).as_posix()
+    path.write_text(shipped_params()[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
+    p = load(path)
+    generated = generate_params([p], Path(folder) / "generated", (DEFAULT_DESIGN,))[0]
+    return Setup(params=p, generated=generated, **changes)

@@ -72,7 +72,7 @@ WORKERS = 2
 CLOSED_LOOP = (("closed-loop", "closed-loop-scenario1", "effort"), ("balance simulate",), ALL)
 JOBS = (
     (Section(*CLOSED_LOOP, lambda pr: _closed_loop_tables(pr, shipped_params()[2:])),),  # 110
-    (Section(("identify", "retune"), ("balance identify", "balance retune"), (DEFAULT,),
+    (Section(("identify", "identify-servo", "retune"), ("balance identify", "balance retune"), (DEFAULT,),
              lambda pr: report_identify.identify_tables(pr, _fmt, _table)),),  # 100
     (Section(("misra",), ("cppcheck --addon=misra",), ALL, lambda pr: {"misra": misra_table(pr)}),),
     (Section(("hil",), ("balance hil", "balance hil --io uart"), (PUBLISHED, DEFAULT),
@@ -133,8 +133,8 @@ ORDER = ("hardware", "imu-keys", "imu", "imu-sensitivity", "goals", "push-bound"
          "misra", "misra-firmware", "safety", "gate", "faults", "refusals", "targets", "hil",
          "uart", "board", "link", "params", "twin", "twin-boards", "twin-faults", "twin-coverage",
          "margins", "linear-margins", "wck", "ankle-tradeoff", "pushes", "mujoco", "robustness", "noise",
-         "experiment", "identify", "identify-sources", "identify-coverage", "identify-coverage-free",
-         "retune", "sweep-scaling")
+         "experiment", "identify", "identify-servo", "identify-sources", "identify-coverage",
+         "identify-coverage-free", "retune", "sweep-scaling")
 
 
 def _job(index: int) -> dict[str, object]:
@@ -256,6 +256,9 @@ TITLES = {
                   "on the flight image: `balance hil --io uart --plan`)",
     "identify": "Identification of three robots within +-30 % of scenario 1, from 60 s simulated "
                 "logs of the experiment at the default hardware's noise (`balance identify`)",
+    "identify-servo": "Identification of a robot with the wCK-1413 position servo (scenario 1 with "
+                      "params/hardware/wck-1413.toml) within 10 % of the file, from a 60 s simulated "
+                      "log with its servo_position column (`balance identify`)",
     "identify-coverage": "Interval coverage over robots drawn within +-30 % (bench/identify_coverage.py, "
                          "docs/records/identify-coverage.json)",
     "identify-sources": "Identification on logs its own code did not make (bench/identify_sources.py, "

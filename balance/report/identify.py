@@ -54,7 +54,7 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
     from codegen.outputs import generated_folder
     from derive.params import load
     from sim.ident.experiment import design, run
-    from sim.ident.identify import DEFAULT_FREE, identify, write_identified
+    from sim.ident.identify import identify, write_identified
     from sim.ident.identify_study import SHOWCASE
     from sim.ident.log import log_of, write_columns
     from sim.ident.retune import numbers, uncertainty
@@ -69,15 +69,10 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
         log = log_of(run(on_robot(setup, truth, seed=10 + i), plan))
         fit = identify(setup.params, log)
         fits[name] = (fit, log)
-        for key in DEFAULT_FREE:
-            lo, hi = fit.interval(key)
-            rows.append([name, key, truth[key], fit.estimate[key], f"[{fmt(lo, 4)}, {fmt(hi, 4)}]",
-                         f"{100 * (fit.estimate[key] - truth[key]) / truth[key]:+.3f} %",
-                         bool(lo <= truth[key] <= hi)])
-        rows.append([name, "delay_steps", truth["delay_steps"], fit.delay, "-",
-                     "exact" if fit.delay == truth["delay_steps"] else "WRONG", "-"])
-    tables = {"identify": table(["robot", "key", "truth", "estimate", "95 % interval", "error",
-                                 "inside"], rows, 4)}
+        rows += _fit_rows(name, truth, fit, fmt)
+    header = ["robot", "key", "truth", "estimate", "95 % interval", "error", "inside"]
+    tables = {"identify": table(header, rows, 4),
+              "identify-servo": table(header, _servo_rows(progress, fmt), 4)}
     progress("report: retune robot B")
     fit, log = fits["B"]
     with tempfile.TemporaryDirectory(prefix="balance-report-retune-") as tmp:
@@ -98,6 +93,39 @@ def identify_tables(progress: Callable[[str], None], fmt, table) -> dict[str, st
                              [[label, *(fmt.format(s[key]) if key == "stand_rate_identified"
                                         else s[key] for s in sides)] for key, label, fmt in ROWS])
     return tables
+
+
+def _fit_rows(name: str, truth: dict[str, float], fit, fmt) -> list[list[object]]:  # noqa: ANN001
+    """The identify table's rows of one robot: each free key, then the delay."""
+    rows = []
+    for key in fit.free:
+        lo, hi = fit.interval(key)
+        rows.append([name, key, truth[key], fit.estimate[key], f"[{fmt(lo, 4)}, {fmt(hi, 4)}]",
+                     f"{100 * (fit.estimate[key] - truth[key]) / truth[key]:+.3f} %",
+                     bool(lo <= truth[key] <= hi)])
+    rows.append([name, "delay_steps", truth["delay_steps"], fit.delay, "-",
+                 "exact" if fit.delay == truth["delay_steps"] else "WRONG", "-"])
+    return rows
+
+
+def _servo_rows(progress: Callable[[str], None], fmt) -> list[list[object]]:  # noqa: ANN001
+    """The wCK-1413 robot of SERVO_SHOWCASE fitted from a 60 s simulated log (its
+    servo_position column replays the driver's command)."""
+    from sim.ident.experiment import design, run
+    from sim.ident.identify import identify
+    from sim.ident.identify_study import SERVO_SEED, SERVO_SHOWCASE
+    from sim.ident.log import log_of
+    from sim.ident.sources import on_robot
+
+    progress("report: identify the wCK-1413 robot")
+    name, truth = "S", SERVO_SHOWCASE["S"]
+    with tempfile.TemporaryDirectory(prefix="balance-report-servo-") as tmp:
+        setup = records.wck_setup(tmp, theta0_deg=0.5)
+        result = run(on_robot(setup, truth, seed=SERVO_SEED), design(setup, DEFAULT_DESIGN, 60.0))
+        if result.fell[0]:
+            return [[name, "-", "-", "-", "-", f"the plan is not safe: falls at {result.t_fall[0]} s",
+                     "-"]]
+        return _fit_rows(name, truth, identify(setup.params, log_of(result)), fmt)
 
 
 def _calibration(trials: list[dict], key: str) -> tuple[int, float]:

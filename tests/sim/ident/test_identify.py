@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from balance.records import wck_setup
 from derive.designs import DEFAULT_DESIGN
 from derive.discrete import filter_step_sigma
 from derive.errors import UserError
@@ -26,7 +27,7 @@ from sim.ident.identify import (
     warnings_of,
     write_identified,
 )
-from sim.ident.identify_study import trial
+from sim.ident.identify_study import SERVO_SEED, SERVO_SHOWCASE, trial
 from sim.ident.log import log_of, write_columns
 from sim.ident.sources import on_robot
 from sim.loop.hardware import Hardware
@@ -279,31 +280,15 @@ def test_the_time_cap_stops_the_fit_and_says_what_did_not_converge(fitted):
     assert all(line.startswith("identify: ") for line in lines)
 
 
-# A position-servo ankle (issue 36 section 3): the wCK-1413 preset on scenario 1, and a robot
-# within 10 % of it, its servo too, on which the plan sized for the file is safe (on noise
-# stream 3 the same robot leaves the cart's travel: the plan is near its edge on the wCK)
-SERVO_TRUTH = {"m": 4.4, "M": 2.2, "y_m": 0.045, "b": 4.3, "cart_coulomb": 0.55,
-               "theta_bias": 0.002, "cart_lag": 0.021, "ankle_lag": 0.019, "delay_steps": 1,
-               "servo_stiffness": 15.5, "servo_damping": 0.08}
-
-
-def wck_setup(folder) -> Setup:
-    """Scenario 1 with the wCK-1413 preset, its gyro-lqg design generated in `folder`."""
-    from codegen.generate import generate_params
-
-    path = folder / "scenario1-wck.toml"
-    preset = (REPO / "params" / "hardware" / "wck-1413.toml").as_posix()
-    path.write_text(PARAMS.read_text() + f'\n[hardware]\npreset = "{preset}"\n')
-    p = load(path)
-    generated = generate_params([p], folder / "generated", (DEFAULT_DESIGN,))[0]
-    return Setup(params=p, generated=generated, theta0_deg=0.5)
+# A position-servo ankle (issue 36 section 3): the wCK-1413 preset on scenario 1
+SERVO_TRUTH = SERVO_SHOWCASE["S"]
 
 
 @pytest.fixture(scope="module")
 def servo_fitted(tmp_path_factory):
-    setup = wck_setup(tmp_path_factory.mktemp("wck"))
+    setup = wck_setup(tmp_path_factory.mktemp("wck"), theta0_deg=0.5)
     plan = replace(design(setup, DEFAULT_DESIGN, 20.0), duration=20.0)
-    result = run(on_robot(setup, SERVO_TRUTH, seed=4), plan)
+    result = run(on_robot(setup, SERVO_TRUTH, seed=SERVO_SEED), plan)
     assert not result.fell[0]
     log = log_of(result)
     return setup, log, identify(setup.params, log)

@@ -128,28 +128,22 @@ def test_the_fit_reads_the_flight_images_telemetry_log(plan, tmp_path):
         [(k, fit.interval(k), truth[k]) for k in ACCURATE]
 
 
-# A robot within 5 % of the wCK file: test_identify.py's SERVO_TRUTH, 10 % off, falls under the
-# board's float32 controller on this plan (the plan sized for the file is near its edge there)
-HIL_SERVO_TRUTH = {"m": 4.25, "M": 2.1, "y_m": 0.047, "b": 4.15, "cart_coulomb": 0.52,
-                   "theta_bias": 0.001, "cart_lag": 0.0205, "ankle_lag": 0.0195, "delay_steps": 1,
-                   "servo_stiffness": 16.2, "servo_damping": 0.06}
-
-
 @pytest.mark.slow
 @pytest.mark.toolchain
 def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
     """The flight image on the wCK-1413 preset streams the position its servo driver commanded
     from (telemetry servo_position): its log, fitted, replays the board's own servo commands
     and finds the servo's stiffness within 1 %, the robot within 5 %, and the delay."""
+    from balance.records import wck_setup
     from sim.board.hil import hil
     from sim.ident.identify import read
+    from sim.ident.identify_study import SERVO_SEED, SERVO_SHOWCASE
     from sim.ident.sources import on_robot
 
-    from .test_identify import wck_setup
-
-    setup = wck_setup(tmp_path)
+    truth = SERVO_SHOWCASE["S-board"]  # S, 10 % off, falls under the board's float32 controller
+    setup = wck_setup(tmp_path, theta0_deg=0.5)
     plan = replace(design(setup, DEFAULT_DESIGN, 20.0), duration=20.0)
-    robot = replace(on_robot(setup, HIL_SERVO_TRUTH, 4), duration=plan.duration)
+    robot = replace(on_robot(setup, truth, SERVO_SEED), duration=plan.duration)
     path = tmp_path / "telemetry.csv"
     out = hil(robot, tmp_path / "build", io="uart", log=path, plan=plan)
     assert not out["fell"] and out["experiment"]["stopped_at_sample"] is None
@@ -157,8 +151,8 @@ def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
     log, _ = read(path)
     assert "servo_position" in log and np.ptp(log["servo_position"]) > 0
     fit = identify(setup.params, log)
-    errors = {k: fit.estimate[k] / HIL_SERVO_TRUTH[k] - 1 for k in ACCURATE}
+    errors = {k: fit.estimate[k] / truth[k] - 1 for k in ACCURATE}
     assert max(abs(e) for e in errors.values()) <= TOLERANCE, (errors, warnings_of(fit))
-    assert fit.estimate["servo_stiffness"] == pytest.approx(HIL_SERVO_TRUTH["servo_stiffness"],
+    assert fit.estimate["servo_stiffness"] == pytest.approx(truth["servo_stiffness"],
                                                             rel=0.01)
-    assert fit.delay == HIL_SERVO_TRUTH["delay_steps"]
+    assert fit.delay == truth["delay_steps"]

@@ -395,6 +395,9 @@ def cmd_pil(args: argparse.Namespace) -> int:
     return 0
 
 
+HIL_DURATION_S, HIL_THETA0_DEG = 10.0, 2.0  # hil's run without a plan
+
+
 def cmd_hil(args: argparse.Namespace) -> int:
     from derive.safety import ARM_THETA_DEG
     from sim.board.hil import Fault, hil
@@ -402,14 +405,18 @@ def cmd_hil(args: argparse.Namespace) -> int:
 
     _check_options(args)
     faults = tuple(Fault.parse(text) for text in args.fault or [])
-    if not abs(args.theta0) < ARM_THETA_DEG:
-        raise UsageError(f"--theta0 {args.theta0}: the board arms only below {ARM_THETA_DEG} "
+    setup = Setup.fresh(args.params, args.design)
+    plan = _read_plan(args.plan, setup.params) if args.plan is not None else None
+    # with a plan, its run unless told: the whole plan, from the tilt it was checked from
+    duration = args.duration if args.duration is not None else plan.duration if plan else HIL_DURATION_S
+    theta0 = args.theta0 if args.theta0 is not None else plan.theta0_deg if plan else HIL_THETA0_DEG
+    if not abs(theta0) < ARM_THETA_DEG:
+        raise UsageError(f"--theta0 {theta0}: the board arms only below {ARM_THETA_DEG} "
                          "degrees (derive/safety.py), where the robot is held until it does")
     for f in faults:
-        if f.t >= args.duration:
-            raise UsageError(f"--fault {f.kind}@{f.t}: T must be inside the run (--duration {args.duration})")
-    setup = Setup.fresh(args.params, args.design,
-                  duration=args.duration, theta0_deg=args.theta0)
+        if f.t >= duration:
+            raise UsageError(f"--fault {f.kind}@{f.t}: T must be inside the run (--duration {duration})")
+    setup = replace(setup, duration=duration, theta0_deg=theta0)
     if args.log is not None and args.io != "uart":
         raise UsageError("--log: the telemetry log needs --io uart (the semihosting board "
                          "file sends no telemetry)")
@@ -421,14 +428,13 @@ def cmd_hil(args: argparse.Namespace) -> int:
     from sim.board.hil_uart import ParamWrite
 
     writes = tuple(ParamWrite.parse(text) for text in args.set or [])
-    plan = _read_plan(args.plan, setup.params) if args.plan is not None else None
     # one folder per build ID: two runs with two board files never share an image
     ident = build_id(setup.generated, board, args.target).hex()[:16]
     result = hil(setup, BUILD_DIR / args.design / setup.generated.name / "hil" / args.target / ident,
                  args.target, board, faults, io=args.io, log=args.log, param_writes=writes,
                  plan=plan)
-    _emit({"params": str(args.params), "design": args.design, "duration": args.duration,
-           "theta0_deg": args.theta0, **result}, args.json)
+    _emit({"params": str(args.params), "design": args.design, "duration": duration,
+           "theta0_deg": theta0, **result}, args.json)
     return 0
 
 
@@ -518,8 +524,11 @@ def register(sub: argparse._SubParsersAction, add) -> None:  # noqa: ANN001
     p.add_argument("--params", type=Path, required=True)
     add_design(p)
     add_target(p)
-    p.add_argument("--duration", type=float, default=10.0, help="s")
-    p.add_argument("--theta0", type=float, default=2.0, help="initial tilt, degrees (default 2)")
+    p.add_argument("--duration", type=float,
+                   help=f"s (default {HIL_DURATION_S:g}; with --plan, the plan's)")
+    p.add_argument("--theta0", type=float,
+                   help=f"initial tilt, degrees (default {HIL_THETA0_DEG:g}; with --plan, the tilt "
+                        "the plan was checked from)")
     p.add_argument("--io", choices=IOS, default="semihosting",
                    help="semihosting (default): the HIL image, hal_sim.c in place of the board "
                         "file; uart: the flight image with the STM32F405 board file, the host on "

@@ -569,3 +569,25 @@ def test_the_simulated_servo_goes_where_the_board_sends_it(wck_setup, tmp_path, 
                         lambda self: commanded(self) + 2 * self.ankle_servo.resolution)
     out = hil(wck_setup, tmp_path, io="uart")
     assert out["max_abs_diff_vs_sim"] > 1e-4
+
+
+@pytest.mark.toolchain
+def test_hil_with_a_plan_runs_the_whole_plan_from_its_tilt(tmp_path):
+    """`balance hil --io uart --plan` without --duration or --theta0 runs the plan as it was
+    checked: for its duration, from its tilt (from 2 degrees a plan checked from 0.5 leaves
+    its 2.5-degree bound and the board stops it)."""
+    import json
+
+    from ...balance.test_cli import _balance
+
+    params = str(REPO / "params" / "scenario1.toml")
+    plan = tmp_path / "plan.json"
+    made = _balance("experiment", "--params", params, "--out", str(plan), "--duration", "3")
+    assert made.returncode == 0, made.stderr
+    checked = json.loads(plan.read_text())
+    run = _balance("hil", "--io", "uart", "--params", params, "--plan", str(plan), "--json")
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert (out["duration"], out["theta0_deg"]) == (checked["duration"], checked["theta0_deg"])
+    assert out["experiment"]["excited_samples"] == out["steps"] == 300
+    assert out["experiment"]["stopped_at_sample"] is None

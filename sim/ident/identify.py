@@ -15,7 +15,10 @@ filter's float32 atan aside).
 Multiple shooting: the log is cut into SEGMENT-sample segments, each with its own initial
 state (theta, theta_dot, y, y_dot) as unknowns, so the open-loop unstable robot is never
 replayed for long; the actuators' applied force and torque at a segment's start come from
-integrating their lags over the WARM_UP samples before it. Every segment is one run of the
+integrating their lags over the WARM_UP samples before it (sim/loop/csrc/hold.c hold_warm_up).
+A position servo's applied torque follows the robot's true tilt, which no log holds, so it is
+a fifth unknown of each segment; its command is replayed from the log's servo_position (the
+position the driver commanded from) through the file's driver. Every segment is one run of the
 vectorised simulator, and so is every finite-difference column of the Jacobian.
 
 The solver is scipy's least_squares (trust-region reflective; the trust-region steps by
@@ -28,7 +31,8 @@ physical; and its Jacobian at the solution gives the covariance. The delay is a 
 of samples, chosen by the fit's cost over a range of candidates (a profile), then fixed.
 
 The 95 % intervals are +-1.96 sigma from (J^T W J)^-1 with the measurement noise of each
-channel re-estimated from the residuals. Only the log's t, theta, y, u_c and tau are read."""
+channel re-estimated from the residuals. Only the log's t, theta, y, u_c and tau are read,
+and with a position servo its servo_position."""
 
 from __future__ import annotations
 

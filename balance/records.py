@@ -8,8 +8,9 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable
+from pathlib import Path
 
-from codegen.paths import GENERATED_DIR, shipped_params
+from codegen.paths import GENERATED_DIR, REPO, shipped_params
 from derive.designs import DEFAULT_DESIGN
 
 RECORDS = "docs/records"
@@ -152,21 +153,24 @@ PROBES: dict[str, Callable[[], str]] = {NOISE_RECORD: noise_probe,
                                         SOURCES_RECORD: sources_probe}
 
 
-WCK_PRESET = "params/hardware/wck-1413.toml"
+WCK_PRESET = Path("params") / "hardware" / "wck-1413.toml"  # the servo the UXA-90 likely has
+
+
+def wck_text(preset: str, extra: str = "") -> str:
+    """Scenario 1 with the wCK-1413 preset (a position servo), `preset` its path as the file
+    names it, and `extra` more [hardware] lines."""
+    return shipped_params()[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n{extra}'
 
 
 def wck_setup(folder, **changes):  # noqa: ANN001, ANN201 (Path; sim.loop.simulate.Setup)
-    """setup() with the wCK-1413 preset (a position servo): scenario 1 plus the preset as
-    `folder`/scenario1-wck.toml, its default design generated in `folder`/generated."""
-    from pathlib import Path
-
+    """setup() with the wCK-1413 preset: wck_text as `folder`/scenario1-wck.toml, its default
+    design generated in `folder`/generated."""
     from codegen.generate import generate_params
     from derive.params import load
     from sim.loop.simulate import Setup
 
     path = Path(folder) / "scenario1-wck.toml"
-    preset = (Path(__file__).resolve().parent.parent / WCK_PRESET).as_posix()
-    path.write_text(shipped_params()[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
+    path.write_text(wck_text((REPO / WCK_PRESET).as_posix()))
     p = load(path)
     generated = generate_params([p], Path(folder) / "generated", (DEFAULT_DESIGN,))[0]
     return Setup(params=p, generated=generated, **changes)

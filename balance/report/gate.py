@@ -40,7 +40,7 @@ def _wck_gate(progress: Callable[[str], None], board: str) -> str:
     """The gate for the default design on scenario 1 with the wCK-1413 preset, generated for
     it (balance/flash.py Gate, its generated/ in a scratch folder)."""
     from balance.flash import Gate, GateRefused, run
-    from balance.report.margins import WCK_PRESET
+    from balance.records import WCK_PRESET, wck_text
     from codegen.generate import generate_params
     from derive.params import load
 
@@ -48,7 +48,7 @@ def _wck_gate(progress: Callable[[str], None], board: str) -> str:
     path = REPO / REPORT_DIR / "scenario1-wck.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     preset = Path(os.path.relpath(REPO / WCK_PRESET, path.parent)).as_posix()  # the same bytes
-    path.write_text(shipped_params()[0].read_text() + f'\n[hardware]\npreset = "{preset}"\n')
+    path.write_text(wck_text(preset))
     lines: list[str] = []
     with tempfile.TemporaryDirectory(prefix="balance-report-wck-") as tmp:
         generate_params([load(path)], Path(tmp), (DEFAULT,))

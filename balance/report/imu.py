@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from balance.records import WCK_PRESET
 from balance.report.format import _fmt, _folder, _table
-from balance.report.margins import WCK_PRESET
 from codegen.generate import generate_params
 from codegen.paths import REPO, shipped_params
 from derive.designs import DESIGNS

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from balance.records import WCK_PRESET, wck_text
 from balance.report.format import POLE_PLACED_ANKLE, _fmt, _folder, _table
 from codegen.generate import generate_params
 from codegen.outputs import record_of
@@ -44,8 +45,6 @@ def margins_table(progress: Callable[[str], None]) -> tuple[str, str, str]:
             wck_table(progress, results))
 
 
-WCK_PRESET = Path("params") / "hardware" / "wck-1413.toml"
-
 
 def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict]) -> str:
     """Each design with the default [hardware] (a torque-commanded ankle) beside the same file
@@ -68,8 +67,7 @@ def wck_table(progress: Callable[[str], None], default_margins: dict[str, dict])
         for name, extra in (("wCK-1413 position servo", ""),
                             (f"wCK-1413 with a {sole:.3g} N m stall torque", raised)):
             path = Path(tmp) / f"scenario1-wck{len(variants)}.toml"
-            path.write_text(shipped_params()[0].read_text()
-                            + f'\n[hardware]\npreset = "{(REPO / WCK_PRESET).as_posix()}"\n{extra}')
+            path.write_text(wck_text((REPO / WCK_PRESET).as_posix(), extra))
             p = load(path)
             variants[name] = (p, generate_params([p], Path(tmp) / path.stem, tuple(DESIGNS)))
         for i, design in enumerate(DESIGNS):

@@ -10,6 +10,8 @@ describe exactly:
   the foot pinned as the derivation assumes, or free on a floor (it rocks on its sole);
 - "inertia": the derived plant with a body inertia I_c the fit holds at the file's 0;
 - "cart-drive", "ankle-dead-band", "hidden-robot": the independent robot below.
+With a position-servo file (the wCK preset) the independent robot has a servo of its own
+(PositionServo); it is not a source of the registry, whose logs are scenario 1's.
 
 The independent robot is a plant of its own: sympy.physics.mechanics' Kane's method on the
 geometry of Fig. 2 (not derive/lagrange.py's Euler-Lagrange), integrated here by its own
@@ -33,7 +35,7 @@ from derive.imu import Imu, counts
 from derive.safety import FALL_THETA_RAD
 from sim.ident.experiment import ExcitedController, Plan, plan_ticks, run, tau_bound
 from sim.ident.identify import UNKNOWNS
-from sim.ident.log import NAMES, log_of
+from sim.ident.log import NAMES, SERVO, log_of
 from sim.loop.hardware import CART_STICTION_SPEED, Hardware, quantise
 from sim.loop.plant import ROBOT_KEYS
 from sim.loop.simulate import Setup
@@ -98,6 +100,34 @@ def kane_model() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
 
 
 @dataclass(frozen=True)
+class PositionServo:
+    """The independent robot's position servo and its driver, written here afresh: the servo
+    reports its position in whole counts, its reply to a command arriving for the next tick
+    (so the driver commands from the position one sample old, as the board's does); the
+    driver offsets that by tau / driver_k, within the stall torque, in whole counts; the servo
+    pushes stiffness (q_cmd - theta) - damping theta_dot, within a stall torque that falls
+    linearly to zero at the no-load speed, through the ankle's lag."""
+
+    stiffness: float
+    damping: float
+    resolution: float
+    stall_torque: float
+    no_load_speed: float
+    driver_k: float
+
+    def reading(self, theta: float) -> float:
+        return round(theta / self.resolution) * self.resolution
+
+    def command(self, reading: float, tau: float) -> float:
+        wanted = min(max(tau, -self.stall_torque), self.stall_torque)
+        return round((reading + wanted / self.driver_k) / self.resolution) * self.resolution
+
+    def torque(self, q_cmd: float, theta: float, theta_dot: float) -> float:
+        limit = self.stall_torque * min(max(1.0 - abs(theta_dot) / self.no_load_speed, 0.0), 1.0)
+        return min(max(self.stiffness * (q_cmd - theta) - self.damping * theta_dot, -limit), limit)
+
+
+@dataclass(frozen=True)
 class Robot:
     """The independent robot: its mechanics (the file's robot keys), its actuators and its
     MPU-6000. cart_drive: (Hz, damping) of a second-order drive from command to force, or
@@ -123,6 +153,7 @@ class Robot:
     cart_drive: tuple[float, float] | None = None
     ankle_dead_band: float = 0.0
     stiction_speed: float = CART_STICTION_SPEED
+    servo: PositionServo | None = None  # the ankle's command is then the servo's position
 
     def accelerations(self, x: np.ndarray, force: float, torque: float) -> np.ndarray:
         mass, forcing = kane_model()(x[0], x[2], x[1], x[3], force, torque, self.m, self.M,
@@ -149,7 +180,8 @@ class Robot:
             force_rates = (s[5], wn * wn * (u_cmd - s[4]) - 2 * zeta * wn * s[5])
         else:
             force_rates = (_lagged(u_cmd, s[4], self.cart_lag), 0.0)
-        torque_rate = _lagged(self.ankle(tau_cmd), s[6], self.ankle_lag)
+        target = self.ankle(tau_cmd) if self.servo is None else self.servo.torque(tau_cmd, s[0], s[1])
+        torque_rate = _lagged(target, s[6], self.ankle_lag)
         dlpf = (self.sensed(s[0], s[1], theta_dd) - s[7:10]) / self.imu.lag
         return np.r_[s[1], theta_dd, s[3], y_dd, force_rates, torque_rate, dlpf]
 
@@ -217,7 +249,10 @@ def closed_loop(setup: Setup, plan: Plan, robot: Robot, seed: int) -> dict[str, 
     s = robot.at_rest(np.deg2rad(plan.theta0_deg))
     y_prev = _encoder(s[2], p)
     sent = np.zeros((steps, 2))
-    log = {name: np.zeros(steps) for name in NAMES}
+    servo = robot.servo
+    log = {name: np.zeros(steps) for name in (*NAMES, *((SERVO,) if servo else ()))}
+    reading = servo.reading(s[0]) if servo else 0.0
+    idle = (0.0, reading)  # before its first command a servo holds where it stands
     for k in range(steps):
         theta_m, theta_dot_m = imu_filter.step(state, *_readings(robot, s, k, Ts, rng.standard_normal(3)))
         y_m = _encoder(s[2], p)
@@ -228,7 +263,11 @@ def closed_loop(setup: Setup, plan: Plan, robot: Robot, seed: int) -> dict[str, 
         sent[k] = float(np.ravel(out["u_c"])[0]), float(np.ravel(out["tau"])[0])
         log["t"][k], log["theta"][k], log["y"][k] = k * Ts, float(np.ravel(theta_m)[0]), y_m
         log["u_c"][k], log["tau"][k] = sent[k]
-        acting = sent[k - robot.delay_steps] if k >= robot.delay_steps else (0.0, 0.0)
+        if servo:
+            log[SERVO][k] = reading
+            sent[k, 1] = servo.command(reading, sent[k, 1])
+            reading = servo.reading(s[0])  # its reply: where it stands as this command goes
+        acting = sent[k - robot.delay_steps] if k >= robot.delay_steps else idle
         s = _rk4(robot, s, *acting, Ts / SUBSTEPS)
         if abs(s[0]) >= FALL_THETA_RAD or not p.y_min < s[2] < p.y_max or not np.isfinite(s).all():
             return {name: column[:k + 1] for name, column in log.items()}
@@ -248,8 +287,14 @@ def robot_of(setup: Setup, truth: dict[str, float], **actuators: object) -> Robo
     value = {k: float(truth.get(k, getattr(p, k))) for k in ("m", "M", "y_m", "b", "L", "g", "I_c", "h")}
     value |= {k: float(truth.get(k, getattr(hw, k)))
               for k in ("cart_lag", "ankle_lag", "cart_coulomb", "theta_bias")}
+    servo = None
+    if hw.servo is not None:  # the file's position servo, the truth's stiffness and damping
+        servo = PositionServo(*(float(truth.get(k, getattr(p, k))) for k in ("servo_stiffness",
+                                                                               "servo_damping")),
+                              p.servo_resolution, p.servo_stall_torque, p.servo_no_load_speed,
+                              p.servo_stiffness)
     return Robot(**value, delay_steps=int(truth.get("delay_steps", p.delay_steps)), imu=hw.imu,
-                 **actuators)
+                 servo=servo, **actuators)
 
 
 def on_robot(setup: Setup, truth: dict[str, float], seed: int) -> Setup:

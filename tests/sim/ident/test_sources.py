@@ -156,3 +156,27 @@ def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
     assert fit.estimate["servo_stiffness"] == pytest.approx(truth["servo_stiffness"],
                                                             rel=0.01)
     assert fit.delay == truth["delay_steps"]
+
+
+@pytest.mark.slow
+def test_the_fit_on_an_independent_position_servo(tmp_path):
+    """The independent robot with a servo of its own (sim/ident/sources.py PositionServo: its
+    driver commands from the position one sample old, as the board's does, and the log says
+    which): m, M, y_m, b and the stiffness within 1 % (0.3 % and 0.01 % on this log), the
+    delay exact, and the servo's intervals holding the truth; the damping, loose, is named."""
+    from balance.records import wck_setup
+    from sim.ident.identify_study import SERVO_SHOWCASE
+    from sim.ident.sources import closed_loop
+
+    truth = SERVO_SHOWCASE["S"]
+    setup = wck_setup(tmp_path, theta0_deg=0.5)
+    plan = replace(design(setup, DEFAULT_DESIGN, 20.0), duration=20.0)
+    log = closed_loop(setup, plan, robot_of(setup, truth), 20)
+    assert len(log["t"]) == 2000 and "servo_position" in log  # it stood the whole plan
+    fit = identify(setup.params, log)
+    for key in (*ACCURATE, "servo_stiffness"):
+        assert fit.estimate[key] == pytest.approx(truth[key], rel=0.01), key
+    assert fit.delay == truth["delay_steps"]
+    for key in ("servo_stiffness", "servo_damping"):
+        assert fit.interval(key)[0] <= truth[key] <= fit.interval(key)[1], (key, fit.interval(key))
+    assert any(w.startswith("servo_damping: the 95 % interval") for w in warnings_of(fit))

@@ -162,7 +162,7 @@ def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
 def test_the_fit_on_an_independent_position_servo(tmp_path):
     """The independent robot with a servo of its own (sim/ident/sources.py PositionServo: its
     driver commands from the position one sample old, as the board's does, and the log says
-    which): m, M, y_m, b and the stiffness within 1 % (0.3 % and 0.01 % on this log), the
+    which): m, M, y_m, b and the stiffness within 1 % (0.24 % and under 0.01 % on this log), the
     delay exact, and the servo's intervals holding the truth; the damping, loose, is named."""
     from balance.records import wck_setup
     from sim.ident.identify_study import SERVO_SHOWCASE

@@ -120,12 +120,12 @@ UNKNOWNS: dict[str, Unknown] = {
 }
 DEFAULT_FREE = ("m", "M", "y_m", "b", "cart_coulomb", "theta_bias", "cart_lag", "ankle_lag")
 SERVO_FREE = ("servo_stiffness", "servo_damping")  # also free by default with a position servo
+DELAY_HELPS = "PRBS bit edges on both actuators (the delay shows as the lag of every edge)"
 
 
 def default_free(params: Params) -> tuple[str, ...]:
     """What identify frees unless told: DEFAULT_FREE, and a position servo's SERVO_FREE."""
     return DEFAULT_FREE + (SERVO_FREE if params.ankle_interface == "position" else ())
-DELAY_HELPS = "PRBS bit edges on both actuators (the delay shows as the lag of every edge)"
 
 
 @dataclass
@@ -317,7 +317,7 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     starts = np.tile(prob.starts, len(values))
     u, tau = prob.log["u_c"], prob.ankle
     applied = _warm_up(starts, u, tau, delay, lags_of(hw)[:2], hw, hold)
-    if servo is not None:
+    if servo is not None:  # the servo's torque is the segment's unknown, not its warm-up's
         applied[:, 1] = states[:, 4]
     z = _lags_on_track(states[:, :4], applied, plant, hw)
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))

@@ -705,6 +705,23 @@ def _widen(fit: Fit, keys: list[str], budget: Budget) -> None:
             fit.structure[k] = (estimate[k], std[k])
 
 
+def servo_clipped(fit: Fit) -> float:
+    """The share of the log's samples on which a position servo, at the fitted values, aims
+    at more torque than its stall limit allows (0 for a torque ankle): from the command that
+    reached it, on the log's tilt (less the bias) and its rate."""
+    prob = fit.prob
+    if prob.servo is None:
+        return 0.0
+    values = prob.nominal | fit.estimate
+    servo = prob.servo.with_values(**{k: values[k] for k in SERVO_FREE})
+    k = np.arange(len(prob.log["t"]))
+    theta = np.nan_to_num(prob.log["theta"]) - values["theta_bias"]
+    rate = np.gradient(theta, prob.params.Ts)
+    position = _delayed(np.nan_to_num(prob.ankle), k, fit.delay)
+    wanted = servo.stiffness * (position - theta) - servo.damping * rate
+    return float(np.mean(np.abs(wanted) > np.abs(servo.torque(position, theta, rate)) + 1e-12))
+
+
 def _covariance(J: np.ndarray, g: int) -> np.ndarray:
     """The free parameters' block of (J^T J)^-1 (the segment states eliminated)."""
     info = (J.T @ J).toarray()
@@ -851,8 +868,13 @@ def warnings_of(fit: Fit) -> list[str]:
                    "minimum: raise --max-seconds, fit a shorter log, or start from a parameter file "
                    "nearer the robot")
     elif not fit.converged:
+        clipped = servo_clipped(fit)
         out.append(f"the fit did not converge within its evaluations ({fit.iterations}): the "
-                   "estimates are where it stopped; start from a parameter file nearer the robot")
+                   "estimates are where it stopped; " + (
+                       f"the servo's stall limit clips its torque on {100 * clipped:.1f} % of the "
+                       "samples, which puts kinks in the cost the solver creeps along while the "
+                       "estimates hold still: compare with a fit of another log" if clipped else
+                       "start from a parameter file nearer the robot"))
     for i, k in enumerate(fit.free):
         value, half = fit.estimate[k], Z95 * fit.std[k]
         ref = abs(value) if UNKNOWNS[k].relative else max(abs(value), UNKNOWNS[k].scale)

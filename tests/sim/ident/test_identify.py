@@ -311,6 +311,20 @@ def test_a_position_servo_is_fitted_with_its_stiffness_and_damping(servo_fitted)
 
 
 @pytest.mark.slow
+def test_a_fit_the_servos_stall_limit_keeps_from_converging_says_so(servo_fitted, fitted):
+    """The servo's stall limit clips its torque on a few samples of this log (1.9 %), where the
+    cost has kinks: a fit that ends unconverged names that, not a start far from the robot. A
+    torque ankle clips nothing."""
+    from sim.ident.identify import servo_clipped
+
+    _, _, fit = servo_fitted
+    assert 0.005 < servo_clipped(fit) < 0.05
+    if not fit.converged:
+        assert "the servo's stall limit clips its torque on 1.9 %" in warnings_of(fit)[0]
+    assert servo_clipped(fitted[1]) == 0.0
+
+
+@pytest.mark.slow
 def test_a_position_servo_log_without_the_servo_position_is_refused(servo_fitted):
     setup, log, _ = servo_fitted
     plain = {k: v for k, v in log.items() if k != "servo_position"}

@@ -133,7 +133,8 @@ def test_the_fit_reads_the_flight_images_telemetry_log(plan, tmp_path):
 def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
     """The flight image on the wCK-1413 preset streams the position its servo driver commanded
     from (telemetry servo_position): its log, fitted, replays the board's own servo commands
-    and finds the servo's stiffness within 1 %, the robot within 5 %, and the delay."""
+    and finds the robot and the servo's stiffness within 1 %, the delay, and intervals that
+    hold the truth."""
     from balance.records import wck_setup
     from sim.board.hil import hil
     from sim.ident.identify import read
@@ -151,11 +152,11 @@ def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
     log, _ = read(path)
     assert "servo_position" in log and np.ptp(log["servo_position"]) > 0
     fit = identify(setup.params, log)
-    errors = {k: fit.estimate[k] / truth[k] - 1 for k in ACCURATE}
-    assert max(abs(e) for e in errors.values()) <= TOLERANCE, (errors, warnings_of(fit))
-    assert fit.estimate["servo_stiffness"] == pytest.approx(truth["servo_stiffness"],
-                                                            rel=0.01)
+    for key in (*ACCURATE, "servo_stiffness"):  # 0.26 % and 0.05 % on this log
+        assert fit.estimate[key] == pytest.approx(truth[key], rel=0.01), (key, warnings_of(fit))
     assert fit.delay == truth["delay_steps"]
+    missed = [k for k in fit.free if not fit.interval(k)[0] <= truth[k] <= fit.interval(k)[1]]
+    assert not missed, [(k, fit.interval(k), truth[k]) for k in missed]
 
 
 @pytest.mark.slow

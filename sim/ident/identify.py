@@ -276,14 +276,20 @@ def _initial_states(prob: Problem) -> np.ndarray:
     return np.column_stack(columns) / prob.state_scale
 
 
+def _logged_tilt(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """The log's tilt (a gap's NaNs zeroed) and its rate by central differences: where a
+    position servo's aim is estimated from the log, not from the replay."""
+    theta = np.nan_to_num(prob.log["theta"])
+    return theta, np.gradient(theta, prob.params.Ts)
+
+
 def _servo_start(prob: Problem) -> np.ndarray:
     """A position servo's applied torque at each segment's start, for the fit to start from:
     its lag integrated over the WARM_UP samples before, towards the torque it aims at on the
     log's tilt (less the bias) and its rate, at the file's values and delay."""
     runs = {k: np.full(len(prob.starts), v) for k, v in prob.nominal.items()}
     hw = {k: runs[k] for k in HARDWARE_KEYS}
-    theta = np.nan_to_num(prob.log["theta"])
-    rate = np.gradient(theta, prob.params.Ts)
+    theta, rate = _logged_tilt(prob)
 
     def aims(position: np.ndarray, k: np.ndarray) -> np.ndarray:
         return prob.servo.torque(position, theta[k] - runs["theta_bias"], rate[k])
@@ -715,8 +721,8 @@ def servo_clipped(fit: Fit) -> float:
     values = prob.nominal | fit.estimate
     servo = prob.servo.with_values(**{k: values[k] for k in SERVO_FREE})
     k = np.arange(len(prob.log["t"]))
-    theta = np.nan_to_num(prob.log["theta"]) - values["theta_bias"]
-    rate = np.gradient(theta, prob.params.Ts)
+    logged, rate = _logged_tilt(prob)
+    theta = logged - values["theta_bias"]
     position = _delayed(np.nan_to_num(prob.ankle), k, fit.delay)
     wanted = servo.stiffness * (position - theta) - servo.damping * rate
     return float(np.mean(np.abs(wanted) > np.abs(servo.torque(position, theta, rate)) + 1e-12))

@@ -12,7 +12,14 @@ Two feet:
 
 The hardware (sim/loop/hardware.py) is the simulator's own: the same delay, lags, slew limit,
 Coulomb friction and sensor models act on MuJoCo's robot. The lags are integrated exactly
-over each MuJoCo step with the command held; MuJoCo integrates the mechanics.
+over each MuJoCo step with the command held; MuJoCo integrates the mechanics. Over a step
+the mechanics take in each actuator lag's mean, the friction at the cart's mid-step speed
+(on from its last step's acceleration), and the IMU's lag follows the tilt as a ramp: what
+the derived plant's hold integrates continuously. Holding each step's starting values
+instead (as before) lagged both actuators by another half step (0.5 ms): identify then
+found lags 2 % long, a Coulomb friction 0.7 % low, a body inertia of 0.09 kg m^2 and a
+coloured tilt residual in a log of the pinned foot, all of them this engine's, not the
+robot's (tests/sim/loop/test_mujoco_plant.py holds the closed loop to the derived plant's).
 """
 
 from __future__ import annotations
@@ -139,6 +146,7 @@ class MujocoPlant:
             values = {k: float(np.broadcast_to(v, (n,))[i]) for k, v in robot.items()}
             model = _model(mjcf(values, half_width, free_foot, Ts / STEPS_PER_SAMPLE))
             self.runs.append(_Run.of(model, free_foot))
+        self.rail_acceleration = np.zeros(n)  # m/s^2 over each run's last step
 
     def start(self, x: np.ndarray) -> None:
         """Place each run at x = (theta, theta_dot, y, y_dot), its foot on a settled contact:
@@ -146,6 +154,7 @@ class MujocoPlant:
         the floor first (an unloaded soft contact would take the first command's whole
         torque at once); theta stays the leg's angle from the vertical."""
         mujoco = _mujoco()
+        self.rail_acceleration[:] = 0.0
         for run, state in zip(self.runs, x, strict=True):
             mujoco.mj_resetData(run.model, run.data)
             run.place(*state)
@@ -176,7 +185,9 @@ class MujocoPlant:
             if push[i] != 0.0:
                 mujoco.mj_applyFT(run.model, run.data, np.array([push[i], 0.0, 0.0]), np.zeros(3),
                                   run.data.site_xpos[run.hip].copy(), run.leg, run.data.qfrc_applied)
+            before = float(run.data.qvel[run.rail[1]])
             mujoco.mj_step(run.model, run.data)
+            self.rail_acceleration[i] = (float(run.data.qvel[run.rail[1]]) - before) / dt[i]
 
 
 class FirstOrder:
@@ -187,11 +198,28 @@ class FirstOrder:
 
     def __init__(self, lag: np.ndarray, dt: np.ndarray, rate_max: np.ndarray | float = np.inf) -> None:
         self.lagged = lag > 0
-        self.gain = 1.0 - np.exp(-np.asarray(dt) / np.where(self.lagged, lag, 1.0))
+        lag = np.where(self.lagged, lag, 1.0)
+        self.gain = 1.0 - np.exp(-np.asarray(dt) / lag)
+        self.mean_gain = 1.0 - lag / np.asarray(dt) * self.gain  # the step's mean of the response
         self.bound = rate_max * dt
 
     def step(self, applied: np.ndarray, target: np.ndarray) -> np.ndarray:
         change = np.minimum(np.maximum(self.gain * (target - applied), -self.bound), self.bound)
+        return np.where(self.lagged, applied + change, applied)
+
+    def ramp(self, applied: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """The exact step (no slew limit) with the target moving linearly from start to end
+        over it, as a sampled signal the lag follows between MuJoCo's steps does."""
+        moved = applied + self.gain * (start - applied) + self.mean_gain * (end - start)
+        return np.where(self.lagged, moved, applied)
+
+    def mean(self, applied: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The value's mean over the step, what the mechanics take in over it: exact within
+        the slew limit, and the ramp's mean where the limit holds the change."""
+        full = self.gain * (target - applied)
+        limited = np.abs(full) > self.bound
+        change = np.where(limited, 0.5 * np.clip(full, -self.bound, self.bound),
+                          self.mean_gain * (target - applied))
         return np.where(self.lagged, applied + change, applied)
 
 
@@ -210,14 +238,16 @@ def advance(plant: MujocoPlant, z: np.ndarray, commands: tuple[np.ndarray, np.nd
     imu = FirstOrder(hw["theta_lag"], dt)
     pushed = np.broadcast_to(push, (len(z),))
     for _ in range(STEPS_PER_SAMPLE):
-        force = z[:, 4] - coulomb(z[:, 3], hw["cart_coulomb"]) + disturbance
         target = tau_cmd if servo is None else servo.torque(tau_cmd, z[:, 0], z[:, 1])
-        plant.step(force, z[:, 5], pushed, alive, dt)
+        middle = z[:, 3] + 0.5 * dt * plant.rail_acceleration  # the cart's speed mid-step
+        force = cart.mean(z[:, 4], u_cmd) - coulomb(middle, hw["cart_coulomb"]) + disturbance
+        plant.step(force, ankle.mean(z[:, 5], target), pushed, alive, dt)
         z[:, 4] = cart.step(z[:, 4], u_cmd)
         z[:, 5] = ankle.step(z[:, 5], target)
+        before = z[:, :2].copy()
         z[:, :4] = np.where(alive[:, None], plant.state(), z[:, :4])
-        z[:, 6] = imu.step(z[:, 6], z[:, 0])
-        z[:, 7] = imu.step(z[:, 7], z[:, 1])
+        z[:, 6] = imu.ramp(z[:, 6], before[:, 0], z[:, 0])
+        z[:, 7] = imu.ramp(z[:, 7], before[:, 1], z[:, 1])
         peak = np.maximum(peak, np.abs(z[:, 5]))
     return z, peak
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive.designs import DESIGNS
+from derive.designs import DEFAULT_DESIGN, DESIGNS
 from derive.params import load
 from sim.loop.plant import ROBOT_KEYS
 from sim.loop.simulate import Setup, simulate
@@ -63,6 +63,28 @@ def test_closed_loop_outcome_is_the_same_on_both(design):
     fell, reason = _outcome(design, plant="mujoco", foot="free")
     assert fell == derived[0]
     assert reason == (derived[1] if derived[1] != "tipping_onset" else "foot_roll")
+
+
+CLOSED_LOOP_AGREEMENT_RAD = 5e-5  # measured 1.7e-5 rad; 8.4e-4 with the forces held per step
+
+
+def _trace(plant: str) -> np.ndarray:
+    foot = {"foot": "pinned"} if plant == "mujoco" else {}
+    setup = Setup(params=load(PARAMS[0]), generated=REPO / "generated" / DEFAULT_DESIGN / "scenario1",
+                  duration=3.0, plant=plant, **foot)
+    return np.asarray(simulate(setup).theta)[:, 0]
+
+
+def test_the_closed_loop_with_its_actuators_agrees_with_the_derived_plant():
+    """Scenario 1's default design from 2 degrees with the file's lags, friction, delay and
+    IMU, on MuJoCo with the foot pinned and on the derived plant: the same tilt to within a
+    thousandth of its 0.049 rad travel. MuJoCo's steps take in each lag's mean over the step,
+    the friction at the mid-step speed and the tilt's ramp into the IMU's lag; with the values
+    at each step's start held (before), the actuators lagged by another half step and the
+    traces parted by 8.4e-4 rad."""
+    derived, mujoco = _trace("derived"), _trace("mujoco")
+    assert np.ptp(derived) > 0.04
+    assert np.abs(mujoco - derived).max() < CLOSED_LOOP_AGREEMENT_RAD
 
 
 def test_a_foot_on_its_edge_is_not_a_fall():

@@ -30,8 +30,11 @@ a second, hand-kept copy of the hardware models; the bounds keep the lags and ma
 physical; and its Jacobian at the solution gives the covariance. The delay is a whole number
 of samples, chosen by the fit's cost over a range of candidates (a profile), then fixed.
 
-The 95 % intervals are +-1.96 sigma from (J^T W J)^-1 with the measurement noise of each
-channel re-estimated from the residuals. Only the log's t, theta, y, u_c and tau are read,
+The 95 % intervals are +-1.96 sigma, sigma the larger of two covariances of the fit weighted
+by the noise each channel's residuals show: (J^T W J)^-1, right for white residuals, and the
+sandwich clustered on the shooting segments, right however a mode or an actuator the model
+lacks correlates them within a segment (_covariances); then widened by the model-error term
+(identify). Only the log's t, theta, y, u_c and tau are read,
 and with a position servo its servo_position."""
 
 from __future__ import annotations
@@ -575,6 +578,7 @@ class Fit:
     widened: dict[str, tuple[float, float]] = field(default_factory=dict)
     widened_correlation: dict[str, dict[str, float]] = field(default_factory=dict)
     std_noise: dict[str, float] = field(default_factory=dict)    # white residuals alone
+    std_segments: dict[str, float] = field(default_factory=dict)  # the segments' sandwich
     model_error: dict[str, float] = field(default_factory=dict)  # |shift| with STRUCTURE freed
     converged: bool = True
     stopped: str | None = None  # the stage the time cap stopped
@@ -617,7 +621,8 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] |
     The model-error term: with `structure`, the fit is made once more at the delay found
     with the STRUCTURE keys the file fixes freed (a body inertia, the rail's height), from
     the first fit's solution. Each estimate's 95 % half-width is then the larger of its own
-    and its shift between the two fits plus the widened fit's: the interval holds both
+    and its shift between the two fits plus the widened fit's (each from the larger of the
+    white and the segments' covariance, _covariances): the interval holds both
     models' intervals, so a log the file's structure does not describe widens it by as much
     as that structure moves the estimate (Fit.model_error; Fit.std_noise is the white
     residuals' alone). A key whose widened interval excludes the file's value is a model
@@ -665,11 +670,12 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] |
     budget.stage = f"delay {delay}, weighted by the noise the log shows"
     result, res = _solve(prob, delay, result.x, 10, budget)
     g = prob.n_free
-    std, corr = _std(prob, res.jacobian(result.x), g)
+    std, robust, corr = _std(prob, res.jacobian(result.x), result.fun, g)
     estimate = prob.values(result.x[:g])
-    fit = Fit(free, estimate, dict(std), corr, delay, costs, prob.sigma.copy(), float(result.cost),
-              budget.evaluations, 0.0, len(prob.starts), samples, prob, result.x,
-              tuple(refusals), std_noise=dict(std), converged=converged or result.status > 0,
+    fit = Fit(free, estimate, {k: max(std[k], robust[k]) for k in std}, corr, delay, costs,
+              prob.sigma.copy(), float(result.cost), budget.evaluations, 0.0, len(prob.starts),
+              samples, prob, result.x, tuple(refusals), std_noise=dict(std),
+              std_segments=dict(robust), converged=converged or result.status > 0,
               lost=gaps, whole_costs={d: float(f[0].cost) for d, f in fits.items()})
     fixed = [k for k in STRUCTURE if k not in free] if structure else []
     if fixed:
@@ -680,11 +686,15 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] |
     return fit
 
 
-def _std(prob: Problem, J: sparse.csr_matrix, g: int) -> tuple[dict[str, float], np.ndarray]:
-    cov = _covariance(J, g)
+def _std(prob: Problem, J: sparse.csr_matrix, r: np.ndarray, g: int
+         ) -> tuple[dict[str, float], dict[str, float], np.ndarray]:
+    """The free parameters' standard deviations from the white residuals' covariance and from
+    the segments' sandwich (_covariances), and the former's correlation."""
+    cov, robust = _covariances(J, r, g)
     scales = np.array([prob.scale(k) for k in prob.free[:g]])
     d = np.sqrt(np.diag(cov))
-    return dict(zip(prob.free[:g], d * scales, strict=True)), cov / np.outer(d, d)
+    keyed = lambda v: dict(zip(prob.free[:g], v * scales, strict=True))  # noqa: E731
+    return keyed(d), keyed(np.sqrt(np.diag(robust))), cov / np.outer(d, d)
 
 
 def _widen(fit: Fit, keys: list[str], budget: Budget) -> None:
@@ -696,12 +706,13 @@ def _widen(fit: Fit, keys: list[str], budget: Budget) -> None:
     budget.stage = f"delay {fit.delay}, {', '.join(keys)} freed"
     result, res = _solve(wide, fit.delay, np.r_[fit.solution[:g], np.zeros(len(keys)),
                                                 fit.solution[g:]], 30, budget)
-    std, corr = _std(wide, res.jacobian(result.x), wide.n_free)
+    white, robust, corr = _std(wide, res.jacobian(result.x), result.fun, wide.n_free)
+    std = {k: max(white[k], robust[k]) for k in white}
     estimate = wide.values(result.x[:wide.n_free])
     for k in prob.free:
         shift = abs(estimate[k] - fit.estimate[k])
         fit.model_error[k] = shift
-        fit.std[k] = max(fit.std_noise[k], (shift + Z95 * std[k]) / Z95)
+        fit.std[k] = max(fit.std[k], (shift + Z95 * std[k]) / Z95)
     for k in keys:
         fit.widened[k] = (estimate[k], std[k])
         row = wide.free.index(k)
@@ -728,10 +739,23 @@ def servo_clipped(fit: Fit) -> float:
     return float(np.mean(np.abs(wanted) > np.abs(servo.torque(position, theta, rate)) + 1e-12))
 
 
-def _covariance(J: np.ndarray, g: int) -> np.ndarray:
-    """The free parameters' block of (J^T J)^-1 (the segment states eliminated)."""
-    info = (J.T @ J).toarray()
-    return np.linalg.pinv(info, rcond=1e-14, hermitian=True)[:g, :g]
+def _covariances(J: sparse.csr_matrix, r: np.ndarray, g: int) -> tuple[np.ndarray, np.ndarray]:
+    """The free parameters' block (the segment states eliminated) of two covariances of the
+    weighted fit with residuals r: (J^T J)^-1, right when the residuals are white with the
+    weights' sigma; and the sandwich clustered on the shooting segments,
+    H^-1 (sum_s J_s^T r_s r_s^T J_s) H^-1 with H = J^T J and CR1's small-sample factor, right
+    however the residuals are correlated within a segment (a mode or an actuator the model
+    lacks colours them over tenths of a second), as the segments are independent shootings."""
+    inv = np.linalg.pinv((J.T @ J).toarray(), rcond=1e-14, hermitian=True)
+    rows = np.arange(len(r))
+    segments = len(r) // (2 * SEGMENT)
+    members = sparse.csr_matrix((np.ones(len(r)), (rows // (2 * SEGMENT), rows)),
+                                shape=(segments, len(r)))
+    scores = (members @ sparse.csr_matrix(J.multiply(r[:, None]))).toarray()
+    used, columns = max(np.count_nonzero(r), J.shape[1] + 1), J.shape[1]
+    factor = segments / max(segments - 1, 1) * (used - 1) / (used - columns)
+    head = inv[:g] @ scores.T
+    return inv[:g, :g], factor * (head @ head.T)
 
 
 EXPERIMENT_STOPPED = next(value for name, value, _ in BOARD_STATUS if name == "EXPERIMENT_STOPPED")
@@ -859,8 +883,15 @@ def _cause(fit: Fit, channel: str, test: dict[str, float]) -> str:
     return (f"{channel} residual correlated at {where} (Ljung-Box p = {test['p_value']:.2g} over "
             f"{LB_LAGS} lags, lag-1 autocorrelation {test['lag1_autocorrelation']:.2f}): a mode or "
             f"coupling the model lacks (a body inertia, a compliant foot){driven}; the intervals "
-            "carry the model-error term; free the structure (--free " + free + "), fit a longer "
-            "log, or excite that band differently")
+            f"carry it (the segments' sandwich, up to {_widest(fit):.2g} times the white "
+            "residuals' half-width) and the model-error term; free the structure (--free "
+            + free + "), fit a longer log, or excite that band differently")
+
+
+def _widest(fit: Fit) -> float:
+    """The largest ratio of a key's sandwich to its white residuals' standard deviation."""
+    return max((fit.std_segments.get(k, 0.0) / fit.std_noise[k] for k in fit.free
+                if fit.std_noise.get(k)), default=1.0)
 
 
 def warnings_of(fit: Fit) -> list[str]:
@@ -931,6 +962,7 @@ def to_json(fit: Fit, log_path: Path, log_hash: str) -> dict[str, object]:
         lo, hi = fit.interval(k)
         params[k] = {"estimate": fit.estimate[k], "interval_95": [lo, hi], "std": fit.std[k],
                      "std_noise": fit.std_noise.get(k, fit.std[k]),
+                     "std_segments": fit.std_segments.get(k, fit.std[k]),
                      "model_error": fit.model_error.get(k, 0.0), "at_bound": at_bound(fit, k),
                      "unit": UNKNOWNS[k].unit, "file": fit.prob.nominal[k]}
     structure = {k: {"estimate": value, "interval_95": list(interval(value, std, k, fit.prob.nominal[k])),

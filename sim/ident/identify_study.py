@@ -41,7 +41,8 @@ def trial(setup: Setup, truth: dict[str, float], log: dict[str, np.ndarray], see
     for k in fit.free:
         lo, hi = fit.interval(k)
         row = {"estimate": fit.estimate[k], "interval_95": [lo, hi],
-               "std_noise": fit.std_noise[k], "model_error": fit.model_error.get(k, 0.0)}
+               "std_noise": fit.std_noise[k], "std_segments": fit.std_segments[k],
+               "model_error": fit.model_error.get(k, 0.0)}
         if judged is None or k in judged:
             row |= {"truth": truth[k], "inside": bool(lo <= truth[k] <= hi),
                     "error_relative": (fit.estimate[k] - truth[k]) / truth[k] if truth[k] else None}

@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy import sparse
 
 from balance.records import wck_setup
 from derive.designs import DEFAULT_DESIGN
@@ -71,6 +72,8 @@ def test_the_fit_finds_the_robot_and_the_delay_exactly(fitted):
     for key in DEFAULT_FREE:  # and each is far closer than 5 %, inside its interval
         lo, hi = fit.interval(key)
         assert lo <= TRUTH[key] <= hi or abs(fit.estimate[key] - TRUTH[key]) < 3 * fit.std[key], key
+        # the interval is never narrower than the white residuals' or the segments' sandwich
+        assert fit.std[key] >= max(fit.std_noise[key], fit.std_segments[key]) > 0, key
 
 
 @pytest.mark.slow
@@ -244,6 +247,51 @@ def test_a_vibration_the_model_lacks_makes_the_tilt_residual_coloured_and_warned
     lo, hi = residual_band(again, "theta")  # 2 Hz bins: a segment is 50 samples
     assert lo - 2.0 < 7.0 < hi + 2.0, line
     assert f"{lo:.0f}" in line and "--free" in line
+
+
+def _monte_carlo(rho: float, draws: int = 300, segments: int = 60) -> tuple[float, float]:
+    """A regression shaped like the fit's (one shared coefficient on a smooth input, a state
+    of each segment's own, 2 SEGMENT rows a segment) with AR(1) noise of unit variance and
+    lag-1 correlation rho within each segment: the mean of each covariance's variance
+    (white, sandwich) over the draws, against the variance the estimates show."""
+    from scipy.sparse.linalg import lsqr
+
+    from sim.ident.identify import _covariances
+
+    rng = np.random.default_rng(0)
+    n = 2 * SEGMENT
+    t = np.arange(n) / n
+    x = np.tile(np.sin(2 * np.pi * t) + 0.3 * np.cos(6 * np.pi * t), segments)
+    rows = np.arange(n * segments)
+    J = sparse.hstack([sparse.csr_matrix(x[:, None]),
+                       sparse.csr_matrix((np.ones(len(rows)), (rows, rows // n)))]).tocsr()
+    estimates, white, robust = [], [], []
+    for _ in range(draws):
+        e = np.empty((segments, n))
+        e[:, 0] = rng.standard_normal(segments)
+        for k in range(1, n):
+            e[:, k] = rho * e[:, k - 1] + np.sqrt(1 - rho ** 2) * rng.standard_normal(segments)
+        y = 0.5 * x + e.ravel()
+        beta = lsqr(J, y, atol=1e-14, btol=1e-14)[0]
+        w, s = _covariances(J, y - J @ beta, 1)
+        estimates.append(beta[0])
+        white.append(w[0, 0])
+        robust.append(s[0, 0])
+    spread = float(np.var(estimates))
+    return float(np.mean(white)) / spread, float(np.mean(robust)) / spread
+
+
+def test_the_segments_sandwich_is_right_however_the_residuals_are_correlated():
+    """Over 300 draws (a variance known to +-8 %): with white noise both covariances give
+    the estimates' spread (measured 1.005 and 1.009 of it); with a lag-1 correlation of 0.9
+    within each segment the white one is 14 times too small (0.071) and the sandwich still
+    gives it (0.999), as the fit's intervals need where a mode or an actuator the model
+    lacks colours the residuals."""
+    white, robust = _monte_carlo(0.0)
+    assert 0.85 < white < 1.18 and 0.85 < robust < 1.18
+    white, robust = _monte_carlo(0.9)
+    assert white < 0.2
+    assert 0.85 < robust < 1.18
 
 
 @pytest.mark.slow

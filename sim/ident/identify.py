@@ -692,9 +692,9 @@ def _std(prob: Problem, J: sparse.csr_matrix, r: np.ndarray, g: int
     the segments' sandwich (_covariances), and the former's correlation."""
     cov, robust = _covariances(J, r, g)
     scales = np.array([prob.scale(k) for k in prob.free[:g]])
-    d = np.sqrt(np.diag(cov))
-    keyed = lambda v: dict(zip(prob.free[:g], v * scales, strict=True))  # noqa: E731
-    return keyed(d), keyed(np.sqrt(np.diag(robust))), cov / np.outer(d, d)
+    d, d_robust = np.sqrt(np.diag(cov)), np.sqrt(np.diag(robust))
+    return (dict(zip(prob.free[:g], d * scales, strict=True)),
+            dict(zip(prob.free[:g], d_robust * scales, strict=True)), cov / np.outer(d, d))
 
 
 def _widen(fit: Fit, keys: list[str], budget: Budget) -> None:

@@ -65,6 +65,37 @@ def test_closed_loop_outcome_is_the_same_on_both(design):
     assert reason == (derived[1] if derived[1] != "tipping_onset" else "foot_roll")
 
 
+def _fine(lag: float, start: float, end: float, applied: float, dt: float, rate_max: float = np.inf,
+          steps: int = 20000) -> tuple[float, float]:
+    """A first-order lag over dt by small Euler steps, its input a ramp from start to end:
+    the value it ends at and its mean over the step."""
+    h, value, total = dt / steps, applied, 0.0
+    for k in range(steps):
+        target = start + (end - start) * (k + 0.5) / steps
+        value += float(np.clip((target - value) / lag, -rate_max, rate_max)) * h
+        total += value
+    return value, total / steps
+
+
+@pytest.mark.parametrize(("lag", "rate_max"), [(0.02, np.inf), (5e-4, np.inf), (0.02, 10.0)])
+def test_a_step_takes_in_the_lags_mean_and_follows_a_ramp(lag, rate_max):
+    """FirstOrder over a 1 ms step against small steps: the end value and the mean with the
+    target held (within the slew limit where it holds: the ramp's mean), and the end value
+    with a ramp in, each to 2e-4 of the change (measured within 4.2e-5, the small steps' own
+    error; the value at the step's start, held before, is half the change off the mean)."""
+    from sim.loop.mujoco_plant import FirstOrder
+
+    dt, applied, target = np.array([1e-3]), np.array([0.2]), np.array([1.0])
+    lagged = FirstOrder(np.array([lag]), dt, rate_max)
+    end, mean = _fine(lag, 1.0, 1.0, 0.2, 1e-3, rate_max)
+    change = abs(end - 0.2)
+    assert abs(lagged.step(applied, target)[0] - end) < 2e-4 * change
+    assert abs(lagged.mean(applied, target)[0] - mean) < 2e-4 * change
+    if rate_max == np.inf:
+        end, _ = _fine(lag, 0.5, 1.0, 0.2, 1e-3)
+        assert abs(lagged.ramp(applied, np.array([0.5]), target)[0] - end) < 2e-4 * abs(end - 0.2)
+
+
 CLOSED_LOOP_AGREEMENT_RAD = 5e-5  # measured 1.7e-5 rad; 8.4e-4 with the forces held per step
 
 

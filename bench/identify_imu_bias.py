@@ -7,6 +7,12 @@ is right; the coverage record's ankle_lag (mean square 2.8 on the MPU-6000) is t
 question this bench asks, with the white-tilt IMU as the comparison.
 
     .venv/bin/python bench/identify_imu_bias.py [--imu mpu6000] [--streams 14] [--duration 30]
+                                                [--noise-scale 1]
+
+--noise-scale multiplies the MPU-6000's accelerometer and gyro noise densities: a bias that
+stays the same in absolute terms as the noise shrinks is a deterministic difference between
+the fit's prediction and the simulator (below about 0.3, the gyro's counts are no longer
+dithered by its noise, 5.5 LSB rms at the datasheet's density, and round on their own).
 """
 
 from __future__ import annotations
@@ -42,11 +48,15 @@ def main() -> int:
     ap.add_argument("--imu", default="", help="[imu] model (default: the file's)")
     ap.add_argument("--streams", type=int, default=14)
     ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--noise-scale", type=float, default=1.0)
     args = ap.parse_args()
     path = shipped_params()[0]
     params = load(path)
     if args.imu:
         params = params.replace(imu_model=args.imu)
+    params = params.replace(
+        imu_accel_noise_density=params.imu_accel_noise_density * args.noise_scale,
+        imu_gyro_noise_density=params.imu_gyro_noise_density * args.noise_scale)
     setup = Setup(params=params, generated=generated_folder(path, DEFAULT_DESIGN), theta0_deg=0.5)
     plan = replace(design(setup, DEFAULT_DESIGN, args.duration), duration=args.duration)
     keys = [k for k in TRUTH if k != "delay_steps"]
@@ -62,7 +72,8 @@ def main() -> int:
         print(f"stream {stream}: " + " ".join(f"{k} {z:+.2f}" for k, z in zip(keys, rows[-1],
                                                                               strict=True)))
     z = np.array(rows)
-    print(f"imu {params.imu_model}, {len(rows)} streams, {args.duration:g} s logs")
+    print(f"imu {params.imu_model} (noise x{args.noise_scale:g}), {len(rows)} streams, "
+          f"{args.duration:g} s logs")
     for k, mean, square in zip(keys, z.mean(axis=0), (z ** 2).mean(axis=0), strict=True):
         print(f"  {k:13s} mean {mean:+.2f} (+-{1 / np.sqrt(len(rows)):.2f})  mean square {square:.2f}")
     return 0

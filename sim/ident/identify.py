@@ -56,9 +56,18 @@ from derive.safety import FALL_THETA_RAD, FALL_WHY
 from sim.ident.log import SERVO, read_log
 from sim.loop import hold as compiled_hold
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
-from sim.loop.hardware import Hardware, Lag, Servo, coulomb, direct, shortest_lag, substeps
+from sim.loop.hardware import Hardware, Lag, Servo, direct, shortest_lag, substeps
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
-from sim.loop.simulate import SUBSTEPS, ImuSignals, hold_stepper, lags_of, measured_tilt
+from sim.loop.simulate import (
+    SUBSTEPS,
+    Z_IMU,
+    Z_IMU_RATE,
+    ImuSignals,
+    hardware_rates,
+    hold_stepper,
+    lags_of,
+    measured_tilt,
+)
 
 SEGMENT = 50          # samples per shooting segment (0.5 s at 100 Hz)
 WARM_UP = 50          # samples the actuator lags integrate before a segment starts
@@ -144,6 +153,7 @@ class Problem:
     imu: ImuSignals | None = None         # the MPU-6000 and the board's filter; None: white_tilt
     servo: Servo | None = None            # a position servo (its driver the file's)
     ankle: np.ndarray | None = None       # the ankle command replayed: tau, or the servo's position
+    tilt_from: int = 0                    # each segment's first sample whose tilt is compared
 
     @property
     def n_free(self) -> int:
@@ -263,7 +273,18 @@ def problem(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...],
     tilt = discrete.filter_step_sigma(hw.imu, params.Ts) if hw.imu else hw.theta_noise
     sigma = np.array([tilt or 1e-3, params.encoder_resolution / np.sqrt(12.0) or 1e-5])
     ankle = hw.servo.command_from(log[SERVO], log["tau"]) if hw.servo else log["tau"]
-    return Problem(params, log, free, starts, sigma, nominal, imu, hw.servo, ankle)
+    return Problem(params, log, free, starts, sigma, nominal, imu, hw.servo, ankle,
+                   tilt_settle(float(hw.theta_lag), params.Ts))
+
+
+def tilt_settle(theta_lag: float, Ts: float) -> int:
+    """The samples at a segment's start whose tilt is not compared, those within one IMU lag
+    of it: the lagged tilt and rate start from a second-order expansion (_lags_on_track), and
+    its error, which a torque or force step just before the start makes, decays e-fold a
+    lag. Compared from the start, the MPU-6000's tangential acceleration biased the fit on its
+    own simulator at a fifth of the IMU's noise (ankle lag +3.8 sigma, m +2.6 sigma with the
+    first-order start; ankle lag +1.7 sigma with the second-order one; bench/identify_imu_bias.py)."""
+    return int(np.ceil(theta_lag / Ts - 1e-9)) if theta_lag > 0 else 0
 
 
 def _initial_states(prob: Problem) -> np.ndarray:
@@ -328,7 +349,8 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     applied = _warm_up(starts, u, tau, delay, lags_of(hw)[:2], hw, hold)
     if servo is not None:  # the servo's torque is the segment's unknown, not its warm-up's
         applied[:, 1] = states[:, 4]
-    z = _lags_on_track(states[:, :4], applied, plant, hw)
+    before = (_delayed(u, starts - 1, delay), _delayed(tau, starts - 1, delay))
+    z = _lags_on_track(states[:, :4], applied, plant, hw, before, servo)
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
     for j in range(SEGMENT):
         k = starts + j
@@ -338,17 +360,26 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     return theta_m, y_m
 
 
-def _lags_on_track(states: np.ndarray, applied: np.ndarray, plant: Plant, hw: dict[str, np.ndarray]
-                   ) -> np.ndarray:
-    """The hold's z at a segment's start, the IMU's lagged tilt and rate a lag behind the
-    state's rate and acceleration (the first-order lag's path behind a ramp), so the
-    MPU-6000's tangential acceleration, their difference quotient, holds from the first
-    sample."""
-    force = applied[:, 0] - coulomb(states[:, 3], hw["cart_coulomb"])
-    theta_dd = plant.coupled(states, force, applied[:, 1])[:, 1]
+def _lags_on_track(states: np.ndarray, applied: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
+                   before: tuple[np.ndarray, np.ndarray], servo: Servo | None) -> np.ndarray:
+    """The hold's z at a segment's start, the IMU's lagged tilt and rate where a first-order
+    lag T leaves a smooth signal x: x - T x' + T^2 x'' to second order, with the tilt's
+    third derivative from the motion under the commands that acted over the sample before
+    (`before`), so the MPU-6000's tangential acceleration, their difference quotient,
+    holds from the first sample."""
     lag = hw["theta_lag"]
-    return np.column_stack([states, applied, states[:, 0] - lag * states[:, 1],
-                            states[:, 1] - lag * theta_dd])
+    lags = lags_of(hw)
+    z = np.column_stack([states, applied, states[:, 0], states[:, 1]])
+
+    def rate(z: np.ndarray) -> np.ndarray:
+        return hardware_rates(z, plant, hw, before, 0.0, 0.0, lags, servo)
+
+    h = 1e-5
+    dz = rate(z)
+    jerk = (rate(z + h * dz)[:, 1] - dz[:, 1]) / h
+    z[:, Z_IMU] = states[:, 0] - lag * states[:, 1] + lag ** 2 * dz[:, 1]
+    z[:, Z_IMU_RATE] = states[:, 1] - lag * dz[:, 1] + lag ** 2 * jerk
+    return z
 
 
 def _tilt(prob: Problem, z: np.ndarray, hw: dict[str, np.ndarray], k: np.ndarray) -> np.ndarray:
@@ -418,6 +449,7 @@ class Residuals:
         return self.prob.values(x[:g]), x[g:].reshape(self.segs, self.prob.n_states) * self.prob.state_scale
 
     def _weighted(self, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        theta = np.where(np.arange(SEGMENT)[:, None] < self.prob.tilt_from, self.theta, theta)
         r = np.concatenate([((theta - self.theta) / self.prob.sigma[0]).T,
                             ((y - self.y) / self.prob.sigma[1]).T], axis=1).ravel()
         return np.where(np.isfinite(r), r, 1e6)
@@ -664,8 +696,9 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] |
     result, res = fits[delay]
     # the noise each channel shows, then the fit again weighted by it
     r = result.fun.reshape(len(prob.starts), 2, SEGMENT)
-    dof = max(r.size - len(result.x), 1) / r.size
-    prob.sigma = prob.sigma * np.sqrt((r ** 2).mean(axis=(0, 2)) / dof)
+    compared = np.array([SEGMENT - prob.tilt_from, SEGMENT]) * len(prob.starts)
+    dof = max(compared.sum() - len(result.x), 1) / compared.sum()
+    prob.sigma = prob.sigma * np.sqrt((r ** 2).sum(axis=(0, 2)) / compared / dof)
     converged = result.status > 0
     budget.stage = f"delay {delay}, weighted by the noise the log shows"
     result, res = _solve(prob, delay, result.x, 10, budget)
@@ -808,16 +841,17 @@ def residual_tests(fit: Fit) -> dict[str, dict[str, float]]:
     lags = np.arange(1, LB_LAGS + 1)
     out = {}
     for c, channel in enumerate(("theta", "y")):
-        r = (d[channel] - d[f"{channel}_fit"]).reshape(segs, SEGMENT)
+        first = fit.prob.tilt_from if channel == "theta" else 0
+        r = (d[channel] - d[f"{channel}_fit"]).reshape(segs, SEGMENT)[:, first:]
         e = (r - r.mean()) / (r.std() or 1.0)
-        n = e.size
-        rho = np.array([np.sum(e[:, k:] * e[:, :SEGMENT - k]) / n for k in lags])
-        expected = _fitted_autocorrelation(J, g, segs, c, lags)
+        n, width = e.size, SEGMENT - first
+        rho = np.array([np.sum(e[:, k:] * e[:, :width - k]) / n for k in lags])
+        expected = _fitted_autocorrelation(J, g, segs, c, lags, first)
         q = n * (n + 2) * np.sum((rho - expected) ** 2 / (n - lags))
         cross = {}
         for name, u in commands.items():
-            c = (u - u.mean()) / (u.std() or 1.0)
-            cross[name] = float(max(abs(np.sum(e[:, k:] * c[:, :SEGMENT - k]) / n)
+            c = (u[:, first:] - u.mean()) / (u.std() or 1.0)
+            cross[name] = float(max(abs(np.sum(e[:, k:] * c[:, :width - k]) / n)
                                     for k in range(LB_LAGS + 1)))
         out[channel] = {"ljung_box_q": float(q), "p_value": float(chi2.sf(q, LB_LAGS)),
                         "lag1_autocorrelation": float(rho[0]),
@@ -833,18 +867,20 @@ def read(path: Path) -> tuple[dict[str, np.ndarray], str]:
     return log, hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _fitted_autocorrelation(J, g: int, segs: int, channel: int, lags: np.ndarray) -> np.ndarray:  # noqa: ANN001
+def _fitted_autocorrelation(J, g: int, segs: int, channel: int, lags: np.ndarray,  # noqa: ANN001
+                            first: int = 0) -> np.ndarray:
     """The autocorrelation per lag that fitting each segment's states leaves in white noise
-    (residual_tests)."""
+    over each segment's samples from `first` (residual_tests)."""
     rows = 2 * SEGMENT
     off, diag = np.zeros(len(lags)), 0.0
     for s in range(segs):
         ns = (J.shape[1] - g) // segs
         block = J[s * rows:(s + 1) * rows, g + ns * s:g + ns * (s + 1)].toarray()
         H = block @ np.linalg.pinv(block)
-        h = H[channel * SEGMENT:(channel + 1) * SEGMENT, channel * SEGMENT:(channel + 1) * SEGMENT]
+        rows_c = slice(channel * SEGMENT + first, (channel + 1) * SEGMENT)
+        h = H[rows_c, rows_c]
         off += [np.trace(h, offset=k) for k in lags]
-        diag += SEGMENT - np.trace(h)
+        diag += SEGMENT - first - np.trace(h)
     return -off / diag
 
 
@@ -853,9 +889,10 @@ def residual_band(fit: Fit, channel: str) -> tuple[float, float]:
     from the segments' pooled periodogram: the contiguous bins around the peak above twice
     the median."""
     d = simulated_fit(fit)
-    r = (d[channel] - d[f"{channel}_fit"]).reshape(len(fit.prob.starts), SEGMENT)
+    first = fit.prob.tilt_from if channel == "theta" else 0
+    r = (d[channel] - d[f"{channel}_fit"]).reshape(len(fit.prob.starts), SEGMENT)[:, first:]
     power = (np.abs(np.fft.rfft(r - r.mean(axis=1, keepdims=True), axis=1)) ** 2).mean(axis=0)[1:]
-    freq = np.fft.rfftfreq(SEGMENT, fit.prob.params.Ts)[1:]
+    freq = np.fft.rfftfreq(SEGMENT - first, fit.prob.params.Ts)[1:]
     peak, high = int(np.argmax(power)), power > 2.0 * np.median(power)
     lo = hi = peak
     while lo > 0 and high[lo - 1]:

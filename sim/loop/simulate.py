@@ -523,7 +523,7 @@ def lags_of(hw: dict[str, np.ndarray]) -> tuple[Lag, Lag, Lag]:
     return (Lag(hw["cart_lag"]), Lag(hw["ankle_lag"], hw["ankle_rate_max"]), Lag(hw["theta_lag"]))
 
 
-def _with_hardware(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
+def hardware_rates(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
                    commands: tuple[np.ndarray, np.ndarray], push: np.ndarray | float,
                    disturbance: float | np.ndarray, lags: tuple[Lag, Lag, Lag],
                    servo: Servo | None = None) -> np.ndarray:
@@ -664,7 +664,7 @@ def hold_step(z: np.ndarray, plant: Plant, hw: dict[str, np.ndarray], lags: tupl
     sample where an actuator has no lag) and the peak |applied torque| over the hold. The
     simulator and the identification's replay (sim/ident/identify.py) both step the robot here."""
     _actuators_at_sample(z, commands, hw, hold, servo)
-    f = partial(_with_hardware, plant=plant, hw=hw, commands=commands, push=push,
+    f = partial(hardware_rates, plant=plant, hw=hw, commands=commands, push=push,
                 disturbance=disturbance, lags=lags, servo=servo)
     return _substeps(f, z, hold, substeps(SUBSTEPS, shortest_lag(hw), hold))
 

@@ -81,13 +81,13 @@ def coverage_probe(source: str = "simulator") -> str:
 
 
 def sources_probe() -> str:
-    """Each source's log of a SOURCE_PROBE_S cut of the 60 s plan (sim/ident/sources.py), and
+    """Each source's log of a SOURCE_PROBE_S cut of the 60 s plan (sim/board/sources.py), and
     the coverage probe's fit: what the sources record's logs and fits come from."""
     from dataclasses import replace
 
+    from sim.board.sources import SOURCES
     from sim.ident.experiment import design
     from sim.ident.identify_study import SHOWCASE
-    from sim.ident.sources import SOURCES
 
     robot = setup(theta0_deg=0.5)
     plan = replace(design(robot, DEFAULT_DESIGN, 60.0), duration=SOURCE_PROBE_S)

@@ -1,8 +1,8 @@
 """`balance identify` on logs its own code did not make (issue 36): one 60 s log of the
-experiment plan from each source of sim/ident/sources.py, fitted from scenario 1's values and
-judged against the robot that made it: the error and whether the interval holds the truth
-per parameter, the delay, the warnings and the fit's time. The robot is the first of
-SHOWCASE's A, B, C the plan is safe on with that source. Writes
+experiment plan from each source of sim/board/sources.py (the flight image in HIL among
+them), fitted from scenario 1's values and judged against the robot that made it: the error
+and whether the interval holds the truth per parameter, the delay, the warnings and the
+fit's time. The robot is the first of SHOWCASE's A, B, C the plan is safe on with that source. Writes
 docs/records/identify-sources.json, which `balance report` turns into a table.
 
     .venv/bin/python bench/identify_sources.py [--sources mujoco-free,hidden-robot]
@@ -21,9 +21,9 @@ sys.path.insert(0, str(REPO))
 
 from balance.records import PROBES, SOURCES_RECORD, setup  # noqa: E402
 from derive.designs import DEFAULT_DESIGN  # noqa: E402
+from sim.board.sources import SOURCES  # noqa: E402
 from sim.ident.experiment import design  # noqa: E402
 from sim.ident.identify_study import SHOWCASE, trial  # noqa: E402
-from sim.ident.sources import SOURCES  # noqa: E402
 
 DURATION_S = 60.0
 

@@ -105,31 +105,6 @@ def test_the_fit_on_a_log_it_did_not_make(plan, name):
 
 @pytest.mark.slow
 @pytest.mark.toolchain
-def test_the_fit_reads_the_flight_images_telemetry_log(plan, tmp_path):
-    """The experiment run by the flight image under QEMU over its UART (`balance hil --io
-    uart --plan --log`), its telemetry log as the board streams it, fitted: the controller
-    and the excitation are the board's float32 C, the robot the simulator's robot B."""
-    from sim.board.hil import hil
-    from sim.ident.identify import read
-    from sim.ident.sources import on_robot
-
-    truth = dict(SHOWCASE["B"])
-    robot = replace(on_robot(_setup(), truth, 7), duration=plan.duration)
-    path = tmp_path / "telemetry.csv"
-    out = hil(robot, tmp_path / "build", io="uart", log=path, plan=plan)
-    assert not out["fell"] and out["experiment"]["stopped_at_sample"] is None
-    log, _ = read(path)
-    assert "board_status" in log
-    fit = identify(_setup().params, log)
-    errors = {k: fit.estimate[k] / truth[k] - 1 for k in ACCURATE}
-    assert max(abs(e) for e in errors.values()) <= TOLERANCE, (errors, warnings_of(fit))
-    assert fit.delay == truth["delay_steps"]
-    assert all(fit.interval(k)[0] <= truth[k] <= fit.interval(k)[1] for k in ACCURATE), \
-        [(k, fit.interval(k), truth[k]) for k in ACCURATE]
-
-
-@pytest.mark.slow
-@pytest.mark.toolchain
 def test_the_fit_reads_a_position_servos_telemetry_log(tmp_path):
     """The flight image on the wCK-1413 preset streams the position its servo driver commanded
     from (telemetry servo_position): its log, fitted, replays the board's own servo commands

@@ -15,7 +15,9 @@ filter's float32 atan aside).
 Multiple shooting: the log is cut into SEGMENT-sample segments, each with its own initial
 state (theta, theta_dot, y, y_dot) as unknowns, so the open-loop unstable robot is never
 replayed for long; the actuators' applied force and torque at a segment's start come from
-integrating their lags over the WARM_UP samples before it (sim/loop/csrc/hold.c hold_warm_up).
+integrating their lags over the WARM_UP samples before it (sim/loop/csrc/hold.c hold_warm_up),
+and the IMU's lagged tilt and rate from a second-order expansion behind its state
+(_lags_on_track), whose tilt is compared from one IMU lag after the start (tilt_settle).
 A position servo's applied torque follows the robot's true tilt, which no log holds, so it is
 a fifth unknown of each segment; its command is replayed from the log's servo_position (the
 position the driver commanded from) through the file's driver. Every segment is one run of the

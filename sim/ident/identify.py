@@ -161,6 +161,10 @@ class Problem:
     def n_free(self) -> int:
         return len(self.free)
 
+    def first_compared(self, channel: str) -> int:
+        """Each segment's first sample whose residual in `channel` counts (theta or y)."""
+        return self.tilt_from if channel == "theta" else 0
+
     @property
     def state_scale(self) -> np.ndarray:
         """Each segment's unknowns' scales: its state, and a position servo's applied torque."""
@@ -698,7 +702,7 @@ def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] |
     result, res = fits[delay]
     # the noise each channel shows, then the fit again weighted by it
     r = result.fun.reshape(len(prob.starts), 2, SEGMENT)
-    compared = np.array([SEGMENT - prob.tilt_from, SEGMENT]) * len(prob.starts)
+    compared = np.array([SEGMENT - prob.first_compared(c) for c in ("theta", "y")]) * len(prob.starts)
     dof = max(compared.sum() - len(result.x), 1) / compared.sum()
     prob.sigma = prob.sigma * np.sqrt((r ** 2).sum(axis=(0, 2)) / compared / dof)
     converged = result.status > 0
@@ -843,7 +847,7 @@ def residual_tests(fit: Fit) -> dict[str, dict[str, float]]:
     lags = np.arange(1, LB_LAGS + 1)
     out = {}
     for c, channel in enumerate(("theta", "y")):
-        first = fit.prob.tilt_from if channel == "theta" else 0
+        first = fit.prob.first_compared(channel)
         r = (d[channel] - d[f"{channel}_fit"]).reshape(segs, SEGMENT)[:, first:]
         e = (r - r.mean()) / (r.std() or 1.0)
         n, width = e.size, SEGMENT - first
@@ -891,7 +895,7 @@ def residual_band(fit: Fit, channel: str) -> tuple[float, float]:
     from the segments' pooled periodogram: the contiguous bins around the peak above twice
     the median."""
     d = simulated_fit(fit)
-    first = fit.prob.tilt_from if channel == "theta" else 0
+    first = fit.prob.first_compared(channel)
     r = (d[channel] - d[f"{channel}_fit"]).reshape(len(fit.prob.starts), SEGMENT)[:, first:]
     power = (np.abs(np.fft.rfft(r - r.mean(axis=1, keepdims=True), axis=1)) ** 2).mean(axis=0)[1:]
     freq = np.fft.rfftfreq(SEGMENT - first, fit.prob.params.Ts)[1:]

@@ -415,3 +415,43 @@ def test_the_compiled_warm_up_is_the_numpy_warm_up_bit_for_bit(fitted, delay, mo
     finally:
         hold.library.cache_clear()
     assert np.array_equal(compiled, reference)
+
+
+def test_a_segment_starts_the_imus_lag_on_its_path():
+    """The IMU's lagged tilt and rate at a segment's start (_lags_on_track), from the state,
+    the applied force and torque and the commands alone, against the hold's own lag after
+    0.3 s under those commands (1.5 N, 0.2 N m): the second-order start is 16 times nearer
+    the lagged rate than the first-order one (3.1e-6 against 4.9e-5 rad/s), and 120 times
+    nearer the lagged tilt (2.4e-7 against 2.9e-5 rad)."""
+    from sim.ident.identify import _lags_on_track, nominal_values
+    from sim.loop.hardware import KEYS as HARDWARE_KEYS
+    from sim.loop.plant import ROBOT_KEYS, Plant
+    from sim.loop.simulate import Z_IMU, Z_IMU_RATE, hardware_rates, hold_stepper, lags_of
+
+    params = load(PARAMS)
+    runs = {k: np.full(1, v) for k, v in nominal_values(params).items()}
+    hw = {k: runs[k] for k in HARDWARE_KEYS}
+    plant = Plant("derived", {k: runs[k] for k in ROBOT_KEYS})
+    step, commands = hold_stepper(plant, hw), (np.array([1.5]), np.array([0.2]))
+    z = np.array([[0.01, 0.0, 0.05, 0.0, 0.0, 0.0, 0.01, 0.0]])
+    for _ in range(30):
+        z, _ = step(z, commands, np.full(1, params.Ts))
+    start = _lags_on_track(z[:, :4], z[:, 4:6], plant, hw, commands, None)
+    theta_dd = hardware_rates(z, plant, hw, commands, 0.0, 0.0, lags_of(hw), None)[0, 1]
+    lag = float(hw["theta_lag"][0])
+    rate_error = abs(start[0, Z_IMU_RATE] - z[0, Z_IMU_RATE])
+    tilt_error = abs(start[0, Z_IMU] - z[0, Z_IMU])
+    assert rate_error < 1e-5 and rate_error < 0.1 * abs(z[0, 1] - lag * theta_dd - z[0, Z_IMU_RATE])
+    assert tilt_error < 1e-6 and tilt_error < 0.1 * abs(z[0, 0] - lag * z[0, 1] - z[0, Z_IMU])
+
+
+def test_the_tilt_is_compared_from_one_imu_lag_after_a_segments_start():
+    from sim.ident.identify import problem, tilt_settle
+
+    assert [tilt_settle(lag, 0.01) for lag in (0.0, 0.0048, 0.01, 0.015)] == [0, 1, 1, 2]
+    params = load(PARAMS)
+    assert Hardware.of(params).theta_lag == pytest.approx(0.0048)
+    n = WARM_UP + 3 * SEGMENT
+    log = {k: np.zeros(n) for k in ("theta", "y", "u_c", "tau")} | {"t": 0.01 * np.arange(n)}
+    prob = problem(params, log, DEFAULT_FREE)
+    assert (prob.first_compared("theta"), prob.first_compared("y")) == (1, 0)

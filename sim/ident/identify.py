@@ -64,6 +64,7 @@ from sim.loop.simulate import (
     SUBSTEPS,
     Z_IMU,
     Z_IMU_RATE,
+    HoldStep,
     ImuSignals,
     hardware_rates,
     hold_stepper,
@@ -357,13 +358,25 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
         applied[:, 1] = states[:, 4]
     before = (_delayed(u, starts - 1, delay), _delayed(tau, starts - 1, delay))
     z = _lags_on_track(states[:, :4], applied, plant, hw, before, servo)
+    k = starts + np.arange(SEGMENT - 1)[:, None]
+    path = _path(step, z, _delayed(u, k, delay), _delayed(tau, k, delay), hold)
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
     for j in range(SEGMENT):
-        k = starts + j
-        theta_m[j], y_m[j] = _tilt(prob, z, hw, k), z[:, 2]
-        if j < SEGMENT - 1:
-            z, _ = step(z, (_delayed(u, k, delay), _delayed(tau, k, delay)), hold)
+        theta_m[j], y_m[j] = _tilt(prob, path[j], hw, starts + j), path[j][:, 2]
     return theta_m, y_m
+
+
+def _path(step: HoldStep, z: np.ndarray, u: np.ndarray, tau: np.ndarray, hold: np.ndarray
+          ) -> np.ndarray | list[np.ndarray]:
+    """z at each sample of a segment under the commands u and tau (samples - 1, runs): the
+    compiled hold's path in one call, its runs shared among the cores, or step after step."""
+    if isinstance(step, compiled_hold.CompiledHold):
+        return step.path(z, u, tau, hold)
+    path = [z.copy()]
+    for j in range(len(u)):
+        z, _ = step(z, (u[j], tau[j]), hold)
+        path.append(z.copy())
+    return path
 
 
 def _lags_on_track(states: np.ndarray, applied: np.ndarray, plant: Plant, hw: dict[str, np.ndarray],
@@ -653,6 +666,18 @@ STRUCTURE_WHAT = {"I_c": "a body inertia", "h": "the rail's height"}
 def identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] | None = None,
              delays: range | None = None, force: bool = False, structure: bool = True,
              budget: Budget | None = None) -> Fit:
+    """_identify with BLAS on one thread: the fit's vectors (a few thousand residuals) are too
+    short for BLAS's threads to gain (one identification took 110 s on one, 138 s on two
+    here), and its rounding, and so the fit's path, then never depends on the machine's
+    cores. The hold shares its runs among the cores instead (sim/loop/hold.py threads)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _identify(params, log, free, delays, force, structure, budget)
+
+
+def _identify(params: Params, log: dict[str, np.ndarray], free: tuple[str, ...] | None,
+              delays: range | None, force: bool, structure: bool, budget: Budget | None) -> Fit:
     """The grey-box fit of `log`; a log _check_log refuses is a UserError, unless `force`
     (then each refusal is a warning of the fit); `free`: default_free(params) if None.
 

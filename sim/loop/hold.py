@@ -8,7 +8,8 @@ friction) and the C library's may differ in the last place. A 10 s run spends mo
 time in this step in numpy (eight evaluations of the plant and its hardware per sample, each
 a few dozen array operations); compiled, the step is a few microseconds. sim/loop/simulate.py
 hold_stepper uses it where a host C compiler is found, and the numpy hold_step otherwise or
-with BALANCE_HOLD=numpy.
+with BALANCE_HOLD=numpy. CompiledHold.path steps many samples in one call, its runs shared
+among threads() threads: an identification's Jacobian is a few thousand runs of 50 samples.
 """
 
 from __future__ import annotations
@@ -42,7 +43,17 @@ class HoldModel(ctypes.Structure):
     _fields_ = [("dynamics", _P), ("robot_inputs", ctypes.c_size_t), ("constants", ctypes.c_size_t),
                 ("robot", _P), ("c", _P), *((name, _P) for name in HARDWARE), ("servo", ctypes.c_int),
                 *((f"servo_{name}", _P) for name in SERVO),
-                ("stiction_speed", ctypes.c_double), ("substeps", _P)]
+                ("stiction_speed", ctypes.c_double), ("substeps", _P), ("threads", ctypes.c_size_t)]
+
+
+def threads() -> int:
+    """The threads a call of the hold shares its runs among: OMP_NUM_THREADS where it is set
+    (sim/study/parallel.py one_blas_thread sets 1 in a process that shares the cores with
+    others), else the cores this process may run on."""
+    wanted = os.environ.get("OMP_NUM_THREADS", "")
+    if wanted.isdigit() and int(wanted) > 0:
+        return int(wanted)
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _sources() -> list[Path]:
@@ -57,7 +68,7 @@ def build() -> Path | None:
         return None
     sources = _sources()
     return host_library("hold", [path for path in sources if path.suffix == ".c"], sources,
-                        HOST_CFLAGS, [PROGRAM_DIR], lambda: gcc)
+                        [*HOST_CFLAGS, "-pthread"], [PROGRAM_DIR], lambda: gcc)
 
 
 @cache
@@ -72,10 +83,12 @@ def library() -> ctypes.CDLL | None:
     lib.hold_step.argtypes = [_P, ctypes.c_size_t, _P, _P, _P, _P, _P, _P, _P, ctypes.c_size_t,
                               _P, ctypes.c_size_t]
     lib.hold_step.restype = None
+    lib.hold_path.argtypes = [_P, ctypes.c_size_t, ctypes.c_size_t, _P, _P, _P, _P, _P]
+    lib.hold_path.restype = None
     lib.hold_constants.argtypes = [_P, ctypes.c_size_t, _P, ctypes.c_size_t, _P, ctypes.c_size_t]
     lib.hold_constants.restype = None
     lib.hold_warm_up.argtypes = [ctypes.c_size_t, _P, ctypes.c_size_t, ctypes.c_long, _P, _P, _P, _P,
-                                 _P, _P, _P, _P]
+                                 _P, _P, _P, _P, ctypes.c_size_t]
     lib.hold_warm_up.restype = None
     return lib
 
@@ -111,7 +124,7 @@ class CompiledHold:
                                len(ROBOT_INPUTS), count, _address(self._robot), _address(self._c),
                                *(_address(self._hw[k]) for k in HARDWARE), int(servo is not None),
                                *(_address(self._servo[k]) for k in SERVO), CART_STICTION_SPEED,
-                               None)
+                               None, threads())
         self._model_address = ctypes.addressof(self.model)
         self._least, self._shortest = substeps, shortest_lag(self._hw)
 
@@ -133,6 +146,22 @@ class CompiledHold:
             z[...] = work
         return z_new, peak
 
+    def path(self, z: np.ndarray, u: np.ndarray, ankle: np.ndarray, hold: np.ndarray) -> np.ndarray:
+        """The state at each of len(u) + 1 samples (samples, n, 8) from z at the first, each
+        as this step's z before its call, under the commands u and ankle (samples - 1, n),
+        with no push or disturbance: the step's bits, sample after sample (hold.c hold_path)."""
+        n, samples = self.n, len(u) + 1
+        work = np.array(z, dtype=float, order="C")
+        u, ankle = (np.ascontiguousarray(np.broadcast_to(np.asarray(c, dtype=float), (samples - 1, n)))
+                    for c in (u, ankle))
+        held = _vector(hold, n)
+        steps = rk4_steps(self._least, self._shortest, held)
+        self.model.substeps = _address(steps)
+        path = np.empty((samples, n, work.shape[1]))
+        self.lib.hold_path(self._model_address, n, samples, _address(work), _address(path),
+                           _address(u), _address(ankle), _address(held))
+        return path
+
 
 def warm_up(lib: ctypes.CDLL, first: np.ndarray, samples: int, delay: int, u: np.ndarray,
             tau: np.ndarray, hw: Mapping[str, np.ndarray], hold: np.ndarray,
@@ -149,5 +178,6 @@ def warm_up(lib: ctypes.CDLL, first: np.ndarray, samples: int, delay: int, u: np
     steps = np.ascontiguousarray(substeps, dtype=np.uint32)
     applied = np.empty((n, 2))
     lib.hold_warm_up(n, _address(starts), samples, delay, *(_address(c) for c in commands),
-                     *(_address(a) for a in lags), _address(held), _address(steps), _address(applied))
+                     *(_address(a) for a in lags), _address(held), _address(steps), _address(applied),
+                     threads())
     return applied

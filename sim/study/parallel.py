@@ -33,8 +33,9 @@ def map_chunks(fn: Callable[..., dict], jobs: Sequence[tuple], workers: int = 1,
 
 def one_blas_thread() -> None:
     """For a process that shares the cores with others (a sweep's or a study's workers, the
-    report's, the test workers): BLAS's own threads on top of them only spin and contend;
-    bench/blas_threads.py measures one identification both ways, alone and two at once.
+    report's, the test workers): BLAS's own threads, and the compiled hold's
+    (sim/loop/hold.py threads reads OMP_NUM_THREADS), on top of them only spin and contend;
+    bench/identify_threads.py measures one identification both ways, alone and two at once.
     The environment sets the libraries loaded later (scipy brings its own OpenBLAS),
     threadpoolctl the ones already loaded."""
     import os

@@ -5,12 +5,21 @@
  * friction) and the C library's differ in the last place.
  *
  * z (n x HOLD_STATES): theta, theta_dot, y, y_dot, applied force, applied torque, the
- * IMU's lagged tilt and rate. Host code in double; not for the board. */
+ * IMU's lagged tilt and rate. Host code in double; not for the board.
+ *
+ * The runs are independent: hold_path and hold_warm_up, whose calls each integrate many
+ * samples, share them among `threads` POSIX threads (sim/loop/hold.py threads), started and
+ * joined within the call, so nothing outlives it to trouble a fork. A run's operations are
+ * the same on any thread, and so are its bits. hold_step, one sample, stays on the calling
+ * thread: starting threads for so little work cost more than they gained. */
+#define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <pthread.h>
 #include <stddef.h>
 
 enum { Z_THETA, Z_THETA_DOT, Z_Y, Z_Y_DOT, Z_FORCE, Z_TORQUE, Z_IMU, Z_IMU_RATE, HOLD_STATES };
 enum { T_M11, T_M12, T_M21, T_M22, T_F1, T_F2, HOLD_TERMS };
+enum { MAX_THREADS = 64, PARALLEL_RUNS = 64 };  /* fewer runs stay on the calling thread */
 
 typedef void (*plant_dynamics_t)(const double robot[], const double c[], double theta,
                                  double theta_dot, double y, double y_dot, double u_c,
@@ -35,6 +44,7 @@ typedef struct {
     const double *servo_no_load_speed; /* rad/s */
     double stiction_speed;      /* m/s, sim/loop/hardware.py CART_STICTION_SPEED */
     const unsigned *substeps;   /* RK4 steps per hold, per run (sim/loop/hardware.py substeps) */
+    size_t threads;             /* the threads a call shares its runs among */
 } hold_model_t;
 
 /* What one run's rates need besides the state. */
@@ -143,6 +153,84 @@ static void rk4(const hold_run_t *r, double x[HOLD_STATES], double dt)
     }
 }
 
+typedef void (*runs_t)(const void *args, size_t first, size_t last);
+
+/* One thread's share of a call: runs [first, last). */
+typedef struct {
+    runs_t runs;
+    const void *args;
+    size_t first;
+    size_t last;
+} share_t;
+
+static void *run_share(void *share)
+{
+    const share_t *s = (const share_t *)share;
+
+    s->runs(s->args, s->first, s->last);
+    return NULL;
+}
+
+/* runs over [0, n) in up to `threads` contiguous shares, the first on the calling thread; a
+ * share whose thread cannot be started runs on the calling thread after its own. */
+static void shared(runs_t runs, const void *args, size_t n, size_t threads)
+{
+    share_t shares[MAX_THREADS];
+    pthread_t ids[MAX_THREADS];
+    int started[MAX_THREADS];
+    const size_t k = (threads < (size_t)MAX_THREADS) ? threads : (size_t)MAX_THREADS;
+    size_t t;
+
+    if ((k < 2U) || (n < (size_t)PARALLEL_RUNS)) {
+        runs(args, 0U, n);
+        return;
+    }
+    for (t = 0U; t < k; t++) {
+        shares[t].runs = runs;
+        shares[t].args = args;
+        shares[t].first = (n * t) / k;
+        shares[t].last = (n * (t + 1U)) / k;
+    }
+    for (t = 1U; t < k; t++) {
+        started[t] = (pthread_create(&ids[t], NULL, run_share, &shares[t]) == 0) ? 1 : 0;
+    }
+    runs(args, shares[0].first, shares[0].last);
+    for (t = 1U; t < k; t++) {
+        if (started[t] != 0) {
+            (void)pthread_join(ids[t], NULL);
+        } else {
+            runs(args, shares[t].first, shares[t].last);
+        }
+    }
+}
+
+/* hold_step for run i: zi is changed at the sample where an actuator has no lag, xi receives
+ * the state after the hold; returns the peak |applied torque| over it. */
+static double step_run(const hold_model_t *m, size_t i, double zi[HOLD_STATES],
+                       double xi[HOLD_STATES], double u_cmd, double ankle_cmd, double hold,
+                       double push, double disturbance)
+{
+    const hold_run_t run = {m, i, u_cmd, ankle_cmd, push, disturbance};
+    const double dt = hold / (double)m->substeps[i];
+    double peak;
+    size_t j;
+    size_t s;
+
+    zi[Z_FORCE] = direct(u_cmd, zi[Z_FORCE], m->cart_lag[i], hold, INFINITY);
+    if (m->servo == 0) {
+        zi[Z_TORQUE] = direct(ankle_cmd, zi[Z_TORQUE], m->ankle_lag[i], hold, m->ankle_rate_max[i]);
+    }
+    for (j = 0U; j < (size_t)HOLD_STATES; j++) {
+        xi[j] = zi[j];
+    }
+    peak = fabs(zi[Z_TORQUE]);
+    for (s = 0U; s < (size_t)m->substeps[i]; s++) {
+        rk4(&run, xi, dt);
+        peak = np_maximum(peak, fabs(xi[Z_TORQUE]));
+    }
+    return peak;
+}
+
 /* sim/loop/simulate.py hold_step for n runs: z is changed at the sample where an actuator has
  * no lag (as there); z_new receives the state after the hold and peak_tau the peak
  * |applied torque| over it. push and disturbance step by their strides (0: one value). */
@@ -152,32 +240,66 @@ void hold_step(const hold_model_t *m, size_t n, double *z, double *z_new, double
                size_t disturbance_stride)
 {
     size_t i;
-    size_t j;
-    size_t s;
 
     for (i = 0U; i < n; i++) {
-        double *zi = &z[i * (size_t)HOLD_STATES];
-        double *xi = &z_new[i * (size_t)HOLD_STATES];
-        const hold_run_t run = {m, i, u_cmd[i], ankle_cmd[i], push[i * push_stride],
-                                disturbance[i * disturbance_stride]};
-        const double dt = hold[i] / (double)m->substeps[i];
-        double peak;
-
-        zi[Z_FORCE] = direct(u_cmd[i], zi[Z_FORCE], m->cart_lag[i], hold[i], INFINITY);
-        if (m->servo == 0) {
-            zi[Z_TORQUE] = direct(ankle_cmd[i], zi[Z_TORQUE], m->ankle_lag[i], hold[i],
-                                  m->ankle_rate_max[i]);
-        }
-        for (j = 0U; j < (size_t)HOLD_STATES; j++) {
-            xi[j] = zi[j];
-        }
-        peak = fabs(zi[Z_TORQUE]);
-        for (s = 0U; s < (size_t)m->substeps[i]; s++) {
-            rk4(&run, xi, dt);
-            peak = np_maximum(peak, fabs(xi[Z_TORQUE]));
-        }
-        peak_tau[i] = peak;
+        peak_tau[i] = step_run(m, i, &z[i * (size_t)HOLD_STATES], &z_new[i * (size_t)HOLD_STATES],
+                               u_cmd[i], ankle_cmd[i], hold[i], push[i * push_stride],
+                               disturbance[i * disturbance_stride]);
     }
+}
+
+/* hold_path's arguments, for its shares. */
+typedef struct {
+    const hold_model_t *m;
+    size_t n;
+    size_t samples;
+    double *z;
+    double *path;
+    const double *u_cmd;
+    const double *ankle_cmd;
+    const double *hold;
+} path_args_t;
+
+static void path_runs(const void *args, size_t first, size_t last)
+{
+    const path_args_t *a = (const path_args_t *)args;
+    const size_t width = a->n * (size_t)HOLD_STATES;
+    double after[HOLD_STATES];
+    size_t i;
+    size_t j;
+    size_t k;
+
+    for (i = first; i < last; i++) {
+        double *zi = &a->z[i * (size_t)HOLD_STATES];
+
+        for (j = 0U; j < a->samples; j++) {
+            double *at = &a->path[(j * width) + (i * (size_t)HOLD_STATES)];
+
+            for (k = 0U; k < (size_t)HOLD_STATES; k++) {
+                at[k] = zi[k];
+            }
+            if ((j + 1U) < a->samples) {
+                (void)step_run(a->m, i, zi, after, a->u_cmd[(j * a->n) + i],
+                               a->ankle_cmd[(j * a->n) + i], a->hold[i], 0.0, 0.0);
+                for (k = 0U; k < (size_t)HOLD_STATES; k++) {
+                    zi[k] = after[k];
+                }
+            }
+        }
+    }
+}
+
+/* hold_step sample after sample for n runs, with no push and no disturbance: path (samples x
+ * n x HOLD_STATES) receives each run's z at each sample, before the sample changes an
+ * actuator that has no lag (as hold_step's z before the call); u_cmd and ankle_cmd (samples - 1
+ * x n) are the commands of each sample's hold; z (n x HOLD_STATES) starts at the first sample
+ * and is left at the last. */
+void hold_path(const hold_model_t *m, size_t n, size_t samples, double *z, double *path,
+               const double *u_cmd, const double *ankle_cmd, const double *hold)
+{
+    const path_args_t args = {m, n, samples, z, path, u_cmd, ankle_cmd, hold};
+
+    shared(path_runs, &args, n, m->threads);
 }
 
 typedef void (*plant_constants_t)(const double robot[], double c[]);
@@ -204,23 +326,44 @@ static double delayed(const double *command, long k, long delay)
     return (i >= 0L) ? command[i] : 0.0;
 }
 
-void hold_warm_up(size_t n, const long *first, size_t samples, long delay, const double *u,
-                  const double *tau, const double *cart_lag, const double *ankle_lag,
-                  const double *ankle_rate_max, const double *hold, const unsigned *substeps,
-                  double *applied)
+typedef struct {
+    const long *first;
+    size_t samples;
+    long delay;
+    const double *u;
+    const double *tau;
+    const double *cart_lag;
+    const double *ankle_lag;
+    const double *ankle_rate_max;
+    const double *hold;
+    const unsigned *substeps;
+    double *applied;
+} warm_up_args_t;
+
+static void warm_up_runs(const void *args, size_t first_run, size_t last_run)
 {
+    const warm_up_args_t *a = (const warm_up_args_t *)args;
+    const long *first = a->first;
+    const long delay = a->delay;
+    const double *u = a->u;
+    const double *tau = a->tau;
+    const double *cart_lag = a->cart_lag;
+    const double *ankle_lag = a->ankle_lag;
+    const double *ankle_rate_max = a->ankle_rate_max;
+    const double *hold = a->hold;
+    const unsigned *substeps = a->substeps;
     size_t i;
     size_t j;
     size_t s;
 
-    for (i = 0U; i < n; i++) {
+    for (i = first_run; i < last_run; i++) {
         const double dt = hold[i] / (double)substeps[i];
         const double half = 0.5 * dt;
         const double sixth = dt / 6.0;
         double force = delayed(u, first[i] - 1L, delay);
         double torque = delayed(tau, first[i] - 1L, delay);
 
-        for (j = 0U; j < samples; j++) {
+        for (j = 0U; j < a->samples; j++) {
             const long k = first[i] + (long)j;
             const double cu = delayed(u, k, delay);
             const double ct = delayed(tau, k, delay);
@@ -241,7 +384,18 @@ void hold_warm_up(size_t n, const long *first, size_t samples, long delay, const
                 torque = torque + (sixth * (((t1 + (2.0 * t2)) + (2.0 * t3)) + t4));
             }
         }
-        applied[2U * i] = force;
-        applied[(2U * i) + 1U] = torque;
+        a->applied[2U * i] = force;
+        a->applied[(2U * i) + 1U] = torque;
     }
+}
+
+void hold_warm_up(size_t n, const long *first, size_t samples, long delay, const double *u,
+                  const double *tau, const double *cart_lag, const double *ankle_lag,
+                  const double *ankle_rate_max, const double *hold, const unsigned *substeps,
+                  double *applied, size_t threads)
+{
+    const warm_up_args_t args = {first, samples, delay, u, tau, cart_lag, ankle_lag,
+                                 ankle_rate_max, hold, substeps, applied};
+
+    shared(warm_up_runs, &args, n, threads);
 }

@@ -150,3 +150,38 @@ def test_a_lag_short_against_the_step_takes_more_steps_and_decays_as_it_should()
         z_new, _ = step(z.copy(), (np.ones(2), np.zeros(2)), held)
         exact = 1.0 - np.exp(-held / hw["cart_lag"])
         np.testing.assert_allclose(z_new[:, 4], exact, atol=1e-4)
+
+
+@pytest.mark.parametrize("servo", [None, WCK], ids=["torque", "servo"])
+def test_a_path_is_the_step_sample_after_sample_on_any_number_of_threads(monkeypatch, servo):
+    """CompiledHold.path over 30 samples of 1000 runs against the step called sample after
+    sample, and the warm-up, on one thread and on 2, 3 and 7 (sim/loop/hold.py threads, from
+    OMP_NUM_THREADS): the same bytes, the NaN run included."""
+    from sim.loop.hardware import shortest_lag, substeps
+
+    rng = np.random.default_rng(11)
+    n, samples = 1000, 30
+    robot, hw = _robot(n, rng), _hardware(n, rng, True)
+    z, _, held = _inputs(n, rng)
+    u, ankle = rng.normal(0, 10, (samples - 1, n)), rng.normal(0, 1.5, (samples - 1, n))
+    logged_u, logged_tau = rng.normal(0, 10, 600), rng.normal(0, 1.5, 600)
+    logged_u[[40, 41, 300]] = np.nan
+    first, steps = rng.integers(0, 560, n), substeps(SUBSTEPS, shortest_lag(hw), held)
+
+    def stepper() -> hold.CompiledHold:
+        return hold.CompiledHold(hold.library(), "derived", robot, hw, servo, n, SUBSTEPS)
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    step, at, expected = stepper(), z.copy(), []
+    for j in range(samples - 1):
+        expected.append(at.copy())
+        at, _ = step(at, (u[j], ankle[j]), held)
+    expected = np.stack([*expected, at])
+    assert np.isfinite(expected).sum() > 0.99 * expected.size
+    warm = hold.warm_up(hold.library(), first, 20, 2, logged_u, logged_tau, hw, held, steps)
+    for threads in (1, 2, 3, 7):
+        monkeypatch.setenv("OMP_NUM_THREADS", str(threads))
+        assert hold.threads() == threads
+        assert stepper().path(z, u, ankle, held).tobytes() == expected.tobytes()
+        again = hold.warm_up(hold.library(), first, 20, 2, logged_u, logged_tau, hw, held, steps)
+        assert again.tobytes() == warm.tobytes()

@@ -4,9 +4,10 @@ hold on one thread and shared among the cores (sim/loop/hold.py threads, OMP_NUM
 each alone and then two at once, as the test workers and the report's processes run. BLAS
 is on one thread in both (sim/ident/identify.py identify). Prints the core-seconds and the
 wall time of each, and whether the estimates are the same bits (the runs of a call are
-independent, so they must be).
+independent, so they must be). `--repeat N` runs the table N times over, one way and the
+other in turn: on a machine whose host steals time, only runs made back to back compare.
 
-    .venv/bin/python bench/identify_threads.py [--source hidden-robot]
+    .venv/bin/python bench/identify_threads.py [--source hidden-robot] [--repeat 2]
 """
 
 from __future__ import annotations
@@ -56,17 +57,23 @@ def _fits(source: str, threads: str | None, at_once: int) -> list[dict]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", default="simulator", help="a source of sim/board/sources.py")
+    ap.add_argument("--repeat", type=int, default=1, help="times over (default 1)")
     args = ap.parse_args()
+    if args.repeat < 1:
+        print("--repeat: at least 1", file=sys.stderr)
+        return 2
     began = time.perf_counter()
-    rows = {}
-    for label, threads in (("hold on one thread", "1"), ("hold on every core", None)):
+    fitted = []
+    for _ in range(args.repeat):
         for at_once in (1, 2):
-            fits = _fits(args.source, threads, at_once)
-            rows[(label, at_once)] = fits
-            cpu = sum(f["cpu"] for f in fits) / at_once
-            wall = max(f["wall"] for f in fits)
-            print(f"{label:18s} {at_once} at once: {cpu:6.1f} core-s per fit, {wall:6.1f} s wall")
-    estimates = {json.dumps(f["estimate"], sort_keys=True) for fits in rows.values() for f in fits}
+            for label, threads in (("hold on one thread", "1"), ("hold on every core", None)):
+                fits = _fits(args.source, threads, at_once)
+                fitted += fits
+                cpu = sum(f["cpu"] for f in fits) / at_once
+                wall = max(f["wall"] for f in fits)
+                print(f"{label:18s} {at_once} at once: {cpu:6.1f} core-s per fit, {wall:6.1f} s wall",
+                      flush=True)
+    estimates = {json.dumps(f["estimate"], sort_keys=True) for f in fitted}
     print("the estimates: " + ("the same bits in every run" if len(estimates) == 1 else
                                f"{len(estimates)} different sets"))
     print(f"({time.perf_counter() - began:.0f} s)")

@@ -58,7 +58,7 @@ from derive.safety import FALL_THETA_RAD, FALL_WHY
 from sim.ident.log import SERVO, read_log
 from sim.loop import hold as compiled_hold
 from sim.loop.hardware import KEYS as HARDWARE_KEYS
-from sim.loop.hardware import Hardware, Lag, Servo, direct, shortest_lag, substeps
+from sim.loop.hardware import LAG_KEYS, Hardware, Lag, Servo, direct, shortest_lag, substeps
 from sim.loop.plant import ROBOT_KEYS, Plant, rk4
 from sim.loop.simulate import (
     SUBSTEPS,
@@ -337,33 +337,94 @@ def _delayed(command: np.ndarray, k: np.ndarray, delay: int) -> np.ndarray:
     return np.where(i >= 0, command[np.maximum(i, 0)], 0.0)
 
 
-def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, delay: int
-            ) -> tuple[np.ndarray, np.ndarray]:
+# what the actuators' warm-up (_warm_up: the lags, the ankle's slew limit, and the substeps
+# that the shortest lag sets) and the hold (sim/loop/hold.py HARDWARE, the plant's robot, a
+# position servo's free keys) read of a variant's values
+WARM_UP_READS = (*LAG_KEYS, "ankle_rate_max")
+HOLD_READS = (*ROBOT_KEYS, *compiled_hold.HARDWARE, *SERVO_FREE)
+
+
+def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, delay: int,
+            known: dict[bytes, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The noise-free measured tilt and cart position (SEGMENT, variants * segments) of each
     variant's parameter values, from each segment's initial state (variants * segments,
-    n_states: a position servo's applied torque last)."""
+    n_states: a position servo's applied torque last).
+
+    Variants alike in what the actuators' warm-up reads (WARM_UP_READS) share one warm-up,
+    and variants alike in what the hold reads (HOLD_READS) and in their start share one path
+    (a Jacobian's column for the tilt's bias is its centre's path): every run is independent
+    (sim/loop/csrc/hold.c), so the bits are those of integrating each. `known` holds paths
+    already integrated, by _signature; those integrated here are added."""
     Ts, segs = prob.params.Ts, len(prob.starts)
     n = len(values) * segs
-    runs = {k: np.repeat([v[k] if k in v else prob.nominal[k] for v in values], segs)
-            for k in prob.nominal}
+    full = [prob.nominal | v for v in values]
+    runs = {k: np.repeat([v[k] for v in full], segs) for k in prob.nominal}
     hw = {k: runs[k] for k in HARDWARE_KEYS}
     plant = Plant("derived", {k: runs[k] for k in ROBOT_KEYS})
     servo = prob.servo.with_values(**{k: runs[k] for k in SERVO_FREE}) if prob.servo else None
-    step = hold_stepper(plant, hw, servo)
     hold = np.full(n, Ts)
     starts = np.tile(prob.starts, len(values))
     u, tau = prob.log["u_c"], prob.ankle
-    applied = _warm_up(starts, u, tau, delay, lags_of(hw)[:2], hw, hold)
+    kinds = [_signature(v, WARM_UP_READS, delay) for v in full]
+    firsts = _firsts(kinds)
+    idx = _runs(list(firsts.values()), segs)
+    some = {key: a[idx] for key, a in hw.items()}
+    warmed = _warm_up(starts[idx], u, tau, delay, lags_of(some)[:2], some, hold[idx])
+    of = {s: j for j, s in enumerate(firsts)}
+    applied = warmed.reshape(len(firsts), segs, 2)[[of[s] for s in kinds]].reshape(n, 2)
     if servo is not None:  # the servo's torque is the segment's unknown, not its warm-up's
         applied[:, 1] = states[:, 4]
     before = (_delayed(u, starts - 1, delay), _delayed(tau, starts - 1, delay))
     z = _lags_on_track(states[:, :4], applied, plant, hw, before, servo)
     k = starts + np.arange(SEGMENT - 1)[:, None]
-    path = _path(step, z, _delayed(u, k, delay), _delayed(tau, k, delay), hold)
+    path = _paths(prob, full, runs, z, (_delayed(u, k, delay), _delayed(tau, k, delay)), hold,
+                  delay, {} if known is None else known)
     theta_m, y_m = np.empty((SEGMENT, n)), np.empty((SEGMENT, n))
     for j in range(SEGMENT):
         theta_m[j], y_m[j] = _tilt(prob, path[j], hw, starts + j), path[j][:, 2]
     return theta_m, y_m
+
+
+def _signature(values: dict[str, float], reads: tuple[str, ...], delay: int,
+               start: np.ndarray | None = None) -> bytes:
+    """What an integration reads of a variant, as bytes: its values of `reads` (bit for bit:
+    -0.0 is not 0.0), the delay, and its segments' start."""
+    kept = np.array([values[k] for k in reads if k in values] + [float(delay)])
+    return kept.tobytes() + (b"" if start is None else np.ascontiguousarray(start).tobytes())
+
+
+def _firsts(kinds: list[bytes]) -> dict[bytes, int]:
+    """Each kind's first variant, in the order they first appear."""
+    firsts: dict[bytes, int] = {}
+    for i, kind in enumerate(kinds):
+        firsts.setdefault(kind, i)
+    return firsts
+
+
+def _runs(variants: list[int], segs: int) -> np.ndarray:
+    """The runs of `variants`, each `segs` of them, in order."""
+    return (np.asarray(variants)[:, None] * segs + np.arange(segs)).ravel()
+
+
+def _paths(prob: Problem, full: list[dict[str, float]], runs: dict[str, np.ndarray],
+           z: np.ndarray, commands: tuple[np.ndarray, np.ndarray], hold: np.ndarray, delay: int,
+           known: dict[bytes, np.ndarray]) -> np.ndarray:
+    """The hold's path (SEGMENT, runs, z) of every variant from z, each distinct variant's
+    integrated once (predict), or taken from `known`."""
+    segs = len(prob.starts)
+    starts = z.reshape(len(full), segs, z.shape[1])
+    kinds = [_signature(v, HOLD_READS, delay, starts[i]) for i, v in enumerate(full)]
+    todo = {s: i for s, i in _firsts(kinds).items() if s not in known}
+    if todo:
+        idx = _runs(list(todo.values()), segs)
+        some = {key: a[idx] for key, a in runs.items()}
+        servo = prob.servo.with_values(**{k: some[k] for k in SERVO_FREE}) if prob.servo else None
+        step = hold_stepper(Plant("derived", {k: some[k] for k in ROBOT_KEYS}),
+                            {k: some[k] for k in HARDWARE_KEYS}, servo)
+        path = np.asarray(_path(step, z[idx], commands[0][:, idx], commands[1][:, idx], hold[idx]))
+        for j, s in enumerate(todo):
+            known[s] = path[:, j * segs:(j + 1) * segs]
+    return np.concatenate([known[s] for s in kinds], axis=1)
 
 
 def _path(step: HoldStep, z: np.ndarray, u: np.ndarray, tau: np.ndarray, hold: np.ndarray
@@ -461,6 +522,7 @@ class Residuals:
         self.prob, self.delay, self.budget = prob, delay, budget
         self.theta, self.y = _measured(prob)
         self.segs = len(prob.starts)
+        self.known: dict[bytes, np.ndarray] = {}  # the last evaluation's paths (predict)
         self.best: tuple[float, np.ndarray, np.ndarray] | None = None  # cost, x, residuals
 
     def _split(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
@@ -475,7 +537,8 @@ class Residuals:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         values, states = self._split(x)
-        r = self._weighted(*predict(self.prob, [values], states, self.delay))
+        self.known = {}
+        r = self._weighted(*predict(self.prob, [values], states, self.delay, self.known))
         cost = 0.5 * float(r @ r)
         if self.best is None or cost < self.best[0]:
             self.best = (cost, x.copy(), r)
@@ -497,7 +560,7 @@ class Residuals:
             variants.append(v)
         split = [self._split(v) for v in variants]
         theta, y = predict(self.prob, [s[0] for s in split], np.concatenate([s[1] for s in split]),
-                           self.delay)
+                           self.delay, dict(self.known))  # the centre, as a rule, just evaluated
         r = [self._weighted(theta[:, i * segs:(i + 1) * segs], y[:, i * segs:(i + 1) * segs])
              for i in range(len(variants))]
         rows, n = 2 * SEGMENT, len(r[0])

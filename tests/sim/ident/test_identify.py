@@ -455,3 +455,53 @@ def test_the_tilt_is_compared_from_one_imu_lag_after_a_segments_start():
     log = {k: np.zeros(n) for k in ("theta", "y", "u_c", "tau")} | {"t": 0.01 * np.arange(n)}
     prob = problem(params, log, DEFAULT_FREE)
     assert (prob.first_compared("theta"), prob.first_compared("y")) == (1, 0)
+
+
+@pytest.mark.parametrize("imu_lag", ["file", "none"])
+@pytest.mark.parametrize("ankle", ["torque", "position"])
+def test_variants_alike_share_one_integration_with_the_bits_of_each_alone(ankle, imu_lag, fitted,
+                                                                          servo_fitted):
+    """predict integrates once the variants alike in what the warm-up and the hold read (a
+    Jacobian's column for the tilt's bias shares its centre's path, and the centre was just
+    evaluated): with every key identify can free, the residuals and every Jacobian column
+    are the bits of predicting each variant alone. Without an IMU lag (white_tilt's tilt) a
+    segment's start is the same for every variant, so only what the hold reads tells them
+    apart."""
+    from sim.ident.identify import (
+        SERVO_FREE,
+        UNKNOWNS,
+        Residuals,
+        _initial_states,
+        predict,
+        problem,
+    )
+
+    log, fit = fitted if ankle == "torque" else servo_fitted[1:]
+    free = tuple(k for k in UNKNOWNS if ankle == "position" or k not in SERVO_FREE)
+    prob = problem(fit.prob.params, log, free)
+    prob.sigma = fit.prob.sigma
+    if imu_lag == "none":  # white_tilt's tilt, unlagged
+        prob = replace(prob, imu=None, nominal=prob.nominal | {"theta_lag": 0.0}, tilt_from=0)
+    g, ns, segs = prob.n_free, prob.n_states, len(prob.starts)
+    x = np.r_[np.random.default_rng(1).uniform(-0.2, 0.2, g), _initial_states(prob).ravel()]
+    res = Residuals(prob, fit.delay)
+
+    def alone(v: np.ndarray) -> np.ndarray:
+        values, states = res._split(v)
+        return res._weighted(*predict(prob, [values], states, fit.delay))
+
+    centre = res(x)
+    J = res.jacobian(x).toarray()
+    assert centre.tobytes() == alone(x).tobytes()
+    step = 1e-6
+    for i in range(g):
+        v = x.copy()
+        v[i] += step
+        assert ((alone(v) - centre) / step).tobytes() == J[:, i].tobytes(), free[i]
+    rows = 2 * SEGMENT
+    for c in range(ns):
+        v = x.copy()
+        v[g + c::ns] += step
+        column = (alone(v) - centre) / step
+        own = [J[s * rows:(s + 1) * rows, g + ns * s + c] for s in range(segs)]
+        assert column.tobytes() == np.concatenate(own).tobytes(), c

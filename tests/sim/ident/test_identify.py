@@ -459,8 +459,7 @@ def test_the_tilt_is_compared_from_one_imu_lag_after_a_segments_start():
 
 @pytest.mark.parametrize("imu_lag", ["file", "none"])
 @pytest.mark.parametrize("ankle", ["torque", "position"])
-def test_variants_alike_share_one_integration_with_the_bits_of_each_alone(ankle, imu_lag, fitted,
-                                                                          servo_fitted):
+def test_variants_alike_share_one_integration_with_the_bits_of_each_alone(ankle, imu_lag, request):
     """predict integrates once the variants alike in what the warm-up and the hold read (a
     Jacobian's column for the tilt's bias shares its centre's path, and the centre was just
     evaluated): with every key identify can free, the residuals and every Jacobian column
@@ -476,7 +475,9 @@ def test_variants_alike_share_one_integration_with_the_bits_of_each_alone(ankle,
         problem,
     )
 
-    log, fit = fitted if ankle == "torque" else servo_fitted[1:]
+    # only the fit this case needs (a module's fixture is made in every worker that asks)
+    log, fit = (request.getfixturevalue("fitted") if ankle == "torque"
+                else request.getfixturevalue("servo_fitted")[1:])
     free = tuple(k for k in UNKNOWNS if ankle == "position" or k not in SERVO_FREE)
     prob = problem(fit.prob.params, log, free)
     prob.sigma = fit.prob.sigma

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -9,6 +11,20 @@ PARAMS_DIR = REPO / "params"
 GENERATED_DIR = REPO / "generated"
 BUILD_DIR = REPO / "build"
 BOARD_FILE = REPO / "board" / "hal_board.c"  # the user's HAL; never generated over
+
+
+def whole(path: Path, write: Callable[[Path], object]) -> Path:
+    """`path` written whole or not at all: `write` fills a sibling with the same suffix (a
+    figure's writer reads its format from it), which then replaces `path`; the sibling is
+    removed if `write` fails or is interrupted."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(f".{path.stem}.{os.getpid()}.part{path.suffix}")
+    try:
+        write(part)
+        part.replace(path)
+    finally:
+        part.unlink(missing_ok=True)
+    return path
 
 
 def shipped_params() -> list[Path]:

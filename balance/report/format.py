@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.paths import GENERATED_DIR, REPO
+from codegen.paths import GENERATED_DIR, REPO, whole
 from derive.designs import DEFAULT_DESIGN, REGISTRY
 from derive.errors import UserError
 
@@ -70,8 +70,7 @@ def write(files: dict[str, str], root: Path) -> None:
     for rel, text in files.items():
         path = root / rel
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
+            whole(path, lambda part, text=text: part.write_text(text))
         except OSError as exc:
             raise UserError(f"{path}: cannot write ({exc.strerror})") from None
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.outputs import record_of
+from codegen.paths import whole
 from derive.designs import DEFAULT_DESIGN
 from derive.params import Params
 from sim.loop.simulate import FALL_DEG, Result, Setup
@@ -35,8 +36,7 @@ def _alive(result: Result, run: int = 0) -> slice:
 
 
 def save(fig, path: Path) -> Path:  # noqa: ANN001
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100, metadata={"Software": None})
+    whole(path, lambda part: fig.savefig(part, dpi=100, metadata={"Software": None}))
     pyplot().close(fig)
     return path
 
@@ -278,7 +278,7 @@ def animate(result: Result, params: Params, path: Path, title: str, every: int =
         return leg, rail, arm, body, cart, stamp, arrow
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=round(1.0 / (every * params.Ts))), dpi=GIF_DPI)
+    whole(path, lambda part: anim.save(part, writer=PillowWriter(fps=round(1.0 / (every * params.Ts))),
+                                       dpi=GIF_DPI))
     plt.close(fig)
     return path

@@ -14,7 +14,6 @@ Outputs ELF, .bin and .hex into the build folder.
 from __future__ import annotations
 
 import hashlib
-import os
 import re
 import shutil
 import string
@@ -24,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen import tool_cache
+from codegen.paths import whole
 from derive.errors import ToolchainMissing, ToolFailure, UserError, require_tool
 
 
@@ -241,9 +241,7 @@ def build_id(generated: Path, board: Path, target_name: str) -> bytes:
 def _replace_with_copy(source: Path, path: Path) -> None:
     """`path` becomes a copy of `source` at once: a reader (QEMU, the twin, a second build)
     sees the old file or the new one, never half of one."""
-    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    shutil.copyfile(source, partial)
-    os.replace(partial, path)
+    whole(path, lambda part: shutil.copyfile(source, part))
 
 
 def build(generated: Path, out: Path, image: str = "flight", target_name: str = DEFAULT_TARGET,

@@ -11,6 +11,7 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
+from codegen.paths import whole
 from derive.contract import BOARD_STATUS, LINK_FRAMES, LINK_REQUEST, LOG_COLUMNS
 from derive.errors import ToolchainMissing, UserError
 from sim.board.link import REQUEST_REPEAT_S, SCHEMA, Frame, Receiver, encode
@@ -30,15 +31,16 @@ def rows(frames: Iterable[dict[str, object]], times: Iterable[float]) -> list[di
 
 def write(path: Path, records: list[dict[str, object]]) -> Path:
     """The records as CSV (COLUMNS), written whole or not at all."""
-    tmp = path.with_name(path.name + ".partial")
-    try:
-        with tmp.open("w", newline="") as fh:
+    def fill(part: Path) -> None:
+        with part.open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(COLUMNS)
             for r in records:
                 writer.writerow([repr(float(r[c])) if isinstance(r[c], float) else str(r[c])
                                  for c in COLUMNS])
-        tmp.replace(path)
+
+    try:
+        whole(path, fill)
     except OSError as exc:
         raise UserError(f"{path}: cannot write ({exc.strerror})") from None
     return path

@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 from scipy import sparse
 
+from codegen.paths import whole
 from derive import discrete
 from derive.contract import BOARD_STATUS
 from derive.errors import UserError
@@ -1207,12 +1208,9 @@ def write_identified(fit: Fit | Found, params_path: Path, out: Path, log_path: P
     header.append(f"  delay_steps = {found.delay} samples")
     header += [f"  warning: {w}" for w in found.warnings]
     text = rewrite(params_path, changes, header, out)
-    tmp = out.with_name(out.name + ".partial")
-    tmp.write_text(text, encoding="utf-8")
-    try:
-        load(tmp)
-    except UserError:
-        tmp.unlink()
-        raise
-    tmp.replace(out)
-    return out
+
+    def fill(part: Path) -> None:
+        part.write_text(text, encoding="utf-8")
+        load(part)  # a file that would not load is never written
+
+    return whole(out, fill)

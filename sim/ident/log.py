@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.paths import whole
 from derive.contract import LOG_COLUMNS, LOG_SERVO_COLUMN
 from derive.errors import UserError
 
@@ -39,13 +40,15 @@ def write_columns(path: Path, columns: dict[str, np.ndarray]) -> Path:
     """A log's columns (NAMES, and SERVO where it has one) as CSV, replacing `path` only
     once it is whole."""
     names = (*NAMES, *((SERVO,) if SERVO in columns else ()))
-    tmp = path.with_name(path.name + ".partial")
-    with tmp.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        writer.writerows([[repr(float(columns[n][k])) for n in names] for k in range(len(columns["t"]))])
-    tmp.replace(path)
-    return path
+
+    def fill(part: Path) -> None:
+        with part.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(names)
+            writer.writerows([[repr(float(columns[n][k])) for n in names]
+                              for k in range(len(columns["t"]))])
+
+    return whole(path, fill)
 
 
 def read_log(path: Path, extra: tuple[str, ...] = (), gaps: bool = False) -> dict[str, np.ndarray]:

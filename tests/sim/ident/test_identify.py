@@ -131,7 +131,7 @@ def test_the_identified_file_loads_and_records_the_log(fitted, tmp_path):
     assert identified.poles == load(PARAMS).poles  # the design is the file's
     lo, hi = fit.interval("M")
     assert f"[{lo:.5g}, {hi:.5g}]" in text
-    assert not list(tmp_path.glob("*.partial"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.toml", "run.csv"]  # no part left
 
 
 def test_rewrite_replaces_adds_and_keeps_the_preset_reachable(tmp_path):

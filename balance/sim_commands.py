@@ -12,7 +12,7 @@ from pathlib import Path
 from balance.codegen_commands import add_design, add_target, checked_out_dir
 from balance.progress import progress_printer
 from codegen.outputs import Generated, generated_folder, record_of
-from codegen.paths import BUILD_DIR, shipped_params
+from codegen.paths import BUILD_DIR, shipped_params, whole
 from derive.designs import ADAPTIVE, DESIGNS
 from derive.errors import UsageError, UserError
 from derive.imu import MODELS as IMU_MODELS
@@ -180,7 +180,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         found = check(setup, plan) if args.robot else plan.checked
     out = {"plan": plan.to_json(), "on_this_robot": found}
     if suffix == ".json":
-        args.out.write_text(json.dumps(plan.to_json(), indent=2) + "\n")
+        whole(args.out, lambda part: part.write_text(json.dumps(plan.to_json(), indent=2) + "\n"))
     else:
         result = run(setup, plan)
         if result.fell[0]:

@@ -158,8 +158,7 @@ def init_board(path: Path, target_name: str = DEFAULT_TARGET) -> Path:
         raise UserError(f"--init-board {path}: exists; the board file is yours and is never "
                         "written over")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(start, path)
+        whole(path, lambda part: shutil.copyfile(start, part))
     except OSError as exc:
         raise UserError(f"--init-board {path}: cannot write ({exc.strerror})") from None
     return path

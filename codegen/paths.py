@@ -1,4 +1,4 @@
-"""Where the repository keeps its inputs and outputs."""
+"""Where the repository keeps its inputs and outputs, and how an output is written (whole)."""
 
 from __future__ import annotations
 

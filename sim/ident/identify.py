@@ -366,13 +366,12 @@ def predict(prob: Problem, values: list[dict[str, float]], states: np.ndarray, d
     hold = np.full(n, Ts)
     starts = np.tile(prob.starts, len(values))
     u, tau = prob.log["u_c"], prob.ankle
-    kinds = [_signature(v, WARM_UP_READS, delay) for v in full]
-    firsts = _firsts(kinds)
-    idx = _runs(list(firsts.values()), segs)
-    some = {key: a[idx] for key, a in hw.items()}
-    warmed = _warm_up(starts[idx], u, tau, delay, lags_of(some)[:2], some, hold[idx])
-    of = {s: j for j, s in enumerate(firsts)}
-    applied = warmed.reshape(len(firsts), segs, 2)[[of[s] for s in kinds]].reshape(n, 2)
+
+    def warm_up(idx: np.ndarray) -> np.ndarray:
+        some = {key: a[idx] for key, a in hw.items()}
+        return _warm_up(starts[idx], u, tau, delay, lags_of(some)[:2], some, hold[idx])
+
+    applied = _once([_signature(v, WARM_UP_READS, delay) for v in full], segs, warm_up, 0, {})
     if servo is not None:  # the servo's torque is the segment's unknown, not its warm-up's
         applied[:, 1] = states[:, 4]
     before = (_delayed(u, starts - 1, delay), _delayed(tau, starts - 1, delay))
@@ -394,17 +393,21 @@ def _signature(values: dict[str, float], reads: tuple[str, ...], delay: int,
     return kept.tobytes() + (b"" if start is None else np.ascontiguousarray(start).tobytes())
 
 
-def _firsts(kinds: list[bytes]) -> dict[bytes, int]:
-    """Each kind's first variant, in the order they first appear."""
-    firsts: dict[bytes, int] = {}
+def _once(kinds: list[bytes], segs: int, integrate: Callable[[np.ndarray], np.ndarray],
+          axis: int, known: dict[bytes, np.ndarray]) -> np.ndarray:
+    """Every variant's result (its `segs` runs along `axis`, in the variants' order), with
+    `integrate` called once, on the runs of each kind's first variant not in `known`; what it
+    gives is added to `known`."""
+    todo: dict[bytes, int] = {}
     for i, kind in enumerate(kinds):
-        firsts.setdefault(kind, i)
-    return firsts
-
-
-def _runs(variants: list[int], segs: int) -> np.ndarray:
-    """The runs of `variants`, each `segs` of them, in order."""
-    return (np.asarray(variants)[:, None] * segs + np.arange(segs)).ravel()
+        if kind not in known:
+            todo.setdefault(kind, i)
+    if todo:
+        runs = (np.asarray(list(todo.values()))[:, None] * segs + np.arange(segs)).ravel()
+        done = integrate(runs)
+        for j, kind in enumerate(todo):
+            known[kind] = done[(slice(None),) * axis + (slice(j * segs, (j + 1) * segs),)]
+    return np.concatenate([known[kind] for kind in kinds], axis=axis)
 
 
 def _paths(prob: Problem, full: list[dict[str, float]], runs: dict[str, np.ndarray],
@@ -414,18 +417,16 @@ def _paths(prob: Problem, full: list[dict[str, float]], runs: dict[str, np.ndarr
     integrated once (predict), or taken from `known`."""
     segs = len(prob.starts)
     starts = z.reshape(len(full), segs, z.shape[1])
-    kinds = [_signature(v, HOLD_READS, delay, starts[i]) for i, v in enumerate(full)]
-    todo = {s: i for s, i in _firsts(kinds).items() if s not in known}
-    if todo:
-        idx = _runs(list(todo.values()), segs)
+
+    def integrate(idx: np.ndarray) -> np.ndarray:
         some = {key: a[idx] for key, a in runs.items()}
         servo = prob.servo.with_values(**{k: some[k] for k in SERVO_FREE}) if prob.servo else None
         step = hold_stepper(Plant("derived", {k: some[k] for k in ROBOT_KEYS}),
                             {k: some[k] for k in HARDWARE_KEYS}, servo)
-        path = np.asarray(_path(step, z[idx], commands[0][:, idx], commands[1][:, idx], hold[idx]))
-        for j, s in enumerate(todo):
-            known[s] = path[:, j * segs:(j + 1) * segs]
-    return np.concatenate([known[s] for s in kinds], axis=1)
+        return np.asarray(_path(step, z[idx], commands[0][:, idx], commands[1][:, idx], hold[idx]))
+
+    kinds = [_signature(v, HOLD_READS, delay, starts[i]) for i, v in enumerate(full)]
+    return _once(kinds, segs, integrate, 1, known)
 
 
 def _path(step: HoldStep, z: np.ndarray, u: np.ndarray, tau: np.ndarray, hold: np.ndarray
